@@ -1,0 +1,32 @@
+# One-command entry points for a fresh machine (Python 3.11, no GPU, no display).
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+export MUJOCO_GL ?= egl
+export PYOPENGL_PLATFORM ?= egl
+
+.PHONY: demo test install models bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/cable-mj demo --out renders
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+models: $(STAMP)
+	$(BIN)/cable-mj build-models
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_rollout.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache

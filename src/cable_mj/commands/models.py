@@ -1,0 +1,27 @@
+"""``cable-mj build-models``: regenerate the committed MJCF files from the generator."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from cable_mj.atomic import write_text_atomic
+from cable_mj.model import to_xml
+from cable_mj.params import CableParams
+
+#: The models shipped in ``models/``: file name -> parameters.
+SHIPPED_MODELS = {"cable3.xml": CableParams(n_robots=3), "cable5.xml": CableParams(n_robots=5)}
+MODELS_DIR = Path(__file__).resolve().parents[3] / "models"
+
+
+def register(sub) -> None:
+    p = sub.add_parser("build-models", help="write models/cable3.xml and models/cable5.xml")
+    p.add_argument("--out", type=Path, default=MODELS_DIR, help="directory to write (default: models/)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    for name, params in SHIPPED_MODELS.items():
+        path = args.out / name
+        write_text_atomic(path, to_xml(params))
+        print(f"wrote {path}")
+    return 0

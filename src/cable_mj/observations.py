@@ -1,0 +1,69 @@
+"""What each robot sees (SPEC §3), computed once for the suite, the evaluator and the wrappers.
+
+Robot i gets four numbers about the object B and the target T, nothing about other robots:
+
+1. ``rho_i = |r_i - r_B| - |r_i - r_T|``: how much farther the object is than the target
+   (positive: reel in);
+2. ``phi_i``: signed angle from robot->target to robot->object, in (-pi, pi];
+3-4. the object's velocity, either in world axes (``frame="world"``, the paper) or in the
+   robot's own frame (``frame="robot"``, Frontiers): radial = toward the object's start point,
+   tangential = radial turned +90 deg. Robot-frame inputs are the same for every robot in the
+   same relative situation, which is what lets one shared controller serve any team.
+
+``scaled_inputs`` divides by the fixed ranges in :class:`CableParams` and clips to [-1, 1].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cable_mj.errors import CableMJError
+from cable_mj.params import CableParams
+
+FRAMES = ("world", "robot")
+
+
+def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, target: np.ndarray,
+               frame: str = "world", center: np.ndarray | None = None) -> np.ndarray:
+    """Unscaled inputs, shape (B, N, 4): rho [m], phi [rad], two velocity components [m/s].
+
+    ``robots`` is (N, 2) or (B, N, 2); ``obj_pos``, ``obj_vel``, ``target`` are (B, 2);
+    ``center`` (2,) or (B, 2) is the point robot-frame axes face (default: the origin)."""
+    if frame not in FRAMES:
+        raise CableMJError(f"unknown input frame {frame!r}; expected one of {FRAMES}")
+    obj_pos, obj_vel, target = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (obj_pos, obj_vel, target))
+    robots = np.asarray(robots, dtype=float)
+    if robots.ndim == 2:
+        robots = robots[None]
+    to_obj = obj_pos[:, None, :] - robots
+    to_tgt = target[:, None, :] - robots
+    rho = np.linalg.norm(to_obj, axis=-1) - np.linalg.norm(to_tgt, axis=-1)
+    cross = to_tgt[..., 0] * to_obj[..., 1] - to_tgt[..., 1] * to_obj[..., 0]
+    dot = np.einsum("bnk,bnk->bn", to_tgt, to_obj)
+    phi = np.arctan2(cross, dot)
+    phi = np.where(phi <= -np.pi, np.pi, phi)
+    vel = np.broadcast_to(obj_vel[:, None, :], to_obj.shape)
+    if frame == "world":
+        v1, v2 = vel[..., 0], vel[..., 1]
+    else:
+        c = np.zeros(2) if center is None else np.asarray(center, dtype=float)
+        c = c[:, None, :] if c.ndim == 2 else c
+        inward = c - robots
+        inward = inward / np.linalg.norm(inward, axis=-1, keepdims=True)
+        v1 = np.einsum("bnk,bnk->bn", vel, np.broadcast_to(inward, vel.shape))
+        tangent = np.stack([-inward[..., 1], inward[..., 0]], axis=-1)
+        v2 = np.einsum("bnk,bnk->bn", vel, np.broadcast_to(tangent, vel.shape))
+    return np.stack([rho, phi, v1, v2], axis=-1)
+
+
+def input_scales(params: CableParams) -> np.ndarray:
+    """The fixed range each input is divided by: (rho, phi, v, v)."""
+    return np.array([params.rho_scale, params.phi_scale, params.velocity_scale, params.velocity_scale])
+
+
+def scaled_inputs(params: CableParams, robots, obj_pos, obj_vel, target, frame: str = "world",
+                  center=None) -> np.ndarray:
+    """Inputs scaled to [-1, 1] (clipped), shape (B, N, 4): what a controller receives."""
+    raw = raw_inputs(robots, obj_pos, obj_vel, target, frame=frame,
+                     center=params.home_object_position if center is None else center)
+    return np.clip(raw / input_scales(params), -1.0, 1.0)

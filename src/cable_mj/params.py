@@ -1,0 +1,232 @@
+"""One source of truth for the physical system (SPEC §1-2): every default lives here.
+
+The MJCF generator, the analytic twin, the dm_control suite and the evaluator all read a
+:class:`CableParams`; a committed model file records the parameters it was built from.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from functools import cached_property
+
+import numpy as np
+
+from cable_mj.errors import CableMJError
+
+
+@dataclasses.dataclass(frozen=True)
+class CableParams:
+    """Physical and simulation parameters of an N-robot cable system.
+
+    Units are SI. Sources: (paper) the IJAIA 2019 seed, (course) UC AEEM 6117, (Frontiers)
+    Sathyan, Cohen & Ma 2020, (ours) this project's choice; see SPEC.md §1-2.
+    """
+
+    n_robots: int = 3
+    #: Circumradius of the regular robot polygon, m (paper).
+    radius: float = 0.5
+    #: Optional explicit robot positions, ((x, y), ...) in m; overrides ``n_robots``/``radius``
+    #: layout (Frontiers irregular layouts). Must surround the origin.
+    robot_positions: tuple[tuple[float, float], ...] | None = None
+    #: Object mass, kg (course).
+    mass: float = 0.01
+    #: Cable stiffness, N/m (course).
+    stiffness: float = 95.54
+    #: Cable rest length, m: slack below it (course; paper "1-2 m").
+    rest_length: float = 1.0
+    #: Cable breaks when stretched beyond this length, m (paper).
+    break_length: float = 2.0
+    #: Cable length of every robot at the start, m (ours: mid-way between slack and break).
+    initial_cable_length: float = 1.5
+    #: Motor voltage limit, V (ours).
+    max_voltage: float = 12.0
+    #: Motor stall force at max voltage, as seen at the cable, N (ours, from Frontiers' motor).
+    stall_force: float = 300.0
+    #: Motor no-load cable speed at max voltage, m/s (ours, from Frontiers' 195 rpm, 12.5 mm spool).
+    noload_speed: float = 0.1
+    #: Spool inertia reflected to the cable, kg (ours).
+    reel_mass: float = 0.05
+    #: Shortest cable length a spool can hold, m: its travel limit, so the reel never reaches
+    #: its exit pulley (ours). Only a releasing controller with a slack cable gets there.
+    reel_min: float = 0.05
+    #: Longest cable length a spool can hold, m (ours; a cable breaks well before this).
+    reel_max: float = 2.0
+    #: Optional viscous table resistance on the object, N s/m (SPEC: default 0, frictionless).
+    table_damping: float = 0.0
+    #: Physics time step, s (SPEC: at most 1 ms).
+    timestep: float = 0.001
+    #: Controller period, s; voltages are held in between (ours, SPEC: 10-50 ms).
+    control_period: float = 0.02
+    #: Episode length, s (paper).
+    episode_s: float = 20.0
+    #: Arrival radius around the target, m (Robotica, Frontiers).
+    arrival_radius: float = 0.02
+    #: Success needs the object within ``arrival_radius`` for this last stretch, s (ours).
+    hold_s: float = 1.0
+    #: Targets lie in the robot polygon shrunk by this factor about the start point (ours).
+    workspace_scale: float = 0.8
+    #: Input scaling to [-1, 1] (ours): rho by this many m, phi by this many rad, velocity by
+    #: this many m/s; values beyond are clipped.
+    rho_scale: float = 0.5
+    phi_scale: float = math.pi / 2
+    velocity_scale: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.robot_positions is not None:
+            pos = np.asarray(self.robot_positions, dtype=float)
+            if pos.ndim != 2 or pos.shape[1] != 2:
+                raise CableMJError(f"robot_positions must be a list of (x, y) pairs, got shape {pos.shape}")
+            if not np.all(np.isfinite(pos)):
+                raise CableMJError("robot_positions must be finite numbers")
+            object.__setattr__(self, "robot_positions", tuple(map(tuple, pos.tolist())))
+            object.__setattr__(self, "n_robots", len(pos))
+        if not isinstance(self.n_robots, (int, np.integer)) or isinstance(self.n_robots, bool) or self.n_robots < 3:
+            raise CableMJError(f"n_robots must be an integer >= 3, got {self.n_robots!r}")
+        object.__setattr__(self, "n_robots", int(self.n_robots))
+        positive = ("radius", "mass", "stiffness", "rest_length", "break_length", "max_voltage", "stall_force",
+                    "noload_speed", "reel_mass", "reel_min", "timestep", "control_period", "episode_s",
+                    "arrival_radius", "workspace_scale", "rho_scale", "phi_scale", "velocity_scale")
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise CableMJError(f"{name} must be a positive finite number, got {value!r}")
+        if self.table_damping < 0 or not math.isfinite(self.table_damping):
+            raise CableMJError(f"table_damping must be >= 0, got {self.table_damping!r}")
+        if not self.rest_length < self.initial_cable_length < self.break_length:
+            raise CableMJError(
+                f"initial_cable_length must lie between rest_length and break_length, got "
+                f"{self.initial_cable_length} not in ({self.rest_length}, {self.break_length})")
+        if self.timestep > 0.001:
+            raise CableMJError(f"timestep must be at most 1 ms (SPEC §2), got {self.timestep}")
+        ratio = self.control_period / self.timestep
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise CableMJError(f"control_period {self.control_period} is not a whole number of timesteps {self.timestep}")
+        if not 0 < self.workspace_scale <= 1:
+            raise CableMJError(f"workspace_scale must lie in (0, 1], got {self.workspace_scale}")
+        if self.robot_positions is not None and not _surrounds(self.robots, self.home_object_position):
+            raise CableMJError("robot_positions must surround the object's start point (their convex hull must contain it)")
+        if np.any(self.home_reel_lengths <= self.reel_min):
+            raise CableMJError("a robot is too far from the start point for a 1.5 m cable; bring the robots closer")
+
+    # -- derived quantities -------------------------------------------------------------------
+    @cached_property
+    def robots(self) -> np.ndarray:
+        """Robot (exit pulley) positions, shape (N, 2). Robot 0 at 90 deg, then counter-clockwise."""
+        if self.robot_positions is not None:
+            return np.array(self.robot_positions, dtype=float)
+        angles = math.pi / 2 + 2 * math.pi * np.arange(self.n_robots) / self.n_robots
+        return self.radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+
+    @property
+    def is_regular(self) -> bool:
+        return self.robot_positions is None
+
+    @cached_property
+    def home_object_position(self) -> np.ndarray:
+        """Equilibrium of equal-tension cables: the point where the unit vectors to the robots
+        sum to zero (the geometric median; the origin for a regular polygon)."""
+        if self.is_regular:
+            return np.zeros(2)
+        return _geometric_median(self.robots)
+
+    @cached_property
+    def home_reel_lengths(self) -> np.ndarray:
+        """Cable held in each spool at home, m, so that every cable is ``initial_cable_length``."""
+        reach = np.linalg.norm(self.robots - self.home_object_position, axis=1)
+        return self.initial_cable_length - reach
+
+    @property
+    def motor_gain(self) -> float:
+        """Motor force per volt at zero speed, N/V."""
+        return self.stall_force / self.max_voltage
+
+    @property
+    def motor_damping(self) -> float:
+        """Back-EMF damping as seen at the cable, N s/m."""
+        return self.stall_force / self.noload_speed
+
+    @property
+    def hold_voltage(self) -> float:
+        """Voltage that holds a spool still against the home tension."""
+        tension = self.stiffness * (self.initial_cable_length - self.rest_length)
+        return tension / self.motor_gain
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control period."""
+        return int(round(self.control_period / self.timestep))
+
+    @property
+    def n_control_steps(self) -> int:
+        return int(round(self.episode_s / self.control_period))
+
+    @property
+    def n_physics_steps(self) -> int:
+        return self.n_control_steps * self.substeps
+
+    @cached_property
+    def workspace(self) -> np.ndarray:
+        """Vertices (counter-clockwise) of the target region: the robots' convex hull shrunk by
+        ``workspace_scale`` about the object's start point."""
+        hull = _convex_hull(self.robots)
+        home = self.home_object_position
+        return home + self.workspace_scale * (hull - home)
+
+    def replace(self, **changes) -> "CableParams":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (monotone chain)."""
+    pts = sorted(map(tuple, np.asarray(points, dtype=float)))
+
+    def half(seq):
+        out: list = []
+        for p in seq:
+            while len(out) >= 2 and _cross(out[-2], out[-1], p) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(reversed(pts))
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _cross(o, a, b) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+
+def inside_polygon(polygon: np.ndarray, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """True for each point strictly inside a counter-clockwise convex polygon (by ``margin`` m)."""
+    points = np.atleast_2d(points)
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    edge = b - a
+    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1) / np.linalg.norm(edge, axis=1, keepdims=True)
+    # outward normal for CCW polygons; distance inside = -(p - a) . n
+    depth = -np.einsum("pkj,kj->pk", points[:, None, :] - a[None], normal)
+    return np.all(depth > margin, axis=1)
+
+
+def _surrounds(robots: np.ndarray, point: np.ndarray) -> bool:
+    hull = _convex_hull(robots)
+    return len(hull) >= 3 and bool(inside_polygon(hull, point[None], margin=1e-6)[0])
+
+
+def _geometric_median(points: np.ndarray, iterations: int = 500) -> np.ndarray:
+    """Weiszfeld's iteration from the centroid."""
+    x = points.mean(axis=0)
+    for _ in range(iterations):
+        d = np.linalg.norm(points - x, axis=1)
+        if np.any(d < 1e-12):
+            break
+        w = 1.0 / d
+        x_new = (points * w[:, None]).sum(axis=0) / w.sum()
+        if np.linalg.norm(x_new - x) < 1e-15:
+            x = x_new
+            break
+        x = x_new
+    return x
