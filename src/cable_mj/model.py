@@ -11,6 +11,9 @@ Topology (names a person can read)::
 The reel travels straight down from its pulley, under the table, so the inner cable segment is
 exactly p_i long. Gravity is off: every joint is horizontal except the reel slides, whose
 vertical travel is only a picture of the spool's winding and must not feel weight.
+
+``build_model`` compiles the spec at full precision (what the package and the cross-checks use);
+``to_xml`` is what ``models/*.xml`` hold, with MuJoCo's 6 significant digits.
 """
 
 from __future__ import annotations
