@@ -1,0 +1,231 @@
+"""Cable domains: N robots reel elastic cables to bring one object to a target (SPEC §1-3).
+
+Three domains share one task, ``reach``:
+
+* ``cable3`` and ``cable5``: the paper's regular 3- and 5-robot teams;
+* ``cable``: any team, ``task_kwargs={"n_robots": 7}`` or ``{"robot_positions": [[x, y], ...]}``.
+
+Every factory also takes ``targets`` (a list of [x, y], cycled one per episode; default: one
+target per episode drawn by :func:`cable_mj.scenarios.sample_targets` from ``random``),
+``time_limit`` (s, default ``params.episode_s``), ``random``, ``environment_kwargs`` (passed to
+``control.Environment``) and any other :class:`CableParams` field as a keyword
+(e.g. ``table_damping=0.1``). The control step is ``params.control_period`` (20 physics steps).
+
+The episode loop is the evaluator's (CONTRACT.md): start at ``home``; each control step the
+action (volts, clipped to the motor range) is held for ``substeps`` physics steps; a cable
+longer than ``break_length`` after any physics step ends the episode there (discount 0).
+"""
+
+from __future__ import annotations
+
+import collections
+
+import mujoco as mj
+import numpy as np
+from dm_control import mujoco
+from dm_control.mujoco.wrapper import core
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import containers
+
+from cable_mj.errors import CableMJError
+from cable_mj.model import build_model
+from cable_mj.observations import scaled_inputs
+from cable_mj.params import CableParams
+from cable_mj.scenarios import check_targets, sample_targets
+from cable_mj.twin import check_volts
+
+HOME_KEY = "home"
+
+
+class Physics(mujoco.Physics):
+    """The cable system with named accessors and a break check after every physics step."""
+
+    @classmethod
+    def from_params(cls, params: CableParams) -> "Physics":
+        """Physics compiled straight from the ``MjSpec`` (full precision, no XML round trip)."""
+        physics = cls.from_model(core.MjModel(build_model(params)))
+        physics.params = params
+        physics._index()
+        return physics
+
+    def _index(self) -> None:
+        """Cache qpos addresses and robot positions: the per-physics-step break check uses them."""
+        n = self.params.n_robots
+        adr = self.named.model.jnt_qposadr
+        self._obj_adr = np.array([adr["object_x"], adr["object_y"]])
+        self._reel_adr = np.array([adr[f"reel{i}"] for i in range(n)])
+        self._robots = np.array([self.named.model.body_pos[f"robot{i}"][:2] for i in range(n)])
+        self._break_time = None
+
+    def copy(self, share_model=False):
+        new = super().copy(share_model=share_model)
+        new.params = self.params
+        new._index()
+        new._break_time = self._break_time
+        return new
+
+    def reset(self, keyframe_id=None):
+        self._break_time = None
+        super().reset(keyframe_id)
+
+    def step(self, nstep: int = 1) -> None:
+        """Advance up to ``nstep`` physics steps, one at a time, and stop at the first step after
+        which a cable is longer than ``break_length``: the episode ends at that instant."""
+        model, data = self.model.ptr, self.data.ptr
+        with self.check_invalid_state():
+            for _ in range(nstep):
+                if self._break_time is not None:
+                    break
+                mj.mj_step(model, data)
+                if self.cable_lengths().max() > self.params.break_length:
+                    self._break_time = self._step_count() * self.params.timestep
+            mj.mj_step1(model, data)  # positions, tendons and sites in sync with qpos, as in legacy_step
+
+    # -- named state --------------------------------------------------------------------------
+    def object_position(self) -> np.ndarray:
+        return self.data.qpos[self._obj_adr].copy()
+
+    def object_velocity(self) -> np.ndarray:
+        return self.data.qvel[self._obj_adr].copy()
+
+    def reel_positions(self) -> np.ndarray:
+        """p_i, the cable each spool holds, m."""
+        return self.data.qpos[self._reel_adr].copy()
+
+    def robot_positions(self) -> np.ndarray:
+        return self._robots.copy()
+
+    def cable_lengths(self) -> np.ndarray:
+        """ell_i = |r_i - r_B| + p_i (SPEC §1), from qpos, so it is current after every step."""
+        qpos = self.data.qpos
+        return np.linalg.norm(self._robots - qpos[self._obj_adr], axis=1) + qpos[self._reel_adr]
+
+    def tensions(self) -> np.ndarray:
+        """Hooke's law on taut cables, zero when slack, N."""
+        stretch = self.cable_lengths() - self.params.rest_length
+        return self.params.stiffness * np.maximum(stretch, 0.0)
+
+    def _step_count(self) -> int:
+        """Physics steps since reset; the evaluator's t_j = j * h, free of summed rounding."""
+        return round(self.data.time / self.params.timestep)
+
+    def voltages(self) -> np.ndarray:
+        return self.data.ctrl.copy()
+
+    def broken(self) -> bool:
+        return self._break_time is not None
+
+    def break_time(self) -> float | None:
+        """Simulation time of the physics step after which a cable first broke, or None."""
+        return self._break_time
+
+    def target(self) -> np.ndarray:
+        return self.named.data.mocap_pos["target"][:2].copy()
+
+    def set_target(self, xy) -> None:
+        """Move the mocap ``target`` body (its height stays the model's)."""
+        self.named.data.mocap_pos["target"][:2] = xy
+
+    def distance_to_target(self) -> float:
+        return float(np.linalg.norm(self.object_position() - self.target()))
+
+
+class Reach(base.Task):
+    """Bring the object to the target; reward Eqn 3, the distance gained over the control step."""
+
+    def __init__(self, params: CableParams, targets=None, random=None):
+        """``targets``: (K, 2) scenario list cycled per episode, or None to sample one per episode."""
+        self.params = params
+        self._targets = None if targets is None else check_targets(params, targets)
+        self._episode = 0
+        self._dist_before = np.nan
+        super().__init__(random=random)
+
+    def next_target(self) -> np.ndarray:
+        """The scenario list in order, or a fresh seeded draw from the workspace."""
+        if self._targets is not None:
+            target = self._targets[self._episode % len(self._targets)]
+        else:
+            target = sample_targets(self.params, 1, seed=int(self.random.randint(2**31)))[0]
+        self._episode += 1
+        return target
+
+    def initialize_episode(self, physics: Physics) -> None:
+        """Home keyframe (hold voltage, at rest) and this episode's target."""
+        physics.reset(keyframe_id=physics.model.name2id(HOME_KEY, "key"))
+        physics.set_target(self.next_target())
+        physics.forward()
+        super().initialize_episode(physics)
+
+    def before_step(self, action, physics: Physics) -> None:
+        """Reject NaN/inf, clip to the motor range, and remember the distance Eqn 3 starts from."""
+        volts = check_volts(action, (self.params.n_robots,))
+        self._dist_before = physics.distance_to_target()
+        physics.set_control(np.clip(volts, -self.params.max_voltage, self.params.max_voltage))
+
+    def get_observation(self, physics: Physics) -> collections.OrderedDict:
+        pos, vel, target = physics.object_position(), physics.object_velocity(), physics.target()
+        robots = physics.robot_positions()
+        obs = collections.OrderedDict()
+        for key, frame in (("robots", "world"), ("robots_local", "robot")):
+            obs[key] = scaled_inputs(self.params, robots, pos[None], vel[None], target[None], frame=frame)[0]
+        obs["object_position"] = pos
+        obs["object_velocity"] = vel
+        obs["target"] = target
+        return obs
+
+    def get_reward(self, physics: Physics) -> float:
+        """Eqn 3: |r_BT(t)| - |r_BT(t+1)| across the control step just taken."""
+        return self._dist_before - physics.distance_to_target()
+
+    def get_termination(self, physics: Physics):
+        return 0.0 if physics.broken() else None
+
+
+def make_environment(params: CableParams, targets=None, time_limit=None, random=None,
+                     environment_kwargs=None) -> control.Environment:
+    """The ``reach`` environment for any :class:`CableParams`; every domain factory ends here."""
+    physics = Physics.from_params(params)
+    task = Reach(params, targets=targets, random=random)
+    return control.Environment(physics, task, time_limit=params.episode_s if time_limit is None else time_limit,
+                               control_timestep=params.control_period, **(environment_kwargs or {}))
+
+
+def _params(**fields) -> CableParams:
+    try:
+        return CableParams(**fields)
+    except TypeError as err:
+        raise CableMJError(f"bad cable task option: {err}") from None
+
+
+def _fixed_team(n_robots: int) -> containers.TaggedTasks:
+    """A domain whose team size is part of its name (``cable3``, ``cable5``)."""
+    suite = containers.TaggedTasks()
+
+    @suite.add("benchmarking")
+    def reach(targets=None, time_limit=None, random=None, environment_kwargs=None, **param_fields):
+        """The paper's regular team reaching one target per episode."""
+        fixed = {"n_robots", "robot_positions"} & param_fields.keys()
+        if fixed:
+            raise CableMJError(f"domain 'cable{n_robots}' has {n_robots} robots; use domain 'cable' to set "
+                               f"{', '.join(sorted(fixed))}")
+        return make_environment(_params(n_robots=n_robots, **param_fields), targets, time_limit, random,
+                                environment_kwargs)
+
+    return suite
+
+
+ANY_TEAM = containers.TaggedTasks()
+
+
+@ANY_TEAM.add()
+def reach(n_robots=3, robot_positions=None, targets=None, time_limit=None, random=None, environment_kwargs=None,
+          **param_fields):
+    """Any team: ``n_robots`` on a regular polygon, or explicit ``robot_positions``."""
+    params = _params(n_robots=n_robots, robot_positions=robot_positions, **param_fields)
+    return make_environment(params, targets, time_limit, random, environment_kwargs)
+
+
+#: domain name -> its tasks, in the shape of ``dm_control.suite``'s per-module ``SUITE``.
+DOMAINS = {"cable": ANY_TEAM, "cable3": _fixed_team(3), "cable5": _fixed_team(5)}

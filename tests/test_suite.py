@@ -1,0 +1,163 @@
+"""The dm_control suite: dm_env contract on every task, and the evaluator's episode semantics."""
+
+from __future__ import annotations
+
+import unittest
+
+import numpy as np
+import pytest
+from dm_env import test_utils
+
+from cable_mj import suite
+from cable_mj.errors import CableMJError
+from cable_mj.observations import scaled_inputs
+from cable_mj.params import CableParams
+from cable_mj.policy import baseline_policy
+from cable_mj.scenarios import check_targets
+from cable_mj.twin import Twin
+
+TARGET = [0.1, -0.05]
+
+
+def _env_case(domain: str, task: str) -> type:
+    """An EnvironmentTestMixin case for one suite entry, with a 10-control-step episode."""
+
+    class Case(test_utils.EnvironmentTestMixin, unittest.TestCase):
+        def make_object_under_test(self):
+            return suite.load(domain, task, task_kwargs={"random": 0, "time_limit": 0.2})
+
+        def make_action_sequence(self):
+            """Seeded random voltages, long enough to end an episode and start the next."""
+            spec = self.environment.action_spec()
+            rng = np.random.default_rng(0)
+            for _ in range(25):
+                yield rng.uniform(spec.minimum, spec.maximum)
+
+    Case.__name__ = Case.__qualname__ = f"Test{domain.title()}{task.title()}Environment"
+    return Case
+
+
+globals().update({case.__name__: case for case in (_env_case(*entry) for entry in suite.ALL_TASKS)})
+
+
+def _load(n=3, **task_kwargs):
+    return suite.load("cable", "reach", task_kwargs={"n_robots": n, "random": 0, **task_kwargs})
+
+
+def test_all_tasks_lists_every_domain():
+    assert suite.ALL_TASKS == (("cable", "reach"), ("cable3", "reach"), ("cable5", "reach"))
+    assert suite.BENCHMARKING == (("cable3", "reach"), ("cable5", "reach"))
+
+
+def test_domains_set_the_team_and_control_step():
+    env = suite.load("cable5", "reach", task_kwargs={"random": 1})
+    assert env.action_spec().shape == (5,)
+    np.testing.assert_array_equal(env.action_spec().maximum, 12.0)
+    assert env.control_timestep() == pytest.approx(0.02)
+    ts = env.reset()
+    assert ts.observation["robots"].shape == (5, 4)
+    layout = [[0.5, 0.0], [-0.3, 0.4], [-0.3, -0.4], [0.1, -0.6]]
+    env = suite.load("cable", "reach", task_kwargs={"robot_positions": layout, "random": 1})
+    np.testing.assert_allclose(env.physics.robot_positions(), layout)
+
+
+def test_reset_is_home_with_hold_voltage_and_target_placed():
+    env = _load(targets=[TARGET, [0.0, 0.1]])
+    params = env.task.params
+    for target in (TARGET, [0.0, 0.1], TARGET):
+        ts = env.reset()
+        np.testing.assert_allclose(ts.observation["target"], target)
+        np.testing.assert_allclose(env.physics.target(), target)
+        np.testing.assert_allclose(env.physics.cable_lengths(), params.initial_cable_length)
+        np.testing.assert_allclose(env.physics.voltages(), params.hold_voltage)
+        np.testing.assert_array_equal(ts.observation["object_velocity"], 0.0)
+
+
+def test_sampled_targets_are_seeded_and_inside_the_workspace():
+    a = [_load(random=7).reset().observation["target"] for _ in range(2)]
+    np.testing.assert_array_equal(a[0], a[1])
+    env = _load(random=7)
+    targets = np.array([env.reset().observation["target"] for _ in range(5)])
+    assert len(np.unique(targets, axis=0)) == 5
+    check_targets(env.task.params, targets)
+
+
+def test_observations_are_scaled_inputs_of_the_physics_state():
+    env = _load(targets=[TARGET])
+    env.reset()
+    for _ in range(5):
+        ts = env.step([12.0, -3.0, 1.0])
+    ph, params = env.physics, env.task.params
+    args = (params, ph.robot_positions(), ph.object_position()[None], ph.object_velocity()[None], ph.target()[None])
+    np.testing.assert_array_equal(ts.observation["robots"], scaled_inputs(*args, frame="world")[0])
+    np.testing.assert_array_equal(ts.observation["robots_local"], scaled_inputs(*args, frame="robot")[0])
+    assert np.abs(ts.observation["object_velocity"]).max() > 0
+
+
+def test_reward_is_eqn3_distance_gained_over_the_control_step():
+    env = _load(targets=[TARGET])
+    ts = env.reset()
+    for volts in ([12.0, -12.0, 0.0], [0.0, 12.0, 3.0], [1.9, 1.9, 1.9]):
+        before = np.linalg.norm(ts.observation["object_position"] - TARGET)
+        ts = env.step(volts)
+        after = np.linalg.norm(ts.observation["object_position"] - TARGET)
+        assert ts.reward == pytest.approx(before - after, abs=1e-15)
+        assert ts.reward != 0.0
+
+
+def test_cable_break_ends_the_episode_at_the_physics_step_with_discount_zero():
+    env = _load(targets=[TARGET])
+    ts = env.reset()
+    steps = 0
+    while not ts.last():  # reeling in on every spool stretches every cable toward 2 m
+        ts = env.step([12.0, 12.0, 12.0])
+        steps += 1
+    ph = env.physics
+    assert ts.discount == 0.0 and ph.broken()
+    t_break = ph.break_time()
+    assert t_break < 20.0 and steps == int(np.ceil(t_break / 0.02 - 1e-9))
+    assert ph.data.time == pytest.approx(t_break, abs=1e-9)  # frozen at the breaking step
+    assert ph.cable_lengths().max() > 2.0
+    twin = Twin(env.task.params)
+    state = twin.home(1)
+    for _ in range(round(t_break / 0.001) - 1):
+        twin.step(state, [[12.0] * 3])
+    assert not state.broken[0] and twin.cable_lengths(state).max() <= 2.0
+    assert env.reset().observation is not None and not env.physics.broken()
+
+
+def test_bad_actions_and_names_raise_one_line_errors():
+    env = _load()
+    env.reset()
+    for bad in ([np.nan, 0.0, 0.0], [0.0, np.inf, 0.0]):
+        with pytest.raises(CableMJError, match="NaN or infinity"):
+            env.step(bad)
+    with pytest.raises(CableMJError, match="unknown domain 'foo'; expected one of"):
+        suite.load("foo", "reach")
+    with pytest.raises(CableMJError, match="unknown task 'swim'"):
+        suite.load("cable3", "swim")
+    with pytest.raises(CableMJError, match="use domain 'cable'"):
+        suite.load("cable3", "reach", task_kwargs={"n_robots": 4})
+    with pytest.raises(CableMJError, match="outside"):
+        _load(targets=[[0.5, 0.5]])
+    with pytest.raises(CableMJError, match="bad cable task option"):
+        _load(colour="red")
+
+
+@pytest.mark.parametrize("n", [3, 5])
+def test_baseline_episode_matches_the_twin(n):
+    params = CableParams(n_robots=n)
+    policy = baseline_policy(params)
+    target = np.array([[0.08, 0.05]])
+    env = suite.load(f"cable{n}", "reach", task_kwargs={"targets": target})
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(policy(ts.observation["robots"][None])[0])
+    twin = Twin(params)
+    state = twin.home(1)
+    for _ in range(params.n_control_steps):
+        inputs = scaled_inputs(params, params.robots, state.obj_pos, state.obj_vel, target)
+        twin.step(state, policy(inputs), params.substeps)
+    assert env.physics.data.time == pytest.approx(params.episode_s)
+    np.testing.assert_allclose(ts.observation["object_position"], state.obj_pos[0], atol=1e-6)
+    assert np.linalg.norm(state.obj_pos[0] - target[0]) < 0.02  # the baseline does arrive
