@@ -1,0 +1,151 @@
+"""Headless videos of one episode: simulate in the suite, then replay the states into a renderer.
+
+Rendering runs on software EGL (no GPU, no display), so ``MUJOCO_GL`` defaults to ``egl``;
+it must be set before ``mujoco`` is first imported anywhere in the process.
+
+Simulation and drawing are separate: :func:`simulate` records the episode at every control
+step (the trajectory :mod:`cable_mj.plots` draws), and :func:`render_video` shows, for each
+video frame, the recorded state nearest that frame's time. Cables are coloured by tension:
+slack grey, home tension blue, near break red. The object's path is drawn as a faint trail,
+the workspace polygon as a thin outline, and a label gives time and distance to the target.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from pathlib import Path  # noqa: E402
+
+import imageio_ffmpeg  # noqa: E402
+import mediapy  # noqa: E402
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cable_mj.errors import CableMJError  # noqa: E402
+from cable_mj.model import build_spec  # noqa: E402
+from cable_mj.params import CableParams  # noqa: E402
+from cable_mj.policy import DecentralisedPolicy  # noqa: E402
+from cable_mj.scenarios import check_targets  # noqa: E402
+from cable_mj.suite.cable import make_environment  # noqa: E402
+
+CAMERAS = ("top", "perspective")
+#: cable colour when slack, at the home tension and at the breaking tension.
+SLACK, HOME, BREAK = (0.6, 0.6, 0.6, 1.0), (0.15, 0.35, 0.9, 1.0), (0.9, 0.1, 0.1, 1.0)
+TRAIL_RGBA = (0.95, 0.5, 0.05, 0.6)
+WORKSPACE_RGBA = (0.2, 0.6, 0.3, 0.8)
+#: at most this many segments in the object's trail (points are thinned; each costs render time).
+TRAIL_SEGMENTS = 120
+#: obs key holding each input frame's robot inputs.
+OBS_KEY = {"world": "robots", "robot": "robots_local"}
+
+
+def simulate(params: CableParams, policy: DecentralisedPolicy, target) -> dict:
+    """Run one ``params.episode_s`` episode in the dm_control task, recorded at every control step.
+
+    Returns a dict of arrays over S samples (t = 0 and after each control step): "time" (S,),
+    "obj_pos" (S, 2), "dist" (S,), "volts" (S, N) (held over the step that ended there),
+    "tension" (S, N), "qpos" (S, nq); plus "target" (2,) and "break_time" (s, or nan)."""
+    target = check_targets(params, target)[0]
+    env = make_environment(params, targets=[target])
+    ts, ph = env.reset(), env.physics
+    rows = []
+    while True:
+        rows.append((ph.data.time, ph.object_position(), ph.voltages(), ph.tensions(), ph.data.qpos.copy()))
+        if ts.last():
+            break
+        ts = env.step(policy(ts.observation[OBS_KEY[policy.frame]][None])[0])
+    time, obj_pos, volts, tension, qpos = (np.array(col) for col in zip(*rows))
+    return {"time": time, "obj_pos": obj_pos, "dist": np.linalg.norm(obj_pos - target, axis=1), "volts": volts,
+            "tension": tension, "qpos": qpos, "target": target,
+            "break_time": np.nan if ph.break_time() is None else ph.break_time()}
+
+
+def cable_colours(tension: np.ndarray, params: CableParams) -> np.ndarray:
+    """RGBA per cable, (N, 4): grey when slack, blue at home tension, red at the breaking tension."""
+    knots = [0.0, params.initial_cable_length - params.rest_length, params.break_length - params.rest_length]
+    stretch = np.asarray(tension) / params.stiffness
+    stops = np.array([SLACK, HOME, BREAK])
+    return np.stack([np.interp(stretch, knots, stops[:, c]) for c in range(4)], axis=-1)
+
+
+def frame_samples(time: np.ndarray, fps: float) -> np.ndarray:
+    """Index of the recorded sample nearest each frame time k / fps, up to the episode's end."""
+    frames = np.arange(int(np.floor(time[-1] * fps + 1e-9)) + 1) / fps
+    return np.clip(np.searchsorted(time, frames - 0.5 * (time[1] - time[0])), 0, len(time) - 1)
+
+
+def render_model(params: CableParams, width: int, height: int) -> mujoco.MjModel:
+    """The physics model dressed for pictures: a light backdrop, wider cables, a big enough buffer.
+
+    Only visuals change, so a recorded qpos means the same state in both models."""
+    spec = build_spec(params)
+    spec.add_texture(name="backdrop", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     rgb1=[0.97, 0.97, 1.0], rgb2=[0.75, 0.8, 0.88], width=256, height=256)
+    for tendon in spec.tendons:
+        tendon.width = 0.004
+    spec.visual.global_.offwidth = max(width, spec.visual.global_.offwidth)
+    spec.visual.global_.offheight = max(height, spec.visual.global_.offheight)
+    return spec.compile()
+
+
+def _add_geom(scene: mujoco.MjvScene) -> mujoco.MjvGeom | None:
+    """Claim the next free user geom in ``scene`` (None when it is full)."""
+    if scene.ngeom >= scene.maxgeom:
+        return None
+    scene.ngeom += 1
+    return scene.geoms[scene.ngeom - 1]
+
+
+def _add_polyline(scene: mujoco.MjvScene, points: np.ndarray, z: float, rgba, width: float) -> None:
+    """Line segments through ``points`` (K, 2) at height ``z``."""
+    for a, b in zip(points[:-1], points[1:]):
+        geom = _add_geom(scene)
+        if geom is None:
+            return
+        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                            np.asarray(rgba, dtype=np.float32))
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, width, np.r_[a, z], np.r_[b, z])
+
+
+def _add_label(scene: mujoco.MjvScene, text: str, pos) -> None:
+    geom = _add_geom(scene)
+    if geom is not None:
+        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LABEL, np.zeros(3), np.asarray(pos, dtype=float),
+                            np.eye(3).ravel(), np.ones(4, dtype=np.float32))
+        geom.label = text
+
+
+def _decorate(scene, params: CableParams, traj: dict, s: int) -> None:
+    """Trail of the path so far, workspace outline and the time/distance label."""
+    stride = max(1, s // TRAIL_SEGMENTS)
+    trail = traj["obj_pos"][np.r_[0:s:stride, s]]
+    _add_polyline(scene, np.vstack([params.workspace, params.workspace[:1]]), -0.0195, WORKSPACE_RGBA, 1.5)
+    _add_polyline(scene, trail, 0.0, TRAIL_RGBA, 2.5)
+    corner = -0.9 * 1.25 * np.abs(params.robots).max()  # near the table's front-left corner (model.py sizes it)
+    _add_label(scene, f"t={traj['time'][s]:5.2f} s   d={100 * traj['dist'][s]:5.1f} cm", [corner, corner, 0])
+
+
+def render_video(params: CableParams, traj: dict, out: str | Path, camera: str = "top", fps: int = 30,
+                 width: int = 640, height: int = 480) -> int:
+    """Write ``traj`` as an H.264 mp4 at ``fps`` (ffmpeg from imageio-ffmpeg); returns the frame count."""
+    if camera not in CAMERAS:
+        raise CableMJError(f"unknown camera {camera!r}; expected one of {list(CAMERAS)}")
+    model = render_model(params, width, height)
+    data = mujoco.MjData(model)
+    data.mocap_pos[0, :2] = traj["target"]
+    samples = frame_samples(traj["time"], fps)
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    with mujoco.Renderer(model, height, width) as renderer, \
+            mediapy.VideoWriter(out, (height, width), fps=fps) as writer:
+        for s in samples:
+            data.qpos[:] = traj["qpos"][s]
+            mujoco.mj_forward(model, data)
+            model.tendon_rgba[:] = cable_colours(traj["tension"][s], params)
+            renderer.update_scene(data, camera=camera)
+            renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0  # 4x faster on software GL
+            _decorate(renderer.scene, params, traj, s)
+            writer.add_image(renderer.render())
+    return len(samples)
