@@ -126,6 +126,16 @@ def test_cable_break_ends_the_episode_at_the_physics_step_with_discount_zero():
     assert env.reset().observation is not None and not env.physics.broken()
 
 
+def test_physics_copy_keeps_state_and_accessors():
+    env = _load(targets=[TARGET])
+    env.reset()
+    env.step([12.0, 0.0, 0.0])
+    twin = env.physics.copy()
+    np.testing.assert_array_equal(twin.cable_lengths(), env.physics.cable_lengths())
+    twin.step(20)
+    assert twin.data.time == pytest.approx(env.physics.data.time + 0.02) and not twin.broken()
+
+
 def test_bad_actions_and_names_raise_one_line_errors():
     env = _load()
     env.reset()

@@ -59,6 +59,7 @@ class Physics(mujoco.Physics):
         self._break_time = None
 
     def copy(self, share_model=False):
+        """A copy that keeps the parameters and the break record."""
         new = super().copy(share_model=share_model)
         new.params = self.params
         new._index()
@@ -71,7 +72,10 @@ class Physics(mujoco.Physics):
 
     def step(self, nstep: int = 1) -> None:
         """Advance up to ``nstep`` physics steps, one at a time, and stop at the first step after
-        which a cable is longer than ``break_length``: the episode ends at that instant."""
+        which a cable is longer than ``break_length``: the episode ends at that instant.
+
+        Each step is a full ``mj_step`` whatever ``legacy_step`` says (the twin's and the
+        evaluator's step); a closing ``mj_step1`` keeps derived quantities current."""
         model, data = self.model.ptr, self.data.ptr
         with self.check_invalid_state():
             for _ in range(nstep):
@@ -80,7 +84,7 @@ class Physics(mujoco.Physics):
                 mj.mj_step(model, data)
                 if self.cable_lengths().max() > self.params.break_length:
                     self._break_time = self._step_count() * self.params.timestep
-            mj.mj_step1(model, data)  # positions, tendons and sites in sync with qpos, as in legacy_step
+            mj.mj_step1(model, data)
 
     # -- named state --------------------------------------------------------------------------
     def object_position(self) -> np.ndarray:
