@@ -34,6 +34,7 @@ Parameters (SI units):
   </visual>
 
   <asset>
+    <texture type="skybox" colorspace="auto" name="backdrop" builtin="gradient" rgb1="0.97 0.97 1" rgb2="0.75 0.8 0.88" width="256" height="1536"/>
     <texture type="2d" colorspace="auto" name="grid" builtin="checker" rgb1="0.93 0.93 0.9" rgb2="0.86 0.86 0.83" width="512" height="512"/>
     <material name="table" texture="grid" texrepeat="8 8"/>
     <material name="robot" rgba="0.25 0.4 0.75 1"/>
@@ -104,27 +105,27 @@ Parameters (SI units):
   </worldbody>
 
   <tendon>
-    <spatial name="cable0" stiffness="95.54" rgba="0.2 0.2 0.2 1" springlength="0 1">
+    <spatial name="cable0" width="0.004" stiffness="95.54" rgba="0.2 0.2 0.2 1" springlength="0 1">
       <site site="object"/>
       <site site="pulley0"/>
       <site site="reel0"/>
     </spatial>
-    <spatial name="cable1" stiffness="95.54" rgba="0.2 0.2 0.2 1" springlength="0 1">
+    <spatial name="cable1" width="0.004" stiffness="95.54" rgba="0.2 0.2 0.2 1" springlength="0 1">
       <site site="object"/>
       <site site="pulley1"/>
       <site site="reel1"/>
     </spatial>
-    <spatial name="cable2" stiffness="95.54" rgba="0.2 0.2 0.2 1" springlength="0 1">
+    <spatial name="cable2" width="0.004" stiffness="95.54" rgba="0.2 0.2 0.2 1" springlength="0 1">
       <site site="object"/>
       <site site="pulley2"/>
       <site site="reel2"/>
     </spatial>
-    <spatial name="cable3" stiffness="95.54" rgba="0.2 0.2 0.2 1" springlength="0 1">
+    <spatial name="cable3" width="0.004" stiffness="95.54" rgba="0.2 0.2 0.2 1" springlength="0 1">
       <site site="object"/>
       <site site="pulley3"/>
       <site site="reel3"/>
     </spatial>
-    <spatial name="cable4" stiffness="95.54" rgba="0.2 0.2 0.2 1" springlength="0 1">
+    <spatial name="cable4" width="0.004" stiffness="95.54" rgba="0.2 0.2 0.2 1" springlength="0 1">
       <site site="object"/>
       <site site="pulley4"/>
       <site site="reel4"/>

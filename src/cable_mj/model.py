@@ -112,7 +112,7 @@ def build_spec(params: CableParams) -> mujoco.MjSpec:
         reel.add_site(name=f"reel{i}", size=[0.004])
 
         cable = spec.add_tendon(name=f"cable{i}", stiffness=params.stiffness, damping=0.0,
-                                springlength=[0.0, params.rest_length], width=0.003, rgba=[0.2, 0.2, 0.2, 1])
+                                springlength=[0.0, params.rest_length], width=0.004, rgba=[0.2, 0.2, 0.2, 1])
         cable.wrap_site("object")
         cable.wrap_site(f"pulley{i}")
         cable.wrap_site(f"reel{i}")
@@ -129,6 +129,8 @@ def build_spec(params: CableParams) -> mujoco.MjSpec:
 
 
 def _add_assets(spec: mujoco.MjSpec) -> None:
+    spec.add_texture(name="backdrop", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     rgb1=[0.97, 0.97, 1.0], rgb2=[0.75, 0.8, 0.88], width=256, height=256)
     spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
                      rgb1=[0.93, 0.93, 0.9], rgb2=[0.86, 0.86, 0.83], width=512, height=512)
     table = spec.add_material(name="table", texrepeat=[8, 8], reflectance=0.0)

@@ -77,14 +77,10 @@ def frame_samples(time: np.ndarray, fps: float) -> np.ndarray:
 
 
 def render_model(params: CableParams, width: int, height: int) -> mujoco.MjModel:
-    """The physics model dressed for pictures: a light backdrop, wider cables, a big enough buffer.
+    """The physics model with an offscreen buffer big enough for ``width`` x ``height``.
 
-    Only visuals change, so a recorded qpos means the same state in both models."""
+    Only the buffer changes, so a recorded qpos means the same state in both models."""
     spec = build_spec(params)
-    spec.add_texture(name="backdrop", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                     rgb1=[0.97, 0.97, 1.0], rgb2=[0.75, 0.8, 0.88], width=256, height=256)
-    for tendon in spec.tendons:
-        tendon.width = 0.004
     spec.visual.global_.offwidth = max(width, spec.visual.global_.offwidth)
     spec.visual.global_.offheight = max(height, spec.visual.global_.offheight)
     return spec.compile()
