@@ -20,7 +20,7 @@ demo: $(STAMP)
 	$(BIN)/cable-mj demo --out renders
 
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -q
 
 models: $(STAMP)
 	$(BIN)/cable-mj build-models
