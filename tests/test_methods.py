@@ -1,0 +1,70 @@
+"""The method registry: baseline now, learned methods looked up lazily with one-line errors."""
+
+import sys
+import types
+
+import pytest
+
+from cable_mj import methods
+from cable_mj.errors import CableMJError
+from cable_mj.params import CableParams
+from cable_mj.policy import baseline_policy
+
+
+@pytest.fixture
+def fake_fuzzy(monkeypatch, tmp_path):
+    """A stand-in ``cable_mj.fuzzy`` whose loader returns the baseline, and an empty shipped dir."""
+    module = types.ModuleType("cable_mj.fuzzy")
+    module.policy_from_file = lambda path, params: baseline_policy(params)
+    monkeypatch.setitem(sys.modules, "cable_mj.fuzzy", module)
+    monkeypatch.setattr(methods, "shipped_path", lambda name: tmp_path / name)
+    return tmp_path
+
+
+def test_baseline():
+    params = CableParams(n_robots=4)
+    policy = methods.load_policy("baseline", params)
+    assert policy.n_robots == 4 and policy.frame == "world"
+
+
+def test_baseline_takes_no_file(tmp_path):
+    with pytest.raises(CableMJError, match="takes no controller file"):
+        methods.load_policy("baseline", CableParams(), tmp_path / "x.json")
+
+
+def test_unknown_method():
+    with pytest.raises(CableMJError, match="unknown method 'ppo'"):
+        methods.load_policy("ppo", CableParams())
+
+
+def test_missing_shipped_file_says_how_to_train(fake_fuzzy):
+    with pytest.raises(CableMJError) as err:
+        methods.load_policy("gfs", CableParams(n_robots=5))
+    assert str(err.value) == ("method 'gfs' has no shipped controller for 5 robots (controllers/gfs5.json missing); "
+                              "train one with `cable-mj train gfs --robots 5`")
+
+
+def test_shared_gfs_serves_any_team(fake_fuzzy):
+    (fake_fuzzy / "gfs-shared.json").write_text("{}")
+    for n in (3, 7):
+        assert methods.load_policy("gfs-shared", CableParams(n_robots=n)).n_robots == n
+
+
+def test_explicit_file_must_exist(fake_fuzzy):
+    with pytest.raises(CableMJError, match="controller file not found"):
+        methods.load_policy("gfs", CableParams(), fake_fuzzy / "nope.json")
+
+
+def test_missing_module_is_a_clear_error(monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "cable_mj.qlearning", None)  # import raises ModuleNotFoundError
+    path = tmp_path / "q.json"
+    path.write_text("{}")
+    with pytest.raises(CableMJError, match="module cable_mj.qlearning missing"):
+        methods.load_policy("qlearn", CableParams(), path)
+
+
+def test_team_size_mismatch(fake_fuzzy):
+    sys.modules["cable_mj.fuzzy"].policy_from_file = lambda path, params: baseline_policy(CableParams(n_robots=3))
+    (fake_fuzzy / "gfs5.json").write_text("{}")
+    with pytest.raises(CableMJError, match="policy for 3 robots, not 5"):
+        methods.load_policy("gfs", CableParams(n_robots=5))
