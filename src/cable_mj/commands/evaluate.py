@@ -1,0 +1,70 @@
+"""``cable-mj evaluate``: score a method's controller on a target set (SPEC §5 test protocol)."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cable_mj.atomic import write_text_atomic
+from cable_mj.errors import CableMJError
+from cable_mj.methods import METHODS, load_policy
+from cable_mj.params import CableParams
+from cable_mj.rollout import BACKENDS, episode_rows, run_episodes, summarize
+from cable_mj.scenarios import load_targets, scenario_set
+
+
+def register(sub) -> None:
+    p = sub.add_parser("evaluate", help="run a controller closed-loop on the test targets and report SPEC §5 figures")
+    p.add_argument("--method", choices=METHODS, required=True)
+    p.add_argument("--robots", type=int, required=True, metavar="N", help="team size (>= 3)")
+    p.add_argument("--controller", type=Path, help="controller file (default: the shipped one)")
+    p.add_argument("--targets", type=Path, help="JSON list of [x, y] (default: the 100 test targets for N)")
+    p.add_argument("--backend", choices=BACKENDS, default="mujoco", help="physics (default: mujoco)")
+    p.add_argument("--disable-robot", type=int, nargs="+", action="extend", default=[], metavar="I",
+                   help="hold these robots' motors at 0 V all episode")
+    p.add_argument("--json", type=Path, metavar="OUT.json", help="write the summary and per-episode rows here")
+    p.set_defaults(func=run)
+
+
+def disabled_mask(params: CableParams, robots: list[int], batch: int) -> np.ndarray:
+    """(B, N) mask of the robots named on the command line, or a one-line error."""
+    mask = np.zeros((batch, params.n_robots), dtype=bool)
+    for i in robots:
+        if not 0 <= i < params.n_robots:
+            raise CableMJError(f"--disable-robot {i}: robot index must be in 0..{params.n_robots - 1}")
+        mask[:, i] = True
+    return mask
+
+
+def run(args) -> int:
+    params = CableParams(n_robots=args.robots)
+    targets = load_targets(args.targets, params) if args.targets else scenario_set(params, "test")
+    disabled = disabled_mask(params, args.disable_robot, len(targets))
+    policy = load_policy(args.method, params, args.controller)
+    start = time.perf_counter()
+    episodes = run_episodes(params, policy, targets, backend=args.backend, disabled=disabled, progress=True)
+    report = {"method": args.method, "n_robots": params.n_robots, "backend": args.backend,
+              "controller": str(args.controller) if args.controller else None,
+              "targets": str(args.targets) if args.targets else "test",
+              "disabled_robots": sorted(set(args.disable_robot)), **summarize(episodes),
+              "wall_s": time.perf_counter() - start, "episodes": episode_rows(episodes, targets)}
+    if args.json:
+        write_text_atomic(args.json, json.dumps(report, indent=1) + "\n")
+    print(summary_line(report))
+    return 0
+
+
+def summary_line(report: dict) -> str:
+    """One human line: counts, arrival times, cost and steady-state error."""
+    def fmt(x, unit="", scale=1.0, digits=2):
+        return "-" if x is None else f"{x * scale:.{digits}f}{unit}"
+
+    return (f"{report['method']} N={report['n_robots']} ({report['backend']}): "
+            f"{report['successes']}/{report['n']} succeed, {report['arrivals']}/{report['n']} arrive, "
+            f"arrival mean/max {fmt(report['mean_arrival_s'])}/{fmt(report['max_arrival_s'], ' s')}, "
+            f"cost {fmt(report['mean_cost'], digits=3)}, "
+            f"SSE mean/max {fmt(report['mean_sse_m'], scale=100)}/{fmt(report['max_sse_m'], ' cm', 100)}, "
+            f"{report['broken']} broken, {report['wall_s']:.1f} s")
