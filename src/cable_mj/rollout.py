@@ -226,10 +226,13 @@ PARALLEL_MIN_BATCH = 128
 
 
 class _TwinSim:
-    """The analytic twin over the whole batch (``threads`` is unused: numba runs on every core)."""
+    """The analytic twin over the whole batch: on one thread if ``threads`` is 1 or the batch is
+    small, else on numba's pool (every core)."""
 
     def __init__(self, params: CableParams, layouts: _Layouts, targets: np.ndarray, threads: int | None):
         self.params, self.robots, self.targets = params, layouts.robots, targets
+        parallel = threads != 1 and len(targets) >= PARALLEL_MIN_BATCH
+        self.kernel = _period_parallel if parallel else _period_serial
         self.constants = pack_constants(params)
         self.state = TwinState(obj_pos=layouts.home_obj.copy(), obj_vel=np.zeros_like(layouts.home_obj),
                                reel_pos=layouts.home_reel.copy(), reel_vel=np.zeros_like(layouts.home_reel),
@@ -240,8 +243,7 @@ class _TwinSim:
 
     def advance(self, volts: np.ndarray, first_step: int, acc: np.ndarray) -> None:
         s = self.state
-        kernel = _period_parallel if len(acc) >= PARALLEL_MIN_BATCH else _period_serial
-        kernel(self.constants, self.robots, self.targets, s.obj_pos, s.obj_vel, s.reel_pos, s.reel_vel,
+        self.kernel(self.constants, self.robots, self.targets, s.obj_pos, s.obj_vel, s.reel_pos, s.reel_vel,
                       volts, first_step, self.params.substeps, self.params.arrival_radius, acc)
 
     def close(self) -> None:
@@ -262,9 +264,7 @@ class _MujocoSim:
         self.params, self.twin = params, Twin(params)
         distinct = [build_model(p) for p in layouts.params]
         self.models = [distinct[i] for i in layouts.index]
-        threads = os.cpu_count() if threads is None else int(threads)
-        if threads < 1:
-            raise CableMJError(f"threads must be >= 1, got {threads}")
+        threads = os.cpu_count() if threads is None else threads
         # nthread=0 runs on the calling thread: the honest single-thread figure.
         self.pool = mj_rollout.Rollout(nthread=threads if threads > 1 else 0)
         self.datas = [mujoco.MjData(distinct[0]) for _ in range(threads)]
@@ -350,9 +350,11 @@ def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin",
     """Run one closed-loop episode per target row and score it (see the module docstring).
 
     ``robots`` (B, N, 2) gives per-episode layouts, ``disabled`` (B, N) motors held at 0 V,
-    ``threads`` the mujoco backend's worker threads (default: every core)."""
+    ``threads`` the worker threads (default: every core; the twin runs on 1 or on every core)."""
     if backend not in _SIMS:
         raise CableMJError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise CableMJError(f"threads must be a positive integer, got {threads!r}")
     targets = _check_shape(targets)
     batch = len(targets)
     layouts = _layouts(params, robots, batch)

@@ -1,0 +1,161 @@
+"""Closed-loop evaluation throughput at N = 5, in physics env-steps per second.
+
+(a) a plain Python loop, one episode at a time: each control period computes the inputs and the
+    baseline controller in Python, then calls ``mujoco.mj_step`` 20 times and the distance once
+    (a dm_control-style environment step; the suite's own environment replaces it once merged);
+(b) ``run_episodes(backend="mujoco")`` on 1 thread and on every core;
+(c) ``run_episodes(backend="twin")`` on 1 thread and on every core.
+Slow paths run a shorter horizon; every figure is normalised to env-steps/s. Also reports the
+peak RSS of a full 1000-episode twin evaluation (measured in a fresh child process) and the twin's
+floating-point rate against the machine's peak. ``--quick`` ends with the line
+``twin_vs_dm_control_loop: <ratio>x``. Not part of the test suite.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+
+import mujoco
+import numpy as np
+
+from cable_mj.model import build_model
+from cable_mj.observations import scaled_inputs
+from cable_mj.params import CableParams
+from cable_mj.policy import baseline_policy
+from cable_mj.rollout import run_episodes
+from cable_mj.scenarios import sample_targets
+
+N_ROBOTS = 5
+#: (episodes, horizon s) per measurement: full run, then --quick.
+SIZES = {
+    "python_loop": ((5, 2.0), (2, 0.5)),
+    "mujoco": ((1000, 1.0), (200, 0.4)),
+    "twin": ((1000, 20.0), (1000, 2.0)),
+}
+
+
+def python_loop(params: CableParams, targets: np.ndarray) -> float:
+    """Env-steps/s of the plain Python loop (a) over ``targets``, one episode after another."""
+    model = build_model(params)
+    data = mujoco.MjData(model)
+    policy = baseline_policy(params)
+    start = time.perf_counter()
+    for target in targets:
+        mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+        for _ in range(params.n_control_steps):
+            inputs = scaled_inputs(params, params.robots, data.qpos[None, :2], data.qvel[None, :2], target[None])
+            data.ctrl[:] = policy(inputs)[0]
+            for _ in range(params.substeps):
+                mujoco.mj_step(model, data)
+            np.linalg.norm(data.qpos[:2] - target)  # the per-period reward a suite would compute
+    return len(targets) * params.n_physics_steps / (time.perf_counter() - start)
+
+
+def evaluator(params: CableParams, targets: np.ndarray, **kwargs) -> float:
+    """Env-steps/s of ``run_episodes``, after a two-period warm-up at the same batch size (JIT caches,
+    thread pools)."""
+    policy = baseline_policy(params)
+    run_episodes(params.replace(episode_s=2 * params.control_period), policy, targets, **kwargs)
+    start = time.perf_counter()
+    run_episodes(params, policy, targets, **kwargs)
+    return len(targets) * params.n_physics_steps / (time.perf_counter() - start)
+
+
+def twin_flops_per_step(n: int) -> int:
+    """Floating-point operations of one twin step plus its metric update, counted from the source
+    (``twin.step_one``, ``rollout.record_step``); sqrt and division count as one each.
+
+    Per cable: forces 18 + 1 sqrt, reel update 7, post-step length 6 + 1 sqrt; per step: table
+    force 2, object update 11, reel scale 4, distance 5 + 1 sqrt, cost 2."""
+    return n * (18 + 1 + 7 + 6 + 1) + 2 + 11 + 4 + 6 + 2
+
+
+def machine_peak_flops() -> tuple[float, float, float]:
+    """(clock Hz, scalar peak, SIMD peak) in double-precision flop/s over all cores, assuming two FMA
+    units per core (as on recent Xeons): scalar = 4 flop/cycle, SIMD = 4 x vector width."""
+    mhz, flags = 0.0, ""
+    with open("/proc/cpuinfo") as fh:
+        for line in fh:
+            if line.startswith("cpu MHz") and not mhz:
+                mhz = float(line.split(":")[1])
+            elif line.startswith("flags") and not flags:
+                flags = line
+    lanes = 8 if "avx512f" in flags else 4 if "avx2" in flags else 2
+    cores, hz = os.cpu_count(), mhz * 1e6
+    return hz, cores * hz * 4, cores * hz * 4 * lanes
+
+
+def current_rss_mib() -> float:
+    with open("/proc/self/status") as fh:
+        return next(float(line.split()[1]) / 1024 for line in fh if line.startswith("VmRSS:"))
+
+
+def peak_rss_child(batch: int) -> None:
+    """Run one full ``batch``-episode twin evaluation; print the RSS before it and the process's peak (MiB)."""
+    params = CableParams(n_robots=N_ROBOTS)
+    targets = sample_targets(params, batch, seed=1)
+    before = current_rss_mib()
+    run_episodes(params, baseline_policy(params), targets, backend="twin")
+    print(f"{before:.0f} {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f}")
+
+
+def peak_rss(batch: int) -> tuple[float, float]:
+    out = subprocess.run([sys.executable, __file__, "--rss-child", str(batch)], check=True, capture_output=True,
+                         text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}).stdout
+    before, peak = out.split()
+    return float(before), float(peak)
+
+
+def measure(quick: bool) -> list[tuple[str, float, int, float]]:
+    """(name, env-steps/s, episodes, horizon s) of every path, each at its size from SIZES."""
+    base = CableParams(n_robots=N_ROBOTS)
+    rows = []
+    for name, size, run in (
+            ("python_loop", "python_loop", python_loop),
+            ("mujoco_1_thread", "mujoco", lambda p, t: evaluator(p, t, backend="mujoco", threads=1)),
+            ("mujoco_all_threads", "mujoco", lambda p, t: evaluator(p, t, backend="mujoco")),
+            ("twin_1_thread", "twin", lambda p, t: evaluator(p, t, backend="twin", threads=1)),
+            ("twin", "twin", lambda p, t: evaluator(p, t, backend="twin"))):
+        episodes, horizon = SIZES[size][quick]
+        rows.append((name, run(base.replace(episode_s=horizon), sample_targets(base, episodes, seed=1)),
+                     episodes, horizon))
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="shorter horizons and batches")
+    parser.add_argument("--rss-child", type=int, metavar="B", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.rss_child:
+        peak_rss_child(args.rss_child)
+        return
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+          f"load average {os.getloadavg()[0]:.1f}; mujoco {mujoco.__version__}; N = {N_ROBOTS}")
+    rows = measure(args.quick)
+    for name, rate, episodes, horizon in rows:
+        print(f"{name:18s} {rate:14,.0f} env-steps/s   ({episodes} episodes x {horizon:g} s)")
+    rates = {name: rate for name, rate, _, _ in rows}
+    print(f"mujoco all threads vs 1 thread: {rates['mujoco_all_threads'] / rates['mujoco_1_thread']:.2f}x")
+    print(f"mujoco all threads vs python loop: {rates['mujoco_all_threads'] / rates['python_loop']:.1f}x")
+    print(f"twin 1 thread vs python loop (both on one core): {rates['twin_1_thread'] / rates['python_loop']:.1f}x")
+    hz, scalar_peak, simd_peak = machine_peak_flops()
+    flops = twin_flops_per_step(N_ROBOTS)
+    rate = rates["twin"] * flops
+    print(f"twin: ~{flops} flop/env-step -> {rate / 1e9:.2f} GFLOP/s = {100 * rate / scalar_peak:.1f}% of the "
+          f"scalar peak ({scalar_peak / 1e9:.0f} GFLOP/s), {100 * rate / simd_peak:.2f}% of the SIMD peak "
+          f"({simd_peak / 1e9:.0f} GFLOP/s) at {hz / 1e9:.2f} GHz")
+    if not args.quick:
+        before, peak = peak_rss(1000)
+        print(f"peak RSS, 1000-episode x 20 s twin evaluation: {peak:.0f} MiB ({before:.0f} MiB before it, after imports)")
+    print(f"twin_vs_dm_control_loop: {rates['twin'] / rates['python_loop']:.1f}x")
+
+
+if __name__ == "__main__":
+    main()
