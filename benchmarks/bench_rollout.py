@@ -5,10 +5,11 @@
     (a dm_control-style environment step; the suite's own environment replaces it once merged);
 (b) ``run_episodes(backend="mujoco")`` on 1 thread and on every core;
 (c) ``run_episodes(backend="twin")`` on 1 thread and on every core.
-Slow paths run a shorter horizon; every figure is normalised to env-steps/s. Also reports the
-peak RSS of a full 1000-episode twin evaluation (measured in a fresh child process) and the twin's
-floating-point rate against the machine's peak. ``--quick`` ends with the line
-``twin_vs_dm_control_loop: <ratio>x``. Not part of the test suite.
+Slow paths run a shorter horizon; every figure is normalised to env-steps/s and is the fastest
+of three timed runs. Also reports the peak RSS of a full 1000-episode twin evaluation (measured
+in a fresh child process) and the twin's floating-point rate against the machine's peak. ``--quick`` ends with the line
+``twin_vs_dm_control_loop: <ratio>x``, the twin's faster thread setting against (a) (both are
+printed above it). Not part of the test suite.
 """
 
 from __future__ import annotations
@@ -34,37 +35,51 @@ from cable_mj.scenarios import sample_targets
 N_ROBOTS = 5
 #: (episodes, horizon s) per measurement: full run, then --quick.
 SIZES = {
-    "python_loop": ((5, 2.0), (2, 0.5)),
-    "mujoco": ((1000, 1.0), (200, 0.4)),
-    "twin": ((1000, 20.0), (1000, 2.0)),
+    "python_loop": ((4, 1.0), (2, 0.4)),
+    "mujoco": ((1000, 0.5), (200, 0.2)),
+    "twin": ((1000, 10.0), (1000, 1.0)),
 }
+#: Timed runs per measurement; the fastest counts.
+REPEATS = 3
 
 
-def python_loop(params: CableParams, targets: np.ndarray) -> float:
+def best_rate(run, steps: int, repeats: int) -> float:
+    """``steps`` / the fastest of ``repeats`` timed calls of ``run()``: on a shared machine the
+    fastest repeat is the one least slowed by other jobs (as ``timeit`` reports the minimum)."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return steps / min(times)
+
+
+def python_loop(params: CableParams, targets: np.ndarray, repeats: int) -> float:
     """Env-steps/s of the plain Python loop (a) over ``targets``, one episode after another."""
     model = build_model(params)
     data = mujoco.MjData(model)
     policy = baseline_policy(params)
-    start = time.perf_counter()
-    for target in targets:
-        mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
-        for _ in range(params.n_control_steps):
-            inputs = scaled_inputs(params, params.robots, data.qpos[None, :2], data.qvel[None, :2], target[None])
-            data.ctrl[:] = policy(inputs)[0]
-            for _ in range(params.substeps):
-                mujoco.mj_step(model, data)
-            np.linalg.norm(data.qpos[:2] - target)  # the per-period reward a suite would compute
-    return len(targets) * params.n_physics_steps / (time.perf_counter() - start)
+
+    def run():
+        for target in targets:
+            mujoco.mj_resetDataKeyframe(model, data, model.key("home").id)
+            for _ in range(params.n_control_steps):
+                inputs = scaled_inputs(params, params.robots, data.qpos[None, :2], data.qvel[None, :2], target[None])
+                data.ctrl[:] = policy(inputs)[0]
+                for _ in range(params.substeps):
+                    mujoco.mj_step(model, data)
+                np.linalg.norm(data.qpos[:2] - target)  # the per-period reward a suite would compute
+
+    return best_rate(run, len(targets) * params.n_physics_steps, repeats)
 
 
-def evaluator(params: CableParams, targets: np.ndarray, **kwargs) -> float:
+def evaluator(params: CableParams, targets: np.ndarray, repeats: int, **kwargs) -> float:
     """Env-steps/s of ``run_episodes``, after a two-period warm-up at the same batch size (JIT caches,
     thread pools)."""
     policy = baseline_policy(params)
     run_episodes(params.replace(episode_s=2 * params.control_period), policy, targets, **kwargs)
-    start = time.perf_counter()
-    run_episodes(params, policy, targets, **kwargs)
-    return len(targets) * params.n_physics_steps / (time.perf_counter() - start)
+    return best_rate(lambda: run_episodes(params, policy, targets, **kwargs),
+                     len(targets) * params.n_physics_steps, repeats)
 
 
 def twin_flops_per_step(n: int) -> int:
@@ -118,13 +133,13 @@ def measure(quick: bool) -> list[tuple[str, float, int, float]]:
     rows = []
     for name, size, run in (
             ("python_loop", "python_loop", python_loop),
-            ("mujoco_1_thread", "mujoco", lambda p, t: evaluator(p, t, backend="mujoco", threads=1)),
-            ("mujoco_all_threads", "mujoco", lambda p, t: evaluator(p, t, backend="mujoco")),
-            ("twin_1_thread", "twin", lambda p, t: evaluator(p, t, backend="twin", threads=1)),
-            ("twin", "twin", lambda p, t: evaluator(p, t, backend="twin"))):
+            ("mujoco_1_thread", "mujoco", lambda *a: evaluator(*a, backend="mujoco", threads=1)),
+            ("mujoco_all_threads", "mujoco", lambda *a: evaluator(*a, backend="mujoco")),
+            ("twin_1_thread", "twin", lambda *a: evaluator(*a, backend="twin", threads=1)),
+            ("twin", "twin", lambda *a: evaluator(*a, backend="twin"))):
         episodes, horizon = SIZES[size][quick]
-        rows.append((name, run(base.replace(episode_s=horizon), sample_targets(base, episodes, seed=1)),
-                     episodes, horizon))
+        rate = run(base.replace(episode_s=horizon), sample_targets(base, episodes, seed=1), REPEATS)
+        rows.append((name, rate, episodes, horizon))
     return rows
 
 
@@ -147,14 +162,16 @@ def main() -> None:
     print(f"twin 1 thread vs python loop (both on one core): {rates['twin_1_thread'] / rates['python_loop']:.1f}x")
     hz, scalar_peak, simd_peak = machine_peak_flops()
     flops = twin_flops_per_step(N_ROBOTS)
-    rate = rates["twin"] * flops
-    print(f"twin: ~{flops} flop/env-step -> {rate / 1e9:.2f} GFLOP/s = {100 * rate / scalar_peak:.1f}% of the "
+    rate = max(rates["twin_1_thread"], rates["twin"]) * flops
+    print(f"twin (fastest): ~{flops} flop/env-step -> {rate / 1e9:.2f} GFLOP/s = {100 * rate / scalar_peak:.1f}% of the "
           f"scalar peak ({scalar_peak / 1e9:.0f} GFLOP/s), {100 * rate / simd_peak:.2f}% of the SIMD peak "
           f"({simd_peak / 1e9:.0f} GFLOP/s) at {hz / 1e9:.2f} GHz")
     if not args.quick:
         before, peak = peak_rss(1000)
         print(f"peak RSS, 1000-episode x 20 s twin evaluation: {peak:.0f} MiB ({before:.0f} MiB before it, after imports)")
-    print(f"twin_vs_dm_control_loop: {rates['twin'] / rates['python_loop']:.1f}x")
+    best = max(("twin_1_thread", "twin"), key=rates.get)
+    print(f"twin fastest here as {best} (fork-join every control period loses to busy cores)")
+    print(f"twin_vs_dm_control_loop: {rates[best] / rates['python_loop']:.1f}x")
 
 
 if __name__ == "__main__":

@@ -197,42 +197,38 @@ def _period_one(c, robots, target, obj_pos, obj_vel, reel_pos, reel_vel, volts, 
     tn = np.empty(n)
     for s in range(substeps):
         longest = step_one(c, robots, obj_pos, obj_vel, reel_pos, reel_vel, volts, of, rf, tn)
-        dist = np.hypot(obj_pos[0] - target[0], obj_pos[1] - target[1])
+        dx, dy = obj_pos[0] - target[0], obj_pos[1] - target[1]
+        dist = np.sqrt(dx * dx + dy * dy)
         if record_step(acc, first_step + s, dist, longest, c[L_BREAK], radius, c[H]):
             return
 
 
 @numba.njit(cache=True, parallel=True)
-def _period_parallel(c, robots, targets, obj_pos, obj_vel, reel_pos, reel_vel, volts, first_step, substeps,
-                     radius, acc):
+def _advance_twin(c, robots, targets, obj_pos, obj_vel, reel_pos, reel_vel, volts, first_step, substeps, radius,
+                  acc):
+    """One control period of every running episode, episodes spread over numba's threads.
+
+    Compiled as a parallel loop even when run on one thread: the parfor's no-alias arrays make
+    it about twice as fast as the same loop compiled serially."""
     for b in numba.prange(acc.shape[0]):
         if acc[b, END] < 0:
             _period_one(c, robots[b], targets[b], obj_pos[b], obj_vel[b], reel_pos[b], reel_vel[b], volts[b],
                         first_step, substeps, radius, acc[b])
 
 
-@numba.njit(cache=True)
-def _period_serial(c, robots, targets, obj_pos, obj_vel, reel_pos, reel_vel, volts, first_step, substeps,
-                   radius, acc):
-    for b in range(acc.shape[0]):
-        if acc[b, END] < 0:
-            _period_one(c, robots[b], targets[b], obj_pos[b], obj_vel[b], reel_pos[b], reel_vel[b], volts[b],
-                        first_step, substeps, radius, acc[b])
-
-
 #: Below this batch size waking numba's worker threads every period costs more than it saves
-#: (milliseconds per call on a busy machine, against ~1 us of physics per episode).
+#: (tens of microseconds on idle cores, milliseconds on busy ones, against ~0.1 us per episode-step).
 PARALLEL_MIN_BATCH = 128
 
 
 class _TwinSim:
-    """The analytic twin over the whole batch: on one thread if ``threads`` is 1 or the batch is
-    small, else on numba's pool (every core)."""
+    """The analytic twin over the whole batch, on ``threads`` of numba's threads (all by default;
+    one for a small batch)."""
 
     def __init__(self, params: CableParams, layouts: _Layouts, targets: np.ndarray, threads: int | None):
         self.params, self.robots, self.targets = params, layouts.robots, targets
-        parallel = threads != 1 and len(targets) >= PARALLEL_MIN_BATCH
-        self.kernel = _period_parallel if parallel else _period_serial
+        most = numba.config.NUMBA_NUM_THREADS
+        self.threads = 1 if len(targets) < PARALLEL_MIN_BATCH else min(threads or most, most)
         self.constants = pack_constants(params)
         self.state = TwinState(obj_pos=layouts.home_obj.copy(), obj_vel=np.zeros_like(layouts.home_obj),
                                reel_pos=layouts.home_reel.copy(), reel_vel=np.zeros_like(layouts.home_reel),
@@ -243,8 +239,13 @@ class _TwinSim:
 
     def advance(self, volts: np.ndarray, first_step: int, acc: np.ndarray) -> None:
         s = self.state
-        self.kernel(self.constants, self.robots, self.targets, s.obj_pos, s.obj_vel, s.reel_pos, s.reel_vel,
-                      volts, first_step, self.params.substeps, self.params.arrival_radius, acc)
+        previous = numba.get_num_threads()
+        numba.set_num_threads(self.threads)
+        try:
+            _advance_twin(self.constants, self.robots, self.targets, s.obj_pos, s.obj_vel, s.reel_pos, s.reel_vel,
+                          volts, first_step, self.params.substeps, self.params.arrival_radius, acc)
+        finally:
+            numba.set_num_threads(previous)
 
     def close(self) -> None:
         """Nothing to release (the twin holds no threads or native handles)."""
@@ -350,7 +351,7 @@ def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin",
     """Run one closed-loop episode per target row and score it (see the module docstring).
 
     ``robots`` (B, N, 2) gives per-episode layouts, ``disabled`` (B, N) motors held at 0 V,
-    ``threads`` the worker threads (default: every core; the twin runs on 1 or on every core)."""
+    ``threads`` the worker threads (default: every core)."""
     if backend not in _SIMS:
         raise CableMJError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
     if threads is not None and (not isinstance(threads, int) or threads < 1):
