@@ -94,6 +94,7 @@ def _record_chunk(acc, first_step, dist, longest, break_length, radius, h):
 
 
 def _new_accumulator(start_dist: np.ndarray, radius: float) -> np.ndarray:
+    """Accumulator rows for episodes at step 0: a target within the radius of home counts as reached."""
     acc = np.zeros((len(start_dist), 5))
     acc[:, END] = -1.0
     inside = start_dist <= radius
@@ -354,7 +355,7 @@ def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin",
     ``threads`` the worker threads (default: every core)."""
     if backend not in _SIMS:
         raise CableMJError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
-    if threads is not None and (not isinstance(threads, int) or threads < 1):
+    if threads is not None and (not isinstance(threads, (int, np.integer)) or threads < 1):
         raise CableMJError(f"threads must be a positive integer, got {threads!r}")
     targets = _check_shape(targets)
     batch = len(targets)
@@ -364,7 +365,7 @@ def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin",
     acc = _new_accumulator(np.linalg.norm(layouts.home_obj - targets, axis=1), params.arrival_radius)
     recorder = _Recorder(params, targets, layouts.robots) if record else None
     sim = _SIMS[backend](params, layouts, targets, threads)
-    volts = np.zeros_like(disabled, dtype=float)
+    volts = np.zeros(disabled.shape)  # the command in effect; recorded once more at T
     try:
         for k in tqdm(range(params.n_control_steps), disable=not progress, file=sys.stderr, unit="step",
                       desc=f"{backend} x{batch}"):
