@@ -1,5 +1,5 @@
 """``cable-mj``: the project's one command line. Each subcommand lives in its own module and
-registers an ``add_parser(subparsers)`` here; bad input exits 2 with a one-line message."""
+is listed here and exposes ``register(subparsers)``; bad input exits 2 with a one-line message."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from cable_mj.errors import CableMJError
 COMMAND_MODULES = [
     "cable_mj.commands.models",
     "cable_mj.commands.render",
+    "cable_mj.commands.evaluate",
 ]
 
 

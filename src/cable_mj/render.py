@@ -1,7 +1,7 @@
 """Headless videos of one episode: simulate in the suite, then replay the states into a renderer.
 
-Rendering runs on software EGL (no GPU, no display), so ``MUJOCO_GL`` defaults to ``egl``;
-it must be set before ``mujoco`` is first imported anywhere in the process.
+Rendering runs on software EGL (no GPU, no display): importing :mod:`cable_mj` sets
+``MUJOCO_GL=egl`` unless the user chose a backend.
 
 Simulation and drawing are separate: :func:`simulate` records the episode at every control
 step (the trajectory :mod:`cable_mj.plots` draws), and :func:`render_video` shows, for each
@@ -12,23 +12,19 @@ the workspace polygon as a thin outline, and a label gives time and distance to 
 
 from __future__ import annotations
 
-import os
+from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
+import imageio_ffmpeg
+import mediapy
+import mujoco
+import numpy as np
 
-from pathlib import Path  # noqa: E402
-
-import imageio_ffmpeg  # noqa: E402
-import mediapy  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-
-from cable_mj.errors import CableMJError  # noqa: E402
-from cable_mj.model import build_spec  # noqa: E402
-from cable_mj.params import CableParams  # noqa: E402
-from cable_mj.policy import DecentralisedPolicy  # noqa: E402
-from cable_mj.scenarios import check_targets  # noqa: E402
-from cable_mj.suite.cable import make_environment  # noqa: E402
+from cable_mj.errors import CableMJError
+from cable_mj.model import build_spec
+from cable_mj.params import CableParams
+from cable_mj.policy import DecentralisedPolicy
+from cable_mj.scenarios import check_targets
+from cable_mj.suite.cable import make_environment
 
 CAMERAS = ("top", "perspective")
 #: cable colour when slack, at the home tension and at the breaking tension.

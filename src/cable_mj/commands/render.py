@@ -1,35 +1,22 @@
-"""``cable-mj render``: a video and a Fig. 8/9-style PNG of one episode, headless.
-
-Listed first in ``cli.COMMAND_MODULES`` so that importing it sets ``MUJOCO_GL=egl`` (in
-:mod:`cable_mj.render`) before any other command module imports ``mujoco``.
-"""
+"""``cable-mj render``: a video and a Fig. 8/9-style PNG of one episode, headless."""
 
 from __future__ import annotations
 
 import time
 from pathlib import Path
 
-from cable_mj.render import CAMERAS, render_video, simulate  # first: sets MUJOCO_GL before mujoco loads
 from cable_mj.errors import CableMJError
+from cable_mj.methods import METHODS, load_policy
 from cable_mj.params import CableParams
 from cable_mj.plots import episode_figure
-from cable_mj.policy import DecentralisedPolicy, baseline_policy
-
-METHODS = ("baseline",)
-
-
-def team_policy(method: str, params: CableParams) -> DecentralisedPolicy:
-    """The team policy named on the command line. Only the baseline until the method registry
-    (``cable_mj.methods.load_policy``) lands; then this is that call."""
-    if method not in METHODS:
-        raise CableMJError(f"unknown method {method!r}; expected one of {list(METHODS)}")
-    return baseline_policy(params)
+from cable_mj.render import CAMERAS, render_video, simulate
 
 
 def register(sub) -> None:
     p = sub.add_parser("render", help="render one episode to an mp4 and a PNG of path, distance and voltages")
     p.add_argument("--robots", type=int, default=3, help="team size N >= 3 (default 3)")
-    p.add_argument("--method", default="baseline", help=f"team policy, one of {list(METHODS)}")
+    p.add_argument("--method", default="baseline", choices=METHODS, help="team policy (default baseline)")
+    p.add_argument("--controller", type=Path, default=None, help="controller file (default: the shipped one)")
     p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), required=True, help="target, m")
     p.add_argument("--out", type=Path, required=True, help="video path, .mp4 (the PNG goes next to it)")
     p.add_argument("--camera", choices=CAMERAS, default="top")
@@ -56,7 +43,7 @@ def run(args) -> int:
     check_video_args(args)
     params = CableParams(n_robots=args.robots) if args.seconds is None else \
         CableParams(n_robots=args.robots, episode_s=args.seconds)
-    policy = team_policy(args.method, params)
+    policy = load_policy(args.method, params, args.controller)
     start = time.perf_counter()
     traj = simulate(params, policy, args.target)
     frames = render_video(params, traj, args.out, camera=args.camera, fps=args.fps, width=args.width,
