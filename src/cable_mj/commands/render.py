@@ -15,7 +15,7 @@ from cable_mj.render import CAMERAS, render_video, simulate
 def register(sub) -> None:
     p = sub.add_parser("render", help="render one episode to an mp4 and a PNG of path, distance and voltages")
     p.add_argument("--robots", type=int, default=3, help="team size N >= 3 (default 3)")
-    p.add_argument("--method", default="baseline", choices=METHODS, help="team policy (default baseline)")
+    p.add_argument("--method", default="baseline", help=f"team policy, one of {list(METHODS)} (default baseline)")
     p.add_argument("--controller", type=Path, default=None, help="controller file (default: the shipped one)")
     p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), required=True, help="target, m")
     p.add_argument("--out", type=Path, required=True, help="video path, .mp4 (the PNG goes next to it)")
