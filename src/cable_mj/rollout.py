@@ -34,7 +34,7 @@ from cable_mj.model import build_model
 from cable_mj.observations import scaled_inputs
 from cable_mj.params import CableParams
 from cable_mj.scenarios import check_targets
-from cable_mj.twin import H, L_BREAK, Twin, TwinState, check_volts, pack_constants, step_one
+from cable_mj.twin import H, L_BREAK, Twin, TwinState, check_volts, kernel_threads, pack_constants, step_one
 
 BACKENDS = ("twin", "mujoco")
 #: Eqn 2's weight on the time an episode lost to a broken cable, per second.
@@ -217,19 +217,13 @@ def _advance_twin(c, robots, targets, obj_pos, obj_vel, reel_pos, reel_vel, volt
                         first_step, substeps, radius, acc[b])
 
 
-#: Below this batch size waking numba's worker threads every period costs more than it saves
-#: (tens of microseconds on idle cores, milliseconds on busy ones, against ~0.1 us per episode-step).
-PARALLEL_MIN_BATCH = 128
-
-
 class _TwinSim:
     """The analytic twin over the whole batch, on ``threads`` of numba's threads (all by default;
     one for a small batch)."""
 
     def __init__(self, params: CableParams, layouts: _Layouts, targets: np.ndarray, threads: int | None):
         self.params, self.robots, self.targets = params, layouts.robots, targets
-        most = numba.config.NUMBA_NUM_THREADS
-        self.threads = 1 if len(targets) < PARALLEL_MIN_BATCH else min(threads or most, most)
+        self.threads = threads
         self.constants = pack_constants(params)
         self.state = TwinState(obj_pos=layouts.home_obj.copy(), obj_vel=np.zeros_like(layouts.home_obj),
                                reel_pos=layouts.home_reel.copy(), reel_vel=np.zeros_like(layouts.home_reel),
@@ -240,13 +234,9 @@ class _TwinSim:
 
     def advance(self, volts: np.ndarray, first_step: int, acc: np.ndarray) -> None:
         s = self.state
-        previous = numba.get_num_threads()
-        numba.set_num_threads(self.threads)
-        try:
+        with kernel_threads(len(acc), self.threads):
             _advance_twin(self.constants, self.robots, self.targets, s.obj_pos, s.obj_vel, s.reel_pos, s.reel_vel,
                           volts, first_step, self.params.substeps, self.params.arrival_radius, acc)
-        finally:
-            numba.set_num_threads(previous)
 
     def close(self) -> None:
         """Nothing to release (the twin holds no threads or native handles)."""

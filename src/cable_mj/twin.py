@@ -18,6 +18,7 @@ breaks when ell_i > ``break_length``; the twin reports it and the caller ends th
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 
 import numba
@@ -146,6 +147,24 @@ def _accelerations_batch(c, robots, obj_pos, obj_vel, reel_pos, reel_vel, volts,
             reel_acc[b, i] = limit_acceleration(c, reel_pos[b, i], reel_vel[b, i], rf[i] / c[REEL_M])
 
 
+#: Below this batch size waking numba's worker threads costs more than it saves (tens of
+#: microseconds on idle cores, milliseconds on busy ones, against ~0.1 us per episode-step).
+PARALLEL_MIN_BATCH = 128
+
+
+@contextlib.contextmanager
+def kernel_threads(batch: int, threads: int | None = None):
+    """Run the enclosed parallel kernels on ``threads`` numba threads (default all), one for a small batch."""
+    most = numba.config.NUMBA_NUM_THREADS
+    wanted = 1 if batch < PARALLEL_MIN_BATCH else min(threads or most, most)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(wanted)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
+
+
 @dataclasses.dataclass
 class TwinState:
     """A batch of system states. Shapes: positions/velocities (B, 2) for the object, (B, N) for reels."""
@@ -222,6 +241,7 @@ class Twin:
         A system whose cable breaks stops at that step and is flagged in ``state.broken``."""
         b, n = state.batch, self.params.n_robots
         volts = check_volts(volts, (b, n))
-        _step_batch(self.constants, self.robots_for(b, robots), state.obj_pos, state.obj_vel, state.reel_pos,
-                    state.reel_vel, volts, int(nsteps), state.broken)
+        with kernel_threads(b):
+            _step_batch(self.constants, self.robots_for(b, robots), state.obj_pos, state.obj_vel, state.reel_pos,
+                        state.reel_vel, volts, int(nsteps), state.broken)
         return state
