@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/cable-mj demo --out renders
+	$(BIN)/cable-mj study --out renders
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -1,0 +1,346 @@
+"""The study: the paper's comparison table from the shipped controllers, then past the papers.
+
+``run_study`` scores every method on the 100 test targets per team size (MuJoCo), puts the
+papers' numbers (SPEC §6) beside ours, and goes on to what the papers claim but do not measure:
+one shared controller for any team and irregular layouts, robots that fail, sensor noise and
+model error. Everything it writes is regenerated from the shipped controllers by one command;
+``study.md`` holds no wall-clock figure of this run, so the same seed gives the same file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from cable_mj.atomic import write_text_atomic
+from cable_mj.controller_io import load_controller
+from cable_mj.errors import CableMJError
+from cable_mj.methods import LEARNED, load_policy
+from cable_mj.params import CableParams
+from cable_mj.policy import DecentralisedPolicy
+from cable_mj.rollout import run_episodes, summarize
+from cable_mj.scenarios import sample_targets, scenario_set
+
+LABELS = {"gfs": "GFS (one per robot)", "qlearn": "Q-learning → ANN", "gfs-shared": "GFS shared (any N)",
+          "baseline": "baseline (hand-written)"}
+
+#: SPEC §6: what the papers report, as printed, keyed by (method, N).
+PAPERS = {
+    ("gfs", 3): "100/100 (IJAIA), 100/100 (Robotica)",
+    ("gfs", 5): "88/100 (IJAIA), 85/100 (Robotica)",
+    ("qlearn", 3): "100/100 (IJAIA)",
+    ("qlearn", 5): "82/100 (IJAIA)",
+    ("gfs-shared", 3): "100% arrive, 13.7 / 18.0 s (Frontiers)",
+    ("gfs-shared", 5): "100% arrive, 9.7 / 16.9 s (Frontiers)",
+    ("gfs-shared", 10): "100% arrive (Frontiers)",
+    ("gfs-shared", 25): "100% arrive (Frontiers)",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyConfig:
+    """What the study runs. The defaults are the full study ``make demo`` runs; ``QUICK`` is the
+    reduced one the reproducibility test runs."""
+
+    teams: tuple[int, ...] = (3, 5)
+    methods: tuple[str, ...] = ("gfs", "qlearn")
+    n_test: int = 100
+    backend: str = "mujoco"
+    #: Team sizes for the shared controller, and how many random irregular layouts per size.
+    shared_teams: tuple[int, ...] = (3, 5, 10, 25)
+    irregular_teams: tuple[int, ...] = (3, 5, 8)
+    #: Fault tolerance: team sizes where each robot in turn gets a dead motor (0 V).
+    fault_teams: tuple[int, ...] = (5, 10)
+    #: Sensor noise: standard deviation of Gaussian noise on each scaled input (range [-1, 1]).
+    noise_levels: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05, 0.1)
+    #: Model error: (parameter, factor) pairs the controllers never saw in training.
+    model_errors: tuple[tuple[str, float], ...] = (("stiffness", 0.8), ("stiffness", 1.2), ("mass", 0.8), ("mass", 1.2))
+    #: Backend of the extra sweeps (thousands of episodes): the twin, proven equal to MuJoCo.
+    sweep_backend: str = "twin"
+    videos: bool = True
+    seed: int = 0
+
+
+QUICK = StudyConfig(n_test=8, shared_teams=(3, 5), irregular_teams=(4,), fault_teams=(5,), noise_levels=(0.0, 0.05),
+                    model_errors=(("stiffness", 1.2),), backend="twin", videos=False)
+
+
+class NoisyPolicy:
+    """A team policy whose robots read their inputs through Gaussian sensor noise (seeded).
+
+    Each robot's noise is drawn independently, so the policy stays decentralised."""
+
+    def __init__(self, policy: DecentralisedPolicy, sigma: float, seed: int):
+        self.policy, self.sigma = policy, sigma
+        self.frame, self.name, self.n_robots = policy.frame, policy.name, policy.n_robots
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        noisy = inputs + self.rng.normal(scale=self.sigma, size=inputs.shape)
+        return self.policy(np.clip(noisy, -1.0, 1.0))
+
+
+def irregular_layouts(n_robots: int, count: int, seed: int) -> np.ndarray:
+    """``count`` random layouts (count, N, 2): robots at random bearings (at least 360/(2N) deg
+    apart) and distances 0.4-0.6 m around the origin, so every layout surrounds the object."""
+    rng = np.random.default_rng([seed, n_robots])
+    layouts = []
+    min_gap = math.pi / n_robots
+    while len(layouts) < count:
+        angles = np.sort(rng.uniform(0, 2 * math.pi, n_robots))
+        gaps = np.diff(np.r_[angles, angles[0] + 2 * math.pi])
+        if gaps.min() < min_gap:
+            continue
+        radii = rng.uniform(0.4, 0.6, n_robots)
+        layouts.append(np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1))
+    return np.array(layouts)
+
+
+def _training_info(method: str, n: int) -> dict:
+    """Training scenarios and wall time from the shipped controller's metadata."""
+    if method not in LEARNED:
+        return {}
+    path = LEARNED[method].shipped_file(n)
+    meta = load_controller(path, method, None)["metadata"]
+    return {"train_scenarios": meta.get("train_scenarios"), "train_wall_s": meta.get("train_wall_s")}
+
+
+def _score(params, policy, targets, backend, **kwargs) -> dict:
+    return summarize(run_episodes(params, policy, targets, backend=backend, **kwargs))
+
+
+def comparison(config: StudyConfig, bar) -> list[dict]:
+    """SPEC §5's table: every method and team size on the test targets."""
+    rows = []
+    for n in config.teams:
+        params = CableParams(n_robots=n)
+        targets = scenario_set(params, "test", config.n_test)
+        for method in config.methods:
+            episodes = run_episodes(params, load_policy(method, params), targets, backend=config.backend)
+            row = {"method": method, "n_robots": n, "backend": config.backend, **summarize(episodes),
+                   **_training_info(method, n),
+                   "arrival_times": [None if np.isnan(t) else float(t) for t in episodes.arrival_time]}
+            rows.append(row)
+            bar.update()
+    return rows
+
+
+def shared_controller(config: StudyConfig, bar) -> list[dict]:
+    """The one shared GFS on regular teams of any size, then on random irregular layouts."""
+    rows = []
+    for n in config.shared_teams:
+        params = CableParams(n_robots=n)
+        row = {"layout": "regular", "n_robots": n}
+        row.update(_score(params, load_policy("gfs-shared", params), scenario_set(params, "test", config.n_test),
+                          config.sweep_backend))
+        rows.append(row)
+        bar.update()
+    for n in config.irregular_teams:
+        layouts = irregular_layouts(n, config.n_test, config.seed)
+        targets = np.array([sample_targets(CableParams(robot_positions=tuple(map(tuple, r))), 1, seed=config.seed + k)[0]
+                            for k, r in enumerate(layouts)])
+        params = CableParams(robot_positions=tuple(map(tuple, layouts[0])))
+        row = {"layout": "irregular", "n_robots": n}
+        row.update(_score(params, load_policy("gfs-shared", params), targets, config.sweep_backend, robots=layouts))
+        rows.append(row)
+        bar.update()
+    return rows
+
+
+def fault_tolerance(config: StudyConfig, bar) -> list[dict]:
+    """Each robot in turn has a dead motor (0 V all episode): successes over the test targets."""
+    rows = []
+    for n in config.fault_teams:
+        params = CableParams(n_robots=n)
+        targets = scenario_set(params, "test", config.n_test)
+        methods = ["gfs-shared"] + [m for m in config.methods if n in config.teams]
+        for method in methods:
+            policy = load_policy(method, params)
+            per_robot = []
+            for dead in range(n):
+                disabled = np.zeros((len(targets), n), dtype=bool)
+                disabled[:, dead] = True
+                per_robot.append(_score(params, policy, targets, config.sweep_backend, disabled=disabled)["successes"])
+            healthy = _score(params, policy, targets, config.sweep_backend)["successes"]
+            rows.append({"method": method, "n_robots": n, "n": len(targets), "healthy": healthy,
+                         "dead_robot_successes": per_robot, "mean": float(np.mean(per_robot)),
+                         "worst": int(np.min(per_robot)), "best": int(np.max(per_robot))})
+            bar.update()
+    return rows
+
+
+def robustness(config: StudyConfig, bar) -> dict:
+    """Successes under sensor noise and under model error the controllers never trained on."""
+    noise, model = [], []
+    for n in config.teams:
+        nominal = CableParams(n_robots=n)
+        targets = scenario_set(nominal, "test", config.n_test)
+        for method in config.methods + ("gfs-shared",):
+            policy = load_policy(method, nominal)
+            for k, sigma in enumerate(config.noise_levels):
+                noisy = NoisyPolicy(policy, sigma, seed=config.seed + k) if sigma > 0 else policy
+                noise.append({"method": method, "n_robots": n, "sigma": sigma,
+                              **_score(nominal, noisy, targets, config.sweep_backend)})
+            for name, factor in config.model_errors:
+                actual = nominal.replace(**{name: getattr(nominal, name) * factor})
+                model.append({"method": method, "n_robots": n, "parameter": name, "factor": factor,
+                              **_score(actual, policy, targets, config.sweep_backend)})
+            bar.update()
+    return {"noise": noise, "model": model}
+
+
+# -- report ------------------------------------------------------------------------------------
+
+def _fmt(value, digits: int = 2, scale: float = 1.0) -> str:
+    return "—" if value is None else f"{value * scale:.{digits}f}"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def comparison_table(rows: list[dict]) -> str:
+    header = ["method", "N", "success", "arrive", "arrival mean / max (s)", "mean cost (Eqn 2)",
+              "SSE mean / max (cm)", "train scenarios", "train wall (s)", "papers (success)"]
+    body = [[LABELS[r["method"]], str(r["n_robots"]), f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
+             f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}", _fmt(r["mean_cost"]),
+             f"{_fmt(r['mean_sse_m'], 2, 100)} / {_fmt(r['max_sse_m'], 2, 100)}",
+             str(r.get("train_scenarios") or "—"), _fmt(r.get("train_wall_s"), 0),
+             PAPERS.get((r["method"], r["n_robots"]), "—")] for r in rows]
+    return _table(header, body)
+
+
+def write_report(out: Path, config: StudyConfig, results: dict) -> str:
+    """``study.md``: the tables, with the figures and videos it links."""
+    parts = [
+        "# cable_mj study",
+        "",
+        f"Regenerate with `cable-mj study --out {out}` (the shipped controllers; `make demo` runs it). "
+        f"Success is strict (SPEC §5): no cable broke and the object stayed within 2 cm of the target for the "
+        f"whole last 1 s of the 20 s episode; the papers counted arrival. Main table: {config.n_test} test targets "
+        f"per team size, backend `{config.backend}`; the sweeps below run on `{config.sweep_backend}` "
+        f"(the analytic twin, tested equal to MuJoCo).",
+        "",
+        "## The paper's comparison",
+        "",
+        comparison_table(results["comparison"]),
+        "",
+        "![GFS vs Q-learning, 3 robots](fig_episode_n3.png) ![GFS vs Q-learning, 5 robots](fig_episode_n5.png)",
+        "",
+        "![distributions](fig_distributions.png)",
+        "",
+    ]
+    if "shared" in results:
+        rows = results["shared"]
+        parts += ["## One shared controller for any team (Frontiers)", "",
+                  _table(["layout", "N", "success", "arrive", "arrival mean / max (s)", "SSE max (cm)", "paper"],
+                         [[r["layout"], str(r["n_robots"]), f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
+                           f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}",
+                           _fmt(r["max_sse_m"], 2, 100),
+                           PAPERS.get(("gfs-shared", r["n_robots"]), "—") if r["layout"] == "regular" else "—"]
+                          for r in rows]),
+                  "", "Irregular layouts: robots at random bearings and 0.4-0.6 m from the origin, one layout and "
+                  "one target per episode.", ""]
+    if "faults" in results:
+        parts += ["## A robot fails (dead motor, 0 V all episode)", "",
+                  _table(["method", "N", "healthy", "one dead: mean", "worst robot", "best robot", "per robot"],
+                         [[LABELS[r["method"]], str(r["n_robots"]), f"{r['healthy']}/{r['n']}",
+                           f"{r['mean']:.1f}/{r['n']}", str(r["worst"]), str(r["best"]),
+                           " ".join(map(str, r["dead_robot_successes"]))] for r in results["faults"]]), ""]
+    if "robustness" in results:
+        noise = results["robustness"]["noise"]
+        sigmas = sorted({r["sigma"] for r in noise})
+        keys = sorted({(r["method"], r["n_robots"]) for r in noise}, key=lambda k: (k[1], k[0]))
+        parts += ["## Sensor noise", "",
+                  "Gaussian noise of standard deviation σ on every scaled input (range [-1, 1]; σ = 0.02 is 1 cm "
+                  "of ρ, 1.8° of φ, 4 mm/s of velocity), drawn independently per robot and step. Successes:", "",
+                  _table(["method", "N"] + [f"σ = {s:g}" for s in sigmas],
+                         [[LABELS[m], str(n)] + [str(next(r["successes"] for r in noise if
+                                                          (r["method"], r["n_robots"], r["sigma"]) == (m, n, s)))
+                                                 for s in sigmas] for m, n in keys]), ""]
+        model = results["robustness"]["model"]
+        errs = [(r["parameter"], r["factor"]) for r in model if (r["method"], r["n_robots"]) == keys[0]]
+        parts += ["## Model error", "", "The true cable stiffness or object mass differs from the one trained on. "
+                  "Successes:", "",
+                  _table(["method", "N"] + [f"{p} × {f:g}" for p, f in errs],
+                         [[LABELS[m], str(n)] + [str(next(r["successes"] for r in model if
+                                                          (r["method"], r["n_robots"], r["parameter"], r["factor"]) ==
+                                                          (m, n, p, f))) for p, f in errs] for m, n in keys]), ""]
+    if config.videos:
+        parts += ["## Videos", ""] + [f"- [{LABELS[m]}, {n} robots]({m}{n}.mp4)" for n in config.teams
+                                      for m in config.methods] + [""]
+    text = "\n".join(parts)
+    write_text_atomic(out / "study.md", text)
+    return text
+
+
+def write_figures(out: Path, config: StudyConfig, comparison_rows: list[dict]) -> None:
+    """The paper's Fig. 8/9 (test scenario 0, both methods side by side), the distributions, the videos."""
+    from matplotlib.figure import Figure
+
+    from cable_mj.plots import episode_figure
+    from cable_mj.render import render_video, simulate
+
+    for n in config.teams:
+        params = CableParams(n_robots=n)
+        target = scenario_set(params, "test", config.n_test)[0]
+        trajs = [simulate(params, load_policy(m, params), target) for m in config.methods]
+        fig = episode_figure(trajs, [LABELS[m] for m in config.methods], params)
+        fig.savefig(out / f"fig_episode_n{n}.png", dpi=90)
+        if config.videos:
+            for m, traj in zip(config.methods, trajs):
+                render_video(params, traj, out / f"{m}{n}.mp4", fps=25, width=480, height=360)
+    fig = Figure(figsize=(10, 4), layout="constrained")
+    ax_bar, ax_hist = fig.subplots(1, 2)
+    names = [f"{LABELS[r['method']].split(' (')[0]}\nN={r['n_robots']}" for r in comparison_rows]
+    ax_bar.bar(names, [r["successes"] for r in comparison_rows], color="tab:green", label="success (strict)")
+    ax_bar.bar(names, [r["arrivals"] - r["successes"] for r in comparison_rows],
+               bottom=[r["successes"] for r in comparison_rows], color="tab:olive", label="arrived, not held")
+    ax_bar.set_ylabel(f"episodes of {config.n_test}")
+    ax_bar.legend(loc="lower right")
+    ax_bar.set_title("outcomes on the test targets")
+    for r in comparison_rows:
+        times = [t for t in r["arrival_times"] if t is not None]
+        ax_hist.hist(times, bins=np.linspace(0, 20, 41), histtype="step",
+                     label=f"{LABELS[r['method']].split(' (')[0]}, N={r['n_robots']}")
+    ax_hist.set_xlabel("arrival time (s)")
+    ax_hist.set_ylabel("episodes")
+    ax_hist.set_title("arrival times")
+    ax_hist.legend()
+    fig.savefig(out / "fig_distributions.png", dpi=90)
+
+
+def run_study(out: str | Path, config: StudyConfig = StudyConfig(), figures: bool = True) -> dict:
+    """Run every part, write ``study.md`` / ``study.json`` (and figures, videos) into ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for method in config.methods:
+        if method not in LEARNED and method != "baseline":
+            raise CableMJError(f"unknown method {method!r} in the study")
+    parts = {"comparison": comparison, "shared": shared_controller, "faults": fault_tolerance,
+             "robustness": robustness}
+    total = (len(config.teams) * len(config.methods) + len(config.shared_teams) + len(config.irregular_teams)
+             + sum(1 + len(config.methods) * (n in config.teams) for n in config.fault_teams)
+             + len(config.teams) * (len(config.methods) + 1))
+    results, timing = {}, {}
+    with tqdm(total=total, desc="study", unit="part") as bar:
+        for name, part in parts.items():
+            start = time.perf_counter()
+            results[name] = part(config, bar)
+            timing[name] = round(time.perf_counter() - start, 2)
+    if figures:
+        start = time.perf_counter()
+        write_figures(out, config, results["comparison"])
+        timing["figures"] = round(time.perf_counter() - start, 2)
+    write_report(out, config, results)
+    write_text_atomic(out / "study.json", json.dumps({"config": dataclasses.asdict(config), "results": results,
+                                                      "wall_s": timing}, indent=1) + "\n")
+    return results
