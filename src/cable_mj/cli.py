@@ -13,6 +13,7 @@ from cable_mj.errors import CableMJError
 COMMAND_MODULES = [
     "cable_mj.commands.models",
     "cable_mj.commands.evaluate",
+    "cable_mj.commands.train",
 ]
 
 

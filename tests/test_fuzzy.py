@@ -1,0 +1,143 @@
+"""The batched Mamdani FIS against scikit-fuzzy and the continuous centroid; genes and files."""
+
+import numpy as np
+import pytest
+
+from cable_mj import fuzzy
+from cable_mj.errors import CableMJError
+
+skfuzzy = pytest.importorskip("skfuzzy")
+networkx = pytest.importorskip("networkx")
+from skfuzzy import control as ctrl  # noqa: E402
+
+INPUT_GRID = np.linspace(-1.0, 1.0, 401)  # skfuzzy's antecedent universe; input points lie on it
+
+
+def random_system(rng) -> np.ndarray:
+    """Canonical genes with input points on INPUT_GRID (skfuzzy interpolates input sets on it)
+    and output sets whose edges are at least 1 V wide (a grid 0.12 V apart resolves their slopes).
+
+    Input sets overlap, so some rule always fires: no-fire inputs are tested separately."""
+    genes = np.zeros(fuzzy.N_GENES)
+    for i in range(fuzzy.N_INPUTS):
+        p1, p2, p3, p4, p5 = np.sort(rng.choice(INPUT_GRID[1:-1], 5, replace=False))
+        genes[5 * i:5 * i + 5] = [p2, p1, p3, p5, p4]  # sets overlap: some rule always fires
+    for j in range(fuzzy.N_OUTPUT_SETS):
+        a = rng.uniform(-12, 4)
+        b = a + rng.uniform(1, 4)
+        genes[20 + 3 * j:23 + 3 * j] = [a, b, b + rng.uniform(1, 4)]
+    genes[35:] = rng.integers(0, fuzzy.N_OUTPUT_SETS, fuzzy.N_RULES)
+    return fuzzy.canonical(genes)
+
+
+def skfuzzy_system(genes):
+    """The same FIS built with skfuzzy.control (min AND, max aggregation, centroid)."""
+    names = fuzzy.INPUT_NAMES["world"]
+    ants = [ctrl.Antecedent(INPUT_GRID, n) for n in names]
+    out = ctrl.Consequent(fuzzy.UNIVERSE, "v", defuzzify_method="centroid")
+    for ant, sets in zip(ants, fuzzy.input_sets(genes)):
+        for k, tri in enumerate(sets):
+            ant[f"mf{k + 1}"] = skfuzzy.trimf(INPUT_GRID, tri)
+    for j, tri in enumerate(fuzzy.output_sets(genes)):
+        out[f"out{j + 1}"] = skfuzzy.trimf(fuzzy.UNIVERSE, tri)
+    rules = []
+    for a, c in zip(fuzzy.RULE_ANTECEDENTS, fuzzy.consequents(genes)):
+        term = ants[0][f"mf{a[0] + 1}"]
+        for ant, k in zip(ants[1:], a[1:]):
+            term = term & ant[f"mf{k + 1}"]
+        rules.append(ctrl.Rule(term, out[f"out{c + 1}"]))
+    system = ctrl.ControlSystem()
+    # What ControlSystem(rules) builds, without its O(rules^2) duplicate-label scan (2 s a system).
+    system.graph = networkx.compose_all([r.graph for r in rules])
+    return ctrl.ControlSystemSimulation(system, cache=False), names
+
+
+def continuous_centroid(genes, x, fine=100_001):
+    """Exact-triangle Mamdani output on a 0.24 mV grid (trapezoid error ~1e-7 V)."""
+    u = np.linspace(-12, 12, fine)
+    mu = np.array([[fuzzy._tri(v, *tri) for tri in sets] for v, sets in zip(x, fuzzy.input_sets(genes))])
+    firing = mu[np.arange(4), fuzzy.RULE_ANTECEDENTS].min(axis=1)
+    alpha = np.zeros(5)
+    np.maximum.at(alpha, fuzzy.consequents(genes), firing)
+    tri = fuzzy.output_sets(genes)
+    shape = np.maximum(np.minimum((u - tri[:, :1]) / (tri[:, 1:2] - tri[:, :1]),
+                                  (tri[:, 2:] - u) / (tri[:, 2:] - tri[:, 1:2])), 0)
+    agg = np.minimum(alpha[:, None], shape).max(axis=0)
+    return np.trapezoid(agg * u, u) / np.trapezoid(agg, u)
+
+
+def test_matches_skfuzzy_and_converges_to_continuous_centroid():
+    rng = np.random.default_rng(0)
+    systems = [random_system(rng) for _ in range(200)]
+    x = rng.uniform(-1, 1, (200, 4))
+    x[:, 0] = rng.uniform(-0.3, 0.3, 200)  # many inputs where sets overlap
+    ours = fuzzy.evaluate(x, np.stack(systems))
+    fine = fuzzy.infer(x, fuzzy.compile_fis(np.stack(systems), np.linspace(-12, 12, 2001)))
+    compared = 0
+    for genes, xi, yi, fine in zip(systems, x, ours, fine):
+        sim, names = skfuzzy_system(genes)
+        for n, v in zip(names, xi):
+            sim.input[n] = v
+        sim.compute()
+        if "v" not in sim.output:  # no rule fired: skfuzzy (lenient) leaves the output out
+            assert yi == fuzzy.NO_FIRE_VOLTS
+            continue
+        assert abs(sim.output["v"] - yi) <= 1e-6
+        exact = continuous_centroid(genes, xi)
+        assert abs(exact - yi) <= 0.05  # U = 201: see the fuzzy module docstring
+        assert abs(exact - fine) <= 1e-3
+        compared += 1
+    assert compared == 200
+
+
+def test_broadcasting_per_row_parameters():
+    rng = np.random.default_rng(1)
+    genes = np.stack([random_system(rng) for _ in range(3)])
+    x = rng.uniform(-1, 1, (5, 3, 4))
+    batch = fuzzy.evaluate(x, genes)  # (5, 3): genes broadcast over the first axis
+    single = np.array([[fuzzy.evaluate(x[i, j], genes[j]) for j in range(3)] for i in range(5)])
+    assert batch.shape == (5, 3)
+    np.testing.assert_array_equal(batch, single)
+
+
+def test_no_rule_fires_gives_documented_output():
+    genes = random_system(np.random.default_rng(2))
+    genes[0:5] = [-0.5, 0.0, 0.1, 0.2, 0.8]  # rho in (-0.5, 0) and (0.2, 0.8) is in no set
+    assert fuzzy.evaluate(np.array([-0.2, 0.0, 0.0, 0.0]), genes) == fuzzy.NO_FIRE_VOLTS
+
+
+def test_canonical_sorts_and_renumbers():
+    rng = np.random.default_rng(3)
+    genes = random_system(rng)
+    shuffled = genes.copy()
+    perm = rng.permutation(5)  # new set k is old set perm[k]
+    shuffled[20:35] = fuzzy.output_sets(genes)[perm][:, ::-1].ravel()  # vertices reversed too
+    shuffled[35:] = np.argsort(perm)[genes[35:].astype(int)]
+    np.testing.assert_array_equal(fuzzy.canonical(shuffled), genes)
+    x = rng.uniform(-1, 1, (50, 4))
+    np.testing.assert_array_equal(fuzzy.evaluate(x, shuffled), fuzzy.evaluate(x, genes))
+
+
+@pytest.mark.parametrize("bad", [2.5, -1, 5, np.nan])
+def test_rule_genes_must_be_integers_in_range(bad):
+    genes = random_system(np.random.default_rng(4))
+    genes[40] = bad
+    with pytest.raises(CableMJError, match="rule consequents integers"):
+        fuzzy.canonical(genes)
+
+
+def test_dict_round_trip_and_readable_rules():
+    genes = random_system(np.random.default_rng(5))
+    doc = fuzzy.fis_to_dict(genes)
+    assert doc["rules"][0].startswith("rho=mf1 & phi=mf1 & vx=mf1 & vy=mf1 -> out")
+    assert doc["inputs"]["rho"]["mf1"][:2] == [-1.0, -1.0]
+    np.testing.assert_array_equal(fuzzy.fis_from_dict(doc), genes)
+    doc["rules"][3] = "rho=mf1 -> out2"
+    with pytest.raises(CableMJError, match="rule 4"):
+        fuzzy.fis_from_dict(doc)
+
+
+def test_controller_rows_must_match():
+    genes = np.stack([random_system(np.random.default_rng(6))] * 2)
+    with pytest.raises(CableMJError, match="2 systems"):
+        fuzzy.FuzzyController(genes).act(np.zeros((3, 4)))
