@@ -30,6 +30,7 @@ import json
 import time
 from pathlib import Path
 
+import numba
 import numpy as np
 from tqdm import tqdm
 
@@ -283,10 +284,14 @@ def add_train_parser(sub) -> None:
     p.add_argument("--out", type=Path, default=None, help="controller file (default: runs/gfsN.json)")
     p.add_argument("--checkpoint", type=Path, default=None, help="default: OUT with suffix .ckpt.npz")
     p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    p.add_argument("--threads", type=int, default=1,
+                   help="numba threads (default 1: a rollout is ~10^4 short parallel regions, and on a shared "
+                        "machine each waits for a descheduled thread, 10-20x slower; run trainings side by side)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    numba.set_num_threads(args.threads)
     scenarios = args.scenarios if args.scenarios is not None else (20 if args.robots == 3 else 12)
     cfg = GAConfig(robots=args.robots, scenarios=scenarios, population=args.population,
                    generations=args.generations, seed=args.seed)

@@ -1,0 +1,132 @@
+"""GA training: operators keep genes valid, a killed run resumes to the same result, and
+team files load back exactly or fail with a clear message."""
+
+import dataclasses
+import json
+
+import numba
+import numpy as np
+import pytest
+
+from cable_mj import fuzzy, gfs
+from cable_mj.cli import build_parser
+from cable_mj.controller_io import save_controller
+from cable_mj.errors import CableMJError
+from cable_mj.params import CableParams
+
+@pytest.fixture(autouse=True)
+def one_numba_thread():
+    """Tiny rollouts on a shared machine run 10x faster without parallel regions (see --threads)."""
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    yield
+    numba.set_num_threads(before)
+
+
+TINY = gfs.GAConfig(robots=3, scenarios=2, validation=2, population=6, generations=4, checkpoint_every=2)
+
+
+def test_mutation_and_crossover_keep_rule_genes_integers():
+    rng = np.random.default_rng(0)
+    pop = gfs.random_teams(rng, 20, 3)
+    for _ in range(5):
+        pop = gfs.mutate(gfs.crossover(pop, pop[::-1], rng, 1.0), rng, 0.5, 0.5)
+    rules = pop[..., 35:]
+    assert np.all(rules == np.round(rules)) and rules.min() >= 0 and rules.max() <= 4
+    np.testing.assert_array_equal(fuzzy.canonical(pop), pop)
+    assert np.all((pop[..., :20] >= -1) & (pop[..., :20] <= 1))
+
+
+def test_crossover_copies_whole_blocks():
+    rng = np.random.default_rng(1)
+    a, b = np.zeros((50, 2, 116)), np.ones((50, 2, 116))
+    child = gfs.crossover(a, b, rng, 1.0)
+    for block in range(gfs.BLOCKS.max() + 1):
+        part = child[..., gfs.BLOCKS == block]
+        assert np.all(part == part[..., :1])  # one parent per block
+    assert 0.3 < child.mean() < 0.7
+
+
+def test_knowledge_seed_reels_in_when_rho_positive():
+    params = CableParams(n_robots=3)
+    x = np.zeros((3, 4))
+    x[:, 0] = [-0.5, 0.0, 0.5]
+    volts = fuzzy.evaluate(x, gfs.knowledge_seed(params))
+    assert volts[0] < -6 and abs(volts[1] - params.hold_voltage) < 0.01 and volts[2] > 6
+
+
+def test_killed_run_resumes_to_the_same_result(tmp_path, monkeypatch):
+    straight, state, meta = gfs.train(TINY, tmp_path / "a.npz", progress=False)
+    calls = {"n": 0}
+    real = gfs.mean_costs
+
+    def dies_after_three_generations(*args):
+        calls["n"] += 1
+        if calls["n"] > 6:  # initial + validation, then children + validation per generation
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(gfs, "mean_costs", dies_after_three_generations)
+    with pytest.raises(KeyboardInterrupt):
+        gfs.train(TINY, tmp_path / "b.npz", progress=False)
+    assert int(np.load(tmp_path / "b.npz")["generation"]) == 2
+    monkeypatch.setattr(gfs, "mean_costs", real)
+    resumed, state2, meta2 = gfs.train(TINY, tmp_path / "b.npz", resume=True, progress=False)
+    np.testing.assert_array_equal(resumed, straight)
+    np.testing.assert_array_equal(state2.population, state.population)
+    np.testing.assert_array_equal(state2.best_validation, state.best_validation)
+    assert meta2["picked_generation"] == meta["picked_generation"]
+
+
+def test_resume_refuses_other_settings_and_missing_file(tmp_path):
+    gfs.train(dataclasses.replace(TINY, generations=1), tmp_path / "c.npz", progress=False)
+    with pytest.raises(CableMJError, match="different settings.*generations"):
+        gfs.train(TINY, tmp_path / "c.npz", resume=True, progress=False)
+    with pytest.raises(CableMJError, match="no checkpoint"):
+        gfs.train(TINY, tmp_path / "none.npz", resume=True, progress=False)
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(CableMJError, match="corrupt"):
+        gfs.train(TINY, tmp_path / "bad.npz", resume=True, progress=False)
+
+
+@pytest.fixture
+def team_file(tmp_path):
+    genes = gfs.random_teams(np.random.default_rng(2), 1, 3)[0]
+    path = gfs.save_team(tmp_path / "gfs3.json", genes, {"seed": 0})
+    return path, genes
+
+
+def test_team_file_round_trip(team_file):
+    path, genes = team_file
+    loaded, frame, meta = fuzzy.load_team(path, 3)
+    np.testing.assert_array_equal(loaded, genes)
+    assert frame == "world" and meta == {"seed": 0}
+    policy = fuzzy.policy_from_file(path, CableParams(n_robots=3))
+    x = np.random.default_rng(3).uniform(-1, 1, (7, 3, 4))
+    expected = np.stack([fuzzy.evaluate(x[:, i], genes[i]) for i in range(3)], axis=1)
+    np.testing.assert_array_equal(policy(x), expected)
+
+
+def test_loading_errors(team_file, tmp_path):
+    path, genes = team_file
+    with pytest.raises(CableMJError, match="trained for 3 robots, not 5"):
+        fuzzy.load_team(path, 5)
+    corrupt = tmp_path / "corrupt.json"
+    corrupt.write_text(path.read_text()[:-40])
+    with pytest.raises(CableMJError, match="corrupt"):
+        fuzzy.load_team(corrupt, 3)
+    other = save_controller(tmp_path / "q.json", "qlearn", 3, {}, {})
+    with pytest.raises(CableMJError, match="'qlearn' controller, not 'gfs'"):
+        fuzzy.load_team(other, 3)
+    doc = json.loads(path.read_text())
+    doc["controller"]["robots"][1]["output"]["out2"] = [3.0, 1.0]
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(CableMJError, match="out2 must be a triangle"):
+        fuzzy.load_team(tmp_path / "bad.json", 3)
+
+
+def test_train_cli_is_a_subcommand_group():
+    args = build_parser().parse_args(["train", "gfs", "--robots", "5", "--generations", "3", "--resume"])
+    assert args.method == "gfs" and args.robots == 5 and args.generations == 3 and args.resume
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["train"])
