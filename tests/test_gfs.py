@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cable_mj import fuzzy, gfs
-from cable_mj.cli import build_parser
+from cable_mj.cli import build_parser, main
 from cable_mj.controller_io import save_controller
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
@@ -130,3 +130,34 @@ def test_train_cli_is_a_subcommand_group():
     assert args.method == "gfs" and args.robots == 5 and args.generations == 3 and args.resume
     with pytest.raises(SystemExit):
         build_parser().parse_args(["train"])
+
+
+def parse_matlab_fis(text: str) -> tuple[dict, list[tuple[list[int], int]]]:
+    """Sections' MF triangles and the rule rows of a MATLAB .fis text."""
+    sets, rules, section = {}, [], None
+    for line in text.splitlines():
+        if line.startswith("["):
+            section = line.strip("[]")
+        elif section == "Rules" and line:
+            lhs, rest = line.split(",")
+            rules.append(([int(v) for v in lhs.split()], int(rest.split("(")[0])))
+        elif line.startswith("MF"):
+            sets.setdefault(section, []).append([float(v) for v in line.split("[")[1].rstrip("]").split()])
+    return sets, rules
+
+
+def test_show_exports_matlab_fis_and_plots(team_file, tmp_path):
+    path, genes = team_file
+    assert main(["show", str(path), "--fis", str(tmp_path / "fis")]) == 0
+    text = (tmp_path / "fis" / "gfs3_robot1.fis").read_text()
+    assert "Type='mamdani'" in text and "NumRules=81" in text and "DefuzzMethod='centroid'" in text
+    sets, rules = parse_matlab_fis(text)
+    assert len(rules) == 81
+    for i in range(4):
+        np.testing.assert_array_equal(sets[f"Input{i + 1}"], fuzzy.input_sets(genes[1])[i])
+    np.testing.assert_array_equal(sets["Output1"], fuzzy.output_sets(genes[1]))
+    assert [c - 1 for _, c in rules] == fuzzy.consequents(genes[1]).tolist()
+    assert [[k - 1 for k in a] for a, _ in rules] == fuzzy.RULE_ANTECEDENTS.tolist()
+    png = tmp_path / "team.png"
+    assert main(["show", str(path), "--out", str(png)]) == 0
+    assert png.read_bytes()[:4] == b"\x89PNG"

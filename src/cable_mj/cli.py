@@ -14,6 +14,7 @@ COMMAND_MODULES = [
     "cable_mj.commands.models",
     "cable_mj.commands.evaluate",
     "cable_mj.commands.train",
+    "cable_mj.commands.show",
 ]
 
 

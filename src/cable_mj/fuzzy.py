@@ -323,9 +323,11 @@ def fis_from_dict(doc: dict, frame: str = "world") -> np.ndarray:
     return genes
 
 
-def load_team(path, n_robots: int) -> tuple[np.ndarray, str, dict]:
-    """Genes (N, 116), input frame and metadata of a saved ``gfs`` team."""
+def load_team(path, n_robots: int | None = None) -> tuple[np.ndarray, str, dict]:
+    """Genes (N, 116), input frame and metadata of a saved ``gfs`` team (of ``n_robots``
+    robots if given, else of the file's team size)."""
     doc = load_controller(path, "gfs", n_robots)
+    n_robots = doc["n_robots"] if n_robots is None else n_robots
     ctrl = doc["controller"]
     frame = ctrl.get("frame", "world")
     if frame not in INPUT_NAMES:

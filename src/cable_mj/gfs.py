@@ -174,6 +174,7 @@ class RunState:
     mean_train: np.ndarray      # (G_done,)
     rng_state: dict
     wall_s: float
+    cpu_s: float                # process CPU time: on a shared machine wall time mostly measures the others
 
 
 def save_checkpoint(path: Path, cfg: GAConfig, state: RunState) -> None:
@@ -199,7 +200,7 @@ def load_checkpoint(path: Path, cfg: GAConfig) -> RunState:
         diff = sorted(k for k in saved if saved[k] != dataclasses.asdict(cfg).get(k))
         raise CableMJError(f"checkpoint {path} is from a run with different settings ({', '.join(diff)})")
     fields["generation"] = int(fields["generation"])
-    fields["wall_s"] = float(fields["wall_s"])
+    fields["wall_s"], fields["cpu_s"] = float(fields["wall_s"]), float(fields["cpu_s"])
     return RunState(rng_state=rng_state, **fields)
 
 
@@ -222,7 +223,7 @@ def _start(cfg: GAConfig, params: CableParams, targets: np.ndarray) -> tuple[Run
     pop = initial_population(cfg, params, rng)
     empty = np.zeros(0)
     state = RunState(0, pop, mean_costs(params, pop, targets), np.zeros((0,) + pop.shape[1:]), empty, empty, empty,
-                     rng.bit_generator.state, 0.0)
+                     rng.bit_generator.state, 0.0, 0.0)
     return state, rng
 
 
@@ -231,14 +232,14 @@ def train(cfg: GAConfig, checkpoint: Path | None = None, resume: bool = False, p
     params = CableParams(n_robots=cfg.robots)
     targets = scenario_set(params, "train", cfg.scenarios)
     validation = scenario_set(params, "validation", cfg.validation)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     if resume:
         state = load_checkpoint(checkpoint, cfg)
         rng = np.random.default_rng()
         rng.bit_generator.state = state.rng_state
     else:
         state, rng = _start(cfg, params, targets)
-    wall0 = state.wall_s
+    wall0, cpu0 = state.wall_s, state.cpu_s
     bar = tqdm(total=cfg.generations, initial=state.generation, disable=not progress, unit="gen", desc=f"gfs N={cfg.robots}")
     while state.generation < cfg.generations:
         if state.generation > 0:  # generation 0 is the initial population
@@ -252,6 +253,7 @@ def train(cfg: GAConfig, checkpoint: Path | None = None, resume: bool = False, p
         state.generation += 1
         state.rng_state = rng.bit_generator.state
         state.wall_s = wall0 + time.perf_counter() - t0
+        state.cpu_s = cpu0 + time.process_time() - c0
         bar.update()
         bar.set_postfix(best=f"{state.costs[i]:.4f}", mean=f"{state.costs.mean():.3f}", val=f"{val:.4f}")
         if checkpoint and (state.generation % cfg.checkpoint_every == 0 or state.generation == cfg.generations):
@@ -260,6 +262,7 @@ def train(cfg: GAConfig, checkpoint: Path | None = None, resume: bool = False, p
     pick = int(np.argmin(state.best_train + state.best_validation))
     metadata = {**dataclasses.asdict(cfg), "picked_generation": pick, "train_cost": float(state.best_train[pick]),
                 "validation_cost": float(state.best_validation[pick]), "training_wall_s": round(state.wall_s, 1),
+                "training_cpu_s": round(state.cpu_s, 1),
                 "commit": git_commit(), "backend": "twin", "universe_points": fuzzy.UNIVERSE_SIZE}
     return state.best[pick], state, metadata
 

@@ -1,0 +1,117 @@
+"""``cable-mj show NAME``: plot a trained GFS team's membership functions and rule tables
+(PNG), or export each robot's FIS as a MATLAB Fuzzy Logic Toolbox ``.fis`` file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cable_mj import fuzzy
+from cable_mj.atomic import write_text_atomic
+from cable_mj.controller_io import shipped_path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("show", help="plot a trained GFS (membership functions, rule table) or export .fis")
+    p.add_argument("name", help="shipped controller name (gfs3, gfs5) or a path to a controller file")
+    p.add_argument("--out", type=Path, default=None, help="PNG to write (default: renders/NAME_fis.png)")
+    p.add_argument("--fis", type=Path, default=None, metavar="OUT_DIR", help="write one MATLAB .fis per robot here")
+    p.set_defaults(func=run)
+
+
+def resolve(name: str) -> Path:
+    """A path as given, else the shipped ``controllers/NAME.json``."""
+    path = Path(name)
+    return path if path.suffix == ".json" or path.exists() else shipped_path(f"{name}.json")
+
+
+def run(args) -> int:
+    path = resolve(args.name)
+    genes, frame, _ = fuzzy.load_team(path)
+    stem = path.stem
+    if args.fis is not None:
+        for i, g in enumerate(genes):
+            out = args.fis / f"{stem}_robot{i}.fis"
+            write_text_atomic(out, to_matlab_fis(g, f"{stem}_robot{i}", frame))
+            print(f"wrote {out}")
+    else:
+        out = args.out or Path("renders") / f"{stem}_fis.png"
+        plot_team(genes, frame, stem, out)
+        print(f"wrote {out}")
+    return 0
+
+
+# -- MATLAB .fis export ------------------------------------------------------------------------
+
+def _num(v: float) -> str:
+    return f"{v:.17g}"
+
+
+def _mf_lines(names, triangles) -> list[str]:
+    return [f"MF{k + 1}='{n}':'trimf',[{' '.join(_num(v) for v in tri)}]" for k, (n, tri) in
+            enumerate(zip(names, triangles))]
+
+
+def to_matlab_fis(genes: np.ndarray, name: str, frame: str = "world") -> str:
+    """One FIS in MATLAB's text format (Version 2.0, mamdani, min/max/min/max/centroid)."""
+    lines = ["[System]", f"Name='{name}'", "Type='mamdani'", "Version=2.0", f"NumInputs={fuzzy.N_INPUTS}",
+             "NumOutputs=1", f"NumRules={fuzzy.N_RULES}", "AndMethod='min'", "OrMethod='max'", "ImpMethod='min'",
+             "AggMethod='max'", "DefuzzMethod='centroid'", ""]
+    for i, (n, sets) in enumerate(zip(fuzzy.INPUT_NAMES[frame], fuzzy.input_sets(genes))):
+        lines += [f"[Input{i + 1}]", f"Name='{n}'", "Range=[-1 1]", f"NumMFs={fuzzy.N_INPUT_SETS}",
+                  *_mf_lines([f"mf{k + 1}" for k in range(fuzzy.N_INPUT_SETS)], sets), ""]
+    r = fuzzy.OUTPUT_RANGE
+    lines += ["[Output1]", "Name='volts'", f"Range=[{_num(-r)} {_num(r)}]", f"NumMFs={fuzzy.N_OUTPUT_SETS}",
+              *_mf_lines([f"out{j + 1}" for j in range(fuzzy.N_OUTPUT_SETS)], fuzzy.output_sets(genes)), "",
+              "[Rules]"]
+    lines += [f"{' '.join(str(k + 1) for k in a)}, {c + 1} (1) : 1"
+              for a, c in zip(fuzzy.RULE_ANTECEDENTS, fuzzy.consequents(genes))]
+    return "\n".join(lines) + "\n"
+
+
+# -- plot ----------------------------------------------------------------------------------------
+
+def plot_team(genes: np.ndarray, frame: str, title: str, out: Path) -> None:
+    """One row per robot: the four inputs' sets, the output sets, the 9 x 9 rule table."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = fuzzy.INPUT_NAMES[frame]
+    n = len(genes)
+    fig, axes = plt.subplots(n, 6, figsize=(20, 2.6 * n + 0.6), squeeze=False)
+    x_in, x_out = np.linspace(-1, 1, 801), fuzzy.UNIVERSE
+    for i, g in enumerate(genes):
+        for k, sets in enumerate(fuzzy.input_sets(g)):
+            _plot_sets(axes[i, k], x_in, sets, [f"mf{s + 1}" for s in range(3)], f"robot {i}: {names[k]}")
+        _plot_sets(axes[i, 4], x_out, fuzzy.output_sets(g), [f"out{j + 1}" for j in range(5)], f"robot {i}: volts")
+        _plot_rules(axes[i, 5], fuzzy.consequents(g), names)
+    fig.suptitle(f"{title}: learned membership functions and rules")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+
+
+def _plot_sets(ax, x, triangles, labels, title) -> None:
+    for tri, label in zip(triangles, labels):
+        ax.plot(x, fuzzy.sample_triangles(np.asarray(tri), x), label=label)
+    ax.set_title(title, fontsize=9)
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=6, loc="upper center", ncol=len(labels))
+
+
+def _plot_rules(ax, consequent, names) -> None:
+    """Rows: (input 1, input 2) set pairs; columns: (input 3, input 4) pairs; cell: out k."""
+    table = consequent.reshape(9, 9) + 1
+    im = ax.imshow(table, cmap="coolwarm", vmin=1, vmax=5)
+    pairs = [f"{a + 1}{b + 1}" for a in range(3) for b in range(3)]
+    ax.set_yticks(range(9), pairs, fontsize=6)
+    ax.set_xticks(range(9), pairs, fontsize=6)
+    ax.set_ylabel(f"{names[0]},{names[1]} mf", fontsize=7)
+    ax.set_xlabel(f"{names[2]},{names[3]} mf", fontsize=7)
+    for (r, c), v in np.ndenumerate(table):
+        ax.text(c, r, str(v), ha="center", va="center", fontsize=6)
+    ax.set_title("rules -> out k", fontsize=9)
+    ax.figure.colorbar(im, ax=ax, fraction=0.046)
