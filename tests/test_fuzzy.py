@@ -1,5 +1,8 @@
 """The batched Mamdani FIS against scikit-fuzzy and the continuous centroid; genes and files."""
 
+import functools
+import operator
+
 import numpy as np
 import pytest
 
@@ -7,7 +10,6 @@ from cable_mj import fuzzy
 from cable_mj.errors import CableMJError
 
 skfuzzy = pytest.importorskip("skfuzzy")
-networkx = pytest.importorskip("networkx")
 from skfuzzy import control as ctrl  # noqa: E402
 
 INPUT_GRID = np.linspace(-1.0, 1.0, 401)  # skfuzzy's antecedent universe; input points lie on it
@@ -30,8 +32,18 @@ def random_system(rng) -> np.ndarray:
     return fuzzy.canonical(genes)
 
 
-def skfuzzy_system(genes):
-    """The same FIS built with skfuzzy.control (min AND, max aggregation, centroid)."""
+def memberships(genes, x):
+    """Exact input memberships, (4 inputs, 3 sets)."""
+    return np.array([[fuzzy._tri(v, *tri) for tri in sets] for v, sets in zip(x, fuzzy.input_sets(genes))])
+
+
+def skfuzzy_system(genes, x):
+    """The same FIS at input x, built with skfuzzy.control (min AND, max aggregation, centroid).
+
+    skfuzzy needs ~0.3 s per system with all 81 rules, so only the rules that fire at x are
+    built, those sharing a consequent OR-ed into one rule. Under max aggregation that is the
+    same output: a rule firing at 0 clips its set to 0 (and ours still evaluates all 81)."""
+    firing = memberships(genes, x)[np.arange(4), fuzzy.RULE_ANTECEDENTS].min(axis=1) > 0
     names = fuzzy.INPUT_NAMES["world"]
     ants = [ctrl.Antecedent(INPUT_GRID, n) for n in names]
     out = ctrl.Consequent(fuzzy.UNIVERSE, "v", defuzzify_method="centroid")
@@ -41,21 +53,17 @@ def skfuzzy_system(genes):
     for j, tri in enumerate(fuzzy.output_sets(genes)):
         out[f"out{j + 1}"] = skfuzzy.trimf(fuzzy.UNIVERSE, tri)
     rules = []
-    for a, c in zip(fuzzy.RULE_ANTECEDENTS, fuzzy.consequents(genes)):
-        term = ants[0][f"mf{a[0] + 1}"]
-        for ant, k in zip(ants[1:], a[1:]):
-            term = term & ant[f"mf{k + 1}"]
-        rules.append(ctrl.Rule(term, out[f"out{c + 1}"]))
-    system = ctrl.ControlSystem()
-    # What ControlSystem(rules) builds, without its O(rules^2) duplicate-label scan (2 s a system).
-    system.graph = networkx.compose_all([r.graph for r in rules])
-    return ctrl.ControlSystemSimulation(system, cache=False), names
+    for j in np.unique(fuzzy.consequents(genes)[firing]):
+        combos = fuzzy.RULE_ANTECEDENTS[firing & (fuzzy.consequents(genes) == j)]
+        terms = [functools.reduce(operator.and_, [ant[f"mf{k + 1}"] for ant, k in zip(ants, a)]) for a in combos]
+        rules.append(ctrl.Rule(functools.reduce(operator.or_, terms), out[f"out{j + 1}"]))
+    return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules), cache=False), names
 
 
 def continuous_centroid(genes, x, fine=100_001):
     """Exact-triangle Mamdani output on a 0.24 mV grid (trapezoid error ~1e-7 V)."""
     u = np.linspace(-12, 12, fine)
-    mu = np.array([[fuzzy._tri(v, *tri) for tri in sets] for v, sets in zip(x, fuzzy.input_sets(genes))])
+    mu = memberships(genes, x)
     firing = mu[np.arange(4), fuzzy.RULE_ANTECEDENTS].min(axis=1)
     alpha = np.zeros(5)
     np.maximum.at(alpha, fuzzy.consequents(genes), firing)
@@ -72,22 +80,16 @@ def test_matches_skfuzzy_and_converges_to_continuous_centroid():
     x = rng.uniform(-1, 1, (200, 4))
     x[:, 0] = rng.uniform(-0.3, 0.3, 200)  # many inputs where sets overlap
     ours = fuzzy.evaluate(x, np.stack(systems))
-    fine = fuzzy.infer(x, fuzzy.compile_fis(np.stack(systems), np.linspace(-12, 12, 2001)))
-    compared = 0
-    for genes, xi, yi, fine in zip(systems, x, ours, fine):
-        sim, names = skfuzzy_system(genes)
+    on_fine_grid = fuzzy.infer(x, fuzzy.compile_fis(np.stack(systems), np.linspace(-12, 12, 2001)))
+    for genes, xi, yi, fine in zip(systems, x, ours, on_fine_grid):
+        sim, names = skfuzzy_system(genes, xi)
         for n, v in zip(names, xi):
             sim.input[n] = v
         sim.compute()
-        if "v" not in sim.output:  # no rule fired: skfuzzy (lenient) leaves the output out
-            assert yi == fuzzy.NO_FIRE_VOLTS
-            continue
         assert abs(sim.output["v"] - yi) <= 1e-6
         exact = continuous_centroid(genes, xi)
         assert abs(exact - yi) <= 0.05  # U = 201: see the fuzzy module docstring
         assert abs(exact - fine) <= 1e-3
-        compared += 1
-    assert compared == 200
 
 
 def test_broadcasting_per_row_parameters():
