@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from cable_mj import cli
+from cable_mj import cli, controller_io
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy, baseline_policy
@@ -148,7 +148,8 @@ def test_cli_evaluate_writes_json(tmp_path, capsys):
     (["--robots", "3", "--disable-robot", "3"], "robot index must be in 0..2"),
     (["--robots", "3", "--method", "gfs"], "no shipped controller"),
 ])
-def test_cli_evaluate_bad_input(argv, message, capsys):
+def test_cli_evaluate_bad_input(argv, message, capsys, monkeypatch, tmp_path):
+    monkeypatch.setattr(controller_io, "SHIPPED_DIR", tmp_path)  # no shipped controllers at all
     argv = ["evaluate", "--method", "baseline", "--backend", "twin", *argv]
     if argv.count("--method") > 1:
         del argv[1:3]
