@@ -1,0 +1,443 @@
+"""Independent tabular Q-learners distilled into one small network per robot (paper §4.2, SPEC §4).
+
+Read top to bottom: hyperparameters, how inputs become table rows, the Eqn 4 update, the
+training loop (many episodes side by side on the twin), checkpoints, distillation into a
+4-30-1 tanh network, the two deployable controllers, files, and the CLI.
+
+Each robot i keeps its own table ``Q_i[s, a]`` over its own discretised SPEC §3 inputs
+(``scaled_inputs``) and a handful of voltage levels; it never sees another robot's inputs or
+actions. All robots get the same reward, Eqn 3: ``R_t = |r_BT(t)| - |r_BT(t+1)|`` per control
+step, the progress the object made toward the target. A broken cable ends the episode: that
+transition gets ``-break_penalty`` and no bootstrap. The 20 s time limit is not a terminal
+state (time is not an input), so the last transition of an episode still bootstraps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import math
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from cable_mj.atomic import write_bytes_atomic
+from cable_mj.controller_io import git_commit, load_controller, save_controller, shipped_path
+from cable_mj.errors import CableMJError
+from cable_mj.observations import FRAMES, scaled_inputs
+from cable_mj.params import CableParams
+from cable_mj.policy import DecentralisedPolicy
+from cable_mj.scenarios import scenario_set
+from cable_mj.twin import Twin
+
+KIND = "qlearn"
+VARIANTS = ("plain", "hysteretic")
+
+
+@dataclasses.dataclass(frozen=True)
+class QConfig:
+    """Every training choice, with the reason for its default."""
+
+    #: Training targets (``scenario_set(params, "train", K)``); the seed paper used 50 for 5 robots.
+    scenarios: int = 50
+    #: Episodes in all; episode e runs training target e mod ``scenarios``.
+    episodes: int = 2000
+    #: Episodes simulated side by side on the twin (one batch row each).
+    batch: int = 100
+    seed: int = 0
+    #: "plain" is Eqn 4; "hysteretic" (Matignon et al. 2007) learns from bad news at ``beta``
+    #: only, so a robot does not blame its own action for a teammate's exploration.
+    variant: str = "plain"
+    #: Eqn 4 learning rate. Constant: rewards are noisy (the object rings at ~30 Hz), a small
+    #: constant rate averages that noise over ~1/alpha visits and keeps tracking the teammates.
+    alpha: float = 0.05
+    #: Hysteretic rate for negative TD errors (Matignon et al. use alpha / 10).
+    beta: float = 0.005
+    #: Discount per 20 ms control step. With Eqn 3 the return telescopes into "distance now minus
+    #: discounted future distance", so gamma sets the horizon: 0.95 looks ~1 s ahead, long enough
+    #: to see an overshoot, short enough to keep the estimate's noise small.
+    gamma: float = 0.95
+    #: Reward of the transition in which a cable breaks (m of progress): larger than any
+    #: progress an episode can make (< 0.5 m), so no state-action pays for a break.
+    break_penalty: float = 1.0
+    #: Exploration: epsilon falls linearly from start to end over the first ``eps_decay`` of the
+    #: episodes, then stays at the end value so every table keeps adapting to its teammates.
+    eps_start: float = 0.5
+    eps_end: float = 0.05
+    eps_decay: float = 0.7
+    #: Velocity axes the robots see: "robot" (radial, tangential) lines bin edges up with the
+    #: one direction the robot's own cable pulls; "world" is the paper's (x, y).
+    frame: str = "robot"
+    #: Bin edges of |rho| in m, mirrored about 0: fine near 0 because success needs 2 cm.
+    rho_edges_m: tuple[float, ...] = (0.003, 0.008, 0.015, 0.03, 0.06, 0.12, 0.25)
+    #: Bin edges of |phi| in rad, mirrored: 0.02 rad is ~1 cm sideways at 0.5 m.
+    phi_edges_rad: tuple[float, ...] = (0.02, 0.08, 0.3)
+    #: Bin edges of |v| in m/s (each component), mirrored: still, slow, fast/ringing.
+    vel_edges_ms: tuple[float, ...] = (0.01, 0.05)
+    #: Voltage levels as offsets from the hold voltage (clipped to +-max_voltage): dense near
+    #: 0, where an offset of 1 V moves the reel 8 mm/s, plus full speed either way.
+    volt_offsets: tuple[float, ...] = (-14.0, -6.0, -2.5, -1.0, 0.0, 1.0, 2.5, 6.0, 14.0)
+    #: Distillation: a state enters the dataset once it was visited this many times.
+    min_visits: int = 50
+    hidden: int = 30
+    lr: float = 0.01
+    max_epochs: int = 3000
+    patience: int = 200
+    val_fraction: float = 0.2
+    #: Checkpoint after this many batches.
+    checkpoint_every: int = 5
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise CableMJError(f"unknown Q-learning variant {self.variant!r}; expected one of {VARIANTS}")
+        if self.frame not in FRAMES:
+            raise CableMJError(f"unknown input frame {self.frame!r}; expected one of {FRAMES}")
+        for name in ("scenarios", "episodes", "batch", "min_visits", "hidden", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise CableMJError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not (0 < self.alpha <= 1 and 0 < self.beta <= 1 and 0 <= self.gamma < 1):
+            raise CableMJError("need 0 < alpha, beta <= 1 and 0 <= gamma < 1")
+
+    def to_dict(self) -> dict:
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
+# -- inputs -> table rows ----------------------------------------------------------------------
+def bin_edges(cfg: QConfig, params: CableParams) -> list[np.ndarray]:
+    """Inner bin edges per input in scaled units ([-1, 1] is covered: inputs are clipped)."""
+    raw = (cfg.rho_edges_m, cfg.phi_edges_rad, cfg.vel_edges_ms, cfg.vel_edges_ms)
+    scales = (params.rho_scale, params.phi_scale, params.velocity_scale, params.velocity_scale)
+    out = []
+    for edges, scale in zip(raw, scales):
+        half = np.asarray(edges, dtype=float) / scale
+        half = half[half < 1.0]
+        out.append(np.concatenate([-half[::-1], half]))
+    return out
+
+
+def n_states(edges: list[np.ndarray]) -> int:
+    return int(np.prod([len(e) + 1 for e in edges]))
+
+
+def state_index(inputs: np.ndarray, edges: list[np.ndarray]) -> np.ndarray:
+    """(..., 4) scaled inputs -> (...,) row of the table (mixed radix over the four bins)."""
+    index = np.zeros(inputs.shape[:-1], dtype=np.int64)
+    for k, e in enumerate(edges):
+        index = index * (len(e) + 1) + np.searchsorted(e, inputs[..., k], side="right")
+    return index
+
+
+def volt_levels(cfg: QConfig, params: CableParams) -> np.ndarray:
+    return np.clip(params.hold_voltage + np.asarray(cfg.volt_offsets), -params.max_voltage, params.max_voltage)
+
+
+def greedy(q_rows: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """argmax over the last axis; ties go to the level nearest the hold voltage (``order``), so
+    a state never tried holds still instead of reeling at -12 V."""
+    return order[np.argmax(q_rows[..., order], axis=-1)]
+
+
+def hold_first(cfg: QConfig) -> np.ndarray:
+    return np.argsort(np.abs(np.asarray(cfg.volt_offsets)), kind="stable")
+
+
+# -- Eqn 4 -------------------------------------------------------------------------------------
+@numba.njit(cache=True)
+def q_update(q, visits, input_sum, s, a, r, s_next, inputs, terminal, live, alpha, beta, gamma):
+    """Eqn 4 for every live transition of one batch step, one after another: row b = 0..B-1,
+    each robot's own table. Duplicate (s, a) in a batch are therefore applied in sequence,
+    exactly as if the episodes had run one after another. ``beta`` is used for negative TD
+    errors (``beta == alpha`` is plain Eqn 4). Also counts visits and sums the inputs that fell
+    in each state, for distillation."""
+    n_batch, n_robots = s.shape
+    for b in range(n_batch):
+        if not live[b]:
+            continue
+        for i in range(n_robots):
+            target = r[b]
+            if not terminal[b]:
+                target += gamma * np.max(q[i, s_next[b, i]])
+            old = q[i, s[b, i], a[b, i]]
+            rate = alpha if target >= old else beta
+            q[i, s[b, i], a[b, i]] = (1.0 - rate) * old + rate * target
+            visits[i, s[b, i], a[b, i]] += 1
+            for k in range(4):
+                input_sum[i, s[b, i], k] += inputs[b, i, k]
+
+
+# -- training ----------------------------------------------------------------------------------
+@dataclasses.dataclass
+class Tables:
+    """Everything a run learns, plus where it stands: the checkpoint's content."""
+
+    q: np.ndarray          # (N, S, A) Q-values
+    visits: np.ndarray     # (N, S, A) update counts
+    input_sum: np.ndarray  # (N, S, 4) sum of the scaled inputs seen in each state
+    rng: np.random.Generator
+    episode: int = 0       # episodes completed
+    wall_s: float = 0.0    # training time so far
+
+    @classmethod
+    def empty(cls, cfg: QConfig, params: CableParams) -> "Tables":
+        s, a, n = n_states(bin_edges(cfg, params)), len(cfg.volt_offsets), params.n_robots
+        return cls(np.zeros((n, s, a)), np.zeros((n, s, a), np.int64), np.zeros((n, s, 4)),
+                   np.random.default_rng(cfg.seed))
+
+    def coverage(self) -> float:
+        """Fraction of table rows visited at least once, averaged over robots."""
+        return float((self.visits.sum(-1) > 0).mean())
+
+
+def epsilon(cfg: QConfig, episode: int) -> float:
+    frac = min(1.0, episode / max(1.0, cfg.eps_decay * cfg.episodes))
+    return cfg.eps_start + frac * (cfg.eps_end - cfg.eps_start)
+
+
+def explore(rng: np.random.Generator, greedy_actions: np.ndarray, eps: float, n_levels: int) -> np.ndarray:
+    """Local epsilon-greedy: with probability eps a robot takes a level next to its greedy one.
+    Uniform random levels switch +-12 V every 20 ms, which rings the undamped object at m/s
+    within seconds and drowns Eqn 3's mm-sized rewards; a neighbour level rings it far less."""
+    step = np.where(rng.random(greedy_actions.shape) < eps, rng.choice([-1, 1], size=greedy_actions.shape), 0)
+    return np.clip(greedy_actions + step, 0, n_levels - 1)
+
+
+def run_batch(cfg: QConfig, params: CableParams, tables: Tables, targets: np.ndarray, eps: float) -> np.ndarray:
+    """One batch of episodes from home, learning at every control step; returns each return."""
+    twin, edges, levels, order = Twin(params), bin_edges(cfg, params), volt_levels(cfg, params), hold_first(cfg)
+    beta = cfg.beta if cfg.variant == "hysteretic" else cfg.alpha
+    n, batch = params.n_robots, len(targets)
+    robot_rows = np.arange(n)[None, :]
+    state = twin.home(batch)
+    x = scaled_inputs(params, params.robots, state.obj_pos, state.obj_vel, targets, frame=cfg.frame)
+    s = state_index(x, edges)
+    dist = np.linalg.norm(state.obj_pos - targets, axis=1)
+    live, returns = np.ones(batch, bool), np.zeros(batch)
+    for _ in range(params.n_control_steps):
+        a = greedy(tables.q[robot_rows, s], order)
+        a = explore(tables.rng, a, eps, len(levels))
+        twin.step(state, levels[a], nsteps=params.substeps)
+        x_next = scaled_inputs(params, params.robots, state.obj_pos, state.obj_vel, targets, frame=cfg.frame)
+        s_next = state_index(x_next, edges)
+        dist_next = np.linalg.norm(state.obj_pos - targets, axis=1)
+        terminal = state.broken & live
+        r = np.where(terminal, -cfg.break_penalty, dist - dist_next)
+        q_update(tables.q, tables.visits, tables.input_sum, s, a, r, s_next, x, terminal, live,
+                 cfg.alpha, beta, cfg.gamma)
+        returns += np.where(live, r, 0.0)
+        live &= ~state.broken
+        x, s, dist = x_next, s_next, dist_next
+    return returns
+
+
+def train(params: CableParams, cfg: QConfig, checkpoint: Path | None = None, resume: bool = False,
+          progress: bool = True) -> Tables:
+    """Run ``cfg.episodes`` episodes in batches, checkpointing; ``resume`` continues a checkpoint
+    and ends exactly where an uninterrupted run with the same seed would."""
+    from tqdm import tqdm
+
+    targets = scenario_set(params, "train", cfg.scenarios)
+    tables = load_checkpoint(checkpoint, cfg, params) if resume else Tables.empty(cfg, params)
+    bar = tqdm(total=cfg.episodes, initial=tables.episode, disable=not progress, unit="ep",
+               desc=f"qlearn N={params.n_robots} {cfg.variant}")
+    batches = 0
+    while tables.episode < cfg.episodes:
+        start = time.perf_counter()
+        count = min(cfg.batch, cfg.episodes - tables.episode)
+        eps = epsilon(cfg, tables.episode)
+        rows = (tables.episode + np.arange(count)) % cfg.scenarios
+        returns = run_batch(cfg, params, tables, targets[rows], eps)
+        tables.episode += count
+        tables.wall_s += time.perf_counter() - start
+        batches += 1
+        if checkpoint is not None and (batches % cfg.checkpoint_every == 0 or tables.episode >= cfg.episodes):
+            save_checkpoint(checkpoint, cfg, tables)
+        bar.update(count)
+        bar.set_postfix(ret_cm=f"{100 * returns.mean():.1f}", eps=f"{eps:.2f}", cover=f"{tables.coverage():.2f}")
+    bar.close()
+    return tables
+
+
+# -- checkpoints -------------------------------------------------------------------------------
+def save_checkpoint(path: Path, cfg: QConfig, tables: Tables) -> None:
+    """Tables, RNG state and episode counter in one npz, written atomically."""
+    buf = io.BytesIO()
+    meta = {"config": cfg.to_dict(), "rng": tables.rng.bit_generator.state, "episode": tables.episode,
+            "wall_s": tables.wall_s}
+    np.savez_compressed(buf, q=tables.q, visits=tables.visits, input_sum=tables.input_sum,
+                        meta=np.array(json.dumps(meta)))
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def load_checkpoint(path: Path | None, cfg: QConfig, params: CableParams) -> Tables:
+    """The checkpoint of a run with this exact configuration, or a one-line error."""
+    if path is None or not Path(path).exists():
+        raise CableMJError(f"no checkpoint to resume at {path}")
+    try:
+        with np.load(path) as f:
+            meta = json.loads(str(f["meta"]))
+            q, visits, input_sum = f["q"], f["visits"], f["input_sum"]
+    except (OSError, ValueError, KeyError) as err:
+        raise CableMJError(f"checkpoint {path} is unreadable ({err})") from None
+    if meta["config"] != cfg.to_dict():
+        raise CableMJError(f"checkpoint {path} was written with other settings; rerun without --resume")
+    if q.shape != Tables.empty(cfg, params).q.shape:
+        raise CableMJError(f"checkpoint {path} holds tables of shape {q.shape}, not for {params.n_robots} robots")
+    rng = np.random.default_rng()
+    rng.bit_generator.state = meta["rng"]
+    return Tables(q, visits, input_sum, rng, meta["episode"], meta["wall_s"])
+
+
+# -- distillation ------------------------------------------------------------------------------
+def greedy_table(cfg: QConfig, tables: Tables) -> np.ndarray:
+    """(N, S) greedy action per state, -1 where the state had fewer than ``min_visits`` visits."""
+    actions = greedy(tables.q, hold_first(cfg))
+    return np.where(tables.visits.sum(-1) >= cfg.min_visits, actions, -1)
+
+
+def dataset(cfg: QConfig, params: CableParams, tables: Tables, robot: int) -> tuple[np.ndarray, np.ndarray]:
+    """Robot ``robot``'s (inputs, volts / V_max) pairs: one per well-visited state. The input is
+    the mean of the inputs that actually fell in the state, not the bin centre: the outer bins
+    are wide and their visits bunch up near the inner edge."""
+    actions = greedy_table(cfg, tables)[robot]
+    rows = np.flatnonzero(actions >= 0)
+    counts = tables.visits[robot, rows].sum(-1)
+    x = tables.input_sum[robot, rows] / counts[:, None]
+    y = volt_levels(cfg, params)[actions[rows]] / params.max_voltage
+    return x, y
+
+
+def fit_network(cfg: QConfig, x: np.ndarray, y: np.ndarray, seed: int) -> tuple[dict, dict]:
+    """A 4-``hidden``-1 tanh network fitted by full-batch Adam to MSE on volts / V_max, keeping
+    the weights with the lowest error on a held-out split. Returns (weights, fit report)."""
+    import torch
+
+    if len(x) < 2:
+        raise CableMJError(f"only {len(x)} state(s) visited {cfg.min_visits} times: too few to fit a network; train longer")
+    torch.set_num_threads(1)
+    torch.manual_seed(seed)
+    perm = np.random.default_rng(seed).permutation(len(x))
+    n_val = max(1, int(round(cfg.val_fraction * len(x))))
+    val, fit = perm[:n_val], perm[n_val:]
+    xt, yt = torch.tensor(x, dtype=torch.float32), torch.tensor(y, dtype=torch.float32)[:, None]
+    net = torch.nn.Sequential(torch.nn.Linear(4, cfg.hidden), torch.nn.Tanh(), torch.nn.Linear(cfg.hidden, 1))
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    best, best_state, since = math.inf, None, 0
+    for epoch in range(cfg.max_epochs):
+        opt.zero_grad()
+        loss = torch.mean((net(xt[fit]) - yt[fit]) ** 2)
+        loss.backward()
+        opt.step()
+        with torch.no_grad():
+            val_loss = float(torch.mean((net(xt[val]) - yt[val]) ** 2))
+        if val_loss < best:
+            best, best_state, since = val_loss, [p.detach().clone() for p in net.parameters()], 0
+        elif (since := since + 1) >= cfg.patience:
+            break
+    w1, b1, w2, b2 = (p.numpy().astype(float) for p in best_state)
+    weights = {"w1": w1.T.tolist(), "b1": b1.tolist(), "w2": w2[0].tolist(), "b2": float(b2[0])}
+    return weights, {"samples": len(x), "val_mse": best, "epochs": epoch + 1}
+
+
+class NetworkController:
+    """The deployed controller: ``V = V_max * (tanh(x W1 + b1) . w2 + b2)``, in numpy."""
+
+    def __init__(self, weights: dict, max_voltage: float):
+        self.w1 = np.asarray(weights["w1"], dtype=float)   # (4, H)
+        self.b1 = np.asarray(weights["b1"], dtype=float)   # (H,)
+        self.w2 = np.asarray(weights["w2"], dtype=float)   # (H,)
+        self.b2 = float(weights["b2"])
+        self.v_max = max_voltage
+
+    def act(self, inputs: np.ndarray) -> np.ndarray:
+        out = self.v_max * (np.tanh(inputs @ self.w1 + self.b1) @ self.w2 + self.b2)
+        return np.clip(out, -self.v_max, self.v_max)
+
+
+class TableController:
+    """The greedy Q-table itself; states it never learned (action -1) hold still."""
+
+    def __init__(self, actions: np.ndarray, edges: list[np.ndarray], levels: np.ndarray, hold: float):
+        self.volts = np.where(actions >= 0, levels[np.maximum(actions, 0)], hold)
+        self.edges = edges
+
+    def act(self, inputs: np.ndarray) -> np.ndarray:
+        return self.volts[state_index(inputs, self.edges)]
+
+
+def distil(cfg: QConfig, params: CableParams, tables: Tables) -> tuple[list[dict], list[dict]]:
+    """One network per robot from its greedy table: (weights, fit reports)."""
+    fits = [fit_network(cfg, *dataset(cfg, params, tables, i), seed=cfg.seed + i) for i in range(params.n_robots)]
+    return [w for w, _ in fits], [r for _, r in fits]
+
+
+# -- files -------------------------------------------------------------------------------------
+def table_path(path: Path) -> Path:
+    return Path(path).with_suffix(".table.npz")
+
+
+def save_run(path: Path, cfg: QConfig, params: CableParams, tables: Tables, weights: list[dict],
+             reports: list[dict]) -> None:
+    """The network controller as JSON, and the greedy table it was distilled from next to it."""
+    meta = {"n_robots": params.n_robots, "seed": cfg.seed, "scenarios": cfg.scenarios, "episodes": tables.episode,
+            "hyperparameters": cfg.to_dict(), "training_wall_s": round(tables.wall_s, 1),
+            "dataset_size": [r["samples"] for r in reports], "fit": reports, "commit": git_commit()}
+    save_controller(path, KIND, params.n_robots, {"frame": cfg.frame, "robots": weights}, meta)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, actions=greedy_table(cfg, tables).astype(np.int8), config=np.array(json.dumps(cfg.to_dict())))
+    write_bytes_atomic(table_path(path), buf.getvalue())
+
+
+def policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
+    """The shipped network policy (method registry entry)."""
+    doc = load_controller(path, KIND, params.n_robots)
+    try:
+        robots, frame = doc["controller"]["robots"], doc["controller"]["frame"]
+        controllers = [NetworkController(w, params.max_voltage) for w in robots]
+    except (KeyError, TypeError, ValueError) as err:
+        raise CableMJError(f"{path} has a malformed qlearn controller ({err!r})") from None
+    if len(controllers) != params.n_robots:
+        raise CableMJError(f"{path} holds {len(controllers)} networks, not {params.n_robots}")
+    return DecentralisedPolicy(controllers, frame=frame, name=f"qlearn{params.n_robots}")
+
+
+def table_policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
+    """The greedy Q-tables saved next to a controller file (``path``: the .json or the .npz)."""
+    path = Path(path) if str(path).endswith(".npz") else table_path(path)
+    try:
+        with np.load(path) as f:
+            actions, cfg = f["actions"].astype(np.int64), QConfig(**json.loads(str(f["config"])))
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise CableMJError(f"greedy table file {path} is unreadable ({err})") from None
+    if actions.shape[0] != params.n_robots:
+        raise CableMJError(f"{path} holds {actions.shape[0]} tables, not {params.n_robots}")
+    edges, levels = bin_edges(cfg, params), volt_levels(cfg, params)
+    controllers = [TableController(a, edges, levels, params.hold_voltage) for a in actions]
+    return DecentralisedPolicy(controllers, frame=cfg.frame, name=f"qlearn{params.n_robots}-table")
+
+
+# -- CLI ---------------------------------------------------------------------------------------
+def add_train_parser(train_subparsers) -> None:
+    p = train_subparsers.add_parser("qlearn", help="independent Q-learners distilled into networks (paper §4.2)")
+    p.add_argument("--robots", type=int, default=3, help="team size N (default 3)")
+    p.add_argument("--scenarios", type=int, default=QConfig.scenarios, help="training targets K (default 50)")
+    p.add_argument("--episodes", type=int, default=QConfig.episodes, help="training episodes (default 2000)")
+    p.add_argument("--seed", type=int, default=QConfig.seed)
+    p.add_argument("--variant", choices=VARIANTS, default=QConfig.variant)
+    p.add_argument("--out", type=Path, default=None, help="controller file (default controllers/qlearn{N}.json)")
+    p.add_argument("--resume", action="store_true", help="continue the checkpoint next to --out")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    params = CableParams(n_robots=args.robots)
+    cfg = QConfig(scenarios=args.scenarios, episodes=args.episodes, seed=args.seed, variant=args.variant)
+    out = args.out or shipped_path(f"qlearn{params.n_robots}.json")
+    tables = train(params, cfg, checkpoint=Path(out).with_suffix(".ckpt.npz"), resume=args.resume)
+    weights, reports = distil(cfg, params, tables)
+    save_run(out, cfg, params, tables, weights, reports)
+    print(f"wrote {out} and {table_path(out)} ({tables.wall_s:.0f} s training, "
+          f"dataset sizes {[r['samples'] for r in reports]})")
+    return 0

@@ -1,0 +1,189 @@
+"""Q-learning: the Eqn 4 update, distillation, controller files and resumable training."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from cable_mj import qlearning as ql
+from cable_mj.cli import main
+from cable_mj.controller_io import save_controller
+from cable_mj.errors import CableMJError
+from cable_mj.params import CableParams
+
+ALPHA, GAMMA = 0.1, 0.9
+
+
+def update(q, s, a, r, s_next, terminal=None, beta=ALPHA):
+    """Run the kernel on hand-made transitions of a one-robot table."""
+    s, a, s_next = (np.asarray(v, dtype=np.int64)[:, None] for v in (s, a, s_next))
+    batch = len(s)
+    terminal = np.zeros(batch, bool) if terminal is None else np.asarray(terminal)
+    visits, input_sum = np.zeros(q.shape, np.int64), np.zeros(q.shape[:2] + (4,))
+    ql.q_update(q, visits, input_sum, s, a, np.asarray(r, float), s_next, np.ones((batch, 1, 4)),
+                terminal, np.ones(batch, bool), ALPHA, beta, GAMMA)
+    return visits
+
+
+def test_eqn4_on_a_hand_example():
+    q = np.zeros((1, 3, 2))
+    q[0, 1] = [0.5, 2.0]
+    update(q, s=[0], a=[1], r=[0.3], s_next=[1])
+    assert q[0, 0, 1] == (1 - ALPHA) * 0.0 + ALPHA * (0.3 + GAMMA * 2.0)
+    assert np.count_nonzero(q) == 3
+
+
+def test_terminal_transition_does_not_bootstrap():
+    q = np.zeros((1, 2, 2))
+    q[0, 1] = [5.0, 5.0]
+    update(q, s=[0], a=[0], r=[-1.0], s_next=[1], terminal=[True])
+    assert q[0, 0, 0] == ALPHA * -1.0
+
+
+def test_duplicate_transitions_in_a_batch_apply_one_after_another():
+    q = np.zeros((1, 2, 2))
+    visits = update(q, s=[0, 0], a=[1, 1], r=[1.0, 0.5], s_next=[0, 0])
+    first = ALPHA * 1.0  # max Q(s'=0) is still 0
+    second = (1 - ALPHA) * first + ALPHA * (0.5 + GAMMA * first)  # sees the first update
+    assert q[0, 0, 1] == second
+    assert visits[0, 0, 1] == 2
+
+
+def test_hysteretic_learns_bad_news_slowly():
+    q = np.full((1, 1, 1), 1.0)
+    update(q, s=[0], a=[0], r=[-1.0], s_next=[0], terminal=[True], beta=0.01)
+    assert q[0, 0, 0] == pytest.approx(1.0 - 0.01 * 2.0)
+
+
+def test_state_index_uses_every_bin_and_fine_rho_bins_near_zero():
+    cfg, params = ql.QConfig(), CableParams()
+    edges = ql.bin_edges(cfg, params)
+    x = np.random.default_rng(0).uniform(-1, 1, size=(20000, 4))
+    rows = ql.state_index(x, edges)
+    assert rows.min() >= 0 and rows.max() < ql.n_states(edges)
+    assert np.isclose(edges[0][len(edges[0]) // 2] * params.rho_scale, 0.003)  # 3 mm, first edge above 0
+
+
+def test_config_rejects_unknown_variant():
+    with pytest.raises(CableMJError, match="variant"):
+        ql.QConfig(variant="double")
+
+
+def simple_tables(cfg, params):
+    """Tables whose greedy level is two below hold, hold, or two above as rho < -5 cm, near 0,
+    > 5 cm; every state visited ~100 times at its bin centre."""
+    edges = ql.bin_edges(cfg, params)
+    tables = ql.Tables.empty(cfg, params)
+    grids = np.meshgrid(*[np.convolve(np.concatenate([[-1], e, [1]]), [0.5, 0.5], "valid") for e in edges],
+                        indexing="ij")
+    centres = np.stack([g.ravel() for g in grids], axis=1)
+    offsets = np.asarray(cfg.volt_offsets)
+    hold = np.flatnonzero(offsets == 0)[0]
+    best = np.select([centres[:, 0] < -0.1, centres[:, 0] > 0.1], [hold - 2, hold + 2], hold)
+    tables.q[:, np.arange(len(best)), best] = 1.0
+    tables.visits[:] = 100 // len(offsets) + 1
+    tables.input_sum[:] = centres * tables.visits[0].sum(-1)[:, None]
+    return tables, centres, best
+
+
+def test_distillation_reproduces_a_simple_table():
+    cfg, params = ql.QConfig(max_epochs=1500), CableParams()
+    tables, centres, best = simple_tables(cfg, params)
+    x, y = ql.dataset(cfg, params, tables, robot=0)
+    assert np.allclose(x, centres) and len(x) == ql.n_states(ql.bin_edges(cfg, params))
+    weights, report = ql.fit_network(cfg, x, y, seed=0)
+    net = ql.NetworkController(weights, params.max_voltage)
+    wanted = ql.volt_levels(cfg, params)[best]
+    assert np.sqrt(np.mean((net.act(x) - wanted) ** 2)) < 0.6  # volts; the levels are 1.5 V apart
+    pulls = np.abs(x[:, 0]) > 0.1
+    assert np.array_equal(np.sign(net.act(x) - params.hold_voltage)[pulls], np.sign(x[pulls, 0]))
+    assert report["samples"] == len(x)
+
+
+def test_save_load_round_trip(tmp_path):
+    cfg, params = ql.QConfig(max_epochs=50), CableParams()
+    tables, centres, _ = simple_tables(cfg, params)
+    weights, reports = ql.distil(cfg, params, tables)
+    path = tmp_path / "q3.json"
+    ql.save_run(path, cfg, params, tables, weights, reports)
+    policy = ql.policy_from_file(path, params)
+    inputs = np.repeat(centres[:50, None, :], params.n_robots, axis=1)
+    direct = np.stack([ql.NetworkController(w, 12.0).act(inputs[:, i]) for i, w in enumerate(weights)], axis=1)
+    assert np.array_equal(policy(inputs), direct) and policy.frame == cfg.frame
+    table = ql.table_policy_from_file(path, params)
+    assert np.allclose(table(inputs)[:, 0], ql.volt_levels(cfg, params)[ql.greedy_table(cfg, tables)[0, :50]])
+    meta = json.loads(path.read_text())["metadata"]
+    assert meta["hyperparameters"] == cfg.to_dict() and meta["dataset_size"] == [len(centres)] * 3
+
+
+def test_loading_errors(tmp_path):
+    cfg, params = ql.QConfig(max_epochs=5), CableParams()
+    tables, _, _ = simple_tables(cfg, params)
+    path = tmp_path / "q3.json"
+    ql.save_run(path, cfg, params, tables, *ql.distil(cfg, params, tables))
+    with pytest.raises(CableMJError, match="trained for 3 robots, not 5"):
+        ql.policy_from_file(path, CableParams(n_robots=5))
+    with pytest.raises(CableMJError, match="3 tables, not 5"):
+        ql.table_policy_from_file(path, CableParams(n_robots=5))
+    corrupt = tmp_path / "corrupt.json"
+    corrupt.write_text(path.read_text()[:100])
+    with pytest.raises(CableMJError, match="corrupt"):
+        ql.policy_from_file(corrupt, params)
+    other = save_controller(tmp_path / "gfs.json", "gfs", 3, {}, {})
+    with pytest.raises(CableMJError, match="not 'qlearn'"):
+        ql.policy_from_file(other, params)
+    malformed = save_controller(tmp_path / "bad.json", "qlearn", 3, {"frame": "world"}, {})
+    with pytest.raises(CableMJError, match="malformed"):
+        ql.policy_from_file(malformed, params)
+
+
+TINY = dict(scenarios=3, episodes=6, batch=2, checkpoint_every=1)
+
+
+def tiny_params():
+    return CableParams(episode_s=0.2)  # 10 control steps
+
+
+def test_resume_matches_an_uninterrupted_run(tmp_path, monkeypatch):
+    params, cfg = tiny_params(), ql.QConfig(**TINY)
+    whole = ql.train(params, cfg, checkpoint=tmp_path / "whole.npz", progress=False)
+
+    real, calls = ql.run_batch, []
+
+    def killed_on_third_batch(*args):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(ql, "run_batch", killed_on_third_batch)
+    with pytest.raises(KeyboardInterrupt):
+        ql.train(params, cfg, checkpoint=tmp_path / "part.npz", progress=False)
+    monkeypatch.setattr(ql, "run_batch", real)
+    assert ql.load_checkpoint(tmp_path / "part.npz", cfg, params).episode == 4
+    resumed = ql.train(params, cfg, checkpoint=tmp_path / "part.npz", resume=True, progress=False)
+    assert resumed.episode == whole.episode == 6
+    for name in ("q", "visits", "input_sum"):
+        assert np.array_equal(getattr(resumed, name), getattr(whole, name))
+    assert resumed.rng.bit_generator.state == whole.rng.bit_generator.state
+
+
+def test_resume_refuses_other_settings(tmp_path):
+    params = tiny_params()
+    ql.train(params, ql.QConfig(**TINY), checkpoint=tmp_path / "c.npz", progress=False)
+    with pytest.raises(CableMJError, match="other settings"):
+        ql.train(params, ql.QConfig(**{**TINY, "seed": 1}), checkpoint=tmp_path / "c.npz", resume=True)
+    with pytest.raises(CableMJError, match="no checkpoint"):
+        ql.train(params, ql.QConfig(**TINY), checkpoint=tmp_path / "missing.npz", resume=True)
+
+
+def test_cli_trains_and_writes_a_loadable_controller(tmp_path, capsys):
+    out = tmp_path / "q.json"
+    assert main(["train", "qlearn", "--robots", "3", "--episodes", "2", "--scenarios", "2", "--out", str(out)]) == 0
+    policy = ql.policy_from_file(out, CableParams())
+    assert policy(np.zeros((4, 3, 4))).shape == (4, 3)
+    assert main(["train", "qlearn", "--robots", "3", "--episodes", "2", "--scenarios", "2", "--seed", "1",
+                 "--out", str(out), "--resume"]) == 2
+    assert "other settings" in capsys.readouterr().err
