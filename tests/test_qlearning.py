@@ -66,6 +66,13 @@ def test_state_index_uses_every_bin_and_fine_rho_bins_near_zero():
     assert np.isclose(edges[0][len(edges[0]) // 2] * params.rho_scale, 0.003)  # 3 mm, first edge above 0
 
 
+def test_exploration_only_steps_to_a_neighbouring_level():
+    greedy = np.array([[0, 4, 8]] * 2000)
+    taken = ql.explore(np.random.default_rng(0), greedy, eps=0.5, n_levels=9)
+    assert np.all(np.abs(taken - greedy) <= 1) and taken.min() >= 0 and taken.max() <= 8
+    assert 0.4 < np.mean(taken[:, 1] != 4) < 0.6
+
+
 def test_config_rejects_unknown_variant():
     with pytest.raises(CableMJError, match="variant"):
         ql.QConfig(variant="double")
@@ -73,7 +80,7 @@ def test_config_rejects_unknown_variant():
 
 def simple_tables(cfg, params):
     """Tables whose greedy level is two below hold, hold, or two above as rho < -5 cm, near 0,
-    > 5 cm; every state visited ~100 times at its bin centre."""
+    > 5 cm; every state visited just enough to count, at its bin centre."""
     edges = ql.bin_edges(cfg, params)
     tables = ql.Tables.empty(cfg, params)
     grids = np.meshgrid(*[np.convolve(np.concatenate([[-1], e, [1]]), [0.5, 0.5], "valid") for e in edges],
@@ -83,13 +90,13 @@ def simple_tables(cfg, params):
     hold = np.flatnonzero(offsets == 0)[0]
     best = np.select([centres[:, 0] < -0.1, centres[:, 0] > 0.1], [hold - 2, hold + 2], hold)
     tables.q[:, np.arange(len(best)), best] = 1.0
-    tables.visits[:] = 100 // len(offsets) + 1
+    tables.visits[:] = cfg.min_visits // len(offsets) + 1
     tables.input_sum[:] = centres * tables.visits[0].sum(-1)[:, None]
     return tables, centres, best
 
 
 def test_distillation_reproduces_a_simple_table():
-    cfg, params = ql.QConfig(max_epochs=1500), CableParams()
+    cfg, params = ql.QConfig(lr=0.03, max_epochs=800), CableParams()
     tables, centres, best = simple_tables(cfg, params)
     x, y = ql.dataset(cfg, params, tables, robot=0)
     assert np.allclose(x, centres) and len(x) == ql.n_states(ql.bin_edges(cfg, params))
@@ -181,9 +188,9 @@ def test_resume_refuses_other_settings(tmp_path):
 
 def test_cli_trains_and_writes_a_loadable_controller(tmp_path, capsys):
     out = tmp_path / "q.json"
-    assert main(["train", "qlearn", "--robots", "3", "--episodes", "2", "--scenarios", "2", "--out", str(out)]) == 0
+    assert main(["train", "qlearn", "--robots", "3", "--episodes", "10", "--scenarios", "2", "--out", str(out)]) == 0
     policy = ql.policy_from_file(out, CableParams())
     assert policy(np.zeros((4, 3, 4))).shape == (4, 3)
-    assert main(["train", "qlearn", "--robots", "3", "--episodes", "2", "--scenarios", "2", "--seed", "1",
+    assert main(["train", "qlearn", "--robots", "3", "--episodes", "10", "--scenarios", "2", "--seed", "1",
                  "--out", str(out), "--resume"]) == 2
     assert "other settings" in capsys.readouterr().err

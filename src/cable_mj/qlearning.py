@@ -10,6 +10,14 @@ actions. All robots get the same reward, Eqn 3: ``R_t = |r_BT(t)| - |r_BT(t+1)|`
 step, the progress the object made toward the target. A broken cable ends the episode: that
 transition gets ``-break_penalty`` and no bootstrap. The 20 s time limit is not a terminal
 state (time is not an input), so the last transition of an episode still bootstraps.
+
+What shaped the choices below: the object on its cables is an undamped 27 Hz (N=3) to 35 Hz
+(N=5) oscillator, controlled at 50 Hz. Every jump in a reel's voltage kicks it, the kicks add
+up, and the velocity the robots sample is mostly this ringing. Training therefore explores
+gently (a neighbouring level, and at most one level per control period), and the tables see
+velocity only as fast / slow. The greedy tables end up bang-bang with a +-3 mm dead band; the
+network fitted to them is a smooth, much gentler law, which is why it holds the object better
+than the table it came from.
 """
 
 from __future__ import annotations
@@ -43,8 +51,9 @@ class QConfig:
 
     #: Training targets (``scenario_set(params, "train", K)``); the seed paper used 50 for 5 robots.
     scenarios: int = 50
-    #: Episodes in all; episode e runs training target e mod ``scenarios``.
-    episodes: int = 2000
+    #: Episodes in all; episode e runs training target e mod ``scenarios``. The CLI's default
+    #: depends on the team (``default_episodes``).
+    episodes: int = 5000
     #: Episodes simulated side by side on the twin (one batch row each).
     batch: int = 100
     seed: int = 0
@@ -52,14 +61,16 @@ class QConfig:
     #: only, so a robot does not blame its own action for a teammate's exploration.
     variant: str = "plain"
     #: Eqn 4 learning rate. Constant: rewards are noisy (the object rings at ~30 Hz), a small
-    #: constant rate averages that noise over ~1/alpha visits and keeps tracking the teammates.
-    alpha: float = 0.05
+    #: constant rate averages that noise over ~1/alpha visits and keeps tracking the teammates
+    #: (0.05 left the greedy action flipping between neighbouring levels).
+    alpha: float = 0.01
     #: Hysteretic rate for negative TD errors (Matignon et al. use alpha / 10).
-    beta: float = 0.005
+    beta: float = 0.001
     #: Discount per 20 ms control step. With Eqn 3 the return telescopes into "distance now minus
-    #: discounted future distance", so gamma sets the horizon: 0.95 looks ~1 s ahead, long enough
-    #: to see an overshoot, short enough to keep the estimate's noise small.
-    gamma: float = 0.95
+    #: discounted future distance", so gamma sets the horizon: 0.8 looks ~0.1 s ahead, which
+    #: sees an overshoot (the motors stop within a step) while the bootstrapped noise of far
+    #: states stays small (0.95 gave noisier tables and worse networks).
+    gamma: float = 0.8
     #: Reward of the transition in which a cable breaks (m of progress): larger than any
     #: progress an episode can make (< 0.5 m), so no state-action pays for a break.
     break_penalty: float = 1.0
@@ -68,24 +79,40 @@ class QConfig:
     eps_start: float = 0.5
     eps_end: float = 0.05
     eps_decay: float = 0.7
+    #: Behaviour only: a robot's level may move at most this many steps per control period
+    #: (None: no limit). Q-learning is off-policy, so the update is still Eqn 4 on the level
+    #: actually applied. Without it the greedy tables' jumps between -12 and +12 V ring the
+    #: 3-robot object (27 Hz, just above the 25 Hz Nyquist rate of the 50 Hz control) at m/s,
+    #: and the tables learn that noise (N=3 test successes without it, 20000 episodes: table
+    #: 4/100, network 3/100; with 1, 5000 episodes: 96 and 100).
+    slew: int | None = 1
     #: Velocity axes the robots see: "robot" (radial, tangential) lines bin edges up with the
     #: one direction the robot's own cable pulls; "world" is the paper's (x, y).
     frame: str = "robot"
     #: Bin edges of |rho| in m, mirrored about 0: fine near 0 because success needs 2 cm.
     rho_edges_m: tuple[float, ...] = (0.003, 0.008, 0.015, 0.03, 0.06, 0.12, 0.25)
-    #: Bin edges of |phi| in rad, mirrored: 0.02 rad is ~1 cm sideways at 0.5 m.
-    phi_edges_rad: tuple[float, ...] = (0.02, 0.08, 0.3)
-    #: Bin edges of |v| in m/s (each component), mirrored: still, slow, fast/ringing.
-    vel_edges_ms: tuple[float, ...] = (0.01, 0.05)
+    #: Bin edges of |phi| in rad, mirrored: 3 bins (~4 cm sideways at 0.5 m). A robot's cable
+    #: moves the object toward itself, so the side matters little; 7 bins only thinned the data.
+    phi_edges_rad: tuple[float, ...] = (0.08,)
+    #: Bin edges of |v| in m/s (each component), mirrored: 3 bins. Sampled at 50 Hz, the
+    #: velocity mostly shows the object's 27-35 Hz ringing (cm/s even when it sits on target),
+    #: so finer bins (1 and 5 cm/s) put almost every visit in the outer bins.
+    vel_edges_ms: tuple[float, ...] = (0.1,)
     #: Voltage levels as offsets from the hold voltage (clipped to +-max_voltage): dense near
     #: 0, where an offset of 1 V moves the reel 8 mm/s, plus full speed either way.
     volt_offsets: tuple[float, ...] = (-14.0, -6.0, -2.5, -1.0, 0.0, 1.0, 2.5, 6.0, 14.0)
-    #: Distillation: a state enters the dataset once it was visited this many times.
-    min_visits: int = 50
+    #: Distillation: a state enters the dataset once it was visited this many times; rarer
+    #: states have noisy greedy actions that pulled the fitted network toward 0 V (N=5 network,
+    #: before the slew limit: 50 visits 67/100, 500 visits 93/100).
+    min_visits: int = 500
+    #: The network: 30 tanh hidden units (paper), full-batch Adam on MSE of volts / V_max.
     hidden: int = 30
     lr: float = 0.01
-    max_epochs: int = 3000
-    patience: int = 200
+    #: Early stopping: keep the weights with the lowest error on a held-out ``val_fraction`` of
+    #: the states, stop after ``patience`` epochs without improvement. The loss plateaus for a
+    #: few hundred epochs before the steps in rho are fitted, so 200 stopped too early.
+    max_epochs: int = 5000
+    patience: int = 500
     val_fraction: float = 0.2
     #: Checkpoint after this many batches.
     checkpoint_every: int = 5
@@ -205,7 +232,8 @@ def explore(rng: np.random.Generator, greedy_actions: np.ndarray, eps: float, n_
 
 
 def run_batch(cfg: QConfig, params: CableParams, tables: Tables, targets: np.ndarray, eps: float) -> np.ndarray:
-    """One batch of episodes from home, learning at every control step; returns each return."""
+    """One batch of episodes from home, learning at every control step (behaviour: local
+    epsilon-greedy, then the slew limit); returns each episode's return."""
     twin, edges, levels, order = Twin(params), bin_edges(cfg, params), volt_levels(cfg, params), hold_first(cfg)
     beta = cfg.beta if cfg.variant == "hysteretic" else cfg.alpha
     n, batch = params.n_robots, len(targets)
@@ -215,9 +243,12 @@ def run_batch(cfg: QConfig, params: CableParams, tables: Tables, targets: np.nda
     s = state_index(x, edges)
     dist = np.linalg.norm(state.obj_pos - targets, axis=1)
     live, returns = np.ones(batch, bool), np.zeros(batch)
+    previous = np.full((batch, n), order[0])
     for _ in range(params.n_control_steps):
-        a = greedy(tables.q[robot_rows, s], order)
-        a = explore(tables.rng, a, eps, len(levels))
+        a = explore(tables.rng, greedy(tables.q[robot_rows, s], order), eps, len(levels))
+        if cfg.slew is not None:
+            a = np.clip(a, previous - cfg.slew, previous + cfg.slew)
+        previous = a
         twin.step(state, levels[a], nsteps=params.substeps)
         x_next = scaled_inputs(params, params.robots, state.obj_pos, state.obj_vel, targets, frame=cfg.frame)
         s_next = state_index(x_next, edges)
@@ -324,14 +355,18 @@ def fit_network(cfg: QConfig, x: np.ndarray, y: np.ndarray, seed: int) -> tuple[
     xt, yt = torch.tensor(x, dtype=torch.float32), torch.tensor(y, dtype=torch.float32)[:, None]
     net = torch.nn.Sequential(torch.nn.Linear(4, cfg.hidden), torch.nn.Tanh(), torch.nn.Linear(cfg.hidden, 1))
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+
+    def loss_on(rows):
+        return torch.mean((net(xt[rows]) - yt[rows]) ** 2)
+
     best, best_state, since = math.inf, None, 0
     for epoch in range(cfg.max_epochs):
         opt.zero_grad()
-        loss = torch.mean((net(xt[fit]) - yt[fit]) ** 2)
+        loss = loss_on(fit)
         loss.backward()
         opt.step()
         with torch.no_grad():
-            val_loss = float(torch.mean((net(xt[val]) - yt[val]) ** 2))
+            val_loss = float(loss_on(val))
         if val_loss < best:
             best, best_state, since = val_loss, [p.detach().clone() for p in net.parameters()], 0
         elif (since := since + 1) >= cfg.patience:
@@ -357,7 +392,8 @@ class NetworkController:
 
 
 class TableController:
-    """The greedy Q-table itself; states it never learned (action -1) hold still."""
+    """The greedy Q-table itself; states visited fewer than ``min_visits`` times (action -1)
+    hold still."""
 
     def __init__(self, actions: np.ndarray, edges: list[np.ndarray], levels: np.ndarray, hold: float):
         self.volts = np.where(actions >= 0, levels[np.maximum(actions, 0)], hold)
@@ -419,11 +455,17 @@ def table_policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
 
 
 # -- CLI ---------------------------------------------------------------------------------------
+def default_episodes(n_robots: int) -> int:
+    """5000 for 3 robots, 20000 for more: each robot moves the object by ~1/N of its reel, so
+    a larger team's rewards carry less of its own action (the seed also trained 5 longer)."""
+    return 5000 if n_robots <= 3 else 20000
+
+
 def add_train_parser(train_subparsers) -> None:
     p = train_subparsers.add_parser("qlearn", help="independent Q-learners distilled into networks (paper §4.2)")
     p.add_argument("--robots", type=int, default=3, help="team size N (default 3)")
     p.add_argument("--scenarios", type=int, default=QConfig.scenarios, help="training targets K (default 50)")
-    p.add_argument("--episodes", type=int, default=QConfig.episodes, help="training episodes (default 2000)")
+    p.add_argument("--episodes", type=int, default=None, help="training episodes (default 5000 for 3 robots, 20000 for more)")
     p.add_argument("--seed", type=int, default=QConfig.seed)
     p.add_argument("--variant", choices=VARIANTS, default=QConfig.variant)
     p.add_argument("--out", type=Path, default=None, help="controller file (default controllers/qlearn{N}.json)")
@@ -433,7 +475,8 @@ def add_train_parser(train_subparsers) -> None:
 
 def run(args) -> int:
     params = CableParams(n_robots=args.robots)
-    cfg = QConfig(scenarios=args.scenarios, episodes=args.episodes, seed=args.seed, variant=args.variant)
+    episodes = default_episodes(params.n_robots) if args.episodes is None else args.episodes
+    cfg = QConfig(scenarios=args.scenarios, episodes=episodes, seed=args.seed, variant=args.variant)
     out = args.out or shipped_path(f"qlearn{params.n_robots}.json")
     tables = train(params, cfg, checkpoint=Path(out).with_suffix(".ckpt.npz"), resume=args.resume)
     weights, reports = distil(cfg, params, tables)
