@@ -144,6 +144,11 @@ def test_loading_errors(tmp_path):
     malformed = save_controller(tmp_path / "bad.json", "qlearn", 3, {"frame": "world"}, {})
     with pytest.raises(CableMJError, match="malformed"):
         ql.policy_from_file(malformed, params)
+    doc = json.loads(path.read_text())
+    doc["controller"]["robots"][0]["w1"] = doc["controller"]["robots"][0]["w1"][:3]
+    truncated = save_controller(tmp_path / "short.json", "qlearn", 3, doc["controller"], {})
+    with pytest.raises(CableMJError, match="do not fit 4-H-1"):
+        ql.policy_from_file(truncated, params)
 
 
 TINY = dict(scenarios=3, episodes=6, batch=2, checkpoint_every=1)

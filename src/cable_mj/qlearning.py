@@ -385,6 +385,8 @@ class NetworkController:
         self.w2 = np.asarray(weights["w2"], dtype=float)   # (H,)
         self.b2 = float(weights["b2"])
         self.v_max = max_voltage
+        if self.w1.shape != (4, len(self.b1)) or self.w2.shape != self.b1.shape:
+            raise ValueError(f"network shapes w1 {self.w1.shape}, b1 {self.b1.shape}, w2 {self.w2.shape} do not fit 4-H-1")
 
     def act(self, inputs: np.ndarray) -> np.ndarray:
         out = self.v_max * (np.tanh(inputs @ self.w1 + self.b1) @ self.w2 + self.b2)
