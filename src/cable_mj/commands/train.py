@@ -8,6 +8,7 @@ import importlib
 #: Modules that define ``add_train_parser(sub)`` for one ``train`` subcommand each.
 TRAIN_MODULES = [
     "cable_mj.gfs",
+    "cable_mj.qlearning",
 ]
 
 
