@@ -52,7 +52,9 @@ class StudyConfig:
     methods: tuple[str, ...] = ("gfs", "qlearn")
     n_test: int = 100
     backend: str = "mujoco"
-    #: Team sizes for the shared controller, and how many random irregular layouts per size.
+    #: Also study the one shared controller (``gfs-shared``) in every part below.
+    shared: bool = True
+    #: Team sizes for the shared controller on regular and on random irregular layouts.
     shared_teams: tuple[int, ...] = (3, 5, 10, 25)
     irregular_teams: tuple[int, ...] = (3, 5, 8)
     #: Fault tolerance: team sizes where each robot in turn gets a dead motor (0 V).
@@ -65,10 +67,13 @@ class StudyConfig:
     sweep_backend: str = "twin"
     videos: bool = True
     seed: int = 0
+    #: The command that regenerates this study (printed in ``study.md``).
+    command: str = "cable-mj study   # or: make demo"
 
 
 QUICK = StudyConfig(n_test=8, shared_teams=(3, 5), irregular_teams=(4,), fault_teams=(5,), noise_levels=(0.0, 0.05),
-                    model_errors=(("stiffness", 1.2),), backend="twin", videos=False)
+                    model_errors=(("stiffness", 1.2),), backend="twin", videos=False,
+                    command="cable-mj study --quick")
 
 
 class NoisyPolicy:
@@ -102,13 +107,18 @@ def irregular_layouts(n_robots: int, count: int, seed: int) -> np.ndarray:
     return np.array(layouts)
 
 
+def _extra_methods(config: StudyConfig) -> list[str]:
+    return ["gfs-shared"] if config.shared else []
+
+
 def _training_info(method: str, n: int) -> dict:
     """Training scenarios and wall time from the shipped controller's metadata."""
     if method not in LEARNED:
         return {}
     path = LEARNED[method].shipped_file(n)
     meta = load_controller(path, method, None)["metadata"]
-    return {"train_scenarios": meta.get("train_scenarios"), "train_wall_s": meta.get("train_wall_s")}
+    return {"train_scenarios": meta.get("scenarios"), "train_wall_s": meta.get("training_wall_s"),
+            "train_cpu_s": meta.get("training_cpu_s")}
 
 
 def _score(params, policy, targets, backend, **kwargs) -> dict:
@@ -159,7 +169,7 @@ def fault_tolerance(config: StudyConfig, bar) -> list[dict]:
     for n in config.fault_teams:
         params = CableParams(n_robots=n)
         targets = scenario_set(params, "test", config.n_test)
-        methods = ["gfs-shared"] + [m for m in config.methods if n in config.teams]
+        methods = _extra_methods(config) + [m for m in config.methods if n in config.teams]
         for method in methods:
             policy = load_policy(method, params)
             per_robot = []
@@ -181,7 +191,7 @@ def robustness(config: StudyConfig, bar) -> dict:
     for n in config.teams:
         nominal = CableParams(n_robots=n)
         targets = scenario_set(nominal, "test", config.n_test)
-        for method in config.methods + ("gfs-shared",):
+        for method in list(config.methods) + _extra_methods(config):
             policy = load_policy(method, nominal)
             for k, sigma in enumerate(config.noise_levels):
                 noisy = NoisyPolicy(policy, sigma, seed=config.seed + k) if sigma > 0 else policy
@@ -209,11 +219,11 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 
 def comparison_table(rows: list[dict]) -> str:
     header = ["method", "N", "success", "arrive", "arrival mean / max (s)", "mean cost (Eqn 2)",
-              "SSE mean / max (cm)", "train scenarios", "train wall (s)", "papers (success)"]
+              "SSE mean / max (cm)", "train scenarios", "train wall / CPU (s)", "papers (success)"]
     body = [[LABELS[r["method"]], str(r["n_robots"]), f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
              f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}", _fmt(r["mean_cost"]),
              f"{_fmt(r['mean_sse_m'], 2, 100)} / {_fmt(r['max_sse_m'], 2, 100)}",
-             str(r.get("train_scenarios") or "—"), _fmt(r.get("train_wall_s"), 0),
+             str(r.get("train_scenarios") or "—"), f"{_fmt(r.get('train_wall_s'), 0)} / {_fmt(r.get('train_cpu_s'), 0)}",
              PAPERS.get((r["method"], r["n_robots"]), "—")] for r in rows]
     return _table(header, body)
 
@@ -223,7 +233,7 @@ def write_report(out: Path, config: StudyConfig, results: dict) -> str:
     parts = [
         "# cable_mj study",
         "",
-        f"Regenerate with `cable-mj study --out {out}` (the shipped controllers; `make demo` runs it). "
+        f"Regenerate with `{config.command}` from the shipped controllers. "
         f"Success is strict (SPEC §5): no cable broke and the object stayed within 2 cm of the target for the "
         f"whole last 1 s of the 20 s episode; the papers counted arrival. Main table: {config.n_test} test targets "
         f"per team size, backend `{config.backend}`; the sweeps below run on `{config.sweep_backend}` "
@@ -327,9 +337,12 @@ def run_study(out: str | Path, config: StudyConfig = StudyConfig(), figures: boo
             raise CableMJError(f"unknown method {method!r} in the study")
     parts = {"comparison": comparison, "shared": shared_controller, "faults": fault_tolerance,
              "robustness": robustness}
-    total = (len(config.teams) * len(config.methods) + len(config.shared_teams) + len(config.irregular_teams)
-             + sum(1 + len(config.methods) * (n in config.teams) for n in config.fault_teams)
-             + len(config.teams) * (len(config.methods) + 1))
+    extra = len(_extra_methods(config))
+    if not config.shared:
+        del parts["shared"]
+    total = (len(config.teams) * len(config.methods) + extra * (len(config.shared_teams) + len(config.irregular_teams))
+             + sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams)
+             + len(config.teams) * (len(config.methods) + extra))
     results, timing = {}, {}
     with tqdm(total=total, desc="study", unit="part") as bar:
         for name, part in parts.items():
