@@ -99,3 +99,12 @@ def test_episode_figure_puts_one_column_per_method(trajectory):
     fig = episode_figure([trajectory, trajectory], ["GFS", "Q"], PARAMS)
     titles = [ax.get_title() for ax in fig.axes]
     assert len(fig.axes) == 6 and titles[0].startswith("(a) GFS") and "(f) Q voltages" in titles
+
+
+def test_still_frame_is_the_video_frame(trajectory, tmp_path):
+    out, still = tmp_path / "v.mp4", tmp_path / "still.png"
+    render_video(PARAMS, trajectory, out, fps=10, width=SIZE[1], height=SIZE[0], still=still, still_time=0.5)
+    assert out.exists() and not list(tmp_path.glob(".*partial*"))
+    image = matplotlib.image.imread(still)
+    assert image.shape[:2] == SIZE
+    assert np.abs(image[..., :3] * 255 - read_video(out)[5]).mean() < 8  # equal up to H.264 loss

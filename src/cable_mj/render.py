@@ -120,24 +120,35 @@ def _decorate(scene, params: CableParams, traj: dict, s: int) -> None:
 
 
 def render_video(params: CableParams, traj: dict, out: str | Path, camera: str = "top", fps: int = 30,
-                 width: int = 640, height: int = 480) -> int:
-    """Write ``traj`` as an H.264 mp4 at ``fps`` (ffmpeg from imageio-ffmpeg); returns the frame count."""
+                 width: int = 640, height: int = 480, still: str | Path | None = None,
+                 still_time: float | None = None) -> int:
+    """Write ``traj`` as an H.264 mp4 at ``fps`` (ffmpeg from imageio-ffmpeg); returns the frame count.
+
+    The video appears only when complete (written beside ``out``, then renamed). With ``still``,
+    the frame nearest ``still_time`` (default: the last) is also saved as a PNG for reports."""
     if camera not in CAMERAS:
         raise CableMJError(f"unknown camera {camera!r}; expected one of {list(CAMERAS)}")
     model = render_model(params, width, height)
     data = mujoco.MjData(model)
     data.mocap_pos[0, :2] = traj["target"]
     samples = frame_samples(traj["time"], fps)
+    still_index = len(samples) - 1 if still_time is None else min(int(round(still_time * fps)), len(samples) - 1)
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(f".{out.stem}.partial{out.suffix}")
     with mujoco.Renderer(model, height, width) as renderer, \
-            mediapy.VideoWriter(out, (height, width), fps=fps) as writer:
-        for s in samples:
+            mediapy.VideoWriter(partial, (height, width), fps=fps) as writer:
+        for k, s in enumerate(samples):
             data.qpos[:] = traj["qpos"][s]
             mujoco.mj_forward(model, data)
             model.tendon_rgba[:] = cable_colours(traj["tension"][s], params)
             renderer.update_scene(data, camera=camera)
             renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0  # 4x faster on software GL
             _decorate(renderer.scene, params, traj, s)
-            writer.add_image(renderer.render())
+            image = renderer.render()
+            writer.add_image(image)
+            if still is not None and k == still_index:
+                mediapy.write_image(still, image)
+    partial.replace(out)
     return len(samples)

@@ -307,7 +307,9 @@ def write_figures(out: Path, config: StudyConfig, comparison_rows: list[dict]) -
         fig.savefig(out / f"fig_episode_n{n}.png", dpi=90)
         if config.videos:
             for m, traj in zip(config.methods, trajs):
-                render_video(params, traj, out / f"{m}{n}.mp4", fps=25, width=480, height=360)
+                still = out / f"still_{m}{n}.png"
+                render_video(params, traj, out / f"{m}{n}.mp4", fps=25, width=480, height=360, still=still,
+                             still_time=2.0)
     fig = Figure(figsize=(10, 4), layout="constrained")
     ax_bar, ax_hist = fig.subplots(1, 2)
     names = [f"{LABELS[r['method']].split(' (')[0]}\nN={r['n_robots']}" for r in comparison_rows]
