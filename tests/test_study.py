@@ -1,0 +1,38 @@
+"""The study is one command, and the same seed gives the same study.md."""
+
+import numpy as np
+
+from cable_mj import cli
+from cable_mj.params import CableParams
+from cable_mj.policy import baseline_policy
+from cable_mj.rollout import run_episodes
+from cable_mj.scenarios import scenario_set
+from cable_mj.study import NoisyPolicy, irregular_layouts
+
+
+def test_quick_study_is_reproducible(tmp_path, capsys):
+    for run in ("a", "b"):
+        assert cli.main(["study", "--quick", "--no-figures", "--out", str(tmp_path / run)]) == 0
+    first, second = ((tmp_path / run / "study.md").read_text() for run in ("a", "b"))
+    assert first == second
+    for section in ("The paper's comparison", "One shared controller", "A robot fails", "Sensor noise", "Model error"):
+        assert section in first
+    assert "wrote" in capsys.readouterr().out
+
+
+def test_irregular_layouts_surround_the_object():
+    layouts = irregular_layouts(5, 20, seed=0)
+    assert layouts.shape == (20, 5, 2)
+    for robots in layouts:
+        CableParams(robot_positions=tuple(map(tuple, robots)))  # raises unless the layout surrounds the start
+    np.testing.assert_array_equal(layouts, irregular_layouts(5, 20, seed=0))
+
+
+def test_sensor_noise_hurts_and_is_seeded():
+    params = CableParams(n_robots=3)
+    targets = scenario_set(params, "test", 4)
+    policy = baseline_policy(params)
+    clean = run_episodes(params, policy, targets)
+    noisy = [run_episodes(params, NoisyPolicy(policy, 0.2, seed=1), targets) for _ in range(2)]
+    np.testing.assert_array_equal(noisy[0].cost, noisy[1].cost)
+    assert noisy[0].cost.mean() > clean.cost.mean()
