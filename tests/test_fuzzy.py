@@ -8,10 +8,12 @@ import pytest
 
 from cable_mj import fuzzy
 from cable_mj.errors import CableMJError
+from cable_mj.params import CableParams
 
 skfuzzy = pytest.importorskip("skfuzzy")
 from skfuzzy import control as ctrl  # noqa: E402
 
+NO_FIRE = 1.5  # any value: these tests cover firing states only
 INPUT_GRID = np.linspace(-1.0, 1.0, 401)  # skfuzzy's antecedent universe; input points lie on it
 
 
@@ -79,8 +81,8 @@ def test_matches_skfuzzy_and_converges_to_continuous_centroid():
     systems = [random_system(rng) for _ in range(200)]
     x = rng.uniform(-1, 1, (200, 4))
     x[:, 0] = rng.uniform(-0.3, 0.3, 200)  # many inputs where sets overlap
-    ours = fuzzy.evaluate(x, np.stack(systems))
-    on_fine_grid = fuzzy.infer(x, fuzzy.compile_fis(np.stack(systems), np.linspace(-12, 12, 2001)))
+    ours = fuzzy.evaluate(x, np.stack(systems), NO_FIRE)
+    on_fine_grid = fuzzy.infer(x, fuzzy.compile_fis(np.stack(systems), NO_FIRE, np.linspace(-12, 12, 2001)))
     for genes, xi, yi, fine in zip(systems, x, ours, on_fine_grid):
         sim, names = skfuzzy_system(genes, xi)
         for n, v in zip(names, xi):
@@ -96,16 +98,19 @@ def test_broadcasting_per_row_parameters():
     rng = np.random.default_rng(1)
     genes = np.stack([random_system(rng) for _ in range(3)])
     x = rng.uniform(-1, 1, (5, 3, 4))
-    batch = fuzzy.evaluate(x, genes)  # (5, 3): genes broadcast over the first axis
-    single = np.array([[fuzzy.evaluate(x[i, j], genes[j]) for j in range(3)] for i in range(5)])
+    batch = fuzzy.evaluate(x, genes, NO_FIRE)  # (5, 3): genes broadcast over the first axis
+    single = np.array([[fuzzy.evaluate(x[i, j], genes[j], NO_FIRE) for j in range(3)] for i in range(5)])
     assert batch.shape == (5, 3)
     np.testing.assert_array_equal(batch, single)
 
 
-def test_no_rule_fires_gives_documented_output():
+def test_no_rule_fires_holds_the_cable():
     genes = random_system(np.random.default_rng(2))
     genes[0:5] = [-0.5, 0.0, 0.1, 0.2, 0.8]  # rho in (-0.5, 0) and (0.2, 0.8) is in no set
-    assert fuzzy.evaluate(np.array([-0.2, 0.0, 0.0, 0.0]), genes) == fuzzy.NO_FIRE_VOLTS
+    params = CableParams(n_robots=3)
+    policy = fuzzy.team_policy(np.stack([genes] * 3), params)
+    x = np.tile([-0.2, 0.0, 0.0, 0.0], (2, 3, 1))
+    np.testing.assert_array_equal(policy(x), params.hold_voltage)
 
 
 def test_canonical_sorts_and_renumbers():
@@ -117,7 +122,7 @@ def test_canonical_sorts_and_renumbers():
     shuffled[35:] = np.argsort(perm)[genes[35:].astype(int)]
     np.testing.assert_array_equal(fuzzy.canonical(shuffled), genes)
     x = rng.uniform(-1, 1, (50, 4))
-    np.testing.assert_array_equal(fuzzy.evaluate(x, shuffled), fuzzy.evaluate(x, genes))
+    np.testing.assert_array_equal(fuzzy.evaluate(x, shuffled, NO_FIRE), fuzzy.evaluate(x, genes, NO_FIRE))
 
 
 @pytest.mark.parametrize("bad", [2.5, -1, 5, np.nan])
@@ -142,4 +147,4 @@ def test_dict_round_trip_and_readable_rules():
 def test_controller_rows_must_match():
     genes = np.stack([random_system(np.random.default_rng(6))] * 2)
     with pytest.raises(CableMJError, match="2 systems"):
-        fuzzy.FuzzyController(genes).act(np.zeros((3, 4)))
+        fuzzy.FuzzyController(genes, NO_FIRE).act(np.zeros((3, 4)))

@@ -51,14 +51,14 @@ def test_knowledge_seed_reels_in_when_rho_positive():
     params = CableParams(n_robots=3)
     x = np.zeros((3, 4))
     x[:, 0] = [-0.5, 0.0, 0.5]
-    volts = fuzzy.evaluate(x, gfs.knowledge_seed(params))
+    volts = fuzzy.evaluate(x, gfs.knowledge_seed(params), params.hold_voltage)
     assert volts[0] < -6 and abs(volts[1] - params.hold_voltage) < 0.01 and volts[2] > 6
 
 
 def test_killed_run_resumes_to_the_same_result(tmp_path, monkeypatch):
     straight, state, meta = gfs.train(TINY, tmp_path / "a.npz", progress=False)
     calls = {"n": 0}
-    real = gfs.mean_costs
+    real = gfs.scores
 
     def dies_after_three_generations(*args):
         calls["n"] += 1
@@ -66,11 +66,11 @@ def test_killed_run_resumes_to_the_same_result(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return real(*args)
 
-    monkeypatch.setattr(gfs, "mean_costs", dies_after_three_generations)
+    monkeypatch.setattr(gfs, "scores", dies_after_three_generations)
     with pytest.raises(KeyboardInterrupt):
         gfs.train(TINY, tmp_path / "b.npz", progress=False)
     assert int(np.load(tmp_path / "b.npz")["generation"]) == 2
-    monkeypatch.setattr(gfs, "mean_costs", real)
+    monkeypatch.setattr(gfs, "scores", real)
     resumed, state2, meta2 = gfs.train(TINY, tmp_path / "b.npz", resume=True, progress=False)
     np.testing.assert_array_equal(resumed, straight)
     np.testing.assert_array_equal(state2.population, state.population)
@@ -103,7 +103,7 @@ def test_team_file_round_trip(team_file):
     assert frame == "world" and meta == {"seed": 0}
     policy = fuzzy.policy_from_file(path, CableParams(n_robots=3))
     x = np.random.default_rng(3).uniform(-1, 1, (7, 3, 4))
-    expected = np.stack([fuzzy.evaluate(x[:, i], genes[i]) for i in range(3)], axis=1)
+    expected = np.stack([fuzzy.evaluate(x[:, i], genes[i], CableParams().hold_voltage) for i in range(3)], axis=1)
     np.testing.assert_array_equal(policy(x), expected)
 
 

@@ -15,7 +15,7 @@ from cable_mj.policy import baseline_policy
 def fake_fuzzy(monkeypatch, tmp_path):
     """A stand-in ``cable_mj.fuzzy`` whose loader returns the baseline, and an empty shipped dir."""
     module = types.ModuleType("cable_mj.fuzzy")
-    module.policy_from_file = lambda path, params: baseline_policy(params)
+    module.policy_from_file = module.shared_policy_from_file = lambda path, params: baseline_policy(params)
     monkeypatch.setitem(sys.modules, "cable_mj.fuzzy", module)
     monkeypatch.setattr(methods, "shipped_path", lambda name: tmp_path / name)
     return tmp_path

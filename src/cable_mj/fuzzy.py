@@ -29,9 +29,13 @@ Discretisation (chosen to equal scikit-fuzzy's ``skfuzzy.control`` on the same u
 - Input memberships are the exact triangles. skfuzzy instead interpolates each antecedent's
   set sampled on its own universe, which is exact only when the set's vertices lie on that
   grid; the cross-check therefore picks input points on skfuzzy's input grid.
-- When no rule fires (possible where a gap is left between input sets) the output is
-  ``NO_FIRE_VOLTS`` = 0 V: the motor lets the cable out under tension. (skfuzzy raises
-  ``EmptyMembershipError`` there.)
+- When no rule fires (possible where a gap is left between input sets) the output is the
+  ``no_fire_volts`` the system is compiled with: the team's hold voltage
+  (``CableParams.hold_voltage``), so a motor with no opinion holds its cable at the home
+  tension. (0 V instead lets a tensioned cable out: the GA learned to use the gaps as a sixth,
+  untunable "slowly let out" action -- two robots of the first shipped gfs3 had no rule firing
+  in ~70 % of control steps -- and a team that drifted out of its rules unreeled.) skfuzzy
+  raises ``EmptyMembershipError`` there, so the cross-check covers firing states only.
 """
 
 from __future__ import annotations
@@ -57,7 +61,6 @@ N_REAL_GENES = 35
 OUTPUT_RANGE = 12.0
 UNIVERSE_SIZE = 201
 UNIVERSE = np.linspace(-OUTPUT_RANGE, OUTPUT_RANGE, UNIVERSE_SIZE)
-NO_FIRE_VOLTS = 0.0
 INPUT_NAMES = {"world": ("rho", "phi", "vx", "vy"), "robot": ("rho", "phi", "vr", "vt")}
 #: Antecedent set index of each input for each rule, shape (81, 4); rho varies slowest.
 RULE_ANTECEDENTS = np.array(list(itertools.product(range(N_INPUT_SETS), repeat=N_INPUTS)))
@@ -119,6 +122,7 @@ class CompiledFIS(NamedTuple):
     support: np.ndarray     # (..., 5, 2) first/last grid interval where each set is nonzero
     consequent: np.ndarray  # (..., 81) int64
     universe: np.ndarray    # (U,) output universe
+    no_fire: float          # output where no rule fires
 
 
 def sample_triangles(tri: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -131,8 +135,9 @@ def sample_triangles(tri: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.where(x == b, 1.0, rise + fall)
 
 
-def compile_fis(genes: np.ndarray, universe: np.ndarray = UNIVERSE) -> CompiledFIS:
-    """Decode genes (..., 116) into the kernel's arrays, on a uniform output ``universe``."""
+def compile_fis(genes: np.ndarray, no_fire_volts: float, universe: np.ndarray = UNIVERSE) -> CompiledFIS:
+    """Decode genes (..., 116) into the kernel's arrays, on a uniform output ``universe``;
+    ``no_fire_volts`` is the output where no rule fires (the hold voltage, see the module doc)."""
     genes = canonical(genes)
     size = len(universe)
     sampled = sample_triangles(output_sets(genes), universe)
@@ -142,7 +147,7 @@ def compile_fis(genes: np.ndarray, universe: np.ndarray = UNIVERSE) -> CompiledF
     support = np.stack([np.maximum(first, 0), np.minimum(last, size - 2)], -1).astype(np.int64)
     points = np.ascontiguousarray(genes[..., INPUT_POINTS].reshape(genes.shape[:-1] + (N_INPUTS, 5)))
     return CompiledFIS(points, np.ascontiguousarray(np.swapaxes(sampled, -1, -2)), support, consequents(genes),
-                       np.asarray(universe, dtype=np.float64))
+                       np.asarray(universe, dtype=np.float64), float(no_fire_volts))
 
 
 @numba.njit(cache=True, inline="always")
@@ -173,9 +178,9 @@ def _trapezoid(x0, w, g1, g2):
     return 0.5 * w * (g1 + g2), w * (x0 * 0.5 * (g1 + g2) + w * (g1 + 2.0 * g2) / 6.0)
 
 
-@numba.guvectorize(["void(float64[:], float64[:, :], float64[:, :], int64[:, :], int64[:], float64[:], float64[:])"],
-                   "(n),(n,p),(u,j),(j,s),(r),(u)->()", target="parallel", cache=True)
-def _infer(x, points, sampled, support, consequent, universe, out):
+@numba.guvectorize(["void(float64[:], float64[:, :], float64[:, :], int64[:, :], int64[:], float64[:], float64, float64[:])"],
+                   "(n),(n,p),(u,j),(j,s),(r),(u),()->()", target="parallel", cache=True)
+def _infer(x, points, sampled, support, consequent, universe, no_fire, out):
     """One Mamdani evaluation (inputs x (4,)) -> out (); numpy broadcasts it over any batch.
 
     ``sampled`` is (U, 5): grid point k's memberships are one contiguous row."""
@@ -231,29 +236,29 @@ def _infer(x, points, sampled, support, consequent, universe, out):
             area, moment, t_prev, g_prev = area + da, moment + dm, cuts[c], g
         da, dm = _trapezoid(x0 + t_prev * dx, (1.0 - t_prev) * dx, g_prev, g_end)
         area, moment, g_prev = area + da, moment + dm, g_end
-    out[0] = moment / area if area > 0.0 else NO_FIRE_VOLTS
+    out[0] = moment / area if area > 0.0 else no_fire
 
 
 def infer(inputs: np.ndarray, fis: CompiledFIS) -> np.ndarray:
     """Crisp outputs for inputs (..., 4) under compiled systems, broadcasting batch dims."""
     return _infer(np.ascontiguousarray(inputs, dtype=np.float64), fis.points, fis.sampled, fis.support,
-                  fis.consequent, fis.universe)
+                  fis.consequent, fis.universe, fis.no_fire)
 
 
-def evaluate(inputs: np.ndarray, genes: np.ndarray) -> np.ndarray:
+def evaluate(inputs: np.ndarray, genes: np.ndarray, no_fire_volts: float) -> np.ndarray:
     """Mamdani outputs (...,) for inputs (..., 4) and genes (..., 116), broadcasting."""
-    return infer(inputs, compile_fis(genes))
+    return infer(inputs, compile_fis(genes, no_fire_volts))
 
 
 class FuzzyController:
     """A robot's GFS as a :class:`~cable_mj.policy.RobotController`: genes (116,) for one
     system, or (B, 116) for one system per batch row (a GA population)."""
 
-    def __init__(self, genes: np.ndarray):
+    def __init__(self, genes: np.ndarray, no_fire_volts: float):
         self.genes = canonical(genes)
         if self.genes.ndim not in (1, 2):
             raise CableMJError(f"FuzzyController genes must have shape (116,) or (B, 116), got {self.genes.shape}")
-        self.fis = compile_fis(self.genes)
+        self.fis = compile_fis(self.genes, no_fire_volts)
 
     def act(self, inputs: np.ndarray) -> np.ndarray:
         if self.genes.ndim == 2 and len(inputs) != len(self.genes):
@@ -261,10 +266,16 @@ class FuzzyController:
         return infer(inputs, self.fis)
 
 
-def team_policy(genes: np.ndarray, frame: str = "world", name: str = "gfs") -> DecentralisedPolicy:
-    """Decentralised policy of a team, genes (N, 116) or one team per batch row (B, N, 116)."""
+def team_policy(genes: np.ndarray, params: CableParams, frame: str = "world", name: str = "gfs") -> DecentralisedPolicy:
+    """Decentralised policy of ``params.n_robots`` robots from genes (N, 116), or one team per
+    batch row (B, N, 116). A single system (1, 116) / (B, 1, 116) is the shared GFS: the one
+    controller object serves every robot (each still sees only its own inputs)."""
     genes = np.asarray(genes)
-    return DecentralisedPolicy([FuzzyController(genes[..., i, :]) for i in range(genes.shape[-2])], frame, name)
+    n_fis, n = genes.shape[-2], params.n_robots
+    if n_fis not in (1, n):
+        raise CableMJError(f"a team of {n} robots needs 1 (shared) or {n} fuzzy systems, got {n_fis}")
+    controllers = [FuzzyController(genes[..., i, :], params.hold_voltage) for i in range(n_fis)]
+    return DecentralisedPolicy(controllers * (n // n_fis), frame, name)
 
 
 # -- human-readable form ---------------------------------------------------------------------------
@@ -323,18 +334,25 @@ def fis_from_dict(doc: dict, frame: str = "world") -> np.ndarray:
     return genes
 
 
-def load_team(path, n_robots: int | None = None) -> tuple[np.ndarray, str, dict]:
-    """Genes (N, 116), input frame and metadata of a saved ``gfs`` team (of ``n_robots``
-    robots if given, else of the file's team size)."""
-    doc = load_controller(path, "gfs", n_robots)
-    n_robots = doc["n_robots"] if n_robots is None else n_robots
+#: Controller-file kind of a team with one system per robot, and of one system shared by all.
+KINDS = ("gfs", "gfs-shared")
+
+
+def load_team(path, n_robots: int | None = None, kind: str = "gfs") -> tuple[np.ndarray, str, dict]:
+    """Genes (N, 116) or, for ``kind="gfs-shared"``, (1, 116), input frame and metadata of a
+    saved team (of ``n_robots`` robots if given, else of the file's team size; a shared file
+    serves any size)."""
+    if kind not in KINDS:
+        raise CableMJError(f"unknown fuzzy controller kind {kind!r}; expected one of {KINDS}")
+    doc = load_controller(path, kind, n_robots)
+    n_systems = 1 if kind == "gfs-shared" else doc["n_robots"] if n_robots is None else n_robots
     ctrl = doc["controller"]
     frame = ctrl.get("frame", "world")
-    if frame not in INPUT_NAMES:
-        raise CableMJError(f"{path}: unknown input frame {frame!r}")
+    if frame not in INPUT_NAMES or (kind == "gfs-shared" and frame != "robot"):
+        raise CableMJError(f"{path}: input frame {frame!r} is not valid for a {kind!r} controller")
     systems = ctrl.get("robots")
-    if not isinstance(systems, list) or len(systems) != n_robots:
-        raise CableMJError(f"{path} must hold one fuzzy system per robot ({n_robots})")
+    if not isinstance(systems, list) or len(systems) != n_systems:
+        raise CableMJError(f"{path} must hold {n_systems} fuzzy system(s) under 'robots'")
     try:
         genes = np.stack([fis_from_dict(s, frame) for s in systems])
     except CableMJError as err:
@@ -342,7 +360,13 @@ def load_team(path, n_robots: int | None = None) -> tuple[np.ndarray, str, dict]
     return genes, frame, doc.get("metadata", {})
 
 
-def policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
-    """The method registry's loader: a trained ``gfs`` team for ``params.n_robots`` robots."""
-    genes, frame, _ = load_team(path, params.n_robots)
-    return team_policy(genes, frame, name="gfs")
+def policy_from_file(path, params: CableParams, kind: str = "gfs") -> DecentralisedPolicy:
+    """The method registry's loader: a trained ``gfs`` team for ``params.n_robots`` robots, or
+    (``kind="gfs-shared"``) the shared system repeated for every robot."""
+    genes, frame, _ = load_team(path, params.n_robots, kind)
+    return team_policy(genes, params, frame, name=kind)
+
+
+def shared_policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
+    """The registry's loader for ``gfs-shared``: one system serving a team of any size."""
+    return policy_from_file(path, params, "gfs-shared")

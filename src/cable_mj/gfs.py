@@ -1,14 +1,21 @@
-"""Genetic fuzzy training (SPEC §4, paper §4.1): a GA tunes one 116-gene FIS per robot.
+"""Genetic fuzzy training (SPEC §4, paper §4.1): a GA tunes one 116-gene FIS per robot, or
+one FIS shared by every robot (*Frontiers*, ``shared=True``).
 
 Read top to bottom: the genome, the knowledge-seeded start, the variation operators, the
 batched fitness, then the generation loop with validation, checkpoints and the final pick.
 
-- **Individual**: a team, genes (N, 116) (see :mod:`cable_mj.fuzzy` for the layout), always
-  kept in canonical form. The 35 real genes per FIS get real-valued operators; the 81 rule
+- **Individual**: a team, genes (F, 116) with F = N systems, or F = 1 for the shared GFS
+  (its one system is broadcast to the N robots, with robot-frame inputs so the same rules fit
+  every robot); see :mod:`cable_mj.fuzzy` for the layout. Always kept in canonical form. The 35 real genes per FIS get real-valued operators; the 81 rule
   genes are integers 0..4 and get integer operators only (block crossover copies them,
   mutation steps them to a neighbouring output set), so they never drift between values.
 - **Fitness**: the mean Eqn 2 cost over the training scenarios on the twin; the whole
   population is ONE batched ``run_episodes`` call per generation (P x K episodes).
+- **Scenarios**: the standard train targets of the regular N-robot layout; optionally (meant
+  for the shared GFS, still "trained on N robots") some of them again with one dead motor
+  (robot k mod N at 0 V) and some targets on random layouts around the object, so the GA
+  cannot exploit the regular polygon or a team where every robot pulls. The validation set
+  is built the same way from the validation split.
 - **GA** (hand-written: the genome is mixed real/integer, which CMA-ES does not model, and
   a GA is what the paper uses): elitism, tournament selection, block-uniform crossover,
   Gaussian mutation with a scale-free step (see :func:`mutate`) and +-1 rule mutation.
@@ -17,7 +24,9 @@ batched fitness, then the generation loop with validation, checkpoints and the f
   rho > 0, let out when rho < 0, hold otherwise" with narrow rho sets around 0 (the 2 cm
   arrival radius is 0.04 in scaled rho). The rest is uniformly random.
 - **Validation and pick**: each generation's best is also scored on the validation set; the
-  shipped team is the generation best with the lowest train + validation cost.
+  shipped team is the generation best with the most strict validation successes (SPEC §5),
+  ties broken by the lowest train + validation cost. Eqn 2 barely punishes a late drift out of
+  the 2 cm radius (the first shipped gfs3 lost a test target that way), success does.
 - **Checkpoints** every few generations hold the population, its costs, the history and the
   RNG state, written atomically, so ``--resume`` continues a killed run to the same result.
 """
@@ -29,6 +38,7 @@ import io
 import json
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -40,7 +50,8 @@ from cable_mj.controller_io import git_commit, save_controller
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
 from cable_mj.rollout import run_episodes
-from cable_mj.scenarios import scenario_set
+from cable_mj.scenarios import sample_targets, scenario_set
+from cable_mj.study import irregular_layouts
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,8 +59,13 @@ class GAConfig:
     """Everything that determines a training run (same config and seed, same result)."""
 
     robots: int = 3
+    #: One FIS broadcast to every robot (robot-frame inputs) instead of one per robot.
+    shared: bool = False
     scenarios: int = 20
     validation: int = 20
+    #: Extra train (and validation) scenarios with one dead motor, and on random layouts.
+    dead_motor: int = 0
+    irregular: int = 0
     population: int = 40
     generations: int = 60
     seed: int = 0
@@ -69,6 +85,23 @@ class GAConfig:
         for name in ("scenarios", "validation", "generations"):
             if getattr(self, name) < 1:
                 raise CableMJError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("dead_motor", "irregular"):
+            if getattr(self, name) < 0:
+                raise CableMJError(f"{name} must be >= 0, got {getattr(self, name)}")
+
+    @property
+    def n_systems(self) -> int:
+        """Fuzzy systems per individual: 1 shared, or one per robot."""
+        return 1 if self.shared else self.robots
+
+    @property
+    def frame(self) -> str:
+        """Input frame: robot frame lets one shared system fit every robot (SPEC §3)."""
+        return "robot" if self.shared else "world"
+
+    @property
+    def kind(self) -> str:
+        return "gfs-shared" if self.shared else "gfs"
 
 
 # -- genome ---------------------------------------------------------------------------------------
@@ -90,9 +123,9 @@ def knowledge_seed(params: CableParams) -> np.ndarray:
     return fuzzy.canonical(np.r_[np.ravel(inputs), np.ravel(outputs), rules])
 
 
-def random_teams(rng: np.random.Generator, count: int, n_robots: int) -> np.ndarray:
-    """Uniformly random canonical teams, (count, N, 116)."""
-    shape = (count, n_robots)
+def random_teams(rng: np.random.Generator, count: int, n_systems: int) -> np.ndarray:
+    """Uniformly random canonical teams, (count, F, 116)."""
+    shape = (count, n_systems)
     real = rng.uniform(LOW, HIGH, shape + (35,))
     rules = rng.integers(0, fuzzy.N_OUTPUT_SETS, shape + (fuzzy.N_RULES,))
     return fuzzy.canonical(np.concatenate([real, rules], axis=-1))
@@ -101,10 +134,10 @@ def random_teams(rng: np.random.Generator, count: int, n_robots: int) -> np.ndar
 def initial_population(cfg: GAConfig, params: CableParams, rng: np.random.Generator) -> np.ndarray:
     """Knowledge-seeded copies (the first one exact, the rest mutated) plus random teams."""
     n_seeded = int(round(cfg.seeded_fraction * cfg.population))
-    seeded = np.broadcast_to(knowledge_seed(params), (n_seeded, cfg.robots, fuzzy.N_GENES)).copy()
+    seeded = np.broadcast_to(knowledge_seed(params), (n_seeded, cfg.n_systems, fuzzy.N_GENES)).copy()
     if n_seeded > 1:
         seeded[1:] = mutate(seeded[1:], rng, 0.3, 0.1)
-    return np.concatenate([seeded, random_teams(rng, cfg.population - n_seeded, cfg.robots)])
+    return np.concatenate([seeded, random_teams(rng, cfg.population - n_seeded, cfg.n_systems)])
 
 
 # -- variation ------------------------------------------------------------------------------------
@@ -148,15 +181,50 @@ def next_generation(pop: np.ndarray, costs: np.ndarray, cfg: GAConfig, rng: np.r
     return np.concatenate([pop[order[:cfg.elite]], children])
 
 
-# -- fitness --------------------------------------------------------------------------------------
+# -- scenarios and fitness ------------------------------------------------------------------------
 
-def mean_costs(params: CableParams, teams: np.ndarray, targets: np.ndarray) -> np.ndarray:
-    """Mean Eqn 2 cost of each team (P, N, 116) over the targets (K, 2): one batched rollout
-    of P x K episodes, row p*K + k = team p on target k."""
-    p, k = len(teams), len(targets)
-    policy = fuzzy.team_policy(np.repeat(teams, k, axis=0))
-    episodes = run_episodes(params, policy, np.tile(targets, (p, 1)), backend="twin")
-    return episodes.cost.reshape(p, k).mean(axis=1)
+class Scenarios(NamedTuple):
+    """Training or validation episodes: targets (K, 2), optional per-scenario layouts
+    (K, N, 2) and dead motors (K, N) (None: the regular polygon, every motor working)."""
+
+    targets: np.ndarray
+    robots: np.ndarray | None
+    disabled: np.ndarray | None
+
+    def tiled(self, reps: int) -> dict:
+        """``run_episodes`` arguments for ``reps`` individuals x these K scenarios."""
+        def tile(a):
+            return None if a is None else np.tile(a, (reps,) + (1,) * (a.ndim - 1))
+        return {"targets": tile(self.targets), "robots": tile(self.robots), "disabled": tile(self.disabled)}
+
+
+#: Seeds of the random layouts per split, far from the study's test layouts (seed 0).
+LAYOUT_SEEDS = {"train": 1001, "validation": 1002}
+
+
+def make_scenarios(cfg: GAConfig, params: CableParams, split: str) -> Scenarios:
+    """The split's regular targets, then ``cfg.dead_motor`` of them again with robot k mod N
+    dead, then ``cfg.irregular`` targets each on its own random layout."""
+    targets = scenario_set(params, split, cfg.scenarios if split == "train" else cfg.validation)
+    if not (cfg.dead_motor or cfg.irregular):
+        return Scenarios(targets, None, None)
+    k, n, d = len(targets), cfg.robots, cfg.dead_motor
+    layouts = irregular_layouts(n, cfg.irregular, LAYOUT_SEEDS[split])
+    extra = [sample_targets(CableParams(robot_positions=tuple(map(tuple, r))), 1, seed=LAYOUT_SEEDS[split] + i)[0]
+             for i, r in enumerate(layouts)]
+    disabled = np.zeros((k + d + cfg.irregular, n), dtype=bool)
+    disabled[k + np.arange(d), np.arange(d) % n] = True
+    robots = np.concatenate([np.broadcast_to(params.robots, (k + d, n, 2)), layouts.reshape(-1, n, 2)])
+    return Scenarios(np.concatenate([targets, targets[np.arange(d) % k], np.reshape(extra, (-1, 2))]), robots, disabled)
+
+
+def scores(params: CableParams, teams: np.ndarray, scen: Scenarios, frame: str) -> tuple[np.ndarray, np.ndarray]:
+    """Mean Eqn 2 cost and strict successes of each team (P, F, 116) over the K scenarios: one
+    batched rollout of P x K episodes, row p*K + k = team p on scenario k."""
+    p, k = len(teams), len(scen.targets)
+    policy = fuzzy.team_policy(np.repeat(teams, k, axis=0), params, frame)
+    episodes = run_episodes(params, policy, backend="twin", **scen.tiled(p))
+    return episodes.cost.reshape(p, k).mean(axis=1), episodes.success.reshape(p, k).sum(axis=1)
 
 
 # -- training loop --------------------------------------------------------------------------------
@@ -171,6 +239,7 @@ class RunState:
     best: np.ndarray            # (G_done, N, 116) each generation's best team
     best_train: np.ndarray      # (G_done,)
     best_validation: np.ndarray  # (G_done,)
+    best_successes: np.ndarray  # (G_done,) strict validation successes
     mean_train: np.ndarray      # (G_done,)
     rng_state: dict
     wall_s: float
@@ -204,73 +273,83 @@ def load_checkpoint(path: Path, cfg: GAConfig) -> RunState:
     return RunState(rng_state=rng_state, **fields)
 
 
-def _validate(params, best, validation, state: RunState) -> float:
-    """Validation cost of this generation's best, reusing the last one when it is unchanged."""
+def _validate(params, best, validation: Scenarios, state: RunState, frame: str) -> tuple[float, int]:
+    """Validation cost and successes of this generation's best, reused when it is unchanged."""
     if len(state.best) and np.array_equal(state.best[-1], best):
-        return float(state.best_validation[-1])
-    return float(mean_costs(params, best[None], validation)[0])
+        return float(state.best_validation[-1]), int(state.best_successes[-1])
+    cost, successes = scores(params, best[None], validation, frame)
+    return float(cost[0]), int(successes[0])
 
 
-def _record(state: RunState, best, train, val, mean) -> None:
+def _record(state: RunState, best, train, val, successes, mean) -> None:
     state.best = np.concatenate([state.best, best[None]])
     state.best_train = np.r_[state.best_train, train]
     state.best_validation = np.r_[state.best_validation, val]
+    state.best_successes = np.r_[state.best_successes, successes]
     state.mean_train = np.r_[state.mean_train, mean]
 
 
-def _start(cfg: GAConfig, params: CableParams, targets: np.ndarray) -> tuple[RunState, np.random.Generator]:
+def _start(cfg: GAConfig, params: CableParams, scen: Scenarios) -> tuple[RunState, np.random.Generator]:
     rng = np.random.default_rng(cfg.seed)
     pop = initial_population(cfg, params, rng)
     empty = np.zeros(0)
-    state = RunState(0, pop, mean_costs(params, pop, targets), np.zeros((0,) + pop.shape[1:]), empty, empty, empty,
-                     rng.bit_generator.state, 0.0, 0.0)
+    state = RunState(0, pop, scores(params, pop, scen, cfg.frame)[0], np.zeros((0,) + pop.shape[1:]), empty, empty,
+                     empty, empty, rng.bit_generator.state, 0.0, 0.0)
     return state, rng
 
 
+def final_pick(state: RunState) -> int:
+    """Generation whose best has the most validation successes, then the lowest train +
+    validation cost (SPEC §4: the final pick uses both sets)."""
+    return int(np.lexsort((state.best_train + state.best_validation, -state.best_successes))[0])
+
+
 def train(cfg: GAConfig, checkpoint: Path | None = None, resume: bool = False, progress: bool = True):
-    """Run the GA; returns (best team (N, 116), RunState, metadata dict)."""
+    """Run the GA; returns (picked team (F, 116), RunState, metadata dict)."""
     params = CableParams(n_robots=cfg.robots)
-    targets = scenario_set(params, "train", cfg.scenarios)
-    validation = scenario_set(params, "validation", cfg.validation)
+    scen, validation = make_scenarios(cfg, params, "train"), make_scenarios(cfg, params, "validation")
     t0, c0 = time.perf_counter(), time.process_time()
     if resume:
         state = load_checkpoint(checkpoint, cfg)
         rng = np.random.default_rng()
         rng.bit_generator.state = state.rng_state
     else:
-        state, rng = _start(cfg, params, targets)
+        state, rng = _start(cfg, params, scen)
     wall0, cpu0 = state.wall_s, state.cpu_s
-    bar = tqdm(total=cfg.generations, initial=state.generation, disable=not progress, unit="gen", desc=f"gfs N={cfg.robots}")
+    bar = tqdm(total=cfg.generations, initial=state.generation, disable=not progress, unit="gen", desc=f"{cfg.kind} N={cfg.robots}")
     while state.generation < cfg.generations:
         if state.generation > 0:  # generation 0 is the initial population
             pop = next_generation(state.population, state.costs, cfg, rng)
-            costs = np.r_[np.sort(state.costs)[:cfg.elite], mean_costs(params, pop[cfg.elite:], targets)]
+            costs = np.r_[np.sort(state.costs)[:cfg.elite], scores(params, pop[cfg.elite:], scen, cfg.frame)[0]]
             state.population, state.costs = pop, costs
         i = int(np.argmin(state.costs))
         best = state.population[i]
-        val = _validate(params, best, validation, state)
-        _record(state, best, state.costs[i], val, state.costs.mean())
+        val, successes = _validate(params, best, validation, state, cfg.frame)
+        _record(state, best, state.costs[i], val, successes, state.costs.mean())
         state.generation += 1
         state.rng_state = rng.bit_generator.state
         state.wall_s = wall0 + time.perf_counter() - t0
         state.cpu_s = cpu0 + time.process_time() - c0
         bar.update()
-        bar.set_postfix(best=f"{state.costs[i]:.4f}", mean=f"{state.costs.mean():.3f}", val=f"{val:.4f}")
+        bar.set_postfix(best=f"{state.costs[i]:.4f}", mean=f"{state.costs.mean():.3f}", val=f"{val:.4f}", ok=successes)
         if checkpoint and (state.generation % cfg.checkpoint_every == 0 or state.generation == cfg.generations):
             save_checkpoint(checkpoint, cfg, state)
     bar.close()
-    pick = int(np.argmin(state.best_train + state.best_validation))
+    pick = final_pick(state)
     metadata = {**dataclasses.asdict(cfg), "picked_generation": pick, "train_cost": float(state.best_train[pick]),
-                "validation_cost": float(state.best_validation[pick]), "training_wall_s": round(state.wall_s, 1),
+                "validation_cost": float(state.best_validation[pick]),
+                "validation_successes": f"{int(state.best_successes[pick])}/{len(validation.targets)}",
+                "train_scenarios": len(scen.targets), "training_wall_s": round(state.wall_s, 1),
                 "training_cpu_s": round(state.cpu_s, 1),
                 "commit": git_commit(), "backend": "twin", "universe_points": fuzzy.UNIVERSE_SIZE}
     return state.best[pick], state, metadata
 
 
-def save_team(path: Path, genes: np.ndarray, metadata: dict, frame: str = "world") -> Path:
-    """Write a trained team as a human-readable ``gfs`` controller file."""
+def save_team(path: Path, genes: np.ndarray, metadata: dict, frame: str = "world", kind: str = "gfs") -> Path:
+    """Write a trained team as a human-readable controller file; a ``gfs-shared`` file holds
+    one system and serves any team size (``n_robots`` null)."""
     controller = {"frame": frame, "robots": [fuzzy.fis_to_dict(g, frame) for g in genes]}
-    return save_controller(path, "gfs", len(genes), controller, metadata)
+    return save_controller(path, kind, None if kind == "gfs-shared" else len(genes), controller, metadata)
 
 
 # -- command line (registered by cable_mj.commands.train) -----------------------------------------
@@ -278,9 +357,14 @@ def save_team(path: Path, genes: np.ndarray, metadata: dict, frame: str = "world
 def add_train_parser(sub) -> None:
     """``cable-mj train gfs``."""
     d = GAConfig()
-    p = sub.add_parser("gfs", help="train one genetic fuzzy system per robot (GA on the twin)")
+    p = sub.add_parser("gfs", help="train one genetic fuzzy system per robot, or one shared by all (GA on the twin)")
     p.add_argument("--robots", type=int, default=d.robots)
+    p.add_argument("--shared", action="store_true", help="one FIS for every robot, robot-frame inputs (Frontiers)")
     p.add_argument("--scenarios", type=int, default=None, help="training targets (default: 20 for N=3, 12 otherwise)")
+    p.add_argument("--dead-motor", type=int, default=d.dead_motor,
+                   help="extra train/validation scenarios with one dead motor (robot k mod N)")
+    p.add_argument("--irregular", type=int, default=d.irregular,
+                   help="extra train/validation targets, each on a random layout around the object")
     p.add_argument("--population", type=int, default=d.population)
     p.add_argument("--generations", type=int, default=d.generations)
     p.add_argument("--seed", type=int, default=d.seed)
@@ -296,12 +380,12 @@ def add_train_parser(sub) -> None:
 def run(args) -> int:
     numba.set_num_threads(args.threads)
     scenarios = args.scenarios if args.scenarios is not None else (20 if args.robots == 3 else 12)
-    cfg = GAConfig(robots=args.robots, scenarios=scenarios, population=args.population,
-                   generations=args.generations, seed=args.seed)
-    out = args.out or Path("runs") / f"gfs{args.robots}.json"
+    cfg = GAConfig(robots=args.robots, shared=args.shared, scenarios=scenarios, dead_motor=args.dead_motor,
+                   irregular=args.irregular, population=args.population, generations=args.generations, seed=args.seed)
+    out = args.out or Path("runs") / ("gfs-shared.json" if cfg.shared else f"gfs{args.robots}.json")
     checkpoint = args.checkpoint or out.with_suffix(".ckpt.npz")
     genes, _, metadata = train(cfg, checkpoint, args.resume)
-    save_team(out, genes, metadata)
+    save_team(out, genes, metadata, cfg.frame, cfg.kind)
     print(f"wrote {out}: train cost {metadata['train_cost']:.4f}, validation {metadata['validation_cost']:.4f}, "
           f"{metadata['training_wall_s']:.0f} s")
     return 0

@@ -24,6 +24,7 @@ class LearnedMethod:
     module: str
     file_pattern: str  # ``{n}`` is replaced by the team size
     train_hint: str  # the command that trains one
+    loader: str = "policy_from_file"  # the module's ``loader(path, params) -> DecentralisedPolicy``
 
     @property
     def per_team(self) -> bool:
@@ -36,7 +37,9 @@ class LearnedMethod:
 
 LEARNED = {
     "gfs": LearnedMethod("cable_mj.fuzzy", "gfs{n}.json", "cable-mj train gfs --robots {n}"),
-    "gfs-shared": LearnedMethod("cable_mj.fuzzy", "gfs-shared.json", "cable-mj train gfs --shared"),
+    "gfs-shared": LearnedMethod("cable_mj.fuzzy", "gfs-shared.json",
+                                "cable-mj train gfs --shared --robots 5 --out controllers/gfs-shared.json",
+                                loader="shared_policy_from_file"),
     "qlearn": LearnedMethod("cable_mj.qlearning", "qlearn{n}.json", "cable-mj train qlearn --robots {n}"),
 }
 METHODS = ("baseline", *LEARNED)
@@ -66,15 +69,16 @@ def load_policy(method: str, params: CableParams, path: str | Path | None = None
 
 
 def _loader(method: str, spec: LearnedMethod):
-    """``policy_from_file`` of the method's module; a missing module is a user-facing error, but
-    an ImportError from inside an existing module is a real bug and propagates."""
+    """The method's loader (``policy_from_file`` unless the entry names another); a missing
+    module is a user-facing error, but an ImportError from inside an existing module is a real
+    bug and propagates."""
     try:
         module = importlib.import_module(spec.module)
     except ModuleNotFoundError as err:
         if err.name != spec.module:
             raise
         raise CableMJError(f"method {method!r} is not available in this build (module {spec.module} missing)") from None
-    loader = getattr(module, "policy_from_file", None)
+    loader = getattr(module, spec.loader, None)
     if loader is None:
-        raise CableMJError(f"method {method!r}: {spec.module} has no policy_from_file()")
+        raise CableMJError(f"method {method!r}: {spec.module} has no {spec.loader}()")
     return loader
