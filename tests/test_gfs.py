@@ -8,10 +8,11 @@ import numba
 import numpy as np
 import pytest
 
-from cable_mj import fuzzy, gfs
+from cable_mj import fuzzy, gfs, methods
 from cable_mj.cli import build_parser, main
 from cable_mj.controller_io import save_controller
 from cable_mj.errors import CableMJError
+from cable_mj.observations import scaled_inputs
 from cable_mj.params import CableParams
 
 @pytest.fixture(autouse=True)
@@ -161,3 +162,72 @@ def test_show_exports_matlab_fis_and_plots(team_file, tmp_path):
     png = tmp_path / "team.png"
     assert main(["show", str(path), "--out", str(png)]) == 0
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+# -- the shared GFS (one system for every robot, robot-frame inputs) ------------------------------
+
+@pytest.fixture
+def shared_file(tmp_path):
+    genes = gfs.random_teams(np.random.default_rng(4), 1, 1)[0]
+    return gfs.save_team(tmp_path / "gfs-shared.json", genes, {"seed": 0}, "robot", "gfs-shared"), genes
+
+
+@pytest.mark.parametrize("n", [3, 7])
+def test_shared_file_serves_any_team_with_one_controller(shared_file, n):
+    path, genes = shared_file
+    assert json.loads(path.read_text())["n_robots"] is None
+    policy = methods.load_policy("gfs-shared", CableParams(n_robots=n), path)
+    assert policy.n_robots == n and policy.frame == "robot" and policy.name == "gfs-shared"
+    assert all(c is policy.controllers[0] for c in policy.controllers)
+    np.testing.assert_array_equal(policy.controllers[0].genes, genes[0])
+
+
+def test_robot_frame_makes_rotated_situations_give_the_same_voltage(shared_file):
+    """Rotating the whole situation by one polygon step hands robot i's situation to robot i+1."""
+    path, _ = shared_file
+    params = CableParams(n_robots=5)
+    policy = methods.load_policy("gfs-shared", params, path)
+    rng = np.random.default_rng(5)
+    obj, vel, target = rng.uniform(-0.1, 0.1, (3, 8, 2))
+    a = 2 * np.pi / 5
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    volts = policy(scaled_inputs(params, params.robots, obj, vel, target, "robot"))
+    turned = policy(scaled_inputs(params, params.robots, obj @ rot.T, vel @ rot.T, target @ rot.T, "robot"))
+    np.testing.assert_allclose(np.roll(turned, -1, axis=1), volts, atol=1e-9)
+    assert np.ptp(volts, axis=1).max() > 0.1  # the robots really are in different situations
+
+
+def test_wrong_kind_is_a_clear_error(shared_file, team_file):
+    shared, _ = shared_file
+    team, _ = team_file
+    with pytest.raises(CableMJError, match="'gfs' controller, not 'gfs-shared'"):
+        methods.load_policy("gfs-shared", CableParams(n_robots=3), team)
+    with pytest.raises(CableMJError, match="'gfs-shared' controller, not 'gfs'"):
+        methods.load_policy("gfs", CableParams(n_robots=3), shared)
+
+
+def test_dead_motor_and_irregular_scenarios():
+    cfg = gfs.GAConfig(robots=5, shared=True, scenarios=3, dead_motor=7, irregular=2)
+    params = CableParams(n_robots=5)
+    scen = gfs.make_scenarios(cfg, params, "train")
+    assert scen.targets.shape == (12, 2) and scen.robots.shape == (12, 5, 2)
+    assert scen.disabled[:3].sum() == 0 and scen.disabled[10:].sum() == 0
+    np.testing.assert_array_equal(np.argmax(scen.disabled[3:10], axis=1), np.arange(7) % 5)
+    np.testing.assert_array_equal(scen.robots[:10], np.broadcast_to(params.robots, (10, 5, 2)))
+    assert not np.allclose(scen.robots[10], params.robots)
+    assert gfs.make_scenarios(dataclasses.replace(cfg, dead_motor=0, irregular=0), params, "train").robots is None
+
+
+def test_final_pick_prefers_validation_successes():
+    state = gfs.RunState(3, None, None, None, np.array([0.1, 0.3, 0.2]), np.array([0.1, 0.3, 0.25]),
+                         np.array([18, 20, 20]), None, {}, 0.0, 0.0)
+    assert gfs.final_pick(state) == 2
+
+
+def test_tiny_shared_training_run(tmp_path):
+    out = tmp_path / "gfs-shared.json"
+    assert main(["train", "gfs", "--shared", "--robots", "3", "--scenarios", "1", "--dead-motor", "1",
+                 "--irregular", "1", "--population", "4", "--generations", "2", "--out", str(out)]) == 0
+    meta = json.loads(out.read_text())["metadata"]
+    assert meta["shared"] and meta["train_scenarios"] == 3
+    assert methods.load_policy("gfs-shared", CableParams(n_robots=6), out).n_robots == 6

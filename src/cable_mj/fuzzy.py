@@ -8,6 +8,11 @@ It is fully described by 116 genes:
 - genes[35:116]: the consequent (0..4) of each of the 3^4 = 81 rules, rule r = (i0, i1, i2, i3)
   with r = 27 i0 + 9 i1 + 3 i2 + i3 meaning "rho is mf(i0+1) & phi is mf(i1+1) & ...".
 
+A team file holds one FIS per robot (kind ``gfs``, world-frame velocities, the paper) or one
+FIS for every robot (kind ``gfs-shared``, robot-frame velocities, *Frontiers*: the inputs are
+then the same for every robot in the same relative situation, so one rule base serves a team
+of any size).
+
 Inference: min for AND, max aggregation of the min-clipped output sets, centroid
 defuzzification. Because clipping is a min and aggregation a max, only the 5 clip levels
 alpha_j = max over rules with consequent j of the rule's firing strength matter, so the output

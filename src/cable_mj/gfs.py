@@ -6,9 +6,10 @@ batched fitness, then the generation loop with validation, checkpoints and the f
 
 - **Individual**: a team, genes (F, 116) with F = N systems, or F = 1 for the shared GFS
   (its one system is broadcast to the N robots, with robot-frame inputs so the same rules fit
-  every robot); see :mod:`cable_mj.fuzzy` for the layout. Always kept in canonical form. The 35 real genes per FIS get real-valued operators; the 81 rule
-  genes are integers 0..4 and get integer operators only (block crossover copies them,
-  mutation steps them to a neighbouring output set), so they never drift between values.
+  every robot); see :mod:`cable_mj.fuzzy` for the layout. Always kept in canonical form.
+  The 35 real genes per FIS get real-valued operators; the 81 rule genes are integers 0..4
+  and get integer operators only (block crossover copies them, mutation steps them to a
+  neighbouring output set), so they never drift between values.
 - **Fitness**: the mean Eqn 2 cost over the training scenarios on the twin; the whole
   population is ONE batched ``run_episodes`` call per generation (P x K episodes).
 - **Scenarios**: the standard train targets of the regular N-robot layout; optionally (meant
