@@ -309,7 +309,7 @@ def train(cfg: GAConfig, checkpoint: Path | None = None, resume: bool = False, p
     """Run the GA; returns (picked team (F, 116), RunState, metadata dict)."""
     params = CableParams(n_robots=cfg.robots)
     scen, validation = make_scenarios(cfg, params, "train"), make_scenarios(cfg, params, "validation")
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0, c0, commit = time.perf_counter(), time.process_time(), git_commit()  # the code that runs, not HEAD at the end
     if resume:
         state = load_checkpoint(checkpoint, cfg)
         rng = np.random.default_rng()
@@ -342,7 +342,7 @@ def train(cfg: GAConfig, checkpoint: Path | None = None, resume: bool = False, p
                 "validation_successes": f"{int(state.best_successes[pick])}/{len(validation.targets)}",
                 "train_scenarios": len(scen.targets), "training_wall_s": round(state.wall_s, 1),
                 "training_cpu_s": round(state.cpu_s, 1),
-                "commit": git_commit(), "backend": "twin", "universe_points": fuzzy.UNIVERSE_SIZE}
+                "commit": commit, "backend": "twin", "universe_points": fuzzy.UNIVERSE_SIZE}
     return state.best[pick], state, metadata
 
 
