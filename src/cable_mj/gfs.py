@@ -16,7 +16,11 @@ batched fitness, then the generation loop with validation, checkpoints and the f
   for the shared GFS, still "trained on N robots") some of them again with one dead motor
   (robot k mod N at 0 V) and some targets on random layouts around the object, so the GA
   cannot exploit the regular polygon or a team where every robot pulls. The validation set
-  is built the same way from the validation split.
+  is built the same way from the validation split. The shipped shared GFS uses random layouts
+  only: a dead motor at 0 V lets its cable creep out, and to keep the object still the GA
+  then learns to let every cable creep (mean tension 48 -> 19 N over 20 s, invisible to Eqn 2
+  and to the 20 s success test), which lost 17/100 random 3-robot layouts; trained without
+  them the team keeps its tension and still survives a dead motor.
 - **GA** (hand-written: the genome is mixed real/integer, which CMA-ES does not model, and
   a GA is what the paper uses): elitism, tournament selection, block-uniform crossover,
   Gaussian mutation with a scale-free step (see :func:`mutate`) and +-1 rule mutation.

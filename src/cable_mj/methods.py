@@ -38,7 +38,7 @@ class LearnedMethod:
 LEARNED = {
     "gfs": LearnedMethod("cable_mj.fuzzy", "gfs{n}.json", "cable-mj train gfs --robots {n}"),
     "gfs-shared": LearnedMethod("cable_mj.fuzzy", "gfs-shared.json",
-                                "cable-mj train gfs --shared --robots 5 --out controllers/gfs-shared.json",
+                                "cable-mj train gfs --shared --robots 5 --irregular 5 --generations 50 --out controllers/gfs-shared.json",
                                 loader="shared_policy_from_file"),
     "qlearn": LearnedMethod("cable_mj.qlearning", "qlearn{n}.json", "cable-mj train qlearn --robots {n}"),
 }
