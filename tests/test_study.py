@@ -6,8 +6,8 @@ from cable_mj import cli
 from cable_mj.params import CableParams
 from cable_mj.policy import baseline_policy
 from cable_mj.rollout import run_episodes
-from cable_mj.scenarios import scenario_set
-from cable_mj.study import NoisyPolicy, irregular_layouts
+from cable_mj.scenarios import irregular_layouts, scenario_set
+from cable_mj.study import NoisyPolicy
 
 
 def test_quick_study_is_reproducible(tmp_path, capsys):
@@ -21,11 +21,11 @@ def test_quick_study_is_reproducible(tmp_path, capsys):
 
 
 def test_irregular_layouts_surround_the_object():
-    layouts = irregular_layouts(5, 20, seed=0)
-    assert layouts.shape == (20, 5, 2)
+    layouts = irregular_layouts(3, 50, seed=0)  # three robots often leave a half-plane open: redrawn
+    assert layouts.shape == (50, 3, 2)
     for robots in layouts:
         CableParams(robot_positions=tuple(map(tuple, robots)))  # raises unless the layout surrounds the start
-    np.testing.assert_array_equal(layouts, irregular_layouts(5, 20, seed=0))
+    np.testing.assert_array_equal(layouts, irregular_layouts(3, 50, seed=0))
 
 
 def test_sensor_noise_hurts_and_is_seeded():

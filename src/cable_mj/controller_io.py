@@ -29,8 +29,8 @@ def save_controller(path: str | Path, kind: str, n_robots: int | None, controlle
     return path
 
 
-def load_controller(path: str | Path, kind: str, n_robots: int | None = None) -> dict:
-    """The parsed document, after checking it is a ``kind`` controller usable by ``n_robots`` robots."""
+def read_controller(path: str | Path) -> dict:
+    """The parsed document of any controller file, after checking its schema."""
     path = Path(path)
     try:
         doc = json.loads(path.read_text())
@@ -42,6 +42,12 @@ def load_controller(path: str | Path, kind: str, n_robots: int | None = None) ->
         raise CableMJError(f"{path} is not a cable_mj controller file (missing schema {SCHEMA!r})")
     if doc.get("schema_version") != SCHEMA_VERSION:
         raise CableMJError(f"{path} has schema version {doc.get('schema_version')!r}; this cable_mj reads {SCHEMA_VERSION}")
+    return doc
+
+
+def load_controller(path: str | Path, kind: str, n_robots: int | None = None) -> dict:
+    """The parsed document, after checking it is a ``kind`` controller usable by ``n_robots`` robots."""
+    doc = read_controller(path)
     if doc.get("kind") != kind:
         raise CableMJError(f"{path} holds a {doc.get('kind')!r} controller, not {kind!r}")
     file_n = doc.get("n_robots")

@@ -55,8 +55,7 @@ from cable_mj.controller_io import git_commit, save_controller
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
 from cable_mj.rollout import run_episodes
-from cable_mj.scenarios import sample_targets, scenario_set
-from cable_mj.study import irregular_layouts
+from cable_mj.scenarios import irregular_scenarios, scenario_set
 
 
 @dataclasses.dataclass(frozen=True)
@@ -214,13 +213,11 @@ def make_scenarios(cfg: GAConfig, params: CableParams, split: str) -> Scenarios:
     if not (cfg.dead_motor or cfg.irregular):
         return Scenarios(targets, None, None)
     k, n, d = len(targets), cfg.robots, cfg.dead_motor
-    layouts = irregular_layouts(n, cfg.irregular, LAYOUT_SEEDS[split])
-    extra = [sample_targets(CableParams(robot_positions=tuple(map(tuple, r))), 1, seed=LAYOUT_SEEDS[split] + i)[0]
-             for i, r in enumerate(layouts)]
+    layouts, extra = irregular_scenarios(n, cfg.irregular, LAYOUT_SEEDS[split])
     disabled = np.zeros((k + d + cfg.irregular, n), dtype=bool)
     disabled[k + np.arange(d), np.arange(d) % n] = True
     robots = np.concatenate([np.broadcast_to(params.robots, (k + d, n, 2)), layouts.reshape(-1, n, 2)])
-    return Scenarios(np.concatenate([targets, targets[np.arange(d) % k], np.reshape(extra, (-1, 2))]), robots, disabled)
+    return Scenarios(np.concatenate([targets, targets[np.arange(d) % k], extra]), robots, disabled)
 
 
 def scores(params: CableParams, teams: np.ndarray, scen: Scenarios, frame: str) -> tuple[np.ndarray, np.ndarray]:

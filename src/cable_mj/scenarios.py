@@ -7,6 +7,7 @@ validation and test sets never depend on how many of another were asked for.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -80,3 +81,29 @@ def load_targets(path: str | Path, params: CableParams) -> np.ndarray:
         return check_targets(params, data)
     except (TypeError, ValueError) as err:
         raise CableMJError(f"targets file {path}: {err}") from None
+
+
+def irregular_layouts(n_robots: int, count: int, seed: int) -> np.ndarray:
+    """``count`` random layouts (count, N, 2): robots at random bearings, at least 180/N deg apart
+    and with no gap of 180 deg or more (so they surround the object), 0.4-0.6 m from the origin."""
+    rng = np.random.default_rng([seed, n_robots])
+    layouts = []
+    min_gap = math.pi / n_robots
+    while len(layouts) < count:
+        angles = np.sort(rng.uniform(0, 2 * math.pi, n_robots))
+        gaps = np.diff(np.r_[angles, angles[0] + 2 * math.pi])
+        if gaps.min() < min_gap:
+            continue
+        radii = rng.uniform(0.4, 0.6, n_robots)
+        if gaps.max() >= math.pi:
+            continue
+        layouts.append(np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1))
+    return np.array(layouts)
+
+
+def irregular_scenarios(n_robots: int, count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Random layouts and one target in each layout's own workspace (target k drawn with seed + k)."""
+    layouts = irregular_layouts(n_robots, count, seed)
+    targets = np.array([sample_targets(CableParams(robot_positions=tuple(map(tuple, r))), 1, seed=seed + k)[0]
+                        for k, r in enumerate(layouts)]).reshape(-1, 2)
+    return layouts, targets

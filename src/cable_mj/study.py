@@ -25,7 +25,7 @@ from cable_mj.methods import LEARNED, load_policy
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy
 from cable_mj.rollout import run_episodes, summarize
-from cable_mj.scenarios import sample_targets, scenario_set
+from cable_mj.scenarios import irregular_scenarios, scenario_set
 
 LABELS = {"gfs": "GFS (one per robot)", "qlearn": "Q-learning → ANN", "gfs-shared": "GFS shared (any N)",
           "baseline": "baseline (hand-written)"}
@@ -91,22 +91,6 @@ class NoisyPolicy:
         return self.policy(np.clip(noisy, -1.0, 1.0))
 
 
-def irregular_layouts(n_robots: int, count: int, seed: int) -> np.ndarray:
-    """``count`` random layouts (count, N, 2): robots at random bearings (at least 360/(2N) deg
-    apart) and distances 0.4-0.6 m around the origin, so every layout surrounds the object."""
-    rng = np.random.default_rng([seed, n_robots])
-    layouts = []
-    min_gap = math.pi / n_robots
-    while len(layouts) < count:
-        angles = np.sort(rng.uniform(0, 2 * math.pi, n_robots))
-        gaps = np.diff(np.r_[angles, angles[0] + 2 * math.pi])
-        if gaps.min() < min_gap:
-            continue
-        radii = rng.uniform(0.4, 0.6, n_robots)
-        layouts.append(np.stack([radii * np.cos(angles), radii * np.sin(angles)], axis=1))
-    return np.array(layouts)
-
-
 def _extra_methods(config: StudyConfig) -> list[str]:
     return ["gfs-shared"] if config.shared else []
 
@@ -117,7 +101,7 @@ def _training_info(method: str, n: int) -> dict:
         return {}
     path = LEARNED[method].shipped_file(n)
     meta = load_controller(path, method, None)["metadata"]
-    return {"train_scenarios": meta.get("scenarios"), "train_wall_s": meta.get("training_wall_s"),
+    return {"train_scenarios": meta.get("train_scenarios", meta.get("scenarios")), "train_wall_s": meta.get("training_wall_s"),
             "train_cpu_s": meta.get("training_cpu_s")}
 
 
@@ -152,9 +136,7 @@ def shared_controller(config: StudyConfig, bar) -> list[dict]:
         rows.append(row)
         bar.update()
     for n in config.irregular_teams:
-        layouts = irregular_layouts(n, config.n_test, config.seed)
-        targets = np.array([sample_targets(CableParams(robot_positions=tuple(map(tuple, r))), 1, seed=config.seed + k)[0]
-                            for k, r in enumerate(layouts)])
+        layouts, targets = irregular_scenarios(n, config.n_test, config.seed)
         params = CableParams(robot_positions=tuple(map(tuple, layouts[0])))
         row = {"layout": "irregular", "n_robots": n}
         row.update(_score(params, load_policy("gfs-shared", params), targets, config.sweep_backend, robots=layouts))

@@ -9,7 +9,7 @@ import numpy as np
 
 from cable_mj import fuzzy
 from cable_mj.atomic import write_text_atomic
-from cable_mj.controller_io import shipped_path
+from cable_mj.controller_io import read_controller, shipped_path
 
 
 def register(sub) -> None:
@@ -28,7 +28,7 @@ def resolve(name: str) -> Path:
 
 def run(args) -> int:
     path = resolve(args.name)
-    genes, frame, _ = fuzzy.load_team(path)
+    genes, frame, _ = fuzzy.load_team(path, kind=read_controller(path)["kind"])
     stem = path.stem
     if args.fis is not None:
         for i, g in enumerate(genes):
