@@ -126,19 +126,20 @@ def comparison(config: StudyConfig, bar) -> list[dict]:
 
 
 def shared_controller(config: StudyConfig, bar) -> list[dict]:
-    """The one shared GFS on regular teams of any size, then on random irregular layouts."""
+    """The one shared GFS on regular teams of any size (main backend), then on random irregular
+    layouts (sweep backend: one model per layout)."""
     rows = []
     for n in config.shared_teams:
         params = CableParams(n_robots=n)
-        row = {"layout": "regular", "n_robots": n}
+        row = {"layout": "regular", "n_robots": n, "backend": config.backend}
         row.update(_score(params, load_policy("gfs-shared", params), scenario_set(params, "test", config.n_test),
-                          config.sweep_backend))
+                          config.backend))
         rows.append(row)
         bar.update()
     for n in config.irregular_teams:
         layouts, targets = irregular_scenarios(n, config.n_test, config.seed)
         params = CableParams(robot_positions=tuple(map(tuple, layouts[0])))
-        row = {"layout": "irregular", "n_robots": n}
+        row = {"layout": "irregular", "n_robots": n, "backend": config.sweep_backend}
         row.update(_score(params, load_policy("gfs-shared", params), targets, config.sweep_backend, robots=layouts))
         rows.append(row)
         bar.update()
@@ -233,8 +234,8 @@ def write_report(out: Path, config: StudyConfig, results: dict) -> str:
     if "shared" in results:
         rows = results["shared"]
         parts += ["## One shared controller for any team (Frontiers)", "",
-                  _table(["layout", "N", "success", "arrive", "arrival mean / max (s)", "SSE max (cm)", "paper"],
-                         [[r["layout"], str(r["n_robots"]), f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
+                  _table(["layout", "N", "backend", "success", "arrive", "arrival mean / max (s)", "SSE max (cm)", "paper"],
+                         [[r["layout"], str(r["n_robots"]), r["backend"], f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
                            f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}",
                            _fmt(r["max_sse_m"], 2, 100),
                            PAPERS.get(("gfs-shared", r["n_robots"]), "—") if r["layout"] == "regular" else "—"]
