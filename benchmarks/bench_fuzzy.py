@@ -51,14 +51,15 @@ def main() -> None:
     ap.add_argument("--skfuzzy", type=int, default=300)
     args = ap.parse_args()
     rng = np.random.default_rng(0)
-    genes = gfs.knowledge_seed(CableParams())
+    params = CableParams()
+    genes = gfs.knowledge_seed(params)
     genes[35:] = rng.integers(0, 5, fuzzy.N_RULES)
     x = rng.uniform(-1, 1, (args.batch, 4))
     x[:, 0] *= 0.1  # rho near the target, where several sets overlap
-    fis = fuzzy.compile_fis(genes)
+    fis = fuzzy.compile_fis(genes, params.hold_voltage)
     fuzzy.infer(x[:10], fis)  # JIT warm-up (cached on disk after the first run)
     ours = per_second(lambda: fuzzy.infer(x, fis), args.batch)
-    rows = fuzzy.compile_fis(np.broadcast_to(genes, (args.batch, fuzzy.N_GENES)))
+    rows = fuzzy.compile_fis(np.broadcast_to(genes, (args.batch, fuzzy.N_GENES)), params.hold_voltage)
     ours_rows = per_second(lambda: fuzzy.infer(x, rows), args.batch)
 
     sim, names = skfuzzy_simulation(genes)
