@@ -12,6 +12,7 @@ from cable_mj.errors import CableMJError
 #: module that defines ``register(subparsers)`` for each group of subcommands.
 COMMAND_MODULES = [
     "cable_mj.commands.models",
+    "cable_mj.commands.crosscheck",
     "cable_mj.commands.render",
     "cable_mj.commands.evaluate",
     "cable_mj.commands.train",
