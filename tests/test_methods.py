@@ -68,3 +68,10 @@ def test_team_size_mismatch(fake_fuzzy):
     (fake_fuzzy / "gfs5.json").write_text("{}")
     with pytest.raises(CableMJError, match="policy for 3 robots, not 5"):
         methods.load_policy("gfs", CableParams(n_robots=5))
+
+
+def test_greedy_tables_load_beside_the_shipped_networks():
+    params = CableParams(n_robots=5)
+    table, network = methods.load_policy("qlearn-table", params), methods.load_policy("qlearn", params)
+    assert table.n_robots == network.n_robots == 5 and table.frame == network.frame
+    assert table.name.endswith("table")

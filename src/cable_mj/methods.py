@@ -41,6 +41,9 @@ LEARNED = {
                                 "cable-mj train gfs --shared --robots 5 --irregular 5 --generations 50 --out controllers/gfs-shared.json",
                                 loader="shared_policy_from_file"),
     "qlearn": LearnedMethod("cable_mj.qlearning", "qlearn{n}.json", "cable-mj train qlearn --robots {n}"),
+    # The greedy Q-tables the shipped networks were distilled from, so the two can be compared.
+    "qlearn-table": LearnedMethod("cable_mj.qlearning", "qlearn{n}.json", "cable-mj train qlearn --robots {n}",
+                                  loader="table_policy_from_file"),
 }
 METHODS = ("baseline", *LEARNED)
 
