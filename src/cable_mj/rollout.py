@@ -175,6 +175,16 @@ def _check_workspace(layouts: _Layouts, targets: np.ndarray) -> None:
             raise CableMJError(f"robot layout of episode {rows[0]}: {err}") from None
 
 
+def disabled_mask(n_robots: int, robots, batch: int) -> np.ndarray:
+    """(B, N) ``disabled`` mask with the motors of ``robots`` dead in every episode."""
+    mask = np.zeros((batch, n_robots), dtype=bool)
+    for i in robots:
+        if not 0 <= i < n_robots:
+            raise CableMJError(f"disabled robot {i}: robot index must be in 0..{n_robots - 1}")
+        mask[:, i] = True
+    return mask
+
+
 def _check_disabled(disabled, shape: tuple[int, int]) -> np.ndarray:
     if disabled is None:
         return np.zeros(shape, dtype=bool)

@@ -45,7 +45,7 @@ def scenario_set(params: CableParams, split: str, count: int | None = None) -> n
 
 def check_targets(params: CableParams, targets) -> np.ndarray:
     """Targets as a (K, 2) float array, or a one-line error naming the first bad one."""
-    arr = np.asarray(targets, dtype=float) if not isinstance(targets, np.ndarray) else targets.astype(float)
+    arr = np.array(targets, dtype=float)
     if arr.ndim == 1 and arr.shape == (2,):
         arr = arr[None]
     if arr.ndim != 2 or arr.shape[1] != 2:

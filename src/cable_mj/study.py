@@ -24,7 +24,7 @@ from cable_mj.errors import CableMJError
 from cable_mj.methods import LEARNED, load_policy
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy
-from cable_mj.rollout import run_episodes, summarize
+from cable_mj.rollout import disabled_mask, run_episodes, summarize
 from cable_mj.scenarios import irregular_scenarios, scenario_set
 
 LABELS = {"gfs": "GFS (one per robot)", "qlearn": "Q-learning → ANN", "gfs-shared": "GFS shared (any N)",
@@ -157,8 +157,7 @@ def fault_tolerance(config: StudyConfig, bar) -> list[dict]:
             policy = load_policy(method, params)
             per_robot = []
             for dead in range(n):
-                disabled = np.zeros((len(targets), n), dtype=bool)
-                disabled[:, dead] = True
+                disabled = disabled_mask(n, [dead], len(targets))
                 per_robot.append(_score(params, policy, targets, config.sweep_backend, disabled=disabled)["successes"])
             healthy = _score(params, policy, targets, config.sweep_backend)["successes"]
             rows.append({"method": method, "n_robots": n, "n": len(targets), "healthy": healthy,

@@ -6,13 +6,11 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
 
 from cable_mj.atomic import write_text_atomic
-from cable_mj.errors import CableMJError
 from cable_mj.methods import METHODS, load_policy
 from cable_mj.params import CableParams
-from cable_mj.rollout import BACKENDS, episode_rows, run_episodes, summarize
+from cable_mj.rollout import BACKENDS, disabled_mask, episode_rows, run_episodes, summarize
 from cable_mj.scenarios import load_targets, scenario_set
 
 
@@ -29,20 +27,10 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def disabled_mask(params: CableParams, robots: list[int], batch: int) -> np.ndarray:
-    """(B, N) mask of the robots named on the command line, or a one-line error."""
-    mask = np.zeros((batch, params.n_robots), dtype=bool)
-    for i in robots:
-        if not 0 <= i < params.n_robots:
-            raise CableMJError(f"--disable-robot {i}: robot index must be in 0..{params.n_robots - 1}")
-        mask[:, i] = True
-    return mask
-
-
 def run(args) -> int:
     params = CableParams(n_robots=args.robots)
     targets = load_targets(args.targets, params) if args.targets else scenario_set(params, "test")
-    disabled = disabled_mask(params, args.disable_robot, len(targets))
+    disabled = disabled_mask(params.n_robots, args.disable_robot, len(targets))
     policy = load_policy(args.method, params, args.controller)
     start = time.perf_counter()
     episodes = run_episodes(params, policy, targets, backend=args.backend, disabled=disabled, progress=True)
