@@ -210,12 +210,12 @@ def test_dead_motor_and_irregular_scenarios():
     cfg = gfs.GAConfig(robots=5, shared=True, scenarios=3, dead_motor=7, irregular=2)
     params = CableParams(n_robots=5)
     scen = gfs.make_scenarios(cfg, params, "train")
-    assert scen.targets.shape == (12, 2) and scen.robots.shape == (12, 5, 2)
-    assert scen.disabled[:3].sum() == 0 and scen.disabled[10:].sum() == 0
-    np.testing.assert_array_equal(np.argmax(scen.disabled[3:10], axis=1), np.arange(7) % 5)
-    np.testing.assert_array_equal(scen.robots[:10], np.broadcast_to(params.robots, (10, 5, 2)))
-    assert not np.allclose(scen.robots[10], params.robots)
-    assert gfs.make_scenarios(dataclasses.replace(cfg, dead_motor=0, irregular=0), params, "train").robots is None
+    assert scen.targets.shape == (12, 2) and scen.layouts.shape == (12, 5, 2)
+    assert scen.dead[:3].sum() == 0 and scen.dead[10:].sum() == 0
+    np.testing.assert_array_equal(np.argmax(scen.dead[3:10], axis=1), np.arange(7) % 5)
+    np.testing.assert_array_equal(scen.layouts[:10], np.broadcast_to(params.robots, (10, 5, 2)))
+    assert not np.allclose(scen.layouts[10], params.robots)
+    assert gfs.make_scenarios(dataclasses.replace(cfg, dead_motor=0, irregular=0), params, "train").layouts is None
 
 
 def test_final_pick_prefers_validation_successes():

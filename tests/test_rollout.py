@@ -89,7 +89,7 @@ def test_disabled_robots_get_zero_volts():
     params = CableParams(n_robots=5)
     disabled = np.zeros((2, 5), dtype=bool)
     disabled[0, 1] = disabled[1, 3] = True
-    volts = run_episodes(params, constant_policy(5, 3.0), [[0.0, 0.1], [0.1, 0.0]], disabled=disabled,
+    volts = run_episodes(params, constant_policy(5, 3.0), [[0.0, 0.1], [0.1, 0.0]], dead=disabled,
                          record=True).trajectories["volts"]
     assert np.all(volts.transpose(0, 2, 1)[disabled] == 0.0) and np.all(volts.transpose(0, 2, 1)[~disabled] == 3.0)
 
@@ -99,13 +99,13 @@ def test_per_episode_layouts_match_single_layout_runs():
     skewed = params.replace(robot_positions=((0.0, 0.6), (-0.5, -0.3), (0.45, -0.25)))
     robots = np.stack([params.robots, skewed.robots])
     targets = np.array([[0.05, 0.05], [0.05, 0.05]])
-    both = run_episodes(params, baseline_policy(params), targets, robots=robots)
+    both = run_episodes(params, baseline_policy(params), targets, layouts=robots)
     for row, layout in enumerate((params, skewed)):
         alone = run_episodes(layout, baseline_policy(layout), targets[row:row + 1])
         # an explicit regular layout's home is a geometric median within 1e-16 of the origin
         np.testing.assert_allclose(both.cost[row], alone.cost[0], rtol=1e-9)
         assert both.success[row] == alone.success[0]
-    mj = run_episodes(params, baseline_policy(params), targets, robots=robots, backend="mujoco")
+    mj = run_episodes(params, baseline_policy(params), targets, layouts=robots, backend="mujoco")
     np.testing.assert_allclose(mj.cost, both.cost, rtol=1e-6)
 
 
@@ -113,8 +113,8 @@ def test_per_episode_layouts_match_single_layout_runs():
     ({"targets": [[0.45, 0.0]]}, "outside the 3-robot workspace"),
     ({"targets": [0.1, 0.2, 0.3]}, "targets must be"),
     ({"backend": "bullet"}, "unknown backend"),
-    ({"robots": np.zeros((1, 4, 2))}, "robots must have shape"),
-    ({"disabled": np.zeros((1, 3))}, "disabled must be a boolean array"),
+    ({"layouts": np.zeros((1, 4, 2))}, "layouts must have shape"),
+    ({"dead": np.zeros((1, 3))}, "dead must be a boolean array"),
     ({"policy": constant_policy(3, np.nan)}, "NaN"),
 ])
 def test_bad_input_is_a_one_line_error(kwargs, message):

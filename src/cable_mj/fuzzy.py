@@ -183,9 +183,7 @@ def _trapezoid(x0, w, g1, g2):
     return 0.5 * w * (g1 + g2), w * (x0 * 0.5 * (g1 + g2) + w * (g1 + 2.0 * g2) / 6.0)
 
 
-@numba.guvectorize(["void(float64[:], float64[:, :], float64[:, :], int64[:, :], int64[:], float64[:], float64, float64[:])"],
-                   "(n),(n,p),(u,j),(j,s),(r),(u),()->()", target="parallel", cache=True)
-def _infer(x, points, sampled, support, consequent, universe, no_fire, out):
+def _mamdani(x, points, sampled, support, consequent, universe, no_fire, out):
     """One Mamdani evaluation (inputs x (4,)) -> out (); numpy broadcasts it over any batch.
 
     ``sampled`` is (U, 5): grid point k's memberships are one contiguous row."""
@@ -244,10 +242,22 @@ def _infer(x, points, sampled, support, consequent, universe, no_fire, out):
     out[0] = moment / area if area > 0.0 else no_fire
 
 
+_SIGNATURE = ["void(float64[:], float64[:, :], float64[:, :], int64[:, :], int64[:], float64[:], float64, float64[:])"]
+_LAYOUT = "(n),(n,p),(u,j),(j,s),(r),(u),()->()"
+#: The same kernel on the calling thread and spread over numba's threads: a controller's call
+#: is a few hundred evaluations (one per episode), where waking threads costs more than it
+#: saves, and on a busy machine ~10x more; a GA population's call is tens of thousands.
+_infer_serial = numba.guvectorize(_SIGNATURE, _LAYOUT, target="cpu", cache=True)(_mamdani)
+_infer_parallel = numba.guvectorize(_SIGNATURE, _LAYOUT, target="parallel", cache=True)(_mamdani)
+#: Evaluations per call from which the parallel kernel is used.
+PARALLEL_MIN_EVALUATIONS = 4096
+
+
 def infer(inputs: np.ndarray, fis: CompiledFIS) -> np.ndarray:
     """Crisp outputs for inputs (..., 4) under compiled systems, broadcasting batch dims."""
-    return _infer(np.ascontiguousarray(inputs, dtype=np.float64), fis.points, fis.sampled, fis.support,
-                  fis.consequent, fis.universe, fis.no_fire)
+    inputs = np.ascontiguousarray(inputs, dtype=np.float64)
+    kernel = _infer_parallel if inputs.size >= 4 * PARALLEL_MIN_EVALUATIONS else _infer_serial
+    return kernel(inputs, fis.points, fis.sampled, fis.support, fis.consequent, fis.universe, fis.no_fire)
 
 
 def evaluate(inputs: np.ndarray, genes: np.ndarray, no_fire_volts: float) -> np.ndarray:

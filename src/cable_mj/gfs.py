@@ -192,14 +192,14 @@ class Scenarios(NamedTuple):
     (K, N, 2) and dead motors (K, N) (None: the regular polygon, every motor working)."""
 
     targets: np.ndarray
-    robots: np.ndarray | None
-    disabled: np.ndarray | None
+    layouts: np.ndarray | None
+    dead: np.ndarray | None
 
     def tiled(self, reps: int) -> dict:
         """``run_episodes`` arguments for ``reps`` individuals x these K scenarios."""
         def tile(a):
             return None if a is None else np.tile(a, (reps,) + (1,) * (a.ndim - 1))
-        return {"targets": tile(self.targets), "robots": tile(self.robots), "disabled": tile(self.disabled)}
+        return {"targets": tile(self.targets), "layouts": tile(self.layouts), "dead": tile(self.dead)}
 
 
 #: Seeds of the random layouts per split, far from the study's test layouts (seed 0).
@@ -214,10 +214,10 @@ def make_scenarios(cfg: GAConfig, params: CableParams, split: str) -> Scenarios:
         return Scenarios(targets, None, None)
     k, n, d = len(targets), cfg.robots, cfg.dead_motor
     layouts, extra = irregular_scenarios(n, cfg.irregular, LAYOUT_SEEDS[split])
-    disabled = np.zeros((k + d + cfg.irregular, n), dtype=bool)
-    disabled[k + np.arange(d), np.arange(d) % n] = True
-    robots = np.concatenate([np.broadcast_to(params.robots, (k + d, n, 2)), layouts.reshape(-1, n, 2)])
-    return Scenarios(np.concatenate([targets, targets[np.arange(d) % k], extra]), robots, disabled)
+    dead = np.zeros((k + d + cfg.irregular, n), dtype=bool)
+    dead[k + np.arange(d), np.arange(d) % n] = True
+    all_layouts = np.concatenate([np.broadcast_to(params.robots, (k + d, n, 2)), layouts.reshape(-1, n, 2)])
+    return Scenarios(np.concatenate([targets, targets[np.arange(d) % k], extra]), all_layouts, dead)
 
 
 def scores(params: CableParams, teams: np.ndarray, scen: Scenarios, frame: str) -> tuple[np.ndarray, np.ndarray]:

@@ -24,7 +24,7 @@ from cable_mj.errors import CableMJError
 from cable_mj.methods import LEARNED, load_policy
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy
-from cable_mj.rollout import disabled_mask, run_episodes, summarize
+from cable_mj.rollout import dead_mask, run_episodes, summarize
 from cable_mj.scenarios import irregular_scenarios, scenario_set
 
 LABELS = {"gfs": "GFS (one per robot)", "qlearn": "Q-learning → ANN", "gfs-shared": "GFS shared (any N)",
@@ -140,7 +140,7 @@ def shared_controller(config: StudyConfig, bar) -> list[dict]:
         layouts, targets = irregular_scenarios(n, config.n_test, config.seed)
         params = CableParams(robot_positions=tuple(map(tuple, layouts[0])))
         row = {"layout": "irregular", "n_robots": n, "backend": config.sweep_backend}
-        row.update(_score(params, load_policy("gfs-shared", params), targets, config.sweep_backend, robots=layouts))
+        row.update(_score(params, load_policy("gfs-shared", params), targets, config.sweep_backend, layouts=layouts))
         rows.append(row)
         bar.update()
     return rows
@@ -157,8 +157,8 @@ def fault_tolerance(config: StudyConfig, bar) -> list[dict]:
             policy = load_policy(method, params)
             per_robot = []
             for dead in range(n):
-                disabled = disabled_mask(n, [dead], len(targets))
-                per_robot.append(_score(params, policy, targets, config.sweep_backend, disabled=disabled)["successes"])
+                mask = dead_mask(n, [dead], len(targets))
+                per_robot.append(_score(params, policy, targets, config.sweep_backend, dead=mask)["successes"])
             healthy = _score(params, policy, targets, config.sweep_backend)["successes"]
             rows.append({"method": method, "n_robots": n, "n": len(targets), "healthy": healthy,
                          "dead_robot_successes": per_robot, "mean": float(np.mean(per_robot)),

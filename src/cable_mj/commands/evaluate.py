@@ -10,7 +10,8 @@ from pathlib import Path
 from cable_mj.atomic import write_text_atomic
 from cable_mj.methods import METHODS, load_policy
 from cable_mj.params import CableParams
-from cable_mj.rollout import BACKENDS, disabled_mask, episode_rows, run_episodes, summarize
+from cable_mj.backends import BACKENDS
+from cable_mj.rollout import dead_mask, episode_rows, run_episodes, summarize
 from cable_mj.scenarios import load_targets, scenario_set
 
 
@@ -20,7 +21,7 @@ def register(sub) -> None:
     p.add_argument("--robots", type=int, required=True, metavar="N", help="team size (>= 3)")
     p.add_argument("--controller", type=Path, help="controller file (default: the shipped one)")
     p.add_argument("--targets", type=Path, help="JSON list of [x, y] (default: the 100 test targets for N)")
-    p.add_argument("--backend", choices=BACKENDS, default="mujoco", help="physics (default: mujoco)")
+    p.add_argument("--backend", choices=tuple(BACKENDS), default="mujoco", help="physics (default: mujoco)")
     p.add_argument("--disable-robot", type=int, nargs="+", action="extend", default=[], metavar="I",
                    help="hold these robots' motors at 0 V all episode")
     p.add_argument("--json", type=Path, metavar="OUT.json", help="write the summary and per-episode rows here")
@@ -30,10 +31,10 @@ def register(sub) -> None:
 def run(args) -> int:
     params = CableParams(n_robots=args.robots)
     targets = load_targets(args.targets, params) if args.targets else scenario_set(params, "test")
-    disabled = disabled_mask(params.n_robots, args.disable_robot, len(targets))
+    dead = dead_mask(params.n_robots, args.disable_robot, len(targets))
     policy = load_policy(args.method, params, args.controller)
     start = time.perf_counter()
-    episodes = run_episodes(params, policy, targets, backend=args.backend, disabled=disabled, progress=True)
+    episodes = run_episodes(params, policy, targets, backend=args.backend, dead=dead, progress=True)
     report = {"method": args.method, "n_robots": params.n_robots, "backend": args.backend,
               "controller": str(args.controller) if args.controller else None,
               "targets": str(args.targets) if args.targets else "test",
