@@ -80,6 +80,10 @@ class TwinBackend:
                             self.dx, self.dy, self.reach, volts, live, step0, r.track_from, substeps, radius, acc,
                             *self.scratch)
 
+    def object_rows(self) -> tuple[np.ndarray, ...]:
+        """x, y, vx, vy (B,) of the object, contiguous (the observation kernel's layout)."""
+        return self.x, self.y, self.vx, self.vy
+
     def state(self) -> TwinState:
         return TwinState(obj_pos=np.stack([self.x, self.y], axis=1), obj_vel=np.stack([self.vx, self.vy], axis=1),
                          reel_pos=self.p.T.copy(), reel_vel=self.v.T.copy(), broken=np.zeros(len(self.x), bool))
@@ -152,6 +156,11 @@ class MujocoBackend:
         acc[:, run], live[run] = sub_acc, sub_live
         last = np.where(sub_live, substeps - 1, sub_acc[kernels.END] - step0[run]).astype(int)
         self.start[run] = block[np.arange(m), last]
+
+    def object_rows(self) -> tuple[np.ndarray, ...]:
+        """x, y, vx, vy (B,) of the object, contiguous (the observation kernel's layout)."""
+        nq = self.nq
+        return tuple(np.ascontiguousarray(self.start[:, k]) for k in (1, 2, 1 + nq, 2 + nq))
 
     def state(self) -> TwinState:
         nq = self.nq

@@ -37,7 +37,7 @@ import numpy as np
 from cable_mj import kernels
 from cable_mj.backends import BACKENDS, Rows
 from cable_mj.errors import CableMJError
-from cable_mj.observations import FRAMES, scaled_inputs
+from cable_mj.observations import FRAMES
 from cable_mj.params import CableParams
 from cable_mj.scenarios import check_targets
 from cable_mj.twin import TwinState, cable_lengths, check_volts, pack_constants
@@ -108,7 +108,7 @@ class BatchEnv:
         self.acc = np.zeros((kernels.N_ACCUMULATORS, b))
         self.live = np.zeros(b, dtype=bool)   # running in the physics (reset, not broken, not timed out)
         self.steps = np.zeros(b, dtype=np.int64)  # control periods done in the current episode
-        self.applied = np.zeros((b, n))       # the voltage in effect now
+        self.applied = np.zeros((n, b))       # the voltage in effect now, (N, B) as the kernels read it
         self.abs_dv = np.zeros(b)
         self.ripple_sum, self.ripple_sq = np.zeros((b, n)), np.zeros((b, n))
         self.rng = np.random.default_rng()
@@ -200,9 +200,7 @@ class BatchEnv:
         acc[kernels.ARRIVE, rows] = acc[kernels.SETTLE, rows] = np.where(inside, 0.0, -1.0)
         acc[kernels.DIST, rows] = start
         self.live[rows], self.steps[rows] = True, 0
-        hold = self._hold(rows)
-        self.applied[rows] = hold
-        self.queue[:, rows] = hold
+        self.applied[:, rows] = self.rows.hold[rows]
         self.abs_dv[rows] = 0.0
         self.ripple_sum[rows] = self.ripple_sq[rows] = 0.0
         if self.recorder:
@@ -214,10 +212,6 @@ class BatchEnv:
         if mask.shape != (self.batch,) or mask.dtype != bool:
             raise CableMJError(f"mask must be a boolean array of shape ({self.batch},), got {mask.dtype} {mask.shape}")
         return mask
-
-    def _hold(self, rows) -> np.ndarray:
-        """(len(rows), N): each row's home hold voltage, what its motors do before a first command."""
-        return np.repeat(self.rows.hold[rows][:, None], self.params.n_robots, axis=1)
 
     def retarget(self, targets, mask=None) -> None:
         """Move the targets of running rows (a moving target: it holds for the next control period)."""
@@ -234,44 +228,25 @@ class BatchEnv:
         info: "broken" and "time_limit" (B,) say why."""
         p = self.params
         command = check_volts(volts, (self.batch, p.n_robots))
-        v_max = self.rows.constants[kernels.V_MAX][:, None]
-        command = np.clip(command, -v_max, v_max)
-        applied = self._delayed(command)
-        applied[self.dead] = 0.0
         ran = self.live.copy()
-        k = self.steps
-        self.abs_dv += np.where(ran, np.abs(applied - self.applied).sum(axis=1), 0.0)
-        window = ran & (k >= p.n_control_steps - round(p.hold_s / p.control_period))
-        self.ripple_sum[window] += applied[window]
-        self.ripple_sq[window] += applied[window] ** 2
-        self.applied[ran] = applied[ran]
+        window_from = p.n_control_steps - round(p.hold_s / p.control_period)
+        kernels.command(command, self.rows.constants[kernels.V_MAX], self.dead, self.delay, self.queue, self.steps,
+                        self.live, self.rows.hold, window_from, self.applied, self.abs_dv, self.ripple_sum,
+                        self.ripple_sq)
         if self.recorder:
-            self.recorder.sample(ran, k, self.backend.state(), self.rows, self.applied)
+            self.recorder.sample(ran, self.steps, self.backend.state(), self.rows, self.applied.T)
         before = self.acc[kernels.DIST].copy()
-        self.backend.advance(np.ascontiguousarray(self.applied.T), self.live, k * p.substeps + 1, p.substeps,
-                             p.arrival_radius, self.acc)
-        self.steps[ran] += 1
+        self.backend.advance(self.applied, self.live, self.steps * p.substeps + 1, p.substeps, p.arrival_radius,
+                             self.acc)
+        self.steps += ran
         broken = ran & ~self.live
-        time_limit = ran & self.live & (self.steps >= p.n_control_steps)
+        time_limit = self.live & (self.steps >= p.n_control_steps)
         self.live &= ~time_limit
         done = broken | time_limit
         if self.recorder and done.any():
-            self.recorder.finish(done, self.steps, self.backend.state(), self.rows, self.applied)
+            self.recorder.finish(done, self.steps, self.backend.state(), self.rows, self.applied.T)
         reward = np.where(ran, progress_reward(before, self.acc[kernels.DIST]), 0.0)
         return self.observe(), reward, done, {"broken": broken, "time_limit": time_limit}
-
-    def _delayed(self, command: np.ndarray) -> np.ndarray:
-        """The command issued ``delay`` periods ago (the home hold voltage before the first one)."""
-        if not self.delay.any():
-            return command.copy()
-        slots = MAX_DELAY + 1
-        rows = np.arange(self.batch)
-        self.queue[self.steps % slots, rows] = command
-        issued = self.steps - self.delay
-        out = self.queue[issued % slots, rows].copy()
-        early = issued < 0
-        out[early] = self._hold(np.flatnonzero(early))
-        return out
 
     # -- what the loops read ---------------------------------------------------------------------
     def state(self) -> TwinState:
@@ -290,13 +265,22 @@ class BatchEnv:
         return self.live.copy()
 
     def observe(self) -> np.ndarray:
-        """Every robot's scaled inputs (B, N, 4) in the env's frame, through the sensor noise."""
-        s = self.backend.state()
-        inputs = scaled_inputs(self.params, self.rows.robots, s.obj_pos, s.obj_vel, self.targets, frame=self.frame,
-                               center=self.rows.home_obj)
+        """Every robot's scaled inputs (B, N, 4) in the env's frame, through the sensor noise.
+
+        The same numbers as :func:`cable_mj.observations.scaled_inputs` of the state, to the bit
+        (tests/test_batch.py), computed by one kernel and numpy's ``arctan2``."""
+        p, r = self.params, self.rows
+        x, y, vx, vy = self.backend.object_rows()
+        out, cross, dot = np.empty((self.batch, p.n_robots, 4)), np.empty(r.rx.T.shape), np.empty(r.rx.T.shape)
+        kernels.observe(r.rx, r.ry, x, y, vx, vy, r.tx, r.ty, np.ascontiguousarray(r.home_obj[:, 0]),
+                        np.ascontiguousarray(r.home_obj[:, 1]), self.frame == "robot", p.rho_scale, p.velocity_scale,
+                        out, cross, dot)
+        phi = np.arctan2(cross, dot)
+        phi[phi <= -np.pi] = np.pi
+        out[..., 1] = np.clip(phi / p.phi_scale, -1.0, 1.0)
         if self.noise > 0:
-            inputs = np.clip(inputs + self.rng.normal(scale=self.noise, size=inputs.shape), -1.0, 1.0)
-        return inputs
+            out = np.clip(out + self.rng.normal(scale=self.noise, size=out.shape), -1.0, 1.0)
+        return out
 
     def central_state(self) -> np.ndarray:
         """(B, 6 + 3N) everything a centralised critic may see: object position and velocity,

@@ -94,26 +94,25 @@ def _power(emf_k, inv_r, volts, v_max, v):
 
 
 @numba.njit(inline="always", error_model="numpy")
-def _score(acc, b, j, dist, longest, broke_at, radius, h, track_from):
-    """Fold physics step ``j``'s distance into episode ``b``'s accumulator; True if a cable broke."""
-    acc[DIST, b] = dist
-    acc[COST, b] += dist * h
+def _score(acc, b, j, dist, longest, broke_at, radius, h, track_from, run):
+    """Fold physics step ``j``'s distance into episode ``b``'s accumulator if ``run``; returns
+    whether the episode still runs (False once a cable broke). Written as selects, not branches,
+    so the loop over episodes vectorises."""
     inside = dist <= radius
-    if inside and acc[ARRIVE, b] < 0:
-        acc[ARRIVE, b] = j
-    if not inside:
-        acc[SETTLE, b] = -1.0
-    elif acc[SETTLE, b] < 0:
-        acc[SETTLE, b] = j
-    if j >= track_from:
-        acc[SQ_AFTER, b] += dist * dist
-        acc[MAX_AFTER, b] = max(acc[MAX_AFTER, b], dist)
-        acc[IN_AFTER, b] += 1.0 if inside else 0.0
-        acc[N_AFTER, b] += 1.0
-    if longest > broke_at:
-        acc[END, b] = j
-        return True
-    return False
+    arrive, settle = acc[ARRIVE, b], acc[SETTLE, b]
+    acc[ARRIVE, b] = j if (run and inside and arrive < 0) else arrive
+    new_settle = (j if settle < 0 else settle) if inside else -1.0
+    acc[SETTLE, b] = new_settle if run else settle
+    acc[DIST, b] = dist if run else acc[DIST, b]
+    acc[COST, b] = acc[COST, b] + dist * h if run else acc[COST, b]
+    after = run and j >= track_from
+    acc[SQ_AFTER, b] = acc[SQ_AFTER, b] + dist * dist if after else acc[SQ_AFTER, b]
+    acc[MAX_AFTER, b] = max(acc[MAX_AFTER, b], dist) if after else acc[MAX_AFTER, b]
+    acc[IN_AFTER, b] = acc[IN_AFTER, b] + (1.0 if inside else 0.0) if after else acc[IN_AFTER, b]
+    acc[N_AFTER, b] = acc[N_AFTER, b] + 1.0 if after else acc[N_AFTER, b]
+    broke = run and longest > broke_at
+    acc[END, b] = j if broke else acc[END, b]
+    return run and not broke
 
 
 # -- the batched step ---------------------------------------------------------------------------
@@ -132,10 +131,12 @@ def geometry(rx, ry, x, y, dx, dy, reach):
             reach[i, b] = np.sqrt(ddx * ddx + ddy * ddy)
 
 
-@numba.njit(error_model="numpy", cache=True)
+@numba.njit(error_model="numpy", inline="always")
 def _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, live, step0, track_from,
                    substeps, radius, acc, fx, fy, longest, lo, hi):
-    """``substeps`` physics steps of the live episodes lo..hi-1, scored after each step."""
+    """``substeps`` physics steps of the live episodes lo..hi-1, scored after each step. Inlined
+    into the parallel loop of :func:`advance`, whose arrays numba marks as not aliasing each
+    other: called as a function, LLVM would need more runtime overlap checks than it allows."""
     n = rx.shape[0]
     ulo, uhi = uint64(lo), uint64(hi)
     for s in range(substeps):
@@ -178,12 +179,10 @@ def _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, 
                 reach[i, b] = r
                 longest[b] = max(longest[b], r + p[i, b])
         for b in range(ulo, uhi):
-            if live[b]:
-                ex = x[b] - tx[b]
-                ey = y[b] - ty[b]
-                if _score(acc, b, step0[b] + s, np.sqrt(ex * ex + ey * ey), longest[b], c[L_BREAK, b], radius,
-                          c[H, b], track_from[b]):
-                    live[b] = False
+            ex = x[b] - tx[b]
+            ey = y[b] - ty[b]
+            live[b] = _score(acc, b, float(step0[b] + s), np.sqrt(ex * ex + ey * ey), longest[b], c[L_BREAK, b],
+                             radius, c[H, b], track_from[b], live[b])
 
 
 @numba.njit(error_model="numpy", cache=True, parallel=True)
@@ -238,7 +237,67 @@ def score_block(c, rx, ry, tx, ty, qpos, qvel, volts, live, step0, track_from, r
             acc[ENERGY, b] = energy
             ex = qpos[b, s, 0] - tx[b]
             ey = qpos[b, s, 1] - ty[b]
-            if _score(acc, b, step0[b] + s, np.sqrt(ex * ex + ey * ey), longest, c[L_BREAK, b], radius, c[H, b],
-                      track_from[b]):
+            if not _score(acc, b, float(step0[b] + s), np.sqrt(ex * ex + ey * ey), longest, c[L_BREAK, b], radius,
+                          c[H, b], track_from[b], True):
                 live[b] = False
                 break
+
+
+# -- the command a motor gets ------------------------------------------------------------------
+
+@numba.njit(error_model="numpy", cache=True)
+def command(volts, v_max, dead, delay, queue, steps, live, hold, window_from, applied, abs_dv, ripple_sum,
+            ripple_sq):
+    """The voltage each running motor gets this period, into ``applied`` (N, B): the command
+    ``volts`` (B, N) clipped to the motor range, issued ``delay`` periods ago (``queue`` holds
+    the last commands by period modulo its length; the home hold voltage before the first), 0 V
+    for a dead motor. Accumulates the effort: |dV| against the previous period, and sums for
+    the ripple from period ``window_from`` on."""
+    batch, n = volts.shape
+    slots = queue.shape[0]
+    for b in range(batch):
+        if not live[b]:
+            continue
+        k = steps[b]
+        for i in range(n):
+            u = min(max(volts[b, i], -v_max[b]), v_max[b])
+            if delay[b] > 0:
+                queue[k % slots, b, i] = u
+                issued = k - delay[b]
+                u = queue[issued % slots, b, i] if issued >= 0 else hold[b]
+            if dead[b, i]:
+                u = 0.0
+            abs_dv[b] += abs(u - applied[i, b])
+            if k >= window_from:
+                ripple_sum[b, i] += u
+                ripple_sq[b, i] += u * u
+            applied[i, b] = u
+
+
+# -- what the robots see -----------------------------------------------------------------------
+
+@numba.njit(error_model="numpy", cache=True)
+def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, out, cross, dot):
+    """Every robot's inputs (SPEC §3, :mod:`cable_mj.observations`) into ``out`` (B, N, 4), scaled
+    and clipped, except the angle: its arguments go to ``cross`` and ``dot`` (B, N), because the
+    angle must come from numpy's ``arctan2`` to equal ``observations.raw_inputs`` to the bit (libm's
+    differs from numpy's SIMD one in the last bit for ~7% of arguments)."""
+    n, batch = rx.shape
+    for b in range(batch):
+        for i in range(n):
+            ox, oy = x[b] - rx[i, b], y[b] - ry[i, b]
+            gx, gy = tx[b] - rx[i, b], ty[b] - ry[i, b]
+            rho = np.sqrt(ox * ox + oy * oy) - np.sqrt(gx * gx + gy * gy)
+            cross[b, i] = gx * oy - gy * ox
+            dot[b, i] = gx * ox + gy * oy
+            if robot_frame:
+                ix, iy = cx[b] - rx[i, b], cy[b] - ry[i, b]
+                norm = np.sqrt(ix * ix + iy * iy)
+                ix, iy = ix / norm, iy / norm
+                v1 = vx[b] * ix + vy[b] * iy
+                v2 = vx[b] * -iy + vy[b] * ix
+            else:
+                v1, v2 = vx[b], vy[b]
+            out[b, i, 0] = min(max(rho / rho_scale, -1.0), 1.0)
+            out[b, i, 2] = min(max(v1 / v_scale, -1.0), 1.0)
+            out[b, i, 3] = min(max(v2 / v_scale, -1.0), 1.0)
