@@ -61,7 +61,7 @@ def python_loop(params: CableParams, targets: np.ndarray, repeats: int) -> float
         for _ in targets:
             step = env.reset()
             while not step.last():
-                step = env.step(policy(step.observation["robots"][None])[0])
+                step = env.step(policy(step.observation["inputs"][None])[0])
 
     return best_rate(run, len(targets) * params.n_physics_steps, repeats)
 

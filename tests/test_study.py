@@ -7,7 +7,6 @@ from cable_mj.params import CableParams
 from cable_mj.policy import baseline_policy
 from cable_mj.rollout import run_episodes
 from cable_mj.scenarios import irregular_layouts, scenario_set
-from cable_mj.study import NoisyPolicy
 
 
 def test_quick_study_is_reproducible(tmp_path, capsys):
@@ -33,6 +32,6 @@ def test_sensor_noise_hurts_and_is_seeded():
     targets = scenario_set(params, "test", 4)
     policy = baseline_policy(params)
     clean = run_episodes(params, policy, targets)
-    noisy = [run_episodes(params, NoisyPolicy(policy, 0.2, seed=1), targets) for _ in range(2)]
+    noisy = [run_episodes(params, policy, targets, noise=0.2, seed=1) for _ in range(2)]
     np.testing.assert_array_equal(noisy[0].cost, noisy[1].cost)
     assert noisy[0].cost.mean() > clean.cost.mean()

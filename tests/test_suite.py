@@ -14,6 +14,7 @@ from cable_mj.observations import scaled_inputs
 from cable_mj.params import CableParams
 from cable_mj.policy import baseline_policy
 from cable_mj.scenarios import check_targets
+from cable_mj.suite.cable import REACHED_RGBA
 from cable_mj.twin import Twin
 
 TARGET = [0.1, -0.05]
@@ -55,7 +56,7 @@ def test_domains_set_the_team_and_control_step():
     np.testing.assert_array_equal(env.action_spec().maximum, 12.0)
     assert env.control_timestep() == pytest.approx(0.02)
     ts = env.reset()
-    assert ts.observation["robots"].shape == (5, 4)
+    assert ts.observation["inputs"].shape == (5, 4)
     layout = [[0.5, 0.0], [-0.3, 0.4], [-0.3, -0.4], [0.1, -0.6]]
     env = suite.load("cable", "reach", task_kwargs={"robot_positions": layout, "random": 1})
     np.testing.assert_allclose(env.physics.robot_positions(), layout)
@@ -89,8 +90,8 @@ def test_observations_are_scaled_inputs_of_the_physics_state():
         ts = env.step([12.0, -3.0, 1.0])
     ph, params = env.physics, env.task.params
     args = (params, ph.robot_positions(), ph.object_position()[None], ph.object_velocity()[None], ph.target()[None])
-    np.testing.assert_array_equal(ts.observation["robots"], scaled_inputs(*args, frame="world")[0])
-    np.testing.assert_array_equal(ts.observation["robots_local"], scaled_inputs(*args, frame="robot")[0])
+    np.testing.assert_array_equal(ts.observation["inputs"], scaled_inputs(*args, frame="world")[0])
+    np.testing.assert_array_equal(ts.observation["inputs_robot_frame"], scaled_inputs(*args, frame="robot")[0])
     assert np.abs(ts.observation["object_velocity"]).max() > 0
 
 
@@ -162,7 +163,7 @@ def test_baseline_episode_matches_the_twin(n):
     env = suite.load(f"cable{n}", "reach", task_kwargs={"targets": target})
     ts = env.reset()
     while not ts.last():
-        ts = env.step(policy(ts.observation["robots"][None])[0])
+        ts = env.step(policy(ts.observation["inputs"][None])[0])
     twin = Twin(params)
     state = twin.home(1)
     for _ in range(params.n_control_steps):
@@ -171,3 +172,21 @@ def test_baseline_episode_matches_the_twin(n):
     assert env.physics.data.time == pytest.approx(params.episode_s)
     np.testing.assert_allclose(ts.observation["object_position"], state.obj_pos[0], atol=1e-6)
     assert np.linalg.norm(state.obj_pos[0] - target[0]) < 0.02  # the baseline does arrive
+
+
+def test_reward_at_reset_is_zero_and_visualize_reward_steps_and_renders():
+    """The object turns green on target and keeps its own colour far away; stepping and
+    rendering with visualize_reward work."""
+    colours = {}
+    for name, target in (("far", [0.2, 0.0]), ("on", [0.0, 0.01])):
+        env = suite.load("cable3", "reach", task_kwargs={"targets": [target]}, visualize_reward=True)
+        default = env.physics.named.model.mat_rgba["object"].copy()
+        env.reset()
+        assert env.task.get_reward(env.physics) == 0.0
+        for _ in range(5):
+            assert np.isfinite(env.step([1.9] * 3).reward)
+        colours[name] = env.physics.named.model.mat_rgba["object"].copy()
+        image = env.physics.render(48, 64, camera_id="top")
+        assert image.shape == (48, 64, 3) and image.std() > 5
+    np.testing.assert_allclose(colours["far"], default)
+    np.testing.assert_allclose(colours["on"], REACHED_RGBA)

@@ -10,3 +10,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 __version__ = "0.1.0"
+
+from cable_mj.registration import register_envs  # noqa: E402
+
+register_envs()

@@ -1,4 +1,4 @@
-"""What each robot sees (SPEC §3), computed once for the suite, the evaluator and the wrappers.
+"""What each robot sees (SPEC §3), computed once for the suite, the evaluator and the RL interfaces.
 
 Robot i gets four numbers about the object B and the target T, nothing about other robots:
 
@@ -21,6 +21,8 @@ from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
 
 FRAMES = ("world", "robot")
+#: Where each frame's inputs sit in an observation dict (the dm_control suite's keys).
+OBSERVATION_KEYS = {"world": "inputs", "robot": "inputs_robot_frame"}
 
 
 def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, target: np.ndarray,

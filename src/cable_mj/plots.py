@@ -2,7 +2,7 @@
 (a) the object's path in the plane, (b) distance to the target vs time, (c) voltages vs time.
 
 An episode is a dict with "time" (S,), "obj_pos" (S, 2), "dist" (S,), "volts" (S, N) and
-"target" (2,), as :func:`cable_mj.render.simulate` returns; for the evaluator's batched
+"target" (2,), as :func:`cable_mj.render.simulate` returns; for the batched environment's
 ``trajectories`` take one row with :func:`episode`. Figures use matplotlib's object API
 (no pyplot, no display), so they render headless with the Agg canvas.
 """
@@ -57,9 +57,9 @@ def plot_distance(ax, traj: dict, params: CableParams) -> None:
 
 
 def plot_voltages(ax, traj: dict, params: CableParams) -> None:
-    """Each robot's motor voltage vs time."""
+    """Each robot's motor voltage vs time (sample k holds from t_k to t_k+1)."""
     for i, volts in enumerate(np.asarray(traj["volts"]).T):
-        ax.step(traj["time"], volts, where="pre", lw=0.8, label=f"robot {i}")
+        ax.step(traj["time"], volts, where="post", lw=0.8, label=f"robot {i}")
     ax.set_xlim(0, params.episode_s)
     ax.set_ylim(-1.05 * params.max_voltage, 1.05 * params.max_voltage)
     ax.set_xlabel("time [s]")

@@ -33,13 +33,13 @@ import numba
 import numpy as np
 
 from cable_mj.atomic import write_bytes_atomic
+from cable_mj.batch import BatchEnv
 from cable_mj.controller_io import git_commit, load_controller, save_controller, shipped_path
 from cable_mj.errors import CableMJError
-from cable_mj.observations import FRAMES, scaled_inputs
+from cable_mj.observations import FRAMES
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy
 from cable_mj.scenarios import scenario_set
-from cable_mj.twin import Twin
 
 KIND = "qlearn"
 VARIANTS = ("plain", "hysteretic")
@@ -231,17 +231,17 @@ def explore(rng: np.random.Generator, greedy_actions: np.ndarray, eps: float, n_
     return np.clip(greedy_actions + step, 0, n_levels - 1)
 
 
-def run_batch(cfg: QConfig, params: CableParams, tables: Tables, targets: np.ndarray, eps: float) -> np.ndarray:
-    """One batch of episodes from home, learning at every control step (behaviour: local
+def run_batch(cfg: QConfig, params: CableParams, tables: Tables, env: BatchEnv, targets: np.ndarray,
+              eps: float) -> np.ndarray:
+    """One batch of episodes from home on ``env`` (a twin :class:`BatchEnv` with one row per
+    target, ``cfg.frame`` inputs), learning at every control step (behaviour: local
     epsilon-greedy, then the slew limit); returns each episode's return."""
-    twin, edges, levels, order = Twin(params), bin_edges(cfg, params), volt_levels(cfg, params), hold_first(cfg)
+    edges, levels, order = bin_edges(cfg, params), volt_levels(cfg, params), hold_first(cfg)
     beta = cfg.beta if cfg.variant == "hysteretic" else cfg.alpha
     n, batch = params.n_robots, len(targets)
     robot_rows = np.arange(n)[None, :]
-    state = twin.home(batch)
-    x = scaled_inputs(params, params.robots, state.obj_pos, state.obj_vel, targets, frame=cfg.frame)
+    x = env.reset(targets)
     s = state_index(x, edges)
-    dist = np.linalg.norm(state.obj_pos - targets, axis=1)
     live, returns = np.ones(batch, bool), np.zeros(batch)
     previous = np.full((batch, n), order[0])
     for _ in range(params.n_control_steps):
@@ -249,17 +249,15 @@ def run_batch(cfg: QConfig, params: CableParams, tables: Tables, targets: np.nda
         if cfg.slew is not None:
             a = np.clip(a, previous - cfg.slew, previous + cfg.slew)
         previous = a
-        twin.step(state, levels[a], nsteps=params.substeps)
-        x_next = scaled_inputs(params, params.robots, state.obj_pos, state.obj_vel, targets, frame=cfg.frame)
+        x_next, progress, _, info = env.step(levels[a])
         s_next = state_index(x_next, edges)
-        dist_next = np.linalg.norm(state.obj_pos - targets, axis=1)
-        terminal = state.broken & live
-        r = np.where(terminal, -cfg.break_penalty, dist - dist_next)
+        terminal = info["broken"]
+        r = np.where(terminal, -cfg.break_penalty, progress)
         q_update(tables.q, tables.visits, tables.input_sum, s, a, r, s_next, x, terminal, live,
                  cfg.alpha, beta, cfg.gamma)
         returns += np.where(live, r, 0.0)
-        live &= ~state.broken
-        x, s, dist = x_next, s_next, dist_next
+        live &= ~terminal
+        x, s = x_next, s_next
     return returns
 
 
@@ -273,13 +271,14 @@ def train(params: CableParams, cfg: QConfig, checkpoint: Path | None = None, res
     tables = load_checkpoint(checkpoint, cfg, params) if resume else Tables.empty(cfg, params)
     bar = tqdm(total=cfg.episodes, initial=tables.episode, disable=not progress, unit="ep",
                desc=f"qlearn N={params.n_robots} {cfg.variant}")
-    batches = 0
+    batches, envs = 0, {}
     while tables.episode < cfg.episodes:
         start = time.perf_counter()
         count = min(cfg.batch, cfg.episodes - tables.episode)
         eps = epsilon(cfg, tables.episode)
         rows = (tables.episode + np.arange(count)) % cfg.scenarios
-        returns = run_batch(cfg, params, tables, targets[rows], eps)
+        env = envs.setdefault(count, BatchEnv(params, count, frame=cfg.frame))
+        returns = run_batch(cfg, params, tables, env, targets[rows], eps)
         tables.episode += count
         tables.wall_s += time.perf_counter() - start
         batches += 1

@@ -4,8 +4,9 @@ Rendering runs on software EGL (no GPU, no display): importing :mod:`cable_mj` s
 ``MUJOCO_GL=egl`` unless the user chose a backend.
 
 Simulation and drawing are separate: :func:`simulate` records the episode at every control
-step (the trajectory :mod:`cable_mj.plots` draws), and :func:`render_video` shows, for each
-video frame, the recorded state nearest that frame's time. Cables are coloured by tension:
+step through the batched environment's recorder (the trajectory :mod:`cable_mj.plots` draws),
+and :func:`render_video` replays into MuJoCo, for each video frame, the recorded state nearest
+that frame's time. Cables are coloured by tension:
 slack grey, home tension blue, near break red. The object's path is drawn as a faint trail,
 the workspace polygon as a thin outline, and a label gives time and distance to the target.
 """
@@ -19,12 +20,13 @@ import mediapy
 import mujoco
 import numpy as np
 
+from cable_mj.batch import BatchEnv
 from cable_mj.errors import CableMJError
 from cable_mj.model import build_spec
 from cable_mj.params import CableParams
+from cable_mj.plots import episode
 from cable_mj.policy import DecentralisedPolicy
 from cable_mj.scenarios import check_targets
-from cable_mj.suite.cable import make_environment
 
 CAMERAS = ("top", "perspective")
 #: cable colour when slack, at the home tension and at the breaking tension.
@@ -33,29 +35,25 @@ TRAIL_RGBA = (0.95, 0.5, 0.05, 0.6)
 WORKSPACE_RGBA = (0.2, 0.6, 0.3, 0.8)
 #: at most this many segments in the object's trail (points are thinned; each costs render time).
 TRAIL_SEGMENTS = 120
-#: obs key holding each input frame's robot inputs.
-OBS_KEY = {"world": "robots", "robot": "robots_local"}
 
 
-def simulate(params: CableParams, policy: DecentralisedPolicy, target) -> dict:
-    """Run one ``params.episode_s`` episode in the dm_control task, recorded at every control step.
+def simulate(params: CableParams, policy: DecentralisedPolicy, target, backend: str = "mujoco") -> dict:
+    """Run one ``params.episode_s`` episode on the batched environment, recorded at every control step.
 
-    Returns a dict of arrays over S samples (t = 0 and after each control step): "time" (S,),
-    "obj_pos" (S, 2), "dist" (S,), "volts" (S, N) (held over the step that ended there),
-    "tension" (S, N), "qpos" (S, nq); plus "target" (2,) and "break_time" (s, or nan)."""
+    Returns a dict of arrays over S samples (t_k = k * control period, up to the end or the
+    control step in which a cable broke): "time" (S,), "obj_pos" (S, 2), "dist" (S,), "volts"
+    (S, N) (in effect from t_k), "tension" (S, N), "qpos" (S, 2 + N) (MuJoCo's qpos, for replay);
+    plus "target" (2,) and "break_time" (s, or nan)."""
     target = check_targets(params, target)[0]
-    env = make_environment(params, targets=[target])
-    ts, ph = env.reset(), env.physics
-    rows = []
-    while True:
-        rows.append((ph.data.time, ph.object_position(), ph.voltages(), ph.tensions(), ph.data.qpos.copy()))
-        if ts.last():
-            break
-        ts = env.step(policy(ts.observation[OBS_KEY[policy.frame]][None])[0])
-    time, obj_pos, volts, tension, qpos = (np.array(col) for col in zip(*rows))
-    return {"time": time, "obj_pos": obj_pos, "dist": np.linalg.norm(obj_pos - target, axis=1), "volts": volts,
-            "tension": tension, "qpos": qpos, "target": target,
-            "break_time": np.nan if ph.break_time() is None else ph.break_time()}
+    with BatchEnv(params, 1, backend=backend, frame=policy.frame, record=True) as env:
+        inputs = env.reset(target[None])
+        while env.running.any():
+            inputs, *_ = env.step(policy(inputs))
+        done = env.episodes()
+    last = int(env.steps[0]) + 1
+    traj = {key: value[:last] for key, value in episode(done.trajectories, 0).items() if key != "target"}
+    return {**traj, "qpos": done.trajectories["qpos"][0, :last], "target": target,
+            "break_time": float(done.t_end[0]) if done.broken[0] else np.nan}
 
 
 def cable_colours(tension: np.ndarray, params: CableParams) -> np.ndarray:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 from pathlib import Path
 
@@ -23,7 +22,6 @@ from cable_mj.controller_io import load_controller
 from cable_mj.errors import CableMJError
 from cable_mj.methods import LEARNED, load_policy
 from cable_mj.params import CableParams
-from cable_mj.policy import DecentralisedPolicy
 from cable_mj.rollout import dead_mask, run_episodes, summarize
 from cable_mj.scenarios import irregular_scenarios, scenario_set
 
@@ -74,21 +72,6 @@ class StudyConfig:
 QUICK = StudyConfig(n_test=8, shared_teams=(3, 5), irregular_teams=(4,), fault_teams=(5,), noise_levels=(0.0, 0.05),
                     model_errors=(("stiffness", 1.2),), backend="twin", videos=False,
                     command="cable-mj study --quick")
-
-
-class NoisyPolicy:
-    """A team policy whose robots read their inputs through Gaussian sensor noise (seeded).
-
-    Each robot's noise is drawn independently, so the policy stays decentralised."""
-
-    def __init__(self, policy: DecentralisedPolicy, sigma: float, seed: int):
-        self.policy, self.sigma = policy, sigma
-        self.frame, self.name, self.n_robots = policy.frame, policy.name, policy.n_robots
-        self.rng = np.random.default_rng(seed)
-
-    def __call__(self, inputs: np.ndarray) -> np.ndarray:
-        noisy = inputs + self.rng.normal(scale=self.sigma, size=inputs.shape)
-        return self.policy(np.clip(noisy, -1.0, 1.0))
 
 
 def _extra_methods(config: StudyConfig) -> list[str]:
@@ -176,9 +159,9 @@ def robustness(config: StudyConfig, bar) -> dict:
         for method in list(config.methods) + _extra_methods(config):
             policy = load_policy(method, nominal)
             for k, sigma in enumerate(config.noise_levels):
-                noisy = NoisyPolicy(policy, sigma, seed=config.seed + k) if sigma > 0 else policy
                 noise.append({"method": method, "n_robots": n, "sigma": sigma,
-                              **_score(nominal, noisy, targets, config.sweep_backend)})
+                              **_score(nominal, policy, targets, config.sweep_backend, noise=sigma,
+                                       seed=config.seed + k)})
             for name, factor in config.model_errors:
                 actual = nominal.replace(**{name: getattr(nominal, name) * factor})
                 model.append({"method": method, "n_robots": n, "parameter": name, "factor": factor,

@@ -26,16 +26,19 @@ from dm_control import mujoco
 from dm_control.mujoco.wrapper import core
 from dm_control.rl import control
 from dm_control.suite import base
-from dm_control.utils import containers
+from dm_control.utils import containers, rewards
 
 from cable_mj.errors import CableMJError
 from cable_mj.model import build_model
-from cable_mj.observations import scaled_inputs
+from cable_mj.batch import progress_reward
+from cable_mj.observations import OBSERVATION_KEYS, scaled_inputs
 from cable_mj.params import CableParams
 from cable_mj.scenarios import check_targets, sample_targets
 from cable_mj.twin import check_volts
 
 HOME_KEY = "home"
+#: The object's colour on target when the reward is visualised.
+REACHED_RGBA = (0.2, 0.8, 0.3, 1.0)
 
 
 class Physics(mujoco.Physics):
@@ -143,7 +146,8 @@ class Reach(base.Task):
         self.params = params
         self._targets = None if targets is None else check_targets(params, targets)
         self._episode = 0
-        self._dist_before = np.nan
+        self._dist_before = 0.0
+        self._object_rgba = None
         super().__init__(random=random)
 
     def next_target(self) -> np.ndarray:
@@ -160,6 +164,7 @@ class Reach(base.Task):
         physics.reset(keyframe_id=physics.model.name2id(HOME_KEY, "key"))
         physics.set_target(self.next_target())
         physics.forward()
+        self._dist_before = physics.distance_to_target()  # no progress yet: the reward at reset is 0
         super().initialize_episode(physics)
 
     def before_step(self, action, physics: Physics) -> None:
@@ -172,7 +177,7 @@ class Reach(base.Task):
         pos, vel, target = physics.object_position(), physics.object_velocity(), physics.target()
         robots = physics.robot_positions()
         obs = collections.OrderedDict()
-        for key, frame in (("robots", "world"), ("robots_local", "robot")):
+        for frame, key in OBSERVATION_KEYS.items():
             obs[key] = scaled_inputs(self.params, robots, pos[None], vel[None], target[None], frame=frame)[0]
         obs["object_position"] = pos
         obs["object_velocity"] = vel
@@ -181,7 +186,19 @@ class Reach(base.Task):
 
     def get_reward(self, physics: Physics) -> float:
         """Eqn 3: |r_BT(t)| - |r_BT(t+1)| across the control step just taken."""
-        return self._dist_before - physics.distance_to_target()
+        return float(progress_reward(self._dist_before, physics.distance_to_target()))
+
+    def after_step(self, physics: Physics) -> None:
+        """With ``visualize_reward``, colour the object by how close it is to the target (green
+        inside the arrival radius, fading to its own colour 10 cm away). dm_control's default
+        colours a [0, 1] reward; Eqn 3 is a signed distance, so closeness is shown instead."""
+        if self.visualize_reward:
+            close = rewards.tolerance(physics.distance_to_target(), bounds=(0.0, self.params.arrival_radius),
+                                      margin=0.1, sigmoid="linear")
+            rgba = physics.named.model.mat_rgba
+            if self._object_rgba is None:
+                self._object_rgba = rgba["object"].copy()
+            rgba["object"] = close * np.array(REACHED_RGBA) + (1.0 - close) * self._object_rgba
 
     def get_termination(self, physics: Physics):
         return 0.0 if physics.broken() else None

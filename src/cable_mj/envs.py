@@ -1,0 +1,196 @@
+"""Gymnasium interfaces on the batched environment: one team as an ``Env``, B teams as a
+``VectorEnv`` at the twin's full speed, registered on ``import cable_mj``::
+
+    env = gymnasium.make("cable_mj/Reach5-v0", render_mode="rgb_array")
+    envs = gymnasium.make_vec("cable_mj/Reach5-v0", num_envs=4096, vectorization_mode="vector_entry_point")
+
+Ids: ``cable_mj/Reach3-v0`` and ``cable_mj/Reach5-v0`` (the paper's teams) and
+``cable_mj/Reach-v0`` (any team: ``n_robots=7`` or ``robot_positions=[[x, y], ...]``). Every
+constructor takes ``frame`` ("world": the paper's inputs, "robot": robot-frame velocities),
+``backend`` ("twin" or "mujoco"), ``targets`` (a list of [x, y] cycled per episode; default:
+drawn uniformly from the workspace, seeded by ``reset(seed=...)``) and any
+:class:`~cable_mj.params.CableParams` field (``stiffness=80.0``).
+
+Observations are every robot's four scaled inputs, (N, 4) per team (row i is robot i's own),
+actions the N voltages, reward the team's Eqn 3 progress per control step. A broken cable
+terminates; the end of the 20 s episode truncates. The vector env autoresets in Gymnasium's
+default ``next-step`` mode (``metadata["autoreset_mode"]``; ``autoreset_mode=`` chooses
+"SameStep" or "Disabled"), takes ``reset(options={"reset_mask": m})``, and reseeds env i with
+``seed + i`` so that it steps exactly as a single env reset with that seed. At each episode end
+``info["episode"]`` holds its return "r", length "l" and the scores (success, arrived, cost,
+arrival_s), with ``info["_episode"]`` marking the envs that ended.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from cable_mj.batch import BatchEnv
+from cable_mj.errors import CableMJError
+from cable_mj.params import CableParams
+from cable_mj.scenarios import check_targets, sample_targets
+
+def team_params(n_robots: int = 3, robot_positions=None, **param_fields) -> CableParams:
+    """The team's :class:`CableParams` from the constructors' keywords (a one-line error for a bad one)."""
+    try:
+        return CableParams(n_robots=n_robots, robot_positions=robot_positions, **param_fields)
+    except TypeError as err:
+        raise CableMJError(f"bad cable environment option: {err}") from None
+
+
+class _Teams:
+    """B teams on a :class:`BatchEnv`, each with its own episode counter and target generator."""
+
+    def __init__(self, num_envs: int, frame: str, backend: str, targets, params: CableParams):
+        self.params = params
+        self.batch = BatchEnv(params, num_envs, backend=backend, frame=frame)
+        self.targets = None if targets is None else check_targets(params, targets)
+        self.rngs = [seeding.np_random()[0] for _ in range(num_envs)]
+        self.episode = np.zeros(num_envs, dtype=np.int64)
+        self.returns = np.zeros(num_envs)
+
+    def reset(self, rows: np.ndarray, seed: int | None) -> np.ndarray:
+        if seed is not None:
+            for i in rows:
+                self.rngs[i] = seeding.np_random(int(seed) + int(i))[0]
+        if self.targets is not None:
+            new = self.targets[self.episode[rows] % len(self.targets)]
+        else:
+            new = np.array([sample_targets(self.params, 1, self.rngs[i])[0] for i in rows]).reshape(-1, 2)
+        self.episode[rows] += 1
+        self.returns[rows] = 0.0
+        mask = np.zeros(self.batch.batch, dtype=bool)
+        mask[rows] = True
+        return self.batch.reset(new, mask=mask)
+
+    def step(self, volts) -> tuple:
+        obs, reward, done, info = self.batch.step(volts)
+        self.returns += reward
+        return obs, reward, info["broken"], info["time_limit"], done
+
+    def episode_info(self, done: np.ndarray) -> dict:
+        """Gymnasium's vector ``info["episode"]`` for the envs that just ended."""
+        ep = self.batch.episodes()
+        steps = self.batch.steps
+        stats = {"r": self.returns.copy(), "l": steps.copy(), "success": ep.success, "arrived": ep.arrived,
+                 "cost": ep.cost, "arrival_s": ep.arrival_time}
+        return {"episode": {k: np.where(done, v, np.zeros_like(v)) for k, v in stats.items()},
+                "_episode": done.copy()}
+
+
+class CableEnv(gymnasium.Env):
+    """One team (see the module docstring); ``render_mode="rgb_array"`` renders the top camera
+    of the MuJoCo model at the current state."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, n_robots: int = 3, robot_positions=None, frame: str = "world", backend: str = "twin",
+                 targets=None, render_mode: str | None = None, width: int = 480, height: int = 360,
+                 camera: str = "top", **param_fields):
+        if render_mode not in (None, "rgb_array"):
+            raise CableMJError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
+        self.params = team_params(n_robots, robot_positions, **param_fields)
+        self._teams = _Teams(1, frame, backend, targets, self.params)
+        n, v = self.params.n_robots, self.params.max_voltage
+        self.observation_space = gymnasium.spaces.Box(-1.0, 1.0, (n, 4), dtype=np.float64)
+        self.action_space = gymnasium.spaces.Box(-v, v, (n,), dtype=np.float64)
+        self.render_mode, self._size, self._camera = render_mode, (height, width), camera
+        self._renderer = None
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        obs = self._teams.reset(np.array([0]), seed)
+        return obs[0], {}
+
+    def step(self, action):
+        obs, reward, terminated, truncated, done = self._teams.step(np.asarray(action, dtype=float)[None])
+        info = {k: v[0] for k, v in self._teams.episode_info(done)["episode"].items()} if done[0] else {}
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        import mujoco
+
+        from cable_mj.render import render_model
+
+        if self._renderer is None:
+            height, width = self._size
+            model = render_model(self.params, width, height)
+            self._renderer = (mujoco.Renderer(model, height, width), mujoco.MjData(model))
+        renderer, data = self._renderer
+        state = self._teams.batch.state()
+        data.qpos[:] = np.concatenate([state.obj_pos[0], state.reel_pos[0]])
+        data.mocap_pos[0, :2] = self._teams.batch.targets[0]
+        mujoco.mj_forward(renderer.model, data)
+        renderer.update_scene(data, camera=self._camera)
+        return renderer.render()
+
+    def state(self) -> np.ndarray:
+        """(1, 6 + 3N): the centralised state (:meth:`BatchEnv.central_state`)."""
+        return self._teams.batch.central_state()
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer[0].close()
+            self._renderer = None
+        self._teams.batch.close()
+
+
+class CableVectorEnv(VectorEnv):
+    """``num_envs`` teams stepped as one batch (see the module docstring)."""
+
+    def __init__(self, num_envs: int = 1, n_robots: int = 3, robot_positions=None, frame: str = "world",
+                 backend: str = "twin", targets=None, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+                 **param_fields):
+        self.params = team_params(n_robots, robot_positions, **param_fields)
+        self.num_envs = int(num_envs)
+        self._teams = _Teams(self.num_envs, frame, backend, targets, self.params)
+        try:
+            self.autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise CableMJError(f"unknown autoreset_mode {autoreset_mode!r}; expected one of "
+                               f"{[m.value for m in AutoresetMode]}") from None
+        self.metadata = {"autoreset_mode": self.autoreset_mode}
+        n, v = self.params.n_robots, self.params.max_voltage
+        self.single_observation_space = gymnasium.spaces.Box(-1.0, 1.0, (n, 4), dtype=np.float64)
+        self.single_action_space = gymnasium.spaces.Box(-v, v, (n,), dtype=np.float64)
+        self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, self.num_envs)
+        self._pending = np.zeros(self.num_envs, dtype=bool)  # ended last step: reset on this one (next-step mode)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        mask = (options or {}).get("reset_mask")
+        if mask is None:
+            mask = np.ones(self.num_envs, dtype=bool)
+        mask = np.asarray(mask)
+        if mask.shape != (self.num_envs,) or mask.dtype != bool:
+            raise CableMJError(f"reset_mask must be a boolean array of shape ({self.num_envs},)")
+        if seed is not None:
+            self._np_random, self._np_random_seed = seeding.np_random(seed)
+        obs = self._teams.reset(np.flatnonzero(mask), seed)
+        self._pending &= ~mask
+        return obs, {}
+
+    def step(self, actions):
+        obs, reward, terminated, truncated, done = self._teams.step(actions)
+        info = self._teams.episode_info(done) if done.any() else {}
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._pending.any():
+            rows = np.flatnonzero(self._pending)
+            obs = self._teams.reset(rows, None)
+            reward[rows], terminated[rows], truncated[rows] = 0.0, False, False
+        elif self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            info["final_obs"], info["_final_obs"] = obs.copy(), done.copy()
+            obs = self._teams.reset(np.flatnonzero(done), None)
+        self._pending = done if self.autoreset_mode == AutoresetMode.NEXT_STEP else self._pending
+        return obs, reward, terminated, truncated, info
+
+    def state(self) -> np.ndarray:
+        """(num_envs, 6 + 3N): the centralised state a critic may see (:meth:`BatchEnv.central_state`)."""
+        return self._teams.batch.central_state()
+
+    def close_extras(self, **kwargs):
+        self._teams.batch.close()

@@ -1,0 +1,124 @@
+"""Gymnasium: the registered ids, the single env's API check, and the vector env: same
+trajectories as single envs, autoreset semantics, partial resets, seeds."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+import cable_mj  # noqa: F401  (registers the ids)
+from cable_mj.errors import CableMJError
+
+SHORT = {"episode_s": 0.4}  # 20 control steps: the checks see many episode ends
+
+
+def test_ids_are_registered_with_both_entry_points():
+    for env_id in ("cable_mj/Reach-v0", "cable_mj/Reach3-v0", "cable_mj/Reach5-v0"):
+        spec = gymnasium.spec(env_id)
+        assert spec.entry_point and spec.vector_entry_point
+
+
+@pytest.mark.parametrize("frame", ["world", "robot"])
+def test_single_env_passes_gymnasium_checker(frame):
+    env = gymnasium.make("cable_mj/Reach3-v0", frame=frame, render_mode="rgb_array", width=64, height=48, **SHORT)
+    check_env(env.unwrapped)
+    env.reset(seed=0)
+    frame_rgb = env.render()
+    assert frame_rgb.shape == (48, 64, 3) and frame_rgb.std() > 5
+    env.close()
+
+
+def test_make_vec_gives_the_batched_twin():
+    envs = gymnasium.make_vec("cable_mj/Reach5-v0", num_envs=64, vectorization_mode="vector_entry_point")
+    assert isinstance(envs.unwrapped, gymnasium.vector.VectorEnv)
+    assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (64, 5, 4) and envs.action_space.shape == (64, 5)
+    obs, reward, terminated, truncated, _ = envs.step(np.full((64, 5), 1.9))
+    assert reward.shape == terminated.shape == truncated.shape == (64,)
+    envs.close()
+
+
+def test_vector_env_steps_exactly_as_single_envs():
+    """Env i of a vector env seeded s is a single env seeded s + i, to the bit, across an autoreset."""
+    n_envs, seed, rng = 4, 11, np.random.default_rng(0)
+    envs = gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=n_envs, vectorization_mode="vector_entry_point", **SHORT)
+    singles = [gymnasium.make("cable_mj/Reach3-v0", **SHORT) for _ in range(n_envs)]
+    obs, _ = envs.reset(seed=seed)
+    single_obs = [env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]
+    np.testing.assert_array_equal(obs, single_obs)
+    pending, resets = np.zeros(n_envs, bool), 0
+    for _ in range(45):  # two episodes of 20 steps and the next-step resets
+        volts = rng.uniform(-3, 6, size=(n_envs, 3))
+        obs, reward, terminated, truncated, _ = envs.step(volts)
+        for i, env in enumerate(singles):
+            if pending[i]:
+                expected, r, te, tr = env.reset()[0], 0.0, False, False
+            else:
+                expected, r, te, tr, _ = env.step(volts[i])
+            np.testing.assert_array_equal(obs[i], expected)
+            assert (reward[i], terminated[i], truncated[i]) == (r, te, tr)
+        resets += pending.sum()
+        pending = terminated | truncated
+    assert resets == 2 * n_envs  # both next-step resets were compared too
+
+
+def test_next_step_autoreset_and_episode_info():
+    envs = gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=3, vectorization_mode="vector_entry_point", **SHORT)
+    envs.reset(seed=0)
+    for _ in range(19):
+        _, _, terminated, truncated, info = envs.step(np.full((3, 3), 1.9))
+        assert not (terminated | truncated).any()
+    _, _, terminated, truncated, info = envs.step(np.full((3, 3), 1.9))
+    assert truncated.all() and not terminated.any()
+    assert info["_episode"].all() and np.all(info["episode"]["l"] == 20)
+    np.testing.assert_array_equal(info["episode"]["success"], False)  # 0.4 s episodes cannot hold 1 s
+    obs, reward, terminated, truncated, _ = envs.step(np.full((3, 3), 12.0))  # the reset step: actions ignored
+    assert np.all(reward == 0.0) and not (terminated | truncated).any()
+    np.testing.assert_array_equal(obs[:, :, 2:], 0.0)  # at rest at home again
+
+
+def test_same_step_autoreset_returns_final_observation():
+    envs = gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                              autoreset_mode="SameStep", **SHORT)
+    envs.reset(seed=0)
+    for _ in range(20):
+        obs, _, _, truncated, info = envs.step(np.full((2, 3), 1.9))
+    assert truncated.all() and info["_final_obs"].all()
+    assert not np.array_equal(info["final_obs"], obs)
+    np.testing.assert_array_equal(obs[:, :, 2:], 0.0)
+
+
+def test_reset_mask_resets_only_those_envs_and_seed_repeats():
+    envs = gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                              autoreset_mode="Disabled")
+    first, _ = envs.reset(seed=5)
+    moved, *_ = envs.step(np.full((3, 3), 6.0))
+    again, _ = envs.reset(options={"reset_mask": np.array([True, False, False])})
+    np.testing.assert_array_equal(again[1:], moved[1:])
+    assert not np.array_equal(again[0], moved[0])
+    np.testing.assert_array_equal(envs.reset(seed=5)[0], first)
+    with pytest.raises(CableMJError, match="reset_mask"):
+        envs.reset(options={"reset_mask": np.array([1, 0, 0])})
+
+
+def test_break_terminates():
+    env = gymnasium.make("cable_mj/Reach3-v0", targets=[[0.0, 0.05]])
+    env.reset(seed=0)
+    terminated = truncated = False
+    while not (terminated or truncated):
+        _, _, terminated, truncated, info = env.step(np.full(3, 12.0))
+    assert terminated and not truncated and not info["success"]
+
+
+def test_bad_options_are_one_line_errors():
+    with pytest.raises(CableMJError, match="bad cable environment option"):
+        gymnasium.make("cable_mj/Reach3-v0", colour="red")
+    with pytest.raises(CableMJError, match="unknown input frame"):
+        gymnasium.make("cable_mj/Reach3-v0", frame="polar")
+    with pytest.raises(CableMJError, match="autoreset_mode"):
+        gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                           autoreset_mode="sometimes")
