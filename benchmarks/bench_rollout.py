@@ -1,14 +1,19 @@
-"""Closed-loop evaluation throughput at N = 5, in physics env-steps per second.
+"""Closed-loop throughput at N = 5, in physics env-steps per second, every path measured in one run.
 
-(a) a plain Python loop over the dm_control environment (``cable_mj.suite.load("cable5", "reach")``),
-    one episode at a time, the baseline controller fed the task's ``robots`` observation;
-(b) ``run_episodes(backend="mujoco")`` on 1 thread and on every core;
-(c) ``run_episodes(backend="twin")`` on 1 thread and on every core.
+(a) ``python_loop``: a plain Python loop over the dm_control environment
+    (``cable_mj.suite.load("cable5", "reach")``), one episode at a time, the baseline controller
+    fed the task's ``inputs`` observation;
+(b) ``run_episodes(backend="mujoco")`` (``mujoco.rollout``) on 1 thread and on every core;
+(c) ``run_episodes(backend="twin")`` on 1 thread and on every core;
+(d) ``vector_env``: ``gymnasium.make_vec("cable_mj/Reach5-v0", num_envs=4096,
+    vectorization_mode="vector_entry_point")`` stepped with fixed voltages.
+
 Slow paths run a shorter horizon; every figure is normalised to env-steps/s and is the fastest
-of three timed runs. Also reports the peak RSS of a full 1000-episode twin evaluation (measured
-in a fresh child process) and the twin's floating-point rate against the machine's peak. ``--quick`` ends with the line
-``twin_vs_dm_control_loop: <ratio>x``, the twin's faster thread setting against (a) (both are
-printed above it). Not part of the test suite.
+of three timed runs. Also reports the twin's floating-point rate against the machine's peak and
+(full run) the peak RSS of a 1000-episode twin evaluation in a fresh process. The last lines are
+the ratios the project tracks: ``twin_vs_dm_control_loop``, ``twin_vs_mujoco_rollout`` (twin vs
+mujoco.rollout, each on all threads) and ``vector_env_vs_dm_control_loop``. Not part of the test
+suite (tests/test_benchmarks.py only checks that it runs).
 """
 
 from __future__ import annotations
@@ -21,9 +26,11 @@ import subprocess
 import sys
 import time
 
+import gymnasium
 import mujoco
 import numpy as np
 
+import cable_mj  # noqa: F401  (registers the Gymnasium ids)
 from cable_mj import suite
 from cable_mj.params import CableParams
 from cable_mj.policy import baseline_policy
@@ -34,8 +41,9 @@ N_ROBOTS = 5
 #: (episodes, horizon s) per measurement: full run, then --quick.
 SIZES = {
     "python_loop": ((4, 1.0), (2, 0.4)),
-    "mujoco": ((1000, 0.5), (200, 0.2)),
-    "twin": ((1000, 10.0), (1000, 1.0)),
+    "mujoco": ((4096, 0.2), (1024, 0.1)),
+    "twin": ((4096, 4.0), (4096, 1.0)),
+    "vector_env": ((4096, 4.0), (4096, 1.0)),
 }
 #: Timed runs per measurement; the fastest counts.
 REPEATS = 3
@@ -75,13 +83,31 @@ def evaluator(params: CableParams, targets: np.ndarray, repeats: int, **kwargs) 
                      len(targets) * params.n_physics_steps, repeats)
 
 
-def twin_flops_per_step(n: int) -> int:
-    """Floating-point operations of one twin step plus its metric update, counted from the source
-    (``twin.step_one``, ``rollout.record_step``); sqrt and division count as one each.
+def vector_env(params: CableParams, targets: np.ndarray, repeats: int) -> float:
+    """Physics env-steps/s of the Gymnasium vector env, ``len(targets)`` envs, fixed voltages."""
+    envs = gymnasium.make_vec("cable_mj/Reach5-v0", num_envs=len(targets), vectorization_mode="vector_entry_point")
+    volts = np.full((len(targets), params.n_robots), params.hold_voltage)
+    envs.reset(seed=0)
+    envs.step(volts)
+    periods = params.n_control_steps
 
-    Per cable: forces 18 + 1 sqrt, reel update 7, post-step length 6 + 1 sqrt; per step: table
-    force 2, object update 11, reel scale 4, distance 5 + 1 sqrt, cost 2."""
-    return n * (18 + 1 + 7 + 6 + 1) + 2 + 11 + 4 + 6 + 2
+    def run():
+        for _ in range(periods):
+            envs.step(volts)
+
+    try:
+        return best_rate(run, len(targets) * periods * params.substeps, repeats)
+    finally:
+        envs.close()
+
+
+def twin_flops_per_step(n: int) -> int:
+    """Floating-point operations of one twin physics step plus its scoring, counted from
+    ``kernels._advance_chunk`` (compares, min/max and selects not counted; sqrt and division
+    count as one each). Per cable: tension 3, object force 6, motor force 4, free acceleration 1,
+    travel stop (both sides evaluated) 20, implicit update 4, electrical power 6, next geometry 8;
+    per step: table force 2, object update 8, distance 6, scoring 8."""
+    return n * (3 + 6 + 4 + 1 + 20 + 4 + 6 + 8) + 2 + 8 + 6 + 8
 
 
 def machine_peak_flops() -> tuple[float, float, float]:
@@ -129,7 +155,8 @@ def measure(quick: bool) -> list[tuple[str, float, int, float]]:
             ("mujoco_1_thread", "mujoco", lambda *a: evaluator(*a, backend="mujoco", threads=1)),
             ("mujoco_all_threads", "mujoco", lambda *a: evaluator(*a, backend="mujoco")),
             ("twin_1_thread", "twin", lambda *a: evaluator(*a, backend="twin", threads=1)),
-            ("twin", "twin", lambda *a: evaluator(*a, backend="twin"))):
+            ("twin", "twin", lambda *a: evaluator(*a, backend="twin")),
+            ("vector_env", "vector_env", vector_env)):
         episodes, horizon = SIZES[size][quick]
         rate = run(base.replace(episode_s=horizon), sample_targets(base, episodes, seed=1), REPEATS)
         rows.append((name, rate, episodes, horizon))
@@ -151,20 +178,20 @@ def main() -> None:
         print(f"{name:18s} {rate:14,.0f} env-steps/s   ({episodes} episodes x {horizon:g} s)")
     rates = {name: rate for name, rate, _, _ in rows}
     print(f"mujoco all threads vs 1 thread: {rates['mujoco_all_threads'] / rates['mujoco_1_thread']:.2f}x")
-    print(f"mujoco all threads vs python loop: {rates['mujoco_all_threads'] / rates['python_loop']:.1f}x")
-    print(f"twin 1 thread vs python loop (both on one core): {rates['twin_1_thread'] / rates['python_loop']:.1f}x")
+    print(f"twin all threads vs 1 thread: {rates['twin'] / rates['twin_1_thread']:.2f}x")
+    print(f"twin 1 thread vs mujoco 1 thread: {rates['twin_1_thread'] / rates['mujoco_1_thread']:.1f}x")
     hz, scalar_peak, simd_peak = machine_peak_flops()
     flops = twin_flops_per_step(N_ROBOTS)
-    rate = max(rates["twin_1_thread"], rates["twin"]) * flops
-    print(f"twin (fastest): ~{flops} flop/env-step -> {rate / 1e9:.2f} GFLOP/s = {100 * rate / scalar_peak:.1f}% of the "
-          f"scalar peak ({scalar_peak / 1e9:.0f} GFLOP/s), {100 * rate / simd_peak:.2f}% of the SIMD peak "
+    rate = rates["twin"] * flops
+    print(f"twin (all threads): ~{flops} flop/env-step -> {rate / 1e9:.2f} GFLOP/s = {100 * rate / scalar_peak:.1f}% "
+          f"of the scalar peak ({scalar_peak / 1e9:.0f} GFLOP/s), {100 * rate / simd_peak:.1f}% of the SIMD peak "
           f"({simd_peak / 1e9:.0f} GFLOP/s) at {hz / 1e9:.2f} GHz")
     if not args.quick:
         before, peak = peak_rss(1000)
         print(f"peak RSS, 1000-episode x 20 s twin evaluation: {peak:.0f} MiB ({before:.0f} MiB before it, after imports)")
-    best = max(("twin_1_thread", "twin"), key=rates.get)
-    print(f"twin fastest here as {best} (fork-join every control period loses to busy cores)")
-    print(f"twin_vs_dm_control_loop: {rates[best] / rates['python_loop']:.1f}x")
+    print(f"twin_vs_dm_control_loop: {rates['twin'] / rates['python_loop']:.1f}x")
+    print(f"twin_vs_mujoco_rollout: {rates['twin'] / rates['mujoco_all_threads']:.1f}x")
+    print(f"vector_env_vs_dm_control_loop: {rates['vector_env'] / rates['python_loop']:.1f}x")
 
 
 if __name__ == "__main__":

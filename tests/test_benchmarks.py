@@ -19,7 +19,7 @@ def _run(*argv: str) -> list[str]:
 
 
 @pytest.mark.parametrize("script, args, last", [
-    ("benchmarks/bench_rollout.py", ["--quick"], "twin_vs_dm_control_loop: "),
+    ("benchmarks/bench_rollout.py", ["--quick"], "vector_env_vs_dm_control_loop: "),
     ("benchmarks/bench_fuzzy.py", ["--batch", "2000", "--skfuzzy", "3"], "ratio (shared / skfuzzy)"),
 ])
 def test_benchmark_runs(script, args, last):

@@ -14,15 +14,15 @@ def test_accelerations_match_mujoco_and_eqn1(name):
     params = LAYOUTS[name]
     errors = acceleration_errors(params, count=1000)
     assert errors["slack"] > 50, "the sample must include slack cables"
-    assert errors["twin_vs_mujoco"] <= 1e-6
+    assert errors["twin_vs_mujoco"] <= 1e-9
     if params.is_regular:
         assert errors["taut"] > 100
-        assert errors["eqn1_vs_mujoco"] <= 1e-6
+        assert errors["eqn1_vs_mujoco"] <= 1e-9
 
 
 @pytest.mark.parametrize("name", ["n3", "n5"])
 def test_trajectories_match_under_random_voltages(name):
-    assert trajectory_error(LAYOUTS[name], sequences=20) <= 1e-6
+    assert trajectory_error(LAYOUTS[name], sequences=20) <= 1e-9
 
 
 def test_reel_stop_matches_mujoco():
@@ -32,7 +32,7 @@ def test_reel_stop_matches_mujoco():
     state.reel_pos[0, 0] = params.reel_min + 0.02
     schedule = np.tile([-12.0, params.hold_voltage, params.hold_voltage], (1500, 1))
     err, _, _ = run_both(params, schedule, state0=state)
-    assert err <= 1e-6
+    assert err <= 1e-9
 
 
 @pytest.mark.parametrize("name", ["n3", "n5", "irregular4"])

@@ -10,7 +10,8 @@ from cable_mj import cli, controller_io
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy, baseline_policy
-from cable_mj.rollout import BREAK_PENALTY, run_episodes, summarize
+from cable_mj.batch import BREAK_PENALTY
+from cable_mj.rollout import run_episodes, summarize
 from cable_mj.scenarios import save_targets, scenario_set
 
 

@@ -37,7 +37,7 @@ import numpy as np
 from cable_mj import kernels
 from cable_mj.backends import BACKENDS, Rows
 from cable_mj.errors import CableMJError
-from cable_mj.observations import FRAMES
+from cable_mj.observations import check_frame
 from cable_mj.params import CableParams
 from cable_mj.scenarios import check_targets
 from cable_mj.twin import TwinState, cable_lengths, check_volts, pack_constants
@@ -88,8 +88,7 @@ class BatchEnv:
                  noise: float = 0.0, threads: int | None = None, record: bool = False, track_from_s: float = 0.0):
         if backend not in BACKENDS:
             raise CableMJError(f"unknown backend {backend!r}; expected one of {tuple(BACKENDS)}")
-        if frame not in FRAMES:
-            raise CableMJError(f"unknown input frame {frame!r}; expected one of {FRAMES}")
+        check_frame(frame)
         if not isinstance(batch, (int, np.integer)) or isinstance(batch, bool) or batch < 1:
             raise CableMJError(f"batch must be a positive integer, got {batch!r}")
         if threads is not None and (not isinstance(threads, (int, np.integer)) or threads < 1):
@@ -110,7 +109,7 @@ class BatchEnv:
         self.steps = np.zeros(b, dtype=np.int64)  # control periods done in the current episode
         self.applied = np.zeros((n, b))       # the voltage in effect now, (N, B) as the kernels read it
         self.abs_dv = np.zeros(b)
-        self.ripple_sum, self.ripple_sq = np.zeros((b, n)), np.zeros((b, n))
+        self.ripple_ref, self.ripple_sum, self.ripple_sq = np.zeros((b, n)), np.zeros((b, n)), np.zeros((b, n))
         self.rng = np.random.default_rng()
         self.recorder = _Recorder(params, b) if record else None
 
@@ -231,8 +230,8 @@ class BatchEnv:
         ran = self.live.copy()
         window_from = p.n_control_steps - round(p.hold_s / p.control_period)
         kernels.command(command, self.rows.constants[kernels.V_MAX], self.dead, self.delay, self.queue, self.steps,
-                        self.live, self.rows.hold, window_from, self.applied, self.abs_dv, self.ripple_sum,
-                        self.ripple_sq)
+                        self.live, self.rows.hold, window_from, self.applied, self.abs_dv, self.ripple_ref,
+                        self.ripple_sum, self.ripple_sq)
         if self.recorder:
             self.recorder.sample(ran, self.steps, self.backend.state(), self.rows, self.applied.T)
         before = self.acc[kernels.DIST].copy()

@@ -246,13 +246,14 @@ def score_block(c, rx, ry, tx, ty, qpos, qvel, volts, live, step0, track_from, r
 # -- the command a motor gets ------------------------------------------------------------------
 
 @numba.njit(error_model="numpy", cache=True)
-def command(volts, v_max, dead, delay, queue, steps, live, hold, window_from, applied, abs_dv, ripple_sum,
-            ripple_sq):
+def command(volts, v_max, dead, delay, queue, steps, live, hold, window_from, applied, abs_dv, ripple_ref,
+            ripple_sum, ripple_sq):
     """The voltage each running motor gets this period, into ``applied`` (N, B): the command
     ``volts`` (B, N) clipped to the motor range, issued ``delay`` periods ago (``queue`` holds
     the last commands by period modulo its length; the home hold voltage before the first), 0 V
     for a dead motor. Accumulates the effort: |dV| against the previous period, and sums for
-    the ripple from period ``window_from`` on."""
+    the ripple from period ``window_from`` on (of the deviation from the window's first voltage,
+    so that a steady motor's ripple is exactly 0, not a cancellation error)."""
     batch, n = volts.shape
     slots = queue.shape[0]
     for b in range(batch):
@@ -268,9 +269,11 @@ def command(volts, v_max, dead, delay, queue, steps, live, hold, window_from, ap
             if dead[b, i]:
                 u = 0.0
             abs_dv[b] += abs(u - applied[i, b])
+            if k == window_from:
+                ripple_ref[b, i] = u
             if k >= window_from:
-                ripple_sum[b, i] += u
-                ripple_sq[b, i] += u * u
+                ripple_sum[b, i] += u - ripple_ref[b, i]
+                ripple_sq[b, i] += (u - ripple_ref[b, i]) ** 2
             applied[i, b] = u
 
 

@@ -25,14 +25,20 @@ FRAMES = ("world", "robot")
 OBSERVATION_KEYS = {"world": "inputs", "robot": "inputs_robot_frame"}
 
 
+def check_frame(frame: str) -> str:
+    """``frame`` if it is an input frame, else a one-line error."""
+    if frame not in FRAMES:
+        raise CableMJError(f"unknown input frame {frame!r}; expected one of {FRAMES}")
+    return frame
+
+
 def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, target: np.ndarray,
                frame: str = "world", center: np.ndarray | None = None) -> np.ndarray:
     """Unscaled inputs, shape (B, N, 4): rho [m], phi [rad], two velocity components [m/s].
 
     ``robots`` is (N, 2) or (B, N, 2); ``obj_pos``, ``obj_vel``, ``target`` are (B, 2);
     ``center`` (2,) or (B, 2) is the point robot-frame axes face (default: the origin)."""
-    if frame not in FRAMES:
-        raise CableMJError(f"unknown input frame {frame!r}; expected one of {FRAMES}")
+    check_frame(frame)
     obj_pos, obj_vel, target = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (obj_pos, obj_vel, target))
     robots = np.asarray(robots, dtype=float)
     if robots.ndim == 2:

@@ -13,7 +13,7 @@ from typing import Protocol, Sequence
 import numpy as np
 
 from cable_mj.errors import CableMJError
-from cable_mj.observations import FRAMES
+from cable_mj.observations import check_frame
 from cable_mj.params import CableParams
 
 
@@ -26,8 +26,7 @@ class DecentralisedPolicy:
     """N robot controllers side by side; ``frame`` says which velocity inputs they expect."""
 
     def __init__(self, controllers: Sequence[RobotController], frame: str = "world", name: str = "policy"):
-        if frame not in FRAMES:
-            raise CableMJError(f"unknown input frame {frame!r}; expected one of {FRAMES}")
+        check_frame(frame)
         self.controllers = list(controllers)
         self.frame = frame
         self.name = name

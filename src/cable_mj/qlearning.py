@@ -36,7 +36,7 @@ from cable_mj.atomic import write_bytes_atomic
 from cable_mj.batch import BatchEnv
 from cable_mj.controller_io import git_commit, load_controller, save_controller, shipped_path
 from cable_mj.errors import CableMJError
-from cable_mj.observations import FRAMES
+from cable_mj.observations import check_frame
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy
 from cable_mj.scenarios import scenario_set
@@ -120,8 +120,7 @@ class QConfig:
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise CableMJError(f"unknown Q-learning variant {self.variant!r}; expected one of {VARIANTS}")
-        if self.frame not in FRAMES:
-            raise CableMJError(f"unknown input frame {self.frame!r}; expected one of {FRAMES}")
+        check_frame(self.frame)
         for name in ("scenarios", "episodes", "batch", "min_visits", "hidden", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise CableMJError(f"{name} must be >= 1, got {getattr(self, name)}")

@@ -12,7 +12,7 @@ import sys
 import numpy as np
 from tqdm import tqdm
 
-from cable_mj.batch import BREAK_PENALTY, BatchEnv, Episodes  # noqa: F401  (re-exported for callers)
+from cable_mj.batch import BatchEnv, Episodes
 from cable_mj.backends import BACKENDS
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams

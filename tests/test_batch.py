@@ -1,0 +1,157 @@
+"""BatchEnv: rows are independent episodes (partial resets, per-row physics, delays, dead motors),
+both backends agree, inputs are exactly observations.scaled_inputs, effort is measured."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cable_mj.batch import MAX_DELAY, BatchEnv
+from cable_mj.errors import CableMJError
+from cable_mj.observations import scaled_inputs
+from cable_mj.params import CableParams
+from cable_mj.policy import baseline_policy
+from cable_mj.rollout import run_episodes
+from cable_mj.scenarios import sample_targets
+
+P3 = CableParams(n_robots=3, episode_s=1.0)
+
+
+def _run(env: BatchEnv, volts, periods: int):
+    out = []
+    for _ in range(periods):
+        out.append(env.step(volts))
+    return out
+
+
+@pytest.mark.parametrize("frame", ["world", "robot"])
+def test_inputs_are_scaled_inputs_of_the_state(frame):
+    env = BatchEnv(P3, 64, frame=frame)
+    env.reset(sample_targets(P3, 64, seed=0))
+    obs, *_ = _run(env, np.random.default_rng(0).uniform(-12, 12, (64, 3)), 10)[-1]
+    s = env.state()
+    np.testing.assert_array_equal(obs, scaled_inputs(P3, env.rows.robots, s.obj_pos, s.obj_vel, env.targets,
+                                                     frame=frame, center=env.rows.home_obj))
+
+
+def test_a_partial_reset_leaves_the_other_rows_running_unchanged():
+    targets = sample_targets(P3, 6, seed=1)
+    a, b = BatchEnv(P3, 6), BatchEnv(P3, 6)
+    a.reset(targets)
+    b.reset(targets)
+    volts = np.full((6, 3), 4.0)
+    _run(a, volts, 5)
+    _run(b, volts, 5)
+    mask = np.array([True, False, True, False, False, False])
+    b.reset(targets[::-1], mask=mask)
+    assert np.all(b.steps[mask] == 0) and np.all(b.steps[~mask] == 5)
+    obs_a, *_ = _run(a, volts, 3)[-1]
+    obs_b, *_ = _run(b, volts, 3)[-1]
+    np.testing.assert_array_equal(obs_a[~mask], obs_b[~mask])
+    np.testing.assert_array_equal(b.targets[mask], targets[::-1][mask])
+
+
+def test_rows_run_their_own_physics_as_separate_envs_do():
+    heavy = P3.replace(mass=0.05, stiffness=60.0)
+    targets = np.array([[0.05, 0.02], [0.05, 0.02]])
+    mixed = BatchEnv(P3, 2)
+    mixed.reset(targets, physics=[P3, heavy])
+    alone = BatchEnv(heavy, 1)
+    alone.reset(targets[1:])
+    volts = np.array([[3.0, 1.0, 0.5]])
+    for _ in range(20):
+        obs_m, *_ = mixed.step(np.repeat(volts, 2, axis=0))
+        obs_a, *_ = alone.step(volts)
+    np.testing.assert_array_equal(obs_m[1], obs_a[0])
+    assert not np.array_equal(obs_m[0], obs_m[1])
+    with pytest.raises(CableMJError, match="may not change n_robots"):
+        mixed.reset(targets, physics=[P3, CableParams(n_robots=4)])
+
+
+def test_a_delay_holds_the_home_voltage_then_applies_old_commands():
+    env = BatchEnv(P3, 2, record=True)
+    env.reset(np.array([[0.05, 0.0]] * 2), delay=np.array([0, 2]))
+    commands = [np.full((2, 3), v) for v in (5.0, 6.0, 7.0, 8.0)]
+    for c in commands:
+        env.step(c)
+    volts = env.episodes().trajectories["volts"]
+    np.testing.assert_array_equal(volts[0, :4, 0], [5.0, 6.0, 7.0, 8.0])
+    np.testing.assert_allclose(volts[1, :4, 0], [P3.hold_voltage, P3.hold_voltage, 5.0, 6.0])
+    with pytest.raises(CableMJError, match="delay must be whole control periods"):
+        env.reset(np.zeros((2, 2)), delay=np.array([0, MAX_DELAY + 1]))
+
+
+def test_dead_motors_get_zero_volts_and_the_object_drifts_away_from_them():
+    dead = np.array([[True, False, False], [False, False, False]])
+    ep = run_episodes(P3, baseline_policy(P3), np.zeros((2, 2)), dead=dead, record=True)
+    volts = ep.trajectories["volts"]
+    assert np.all(volts[0, :, 0] == 0.0) and np.all(volts[1, :, 0] != 0.0)
+    pos = ep.trajectories["obj_pos"][0, -1]
+    assert np.linalg.norm(pos - P3.robots[0]) > np.linalg.norm(P3.robots[0]) + 0.002  # robot 0 lets go
+
+
+def test_backends_agree_row_by_row_with_partial_resets():
+    targets = sample_targets(P3, 8, seed=3)
+    envs = [BatchEnv(P3, 8, backend=b) for b in ("twin", "mujoco")]
+    rng = np.random.default_rng(1)
+    for env in envs:
+        env.reset(targets)
+    for k in range(30):
+        volts = rng.uniform(-12, 12, (8, 3))
+        results = [env.step(volts) for env in envs]
+        if k == 10:
+            for env in envs:
+                env.reset(targets[::-1], mask=np.arange(8) < 3)
+        np.testing.assert_allclose(results[0][0], results[1][0], atol=1e-9)
+        np.testing.assert_array_equal(results[0][2], results[1][2])
+    a, b = (env.episodes() for env in envs)
+    np.testing.assert_allclose(a.cost, b.cost, rtol=1e-9)
+    np.testing.assert_allclose(a.energy_j, b.energy_j, rtol=1e-9)
+
+
+def test_effort_metrics_on_constant_commands():
+    params = CableParams(n_robots=3, episode_s=2.0)
+    volts = params.hold_voltage
+    ep = run_episodes(params, _Constant(3, volts), np.zeros((1, 2)))
+    assert ep.mean_abs_dv[0] == 0.0 and ep.ripple_v[0] == pytest.approx(0.0, abs=1e-12)
+    # at rest, the electrical power is V^2 / R per motor
+    resistance = params.motor_damping / params.motor_gain ** 2
+    np.testing.assert_allclose(ep.energy_j[0], 3 * volts ** 2 / resistance * params.episode_s, rtol=1e-6)
+    alternating = run_episodes(params, _Alternating(3, 0.0, 4.0), np.zeros((1, 2)))
+    assert alternating.mean_abs_dv[0] == pytest.approx(4.0 * (params.n_control_steps - 1 + 0.5) / params.n_control_steps,
+                                                        rel=0.05)
+    assert alternating.ripple_v[0] == pytest.approx(2.0, rel=1e-6)
+
+
+class _Constant:
+    frame, name = "world", "constant"
+
+    def __init__(self, n, volts):
+        self.n_robots, self.volts = n, volts
+
+    def __call__(self, inputs):
+        return np.full(inputs.shape[:2], self.volts)
+
+
+class _Alternating(_Constant):
+    def __init__(self, n, low, high):
+        super().__init__(n, low)
+        self.levels, self.k = (low, high), 0
+
+    def __call__(self, inputs):
+        self.k += 1
+        return np.full(inputs.shape[:2], self.levels[self.k % 2])
+
+
+def test_bad_arguments_are_one_line_errors():
+    env = BatchEnv(P3, 2)
+    for kwargs, message in (({"layouts": np.zeros((2, 4, 2))}, "layouts must have shape"),
+                            ({"dead": np.zeros((2, 3))}, "dead must be a boolean"),
+                            ({"mask": np.array([1, 0])}, "mask must be a boolean"),
+                            ({"physics": [P3]}, "physics must list one CableParams per episode")):
+        with pytest.raises(CableMJError, match=message):
+            env.reset(np.zeros((2, 2)), **kwargs)
+    with pytest.raises(CableMJError, match="unknown backend"):
+        BatchEnv(P3, 2, backend="bullet")
+    with pytest.raises(CableMJError, match="batch must be a positive integer"):
+        BatchEnv(P3, 0)
