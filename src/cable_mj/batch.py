@@ -80,12 +80,12 @@ class Episodes:
 class BatchEnv:
     """B episodes of one team, batch first; see the module docstring.
 
-    ``frame`` is the velocity frame of the robots' inputs ("world" or "robot"), ``noise`` the
-    standard deviation of Gaussian sensor noise on each scaled input (seeded by ``reset``),
-    ``record`` keeps a control-rate trajectory of every row (:meth:`trajectories`)."""
+    ``frame`` is the velocity frame of the robots' inputs ("world" or "robot"); ``record`` keeps a
+    control-rate trajectory of every row (``episodes().trajectories``); the tracking metrics
+    count physics steps from ``track_from_s`` on."""
 
     def __init__(self, params: CableParams, batch: int, *, backend: str = "twin", frame: str = "world",
-                 noise: float = 0.0, threads: int | None = None, record: bool = False, track_from_s: float = 0.0):
+                 threads: int | None = None, record: bool = False, track_from_s: float = 0.0):
         if backend not in BACKENDS:
             raise CableMJError(f"unknown backend {backend!r}; expected one of {tuple(BACKENDS)}")
         check_frame(frame)
@@ -93,9 +93,7 @@ class BatchEnv:
             raise CableMJError(f"batch must be a positive integer, got {batch!r}")
         if threads is not None and (not isinstance(threads, (int, np.integer)) or threads < 1):
             raise CableMJError(f"threads must be a positive integer, got {threads!r}")
-        if not (np.isfinite(noise) and noise >= 0):
-            raise CableMJError(f"sensor noise must be a finite standard deviation >= 0, got {noise!r}")
-        self.params, self.batch, self.frame, self.noise = params, int(batch), frame, float(noise)
+        self.params, self.batch, self.frame = params, int(batch), frame
         n, b = params.n_robots, self.batch
         self.rows = Rows.empty(params, b)
         self._set_params(np.arange(b), [params] * b)
@@ -103,6 +101,7 @@ class BatchEnv:
         self.backend = BACKENDS[backend](self.rows, threads)
         self.dead = np.zeros((b, n), dtype=bool)
         self.delay = np.zeros(b, dtype=np.int64)
+        self.noise = np.zeros(b)  # sensor noise: standard deviation on each scaled input
         self.queue = np.zeros((MAX_DELAY + 1, b, n))  # commands by period k mod (MAX_DELAY + 1)
         self.acc = np.zeros((kernels.N_ACCUMULATORS, b))
         self.live = np.zeros(b, dtype=bool)   # running in the physics (reset, not broken, not timed out)
@@ -163,13 +162,14 @@ class BatchEnv:
                 raise CableMJError(f"an episode's physics may not change {', '.join(differ)} (shared by the batch)")
         return physics
 
-    def reset(self, targets, *, layouts=None, physics=None, dead=None, delay=None, seed=None,
+    def reset(self, targets, *, layouts=None, physics=None, dead=None, delay=None, noise=None, seed=None,
               mask=None) -> np.ndarray:
         """Start new episodes at home in the rows of ``mask`` (default: all) and return every
         row's inputs (B, N, 4). Per-row arguments have B rows or one per reset row: ``targets``
         (., 2); ``layouts`` (., N, 2) robot positions or ``physics`` (a CableParams per row);
-        ``dead`` (., N) motors held at 0 V; ``delay`` (.,) control periods. ``seed`` reseeds the
-        sensor noise."""
+        ``dead`` (., N) motors held at 0 V; ``delay`` (.,) control periods; ``noise`` (.,) or one
+        number: the standard deviation of Gaussian sensor noise on each scaled input, drawn
+        independently per robot and period. ``seed`` reseeds the noise."""
         rows = np.arange(self.batch) if mask is None else np.flatnonzero(self._mask(mask))
         if seed is not None:
             self.rng = np.random.default_rng(seed)
@@ -186,7 +186,11 @@ class BatchEnv:
         delay = self._rows_arg("delay", delay, rows, (), None)
         if delay is not None and (delay.dtype.kind not in "iu" or delay.min() < 0 or delay.max() > MAX_DELAY):
             raise CableMJError(f"delay must be whole control periods in 0..{MAX_DELAY}, got {delay!r}")
+        noise = self._rows_arg("noise", np.broadcast_to(0.0 if noise is None else noise, len(rows)), rows, (), float)
+        if not np.all(np.isfinite(noise) & (noise >= 0)):
+            raise CableMJError("sensor noise must be a finite standard deviation >= 0")
         self._set_params(rows, row_params)
+        self.noise[rows] = noise
         self.rows.tx[rows], self.rows.ty[rows] = targets[:, 0], targets[:, 1]
         self.dead[rows] = False if dead is None else dead
         self.delay[rows] = 0 if delay is None else delay
@@ -277,8 +281,8 @@ class BatchEnv:
         phi = np.arctan2(cross, dot)
         phi[phi <= -np.pi] = np.pi
         out[..., 1] = np.clip(phi / p.phi_scale, -1.0, 1.0)
-        if self.noise > 0:
-            out = np.clip(out + self.rng.normal(scale=self.noise, size=out.shape), -1.0, 1.0)
+        if self.noise.any():
+            out = np.clip(out + self.rng.normal(size=out.shape) * self.noise[:, None, None], -1.0, 1.0)
         return out
 
     def central_state(self) -> np.ndarray:

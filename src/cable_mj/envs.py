@@ -4,9 +4,11 @@
     env = gymnasium.make("cable_mj/Reach5-v0", render_mode="rgb_array")
     envs = gymnasium.make_vec("cable_mj/Reach5-v0", num_envs=4096, vectorization_mode="vector_entry_point")
 
-Ids: ``cable_mj/Reach3-v0`` and ``cable_mj/Reach5-v0`` (the paper's teams) and
-``cable_mj/Reach-v0`` (any team: ``n_robots=7`` or ``robot_positions=[[x, y], ...]``). Every
-constructor takes ``frame`` ("world": the paper's inputs, "robot": robot-frame velocities),
+Ids (:mod:`cable_mj.registration`): one per task and team, ``cable_mj/Reach3-v0``,
+``cable_mj/Reach5-v0`` and ``cable_mj/Reach-v0`` (any team: ``n_robots=7`` or
+``robot_positions=[[x, y], ...]``) for the paper's task, likewise for every task of
+:data:`cable_mj.tasks.TASKS`, whose draws (physics, delay, noise) each episode gets. Every
+constructor takes ``task``, ``frame`` ("world": the paper's inputs, "robot": robot-frame velocities),
 ``backend`` ("twin" or "mujoco"), ``targets`` (a list of [x, y] cycled per episode; default:
 drawn uniformly from the workspace, seeded by ``reset(seed=...)``) and any
 :class:`~cable_mj.params.CableParams` field (``stiffness=80.0``).
@@ -16,7 +18,9 @@ actions the N voltages, reward the team's Eqn 3 progress per control step. A bro
 terminates; the end of the 20 s episode truncates. The vector env autoresets in Gymnasium's
 default ``next-step`` mode (``metadata["autoreset_mode"]``; ``autoreset_mode=`` chooses
 "SameStep" or "Disabled"), takes ``reset(options={"reset_mask": m})``, and reseeds env i with
-``seed + i`` so that it steps exactly as a single env reset with that seed. At each episode end
+``seed + i`` so that it steps exactly as a single env reset with that seed (sensor noise, where a
+task has it, comes from one generator for the whole batch, seeded by ``seed``: reproducible,
+but not the numbers of single envs). At each episode end
 ``info["episode"]`` holds its return "r", length "l" and the scores (success, arrived, cost,
 arrival_s), with ``info["_episode"]`` marking the envs that ended.
 """
@@ -32,20 +36,23 @@ from cable_mj.batch import BatchEnv
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
 from cable_mj.scenarios import check_targets, sample_targets
+from cable_mj.tasks import Task, get_task
 
-def team_params(n_robots: int = 3, robot_positions=None, **param_fields) -> CableParams:
-    """The team's :class:`CableParams` from the constructors' keywords (a one-line error for a bad one)."""
+def team_params(task: Task, n_robots: int = 3, robot_positions=None, **param_fields) -> CableParams:
+    """The team's nominal :class:`CableParams` for ``task`` from the constructors' keywords (a
+    one-line error for a bad one)."""
     try:
-        return CableParams(n_robots=n_robots, robot_positions=robot_positions, **param_fields)
+        return task.params(n_robots=n_robots, robot_positions=robot_positions, **param_fields)
     except TypeError as err:
         raise CableMJError(f"bad cable environment option: {err}") from None
 
 
 class _Teams:
-    """B teams on a :class:`BatchEnv`, each with its own episode counter and target generator."""
+    """B teams on a :class:`BatchEnv`, each with its own episode counter and generator (targets
+    and the task's draws of env i come from generator i)."""
 
-    def __init__(self, num_envs: int, frame: str, backend: str, targets, params: CableParams):
-        self.params = params
+    def __init__(self, num_envs: int, frame: str, backend: str, targets, params: CableParams, task: Task):
+        self.params, self.task = params, task
         self.batch = BatchEnv(params, num_envs, backend=backend, frame=frame)
         self.targets = None if targets is None else check_targets(params, targets)
         self.rngs = [seeding.np_random()[0] for _ in range(num_envs)]
@@ -64,7 +71,13 @@ class _Teams:
         self.returns[rows] = 0.0
         mask = np.zeros(self.batch.batch, dtype=bool)
         mask[rows] = True
-        return self.batch.reset(new, mask=mask)
+        if not self.task.varies:
+            return self.batch.reset(new, mask=mask, seed=seed)
+        draws = [self.task.draw(self.params, 1, self.rngs[i]) for i in rows]
+        physics = None if draws[0].physics is None else [d.physics[0] for d in draws]
+        delay = None if draws[0].delay is None else np.concatenate([d.delay for d in draws])
+        noise = None if draws[0].noise is None else np.concatenate([d.noise for d in draws])
+        return self.batch.reset(new, mask=mask, physics=physics, delay=delay, noise=noise, seed=seed)
 
     def step(self, volts) -> tuple:
         obs, reward, done, info = self.batch.step(volts)
@@ -87,13 +100,14 @@ class CableEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
-    def __init__(self, n_robots: int = 3, robot_positions=None, frame: str = "world", backend: str = "twin",
-                 targets=None, render_mode: str | None = None, width: int = 480, height: int = 360,
-                 camera: str = "top", **param_fields):
+    def __init__(self, task: str = "reach", n_robots: int = 3, robot_positions=None, frame: str = "world",
+                 backend: str = "twin", targets=None, render_mode: str | None = None, width: int = 480,
+                 height: int = 360, camera: str = "top", **param_fields):
         if render_mode not in (None, "rgb_array"):
             raise CableMJError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
-        self.params = team_params(n_robots, robot_positions, **param_fields)
-        self._teams = _Teams(1, frame, backend, targets, self.params)
+        self.task = get_task(task)
+        self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
+        self._teams = _Teams(1, frame, backend, targets, self.params, self.task)
         n, v = self.params.n_robots, self.params.max_voltage
         self.observation_space = gymnasium.spaces.Box(-1.0, 1.0, (n, 4), dtype=np.float64)
         self.action_space = gymnasium.spaces.Box(-v, v, (n,), dtype=np.float64)
@@ -143,12 +157,13 @@ class CableEnv(gymnasium.Env):
 class CableVectorEnv(VectorEnv):
     """``num_envs`` teams stepped as one batch (see the module docstring)."""
 
-    def __init__(self, num_envs: int = 1, n_robots: int = 3, robot_positions=None, frame: str = "world",
-                 backend: str = "twin", targets=None, autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-                 **param_fields):
-        self.params = team_params(n_robots, robot_positions, **param_fields)
+    def __init__(self, num_envs: int = 1, task: str = "reach", n_robots: int = 3, robot_positions=None,
+                 frame: str = "world", backend: str = "twin", targets=None,
+                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **param_fields):
+        self.task = get_task(task)
+        self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
         self.num_envs = int(num_envs)
-        self._teams = _Teams(self.num_envs, frame, backend, targets, self.params)
+        self._teams = _Teams(self.num_envs, frame, backend, targets, self.params, self.task)
         try:
             self.autoreset_mode = AutoresetMode(autoreset_mode)
         except ValueError:

@@ -1,12 +1,19 @@
 """Gymnasium ids of the suite, registered on ``import cable_mj`` without importing the
-environments (Gymnasium loads ``cable_mj.envs`` on the first ``make``), so the import stays light."""
+environments (Gymnasium loads ``cable_mj.envs`` on the first ``make``), so the import stays light.
+
+One id per task and team: ``cable_mj/Reach3-v0``, ``cable_mj/Reach5-v0`` (the paper's teams) and
+``cable_mj/Reach-v0`` (any team, through ``n_robots=`` or ``robot_positions=``); every other task
+of :data:`cable_mj.tasks.TASKS` likewise (``reach-random`` -> ``cable_mj/ReachRandom5-v0``)."""
 
 from __future__ import annotations
 
 import gymnasium
 
+from cable_mj.tasks import TASKS
+
 #: id -> keyword arguments of :class:`cable_mj.envs.CableEnv` / :class:`cable_mj.envs.CableVectorEnv`.
-IDS = {"cable_mj/Reach-v0": {}, "cable_mj/Reach3-v0": {"n_robots": 3}, "cable_mj/Reach5-v0": {"n_robots": 5}}
+IDS = {f"cable_mj/{task.camel()}{n}-v0": {"task": task.name, **({"n_robots": n} if n else {})}
+       for task in TASKS.values() for n in ("", 3, 5)}
 
 
 def register_envs() -> None:

@@ -36,20 +36,20 @@ def _check_shape(targets) -> np.ndarray:
 
 
 def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin", layouts=None, dead=None,
-                 physics=None, delay=None, noise: float = 0.0, seed=None, record: bool = False,
+                 physics=None, delay=None, noise=None, seed=None, record: bool = False,
                  progress: bool = False, threads: int | None = None) -> Episodes:
     """Run one closed-loop episode per target row from home and score it.
 
     ``layouts`` (B, N, 2) or ``physics`` (a CableParams per episode) give per-episode systems,
     ``dead`` (B, N) motors held at 0 V, ``delay`` (B,) control delays in periods, ``noise`` the
-    sensor noise (seeded by ``seed``), ``threads`` the worker threads (default: every core)."""
+    sensor noise (one number or (B,), seeded by ``seed``), ``threads`` the worker threads
+    (default: every core)."""
     if backend not in BACKENDS:
         raise CableMJError(f"unknown backend {backend!r}; expected one of {tuple(BACKENDS)}")
     targets = _check_shape(targets)
-    env = BatchEnv(params, len(targets), backend=backend, frame=policy.frame, noise=noise, threads=threads,
-                   record=record)
+    env = BatchEnv(params, len(targets), backend=backend, frame=policy.frame, threads=threads, record=record)
     try:
-        inputs = env.reset(targets, layouts=layouts, physics=physics, dead=dead, delay=delay, seed=seed)
+        inputs = env.reset(targets, layouts=layouts, physics=physics, dead=dead, delay=delay, noise=noise, seed=seed)
         for _ in tqdm(range(params.n_control_steps), disable=not progress, file=sys.stderr, unit="step",
                       desc=f"{backend} x{len(targets)}"):
             inputs, *_ = env.step(policy(inputs))

@@ -1,0 +1,66 @@
+"""Tasks: seeded per-episode draws that every loop applies the same way."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cable_mj import tasks
+from cable_mj.envs import CableEnv, CableVectorEnv
+from cable_mj.errors import CableMJError
+from cable_mj.policy import baseline_policy
+from cable_mj.rollout import run_episodes
+from cable_mj.scenarios import scenario_set
+
+WOBBLY = tasks.Task("wobbly", "a test task: every kind of draw", overrides=(("episode_s", 0.4),),
+                    ranges=(("mass", 0.01, 0.05), ("stiffness", 60.0, 120.0)), log_fields=("mass",),
+                    noise=(0.0, 0.02), delay=(0, 2))
+
+
+@pytest.fixture
+def wobbly(monkeypatch):
+    monkeypatch.setitem(tasks.TASKS, "wobbly", WOBBLY)
+    return WOBBLY
+
+
+def test_draws_are_seeded_and_recorded(wobbly):
+    params = wobbly.params(n_robots=3)
+    a, b = (wobbly.draw(params, 50, np.random.default_rng(7)) for _ in range(2))
+    assert a.rows() == b.rows() and set(a.rows()[0]) == {"mass", "stiffness", "delay", "noise"}
+    assert all(0.01 <= p.mass <= 0.05 and 60 <= p.stiffness <= 120 for p in a.physics)
+    assert set(a.delay) == {0, 1, 2} and params.episode_s == 0.4
+
+
+def test_the_draw_changes_the_episodes(wobbly):
+    params = wobbly.params(n_robots=3)
+    targets = scenario_set(params, "test", 6)
+    draw = wobbly.draw(params, 6, tasks.standard_rng(wobbly, 3, "test"))
+    plain = run_episodes(params, baseline_policy(params), targets)
+    drawn = run_episodes(params, baseline_policy(params), targets, seed=0, **draw.episode_kwargs())
+    assert not np.array_equal(plain.cost, drawn.cost)
+
+
+def test_vector_env_env_i_is_a_single_env_seeded_i_on_a_varying_task(wobbly, monkeypatch):
+    monkeypatch.setitem(tasks.TASKS, "wobbly", tasks.Task(**{**vars(WOBBLY), "noise": (0.0, 0.0)}))
+    envs = CableVectorEnv(num_envs=3, task="wobbly")
+    obs, _ = envs.reset(seed=4)
+    singles = [CableEnv(task="wobbly") for _ in range(3)]
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(env.reset(seed=4 + i)[0], obs[i])
+    np.testing.assert_array_equal(envs._teams.batch.delay, [s._teams.batch.delay[0] for s in singles])
+    np.testing.assert_array_equal(envs._teams.batch.rows.constants, np.concatenate(
+        [s._teams.batch.rows.constants for s in singles], axis=1))
+
+
+def test_sensor_noise_repeats_with_the_seed(wobbly):
+    runs = []
+    for _ in range(2):
+        envs = CableVectorEnv(num_envs=4, task="wobbly")
+        obs, _ = envs.reset(seed=1)
+        runs.append([obs] + [envs.step(np.full((4, 3), 2.0))[0] for _ in range(5)])
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_unknown_task_is_a_one_line_error():
+    with pytest.raises(CableMJError, match="unknown task 'swim'"):
+        tasks.get_task("swim")
