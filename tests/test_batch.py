@@ -155,3 +155,27 @@ def test_bad_arguments_are_one_line_errors():
         BatchEnv(P3, 2, backend="bullet")
     with pytest.raises(CableMJError, match="batch must be a positive integer"):
         BatchEnv(P3, 0)
+
+
+def test_a_moving_target_holds_over_each_period_and_is_scored_against():
+    params = CableParams(n_robots=3, episode_s=0.4)
+    k = params.n_control_steps
+    t = np.arange(k + 1) * params.control_period
+    path = np.stack([0.05 * np.cos(2 * t), 0.05 * np.sin(2 * t)], axis=1)
+    moving, fixed = BatchEnv(params, 2, record=True), BatchEnv(params, 1)
+    moving.reset(paths=np.stack([path, np.repeat(path[:1], k + 1, axis=0)]))
+    fixed.reset(path[:1])
+    volts = np.full((2, 3), 2.5)
+    for step in range(k):
+        _, reward, _, _ = moving.step(volts)
+        _, still_reward, _, _ = fixed.step(volts[:1])
+        if step < k - 1:
+            np.testing.assert_array_equal(moving.targets[0], path[step + 1])
+    np.testing.assert_array_equal(reward[1], still_reward[0])  # a path that stands still is a fixed target
+    traj = moving.episodes().trajectories
+    np.testing.assert_array_equal(traj["target_path"][0, :k], path[:k])
+    np.testing.assert_allclose(traj["dist"][0], np.linalg.norm(traj["obj_pos"][0] - traj["target_path"][0], axis=1))
+    with pytest.raises(CableMJError, match="a target or a target path"):
+        moving.reset(targets=np.zeros((2, 2)), paths=np.zeros((2, k + 1, 2)))
+    with pytest.raises(CableMJError, match="outside"):
+        moving.reset(paths=np.full((2, k + 1, 2), 0.4))

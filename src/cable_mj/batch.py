@@ -102,6 +102,7 @@ class BatchEnv:
         self.dead = np.zeros((b, n), dtype=bool)
         self.delay = np.zeros(b, dtype=np.int64)
         self.noise = np.zeros(b)  # sensor noise: standard deviation on each scaled input
+        self.paths, self.moving = None, np.zeros(b, dtype=bool)  # moving targets: (B, K + 1, 2) per control time
         self.queue = np.zeros((MAX_DELAY + 1, b, n))  # commands by period k mod (MAX_DELAY + 1)
         self.acc = np.zeros((kernels.N_ACCUMULATORS, b))
         self.live = np.zeros(b, dtype=bool)   # running in the physics (reset, not broken, not timed out)
@@ -162,11 +163,13 @@ class BatchEnv:
                 raise CableMJError(f"an episode's physics may not change {', '.join(differ)} (shared by the batch)")
         return physics
 
-    def reset(self, targets, *, layouts=None, physics=None, dead=None, delay=None, noise=None, seed=None,
-              mask=None) -> np.ndarray:
+    def reset(self, targets=None, *, paths=None, layouts=None, physics=None, dead=None, delay=None, noise=None,
+              seed=None, mask=None) -> np.ndarray:
         """Start new episodes at home in the rows of ``mask`` (default: all) and return every
         row's inputs (B, N, 4). Per-row arguments have B rows or one per reset row: ``targets``
-        (., 2); ``layouts`` (., N, 2) robot positions or ``physics`` (a CableParams per row);
+        (., 2), or ``paths`` (., K + 1, 2) for a moving target: its position at each control time
+        t_k, held over the period from t_k (the reward of a period is the progress toward the
+        target held in it); ``layouts`` (., N, 2) robot positions or ``physics`` (a CableParams per row);
         ``dead`` (., N) motors held at 0 V; ``delay`` (.,) control periods; ``noise`` (.,) or one
         number: the standard deviation of Gaussian sensor noise on each scaled input, drawn
         independently per robot and period. ``seed`` reseeds the noise."""
@@ -175,11 +178,21 @@ class BatchEnv:
             self.rng = np.random.default_rng(seed)
         if len(rows) == 0:
             return self.observe()
-        targets = self._rows_arg("targets", targets, rows, (2,), float)
-        if targets is None:
-            raise CableMJError("reset needs a target per episode")
+        k_end = self.params.n_control_steps
+        paths = self._rows_arg("paths", paths, rows, (k_end + 1, 2), float)
+        if (paths is None) == (targets is None):
+            raise CableMJError("reset needs a target or a target path per episode (one of the two)")
+        targets = paths[:, 0] if paths is not None else self._rows_arg("targets", targets, rows, (2,), float)
         row_params = self._row_params(rows, layouts, physics)
-        _check_workspace(row_params, targets, rows)
+        if paths is None:
+            _check_workspace(row_params, targets, rows)
+        else:
+            _check_workspace([p for p in row_params for _ in range(k_end + 1)], paths.reshape(-1, 2),
+                             np.repeat(rows, k_end + 1))
+            if self.paths is None:
+                self.paths = np.zeros((self.batch, k_end + 1, 2))
+            self.paths[rows] = paths
+        self.moving[rows] = paths is not None
         dead = self._rows_arg("dead", dead, rows, (self.params.n_robots,), None)
         if dead is not None and dead.dtype != bool:
             raise CableMJError(f"dead must be a boolean array, got {dead.dtype}")
@@ -246,6 +259,10 @@ class BatchEnv:
         time_limit = self.live & (self.steps >= p.n_control_steps)
         self.live &= ~time_limit
         done = broken | time_limit
+        moving = self.moving & self.live
+        if moving.any():
+            rows = np.flatnonzero(moving)
+            self.retarget(self.paths[rows, self.steps[rows]], mask=moving)
         if self.recorder and done.any():
             self.recorder.finish(done, self.steps, self.backend.state(), self.rows, self.applied.T)
         reward = np.where(ran, progress_reward(before, self.acc[kernels.DIST]), 0.0)
@@ -347,15 +364,16 @@ def _check_workspace(row_params: list, targets: np.ndarray, rows: np.ndarray) ->
 
 
 class _Recorder:
-    """Control-rate samples k = 0..K at t_k = k * control_period of every row: the state at t_k
-    and the voltage in effect from t_k (after the end: the final state and voltage, held)."""
+    """Control-rate samples k = 0..K at t_k = k * control_period of every row: the state at t_k,
+    the voltage in effect from t_k and the target then ("target_path"; "target" is the first)
+    (after the end: the final state and voltage, held)."""
 
     def __init__(self, params: CableParams, batch: int):
         n, s = params.n_robots, params.n_control_steps + 1
         self.data = {"time": np.arange(s) * params.control_period, "obj_pos": np.zeros((batch, s, 2)),
                      "dist": np.zeros((batch, s)), "volts": np.zeros((batch, s, n)),
                      "tension": np.zeros((batch, s, n)), "qpos": np.zeros((batch, s, 2 + n)),
-                     "target": np.zeros((batch, 2))}
+                     "target": np.zeros((batch, 2)), "target_path": np.zeros((batch, s, 2))}
 
     def start(self, rows: np.ndarray, targets: np.ndarray) -> None:
         self.data["target"][rows] = targets
@@ -366,8 +384,9 @@ class _Recorder:
         d, kb = self.data, k[b]
         c = tables.constants[:, b]
         lengths = cable_lengths(tables.robots[b], state.obj_pos[b], state.reel_pos[b])
-        d["obj_pos"][b, kb] = state.obj_pos[b]
-        d["dist"][b, kb] = np.linalg.norm(state.obj_pos[b] - d["target"][b], axis=1)
+        target = np.stack([tables.tx[b], tables.ty[b]], axis=1)
+        d["obj_pos"][b, kb], d["target_path"][b, kb] = state.obj_pos[b], target
+        d["dist"][b, kb] = np.linalg.norm(state.obj_pos[b] - target, axis=1)
         d["volts"][b, kb] = volts[b]
         d["tension"][b, kb] = c[kernels.K][:, None] * np.maximum(lengths - c[kernels.L0][:, None], 0.0)
         d["qpos"][b, kb] = np.concatenate([state.obj_pos[b], state.reel_pos[b]], axis=1)
@@ -376,5 +395,5 @@ class _Recorder:
         """Ended episodes: their final state and voltage, held to the end of the record."""
         self.sample(rows, k, state, tables, volts)
         for b in np.flatnonzero(rows):
-            for key in ("obj_pos", "dist", "volts", "tension", "qpos"):
+            for key in ("obj_pos", "dist", "volts", "tension", "qpos", "target_path"):
                 self.data[key][b, k[b]:] = self.data[key][b, k[b]]
