@@ -81,6 +81,22 @@ def test_a_delay_holds_the_home_voltage_then_applies_old_commands():
         env.reset(np.zeros((2, 2)), delay=np.array([0, MAX_DELAY + 1]))
 
 
+def test_committed_volts_are_what_the_motors_get_next():
+    env = BatchEnv(P3, 3, record=True)
+    env.reset(np.array([[0.05, 0.0]] * 3), delay=np.array([0, 1, 3]), dead=np.array([[0, 0, 0], [0, 0, 0], [0, 1, 0]], bool))
+    rng = np.random.default_rng(0)
+    for _ in range(2):
+        env.step(rng.uniform(-12, 12, (3, 3)))
+    committed, k = env.committed(), int(env.steps[0])
+    assert committed.shape == (3, 3, 3)
+    for _ in range(3):
+        env.step(rng.uniform(-12, 12, (3, 3)))
+    volts = env.episodes().trajectories["volts"]
+    for b, d in enumerate(env.delay):
+        np.testing.assert_array_equal(committed[:d, b], volts[b, k:k + d])
+    assert np.all(committed[:, 2, 1] == 0.0)
+
+
 def test_dead_motors_get_zero_volts_and_the_object_drifts_away_from_them():
     dead = np.array([[True, False, False], [False, False, False]])
     ep = run_episodes(P3, baseline_policy(P3), np.zeros((2, 2)), dead=dead, record=True)

@@ -37,7 +37,7 @@ import numpy as np
 from cable_mj import kernels
 from cable_mj.backends import BACKENDS, Rows
 from cable_mj.errors import CableMJError
-from cable_mj.observations import check_frame
+from cable_mj.observations import add_sensor_noise, check_frame
 from cable_mj.params import CableParams
 from cable_mj.scenarios import check_targets
 from cable_mj.twin import TwinState, cable_lengths, check_volts, pack_constants
@@ -299,8 +299,21 @@ class BatchEnv:
         phi[phi <= -np.pi] = np.pi
         out[..., 1] = np.clip(phi / p.phi_scale, -1.0, 1.0)
         if self.noise.any():
-            out = np.clip(out + self.rng.normal(size=out.shape) * self.noise[:, None, None], -1.0, 1.0)
+            out = add_sensor_noise(out, self.noise, self.rng)
         return out
+
+    def committed(self) -> np.ndarray:
+        """(D, B, N), D the longest delay: the voltages each motor will get in the next periods
+        from commands already issued (the home hold voltage before the first arrives, 0 V on a
+        dead motor), as :func:`kernels.command` will apply them; row b's first ``delay[b]``
+        entries are meaningful. What a model-based controller predicts a delayed row with."""
+        depth, slots = int(self.delay.max(initial=0)), self.queue.shape[0]
+        out = np.empty((depth, self.batch, self.params.n_robots))
+        for j in range(depth):
+            issued = self.steps + j - self.delay
+            queued = self.queue[issued % slots, np.arange(self.batch)]
+            out[j] = np.where((issued >= 0)[:, None], queued, self.rows.hold[:, None])
+        return np.where(self.dead[None], 0.0, out)
 
     def central_state(self) -> np.ndarray:
         """(B, 6 + 3N) everything a centralised critic may see: object position and velocity,

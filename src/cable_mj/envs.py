@@ -10,7 +10,7 @@ Ids (:mod:`cable_mj.registration`): one per task and team, ``cable_mj/Reach3-v0`
 :data:`cable_mj.tasks.TASKS`, whose draws (physics, delay, noise) each episode gets. Every
 constructor takes ``task``, ``frame`` ("world": the paper's inputs, "robot": robot-frame velocities),
 ``backend`` ("twin" or "mujoco"), ``targets`` (a list of [x, y] cycled per episode; default:
-drawn uniformly from the workspace, seeded by ``reset(seed=...)``) and any
+drawn uniformly from the task's target region, seeded by ``reset(seed=...)``) and any
 :class:`~cable_mj.params.CableParams` field (``stiffness=80.0``).
 
 Observations are every robot's four scaled inputs, (N, 4) per team (row i is robot i's own),
@@ -35,7 +35,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from cable_mj.batch import BatchEnv
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
-from cable_mj.scenarios import check_targets, sample_targets
+from cable_mj.scenarios import check_targets
 from cable_mj.tasks import Task, get_task
 
 def team_params(task: Task, n_robots: int = 3, robot_positions=None, **param_fields) -> CableParams:
@@ -66,7 +66,7 @@ class _Teams:
         if self.targets is not None:
             new = self.targets[self.episode[rows] % len(self.targets)]
         else:
-            new = np.array([sample_targets(self.params, 1, self.rngs[i])[0] for i in rows]).reshape(-1, 2)
+            new = np.array([self.task.sample_targets(self.params, 1, self.rngs[i])[0] for i in rows]).reshape(-1, 2)
         self.episode[rows] += 1
         self.returns[rows] = 0.0
         mask = np.zeros(self.batch.batch, dtype=bool)

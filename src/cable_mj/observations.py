@@ -64,6 +64,14 @@ def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, tar
     return np.stack([rho, phi, v1, v2], axis=-1)
 
 
+def add_sensor_noise(inputs: np.ndarray, std, rng: np.random.Generator) -> np.ndarray:
+    """Scaled inputs (B, N, 4) seen through Gaussian sensor noise of standard deviation ``std``
+    (one number or (B,)) on each scaled input, independent per robot, input and call, clipped
+    to [-1, 1] again; what the batched environment and the dm_control suite both apply."""
+    std = np.broadcast_to(np.asarray(std, dtype=float), inputs.shape[:1])
+    return np.clip(inputs + rng.normal(size=inputs.shape) * std[:, None, None], -1.0, 1.0)
+
+
 def input_scales(params: CableParams) -> np.ndarray:
     """The fixed range each input is divided by: (rho, phi, v, v)."""
     return np.array([params.rho_scale, params.phi_scale, params.velocity_scale, params.velocity_scale])
