@@ -43,16 +43,21 @@ def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin",
     ``layouts`` (B, N, 2) or ``physics`` (a CableParams per episode) give per-episode systems,
     ``dead`` (B, N) motors held at 0 V, ``delay`` (B,) control delays in periods, ``noise`` the
     sensor noise (one number or (B,), seeded by ``seed``), ``threads`` the worker threads
-    (default: every core)."""
+    (default: every core).
+
+    ``policy`` maps the robots' inputs (B, N, 4) to voltages (B, N); a policy marked
+    ``centralised = True`` (the oracle, :mod:`cable_mj.oracle`, the one exception to
+    decentralisation) is called with the environment itself instead."""
     if backend not in BACKENDS:
         raise CableMJError(f"unknown backend {backend!r}; expected one of {tuple(BACKENDS)}")
     targets = _check_shape(targets)
     env = BatchEnv(params, len(targets), backend=backend, frame=policy.frame, threads=threads, record=record)
+    centralised = getattr(policy, "centralised", False)
     try:
         inputs = env.reset(targets, layouts=layouts, physics=physics, dead=dead, delay=delay, noise=noise, seed=seed)
         for _ in tqdm(range(params.n_control_steps), disable=not progress, file=sys.stderr, unit="step",
                       desc=f"{backend} x{len(targets)}"):
-            inputs, *_ = env.step(policy(inputs))
+            inputs, *_ = env.step(policy(env) if centralised else policy(inputs))
             if not env.running.any():
                 break
         return env.episodes()
