@@ -14,7 +14,10 @@ from cable_mj.observations import scaled_inputs
 from cable_mj.params import CableParams
 from cable_mj.policy import baseline_policy
 from cable_mj.scenarios import check_targets
-from cable_mj.suite.cable import REACHED_RGBA
+from cable_mj.batch import BatchEnv
+from cable_mj.params import inside_polygon
+from cable_mj.suite.cable import REACHED_RGBA, make_environment
+from cable_mj.tasks import TASKS, Task
 from cable_mj.twin import Twin
 
 TARGET = [0.1, -0.05]
@@ -45,9 +48,10 @@ def _load(n=3, **task_kwargs):
     return suite.load("cable", "reach", task_kwargs={"n_robots": n, "random": 0, **task_kwargs})
 
 
-def test_all_tasks_lists_every_domain():
-    assert suite.ALL_TASKS == (("cable", "reach"), ("cable3", "reach"), ("cable5", "reach"))
-    assert suite.BENCHMARKING == (("cable3", "reach"), ("cable5", "reach"))
+def test_all_tasks_lists_every_task_in_every_domain():
+    assert suite.ALL_TASKS == tuple((d, t) for d in ("cable", "cable3", "cable5") for t in TASKS)
+    assert suite.BENCHMARKING == tuple((d, t) for d in ("cable3", "cable5") for t in TASKS)
+    assert {"reach-fast", "reach-heavy", "reach-edge", "reach-noisy", "reach-random"} < set(TASKS)
 
 
 def test_domains_set_the_team_and_control_step():
@@ -190,3 +194,48 @@ def test_reward_at_reset_is_zero_and_visualize_reward_steps_and_renders():
         assert image.shape == (48, 64, 3) and image.std() > 5
     np.testing.assert_allclose(colours["far"], default)
     np.testing.assert_allclose(colours["on"], REACHED_RGBA)
+
+
+def test_drawn_physics_and_delay_run_as_in_the_batched_env():
+    """A task's draws in MuJoCo (the model recompiled per episode, kernels.command's delay queue)
+    give the twin's episode under the same physics and delay."""
+    drawn = Task("drawn", "test", overrides=(("episode_s", 1.0),), ranges=(("mass", 0.02, 0.2), ("stiffness", 80.0, 110.0)),
+                 delay=(1, 3))
+    params = drawn.params(n_robots=3)
+    env = make_environment(params, targets=[TARGET], random=3, task=drawn)
+    policy = baseline_policy(params)
+    for _ in range(2):
+        ts = env.reset()
+        episode = env.physics.params
+        assert episode.mass == env.task.draw_values["mass"] and episode.mass != params.mass
+        np.testing.assert_allclose(env.physics.named.model.body_mass["object"], episode.mass)
+        while not ts.last():
+            ts = env.step(policy(ts.observation["inputs"][None])[0])
+        batch = BatchEnv(params, 1, record=True)
+        inputs = batch.reset(np.array([TARGET]), physics=[episode], delay=np.array([env.task.draw_values["delay"]]))
+        while batch.running.any():
+            inputs, *_ = batch.step(policy(inputs))
+        np.testing.assert_allclose(ts.observation["object_position"], batch.state().obj_pos[0], atol=1e-7)
+
+
+def test_sensor_noise_reaches_the_robots_inputs_only():
+    env = suite.load("cable3", "reach-noisy", task_kwargs={"random": 5})
+    ts = env.reset()
+    std = env.task.draw_values["noise"]
+    assert 0.005 <= std <= 0.015 and env.task.draw_values["delay"] in (1, 2, 3)
+    ph, params = env.physics, env.task.params
+    clean = scaled_inputs(params, ph.robot_positions(), ph.object_position()[None], ph.object_velocity()[None],
+                          ph.target()[None])[0]
+    error = ts.observation["inputs"] - clean
+    assert 0.3 * std < error.std() < 3 * std
+    np.testing.assert_array_equal(ts.observation["object_position"], ph.object_position())
+    again = suite.load("cable3", "reach-noisy", task_kwargs={"random": 5}).reset()
+    np.testing.assert_array_equal(again.observation["inputs"], ts.observation["inputs"])
+
+
+def test_edge_targets_come_from_the_ring():
+    env = suite.load("cable5", "reach-edge", task_kwargs={"random": 2})
+    targets = np.array([env.reset().observation["target"] for _ in range(10)])
+    params = env.task.params
+    assert not inside_polygon(params.replace(workspace_scale=0.8).workspace, targets).any()
+    check_targets(params, targets)

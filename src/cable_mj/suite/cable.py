@@ -1,19 +1,29 @@
 """Cable domains: N robots reel elastic cables to bring one object to a target (SPEC §1-3).
 
-Three domains share one task, ``reach``:
+Three domains share the tasks of :data:`cable_mj.tasks.TASKS` (``reach``, the paper's, and the
+difficulty ladder ``reach-fast``, ``reach-heavy``, ``reach-edge``, ``reach-noisy``,
+``reach-random``):
 
 * ``cable3`` and ``cable5``: the paper's regular 3- and 5-robot teams;
 * ``cable``: any team, ``task_kwargs={"n_robots": 7}`` or ``{"robot_positions": [[x, y], ...]}``.
 
 Every factory also takes ``targets`` (a list of [x, y], cycled one per episode; default: one
-target per episode drawn by :func:`cable_mj.scenarios.sample_targets` from ``random``),
-``time_limit`` (s, default ``params.episode_s``), ``random``, ``environment_kwargs`` (passed to
+target per episode drawn from the task's target region with ``random``), ``time_limit`` (s,
+default ``params.episode_s``), ``random``, ``environment_kwargs`` (passed to
 ``control.Environment``) and any other :class:`CableParams` field as a keyword
 (e.g. ``table_damping=0.1``). The control step is ``params.control_period`` (20 physics steps).
 
 The episode loop is the evaluator's (CONTRACT.md): start at ``home``; each control step the
 action (volts, clipped to the motor range) is held for ``substeps`` physics steps; a cable
 longer than ``break_length`` after any physics step ends the episode there (discount 0).
+A task's per-episode draws act as in :class:`cable_mj.batch.BatchEnv`, through the same code:
+drawn physics is compiled into the model at each reset (:meth:`Physics.set_params`), the
+control delay is ``kernels.command``'s queue (the motor holds the episode's hold voltage until
+the first command arrives), and the sensor noise is
+:func:`cable_mj.observations.add_sensor_noise` on the robots' inputs (``inputs`` and
+``inputs_robot_frame``, drawn independently; ``object_position``, ``object_velocity`` and
+``target`` stay the true state, for critics). ``physics.params`` is the episode's system and
+``task.draw_values`` what was drawn for it.
 """
 
 from __future__ import annotations
@@ -28,12 +38,14 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.utils import containers, rewards
 
+from cable_mj import kernels
+from cable_mj.batch import MAX_DELAY, progress_reward
 from cable_mj.errors import CableMJError
 from cable_mj.model import build_model
-from cable_mj.batch import progress_reward
-from cable_mj.observations import OBSERVATION_KEYS, scaled_inputs
+from cable_mj.observations import OBSERVATION_KEYS, add_sensor_noise, scaled_inputs
 from cable_mj.params import CableParams
-from cable_mj.scenarios import check_targets, sample_targets
+from cable_mj.scenarios import check_targets
+from cable_mj.tasks import TASKS, Task
 from cable_mj.twin import check_volts
 
 HOME_KEY = "home"
@@ -60,6 +72,20 @@ class Physics(mujoco.Physics):
         self._reel_adr = np.array([adr[f"reel{i}"] for i in range(n)])
         self._robots = np.array([self.named.model.body_pos[f"robot{i}"][:2] for i in range(n)])
         self._break_time = None
+
+    def set_params(self, params: CableParams) -> None:
+        """Run ``params`` from the next reset on: the model compiled for them is copied into this
+        one array by array (a drawn episode changes numbers, never the model's structure)."""
+        if params == self.params:
+            return
+        fresh = build_model(params)
+        model = self.model.ptr
+        for name in dir(fresh):
+            value = getattr(fresh, name)
+            if not name.startswith("_") and isinstance(value, np.ndarray):
+                getattr(model, name)[...] = value
+        self.params = params
+        self._index()
 
     def copy(self, share_model=False):
         """A copy that keeps the parameters and the break record."""
@@ -139,46 +165,75 @@ class Physics(mujoco.Physics):
 
 
 class Reach(base.Task):
-    """Bring the object to the target; reward Eqn 3, the distance gained over the control step."""
+    """Bring the object to the target; reward Eqn 3, the distance gained over the control step.
 
-    def __init__(self, params: CableParams, targets=None, random=None):
+    ``task`` (a :class:`~cable_mj.tasks.Task`) says what each episode draws; ``params`` is the
+    nominal system (the task's fixed changes applied)."""
+
+    def __init__(self, params: CableParams, targets=None, random=None, task: Task = TASKS["reach"]):
         """``targets``: (K, 2) scenario list cycled per episode, or None to sample one per episode."""
-        self.params = params
+        self.params, self.level = params, task
         self._targets = None if targets is None else check_targets(params, targets)
         self._episode = 0
         self._dist_before = 0.0
         self._object_rgba = None
+        self.draw_values: dict = {}
+        n = params.n_robots
+        # the motor command line of kernels.command, for one row (its effort sums go unused)
+        self._queue, self._applied = np.zeros((MAX_DELAY + 1, 1, n)), np.zeros((n, 1))
+        self._steps, self._delay = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
+        self._hold, self._noise, self._noise_rng = np.zeros(1), 0.0, None
         super().__init__(random=random)
 
     def next_target(self) -> np.ndarray:
-        """The scenario list in order, or a fresh seeded draw from the workspace."""
+        """The scenario list in order, or a fresh seeded draw from the task's target region."""
         if self._targets is not None:
             target = self._targets[self._episode % len(self._targets)]
         else:
-            target = sample_targets(self.params, 1, seed=int(self.random.randint(2**31)))[0]
+            target = self.level.sample_targets(self.params, 1, int(self.random.randint(2**31)))[0]
         self._episode += 1
         return target
 
     def initialize_episode(self, physics: Physics) -> None:
-        """Home keyframe (hold voltage, at rest) and this episode's target."""
+        """This episode's draws (physics, delay, noise), then the home keyframe (hold voltage, at
+        rest) and the target."""
+        target = self.next_target()
+        episode = self.params
+        if self.level.varies:
+            draw = self.level.draw(self.params, 1, np.random.default_rng(int(self.random.randint(2**31))))
+            episode = self.params if draw.physics is None else draw.physics[0]
+            self.draw_values = draw.rows()[0]
+            self._delay[:] = 0 if draw.delay is None else draw.delay
+            self._noise = 0.0 if draw.noise is None else float(draw.noise[0])
+            self._noise_rng = np.random.default_rng(int(self.random.randint(2**31)))
+        physics.set_params(episode)
         physics.reset(keyframe_id=physics.model.name2id(HOME_KEY, "key"))
-        physics.set_target(self.next_target())
+        physics.set_target(target)
         physics.forward()
+        self._steps[:], self._hold[:] = 0, episode.hold_voltage
+        self._applied[:] = episode.hold_voltage
         self._dist_before = physics.distance_to_target()  # no progress yet: the reward at reset is 0
         super().initialize_episode(physics)
 
     def before_step(self, action, physics: Physics) -> None:
-        """Reject NaN/inf, clip to the motor range, and remember the distance Eqn 3 starts from."""
+        """Reject NaN/inf; clip to the motor range and delay as the batched environment does;
+        remember the distance Eqn 3 starts from."""
         volts = check_volts(action, (self.params.n_robots,))
         self._dist_before = physics.distance_to_target()
-        physics.set_control(np.clip(volts, -self.params.max_voltage, self.params.max_voltage))
+        n, unused = self.params.n_robots, np.zeros(1)
+        kernels.command(volts[None], np.array([self.params.max_voltage]), np.zeros((1, n), dtype=bool), self._delay,
+                        self._queue, self._steps, np.ones(1, dtype=bool), self._hold, self.params.n_control_steps + 1,
+                        self._applied, unused, np.zeros((1, n)), np.zeros((1, n)), np.zeros((1, n)))
+        self._steps += 1
+        physics.set_control(self._applied[:, 0])
 
     def get_observation(self, physics: Physics) -> collections.OrderedDict:
         pos, vel, target = physics.object_position(), physics.object_velocity(), physics.target()
         robots = physics.robot_positions()
         obs = collections.OrderedDict()
         for frame, key in OBSERVATION_KEYS.items():
-            obs[key] = scaled_inputs(self.params, robots, pos[None], vel[None], target[None], frame=frame)[0]
+            inputs = scaled_inputs(self.params, robots, pos[None], vel[None], target[None], frame=frame)
+            obs[key] = (add_sensor_noise(inputs, self._noise, self._noise_rng) if self._noise else inputs)[0]
         obs["object_position"] = pos
         obs["object_velocity"] = vel
         obs["target"] = target
@@ -205,48 +260,57 @@ class Reach(base.Task):
 
 
 def make_environment(params: CableParams, targets=None, time_limit=None, random=None,
-                     environment_kwargs=None) -> control.Environment:
-    """The ``reach`` environment for any :class:`CableParams`; every domain factory ends here."""
+                     environment_kwargs=None, task: Task = TASKS["reach"]) -> control.Environment:
+    """A ``task`` environment for any :class:`CableParams` (the task's nominal system);
+    every domain factory ends here."""
     physics = Physics.from_params(params)
-    task = Reach(params, targets=targets, random=random)
+    task = Reach(params, targets=targets, random=random, task=task)
     return control.Environment(physics, task, time_limit=params.episode_s if time_limit is None else time_limit,
                                control_timestep=params.control_period, **(environment_kwargs or {}))
 
 
-def _params(**fields) -> CableParams:
+def _params(task: Task, **fields) -> CableParams:
     try:
-        return CableParams(**fields)
+        return task.params(**fields)
     except TypeError as err:
         raise CableMJError(f"bad cable task option: {err}") from None
 
 
-def _fixed_team(n_robots: int) -> containers.TaggedTasks:
-    """A domain whose team size is part of its name (``cable3``, ``cable5``)."""
-    suite = containers.TaggedTasks()
-
-    @suite.add("benchmarking")
-    def reach(targets=None, time_limit=None, random=None, environment_kwargs=None, **param_fields):
-        """The paper's regular team reaching one target per episode."""
+def _fixed_team_factory(n_robots: int, task: Task):
+    def factory(targets=None, time_limit=None, random=None, environment_kwargs=None, **param_fields):
         fixed = {"n_robots", "robot_positions"} & param_fields.keys()
         if fixed:
             raise CableMJError(f"domain 'cable{n_robots}' has {n_robots} robots; use domain 'cable' to set "
                                f"{', '.join(sorted(fixed))}")
-        return make_environment(_params(n_robots=n_robots, **param_fields), targets, time_limit, random,
-                                environment_kwargs)
+        return make_environment(_params(task, n_robots=n_robots, **param_fields), targets, time_limit, random,
+                                environment_kwargs, task)
 
-    return suite
-
-
-ANY_TEAM = containers.TaggedTasks()
+    factory.__doc__ = f"The paper's regular {n_robots}-robot team, {task.name}: {task.summary}."
+    return factory
 
 
-@ANY_TEAM.add()
-def reach(n_robots=3, robot_positions=None, targets=None, time_limit=None, random=None, environment_kwargs=None,
-          **param_fields):
-    """Any team: ``n_robots`` on a regular polygon, or explicit ``robot_positions``."""
-    params = _params(n_robots=n_robots, robot_positions=robot_positions, **param_fields)
-    return make_environment(params, targets, time_limit, random, environment_kwargs)
+def _any_team_factory(task: Task):
+    def factory(n_robots=3, robot_positions=None, targets=None, time_limit=None, random=None,
+                environment_kwargs=None, **param_fields):
+        params = _params(task, n_robots=n_robots, robot_positions=robot_positions, **param_fields)
+        return make_environment(params, targets, time_limit, random, environment_kwargs, task)
+
+    factory.__doc__ = f"Any team (``n_robots`` on a regular polygon, or ``robot_positions``), {task.name}: {task.summary}."
+    return factory
 
 
-#: domain name -> its tasks, in the shape of ``dm_control.suite``'s per-module ``SUITE``.
-DOMAINS = {"cable": ANY_TEAM, "cable3": _fixed_team(3), "cable5": _fixed_team(5)}
+def _domain(make, tags: tuple[str, ...]) -> containers.TaggedTasks:
+    """One suite task per task of :data:`~cable_mj.tasks.TASKS`, named as the task."""
+    domain = containers.TaggedTasks()
+    for task in TASKS.values():
+        factory = make(task)
+        factory.__name__ = factory.__qualname__ = task.name
+        domain.add(*tags)(factory)
+    return domain
+
+
+#: domain name -> its tasks, in the shape of ``dm_control.suite``'s per-module ``SUITE``. The
+#: paper's teams are the benchmark: every level of the ladder at N = 3 and N = 5.
+DOMAINS = {"cable": _domain(_any_team_factory, ()),
+           "cable3": _domain(lambda task: _fixed_team_factory(3, task), ("benchmarking",)),
+           "cable5": _domain(lambda task: _fixed_team_factory(5, task), ("benchmarking",))}
