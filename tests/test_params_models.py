@@ -8,7 +8,8 @@ import pytest
 
 from cable_mj.errors import CableMJError
 from cable_mj.commands.models import SHIPPED_MODELS
-from cable_mj.model import build_model, to_xml
+from cable_mj.crosscheck import actuator_forms_difference
+from cable_mj.model import build_model, dcmotor_supported, to_xml
 from cable_mj.params import CableParams
 from cable_mj.scenarios import check_targets, scenario_set
 from cable_mj.twin import Twin
@@ -48,10 +49,40 @@ def test_irregular_layout_starts_in_equilibrium():
     np.testing.assert_allclose(u.sum(0), 0.0, atol=1e-9)
 
 
+def _arrays(model: mujoco.MjModel) -> dict:
+    return {k: getattr(model, k) for k in dir(model) if isinstance(getattr(model, k, None), np.ndarray)}
+
+
 @pytest.mark.parametrize("name", sorted(SHIPPED_MODELS))
 def test_committed_model_matches_generator(name):
-    assert (MODELS / name).read_text() == to_xml(SHIPPED_MODELS[name]), \
-        f"models/{name} drifted from the generator: run `cable-mj build-models`"
+    """Text-identical under the MuJoCo that wrote the file; under any other (whose XML writer may
+    lay it out differently) the compiled models are equal, array by array."""
+    committed, generated = (MODELS / name).read_text(), to_xml(SHIPPED_MODELS[name])
+    hint = f"models/{name} drifted from the generator: run `cable-mj build-models`"
+    if f"(MuJoCo {mujoco.__version__})" in committed:
+        assert committed == generated, hint
+    a = _arrays(mujoco.MjModel.from_xml_string(committed))
+    b = _arrays(mujoco.MjModel.from_xml_string(generated))
+    assert a.keys() == b.keys() and len(a) > 100
+    differ = [k for k in a if not np.array_equal(a[k], b[k], equal_nan=True)]
+    assert not differ, f"{hint} (differs in {differ})"
+
+
+def test_affine_and_dcmotor_forms_step_identically():
+    if not dcmotor_supported():
+        pytest.skip(f"MuJoCo {mujoco.__version__} has no dcmotor")
+    assert actuator_forms_difference(CableParams(n_robots=3), sequences=2) == 0.0
+
+
+def test_unknown_actuator_form_is_a_one_line_error():
+    with pytest.raises(CableMJError, match="unknown actuator form 'servo'"):
+        build_model(CableParams(), actuator="servo")
+
+
+def test_xml_says_why_the_integrator_must_stay_implicit():
+    xml = (MODELS / "cable3.xml").read_text()
+    note = xml[:xml.index("<option ")]
+    assert 'Keep integrator="implicitfast"' in note[note.rindex("<!--"):] and "17 us" in note
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_MODELS))

@@ -1,4 +1,5 @@
-"""MuJoCo, the analytic twin and the paper's Eqn 1 measured against each other.
+"""MuJoCo, the analytic twin and the paper's Eqn 1 measured against each other, and the model's
+two actuator forms (affine ``<general>`` and native ``dcmotor``) against each other.
 
 The tests assert bounds on these figures; ``cable-mj crosscheck`` prints them, so the numbers
 in the README and the notes come from a command anyone can rerun.
@@ -9,7 +10,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from cable_mj.model import build_model
+from cable_mj.model import build_model, dcmotor_supported
 from cable_mj.params import CableParams
 from cable_mj.scenarios import sample_targets
 from cable_mj.twin import Twin, TwinState
@@ -105,11 +106,35 @@ def trajectory_error(params: CableParams, sequences: int = 20, seed: int = 1) ->
     return worst
 
 
+def actuator_forms_difference(params: CableParams, sequences: int = 5, seed: int = 2) -> float | None:
+    """Worst |qpos| or |qvel| difference between the affine and the dcmotor model stepped side by
+    side under random 2 s voltage schedules from ``home`` (0.0: bit-identical). None where this
+    MuJoCo has no dcmotor (before 3.7)."""
+    if not dcmotor_supported():
+        return None
+    models = [build_model(params, form) for form in ("affine", "dcmotor")]
+    datas = [mujoco.MjData(m) for m in models]
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    for _ in range(sequences):
+        for m, d in zip(models, datas):
+            mujoco.mj_resetDataKeyframe(m, d, m.key("home").id)
+        for volts in rng.uniform(-params.max_voltage, params.max_voltage, size=(10, params.n_robots)):
+            for _ in range(200):
+                for m, d in zip(models, datas):
+                    d.ctrl[:] = volts
+                    mujoco.mj_step(m, d)
+                a, b = datas
+                worst = max(worst, float(np.max(np.abs(a.qpos - b.qpos))), float(np.max(np.abs(a.qvel - b.qvel))))
+    return worst
+
+
 def report() -> list[dict]:
     """Every figure for every layout (what ``cable-mj crosscheck`` prints)."""
     rows = []
     for name, params in LAYOUTS.items():
         row = {"layout": name, **acceleration_errors(params)}
         row["trajectory_m"] = trajectory_error(params) if params.is_regular else None
+        row["affine_vs_dcmotor"] = actuator_forms_difference(params)
         rows.append(row)
     return rows

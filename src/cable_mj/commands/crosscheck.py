@@ -6,7 +6,8 @@ from cable_mj.crosscheck import report
 
 
 def register(sub) -> None:
-    p = sub.add_parser("crosscheck", help="MuJoCo vs the analytic twin vs the paper's Eqn 1: worst errors")
+    p = sub.add_parser("crosscheck", help="MuJoCo vs the analytic twin vs the paper's Eqn 1, and the affine vs "
+                                          "the dcmotor actuator: worst errors")
     p.set_defaults(func=run)
 
 
@@ -15,8 +16,9 @@ def _sci(value) -> str:
 
 
 def run(args) -> int:
-    print("layout       states  slack  taut  acc twin-vs-mujoco  acc eqn1-vs-mujoco  2 s trajectories (m)")
+    print("layout       states  slack  taut  acc twin-vs-mujoco  acc eqn1-vs-mujoco  2 s trajectories (m)"
+          "  affine-vs-dcmotor")
     for r in report():
         print(f"{r['layout']:<12} {r['states']:>6} {r['slack']:>6} {r['taut']:>5} {_sci(r['twin_vs_mujoco']):>20} "
-              f"{_sci(r['eqn1_vs_mujoco']):>19} {_sci(r['trajectory_m']):>21}")
+              f"{_sci(r['eqn1_vs_mujoco']):>19} {_sci(r['trajectory_m']):>21} {_sci(r['affine_vs_dcmotor']):>18}")
     return 0
