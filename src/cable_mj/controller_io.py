@@ -14,11 +14,13 @@ from pathlib import Path
 
 from cable_mj.atomic import write_text_atomic
 from cable_mj.errors import CableMJError
+from cable_mj.package_data import controllers_dir
 
 SCHEMA = "cable_mj.controller"
 SCHEMA_VERSION = 1
-#: Where the shipped controllers live (the repository's controllers/ directory).
-SHIPPED_DIR = Path(__file__).resolve().parents[2] / "controllers"
+#: Where the shipped controllers live: the package data ``cable_mj.controllers`` (the repository's
+#: controllers/ directory in a checkout).
+SHIPPED_DIR = controllers_dir()
 
 
 def save_controller(path: str | Path, kind: str, n_robots: int | None, controller: dict, metadata: dict) -> Path:

@@ -6,11 +6,12 @@ from pathlib import Path
 
 from cable_mj.atomic import write_text_atomic
 from cable_mj.model import to_xml
+from cable_mj.package_data import models_dir
 from cable_mj.params import CableParams
 
 #: The models shipped in ``models/``: file name -> parameters.
 SHIPPED_MODELS = {"cable3.xml": CableParams(n_robots=3), "cable5.xml": CableParams(n_robots=5)}
-MODELS_DIR = Path(__file__).resolve().parents[3] / "models"
+MODELS_DIR = models_dir()
 
 
 def register(sub) -> None:
