@@ -81,6 +81,8 @@ def test_cable_colour_follows_tension():
 
 
 def _red_pixels(frame: np.ndarray) -> int:
+    """Red pixels left of the tension legend (whose top end is red in every frame)."""
+    frame = frame[:, : int(0.85 * frame.shape[1])]
     r, g, b = (frame[..., c].astype(int) for c in range(3))
     return int(np.sum((r - g > 50) & (r - b > 50)))
 

@@ -18,6 +18,7 @@ COMMAND_MODULES = [
     "cable_mj.commands.train",
     "cable_mj.commands.show",
     "cable_mj.commands.study",
+    "cable_mj.commands.view",
 ]
 
 

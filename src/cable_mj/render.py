@@ -7,7 +7,9 @@ Simulation and drawing are separate: :func:`simulate` records the episode at eve
 step (the trajectory :mod:`cable_mj.plots` draws), and :func:`render_video` shows, for each
 video frame, the recorded state nearest that frame's time. Cables are coloured by tension:
 slack grey, home tension blue, near break red. The object's path is drawn as a faint trail,
-the workspace polygon as a thin outline, and a label gives time and distance to the target.
+the workspace polygon as a thin outline, each robot carries its index, and a label gives time
+and distance to the target. A title (method, N, target) and a legend of the tension colours are
+drawn once with matplotlib and laid over every frame.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ TRAIL_RGBA = (0.95, 0.5, 0.05, 0.6)
 WORKSPACE_RGBA = (0.2, 0.6, 0.3, 0.8)
 #: at most this many segments in the object's trail (points are thinned; each costs render time).
 TRAIL_SEGMENTS = 120
+#: robot index labels sit this far outside each robot, m.
+ROBOT_LABEL_OFFSET = 0.07
 #: obs key holding each input frame's robot inputs.
 OBS_KEY = {"world": "robots", "robot": "robots_local"}
 
@@ -110,28 +114,71 @@ def _add_label(scene: mujoco.MjvScene, text: str, pos) -> None:
 
 
 def _decorate(scene, params: CableParams, traj: dict, s: int) -> None:
-    """Trail of the path so far, workspace outline and the time/distance label."""
+    """Trail of the path so far, workspace outline, robot indices and the time/distance label."""
     stride = max(1, s // TRAIL_SEGMENTS)
     trail = traj["obj_pos"][np.r_[0:s:stride, s]]
     _add_polyline(scene, np.vstack([params.workspace, params.workspace[:1]]), -0.0195, WORKSPACE_RGBA, 1.5)
     _add_polyline(scene, trail, 0.0, TRAIL_RGBA, 2.5)
+    outward = params.robots - params.home_object_position
+    outward /= np.linalg.norm(outward, axis=1, keepdims=True)
+    for i, xy in enumerate(params.robots + ROBOT_LABEL_OFFSET * outward):
+        _add_label(scene, str(i), [xy[0], xy[1], 0.02])
     corner = -0.9 * 1.25 * np.abs(params.robots).max()  # near the table's front-left corner (model.py sizes it)
     _add_label(scene, f"t={traj['time'][s]:5.2f} s   d={100 * traj['dist'][s]:5.1f} cm", [corner, corner, 0])
 
 
+def video_title(params: CableParams, traj: dict, method: str | None = None) -> str:
+    """"gfs, N=5, target (+0.20, -0.10) m": what the video shows, in one line."""
+    x, y = traj["target"]
+    return ", ".join([*([method] if method else []), f"N={params.n_robots}", f"target ({x:+.2f}, {y:+.2f}) m"])
+
+
+def overlay(params: CableParams, title: str, width: int, height: int) -> np.ndarray:
+    """The title (top left) and the tension-colour legend (right edge) as an RGBA image in [0, 1],
+    (height, width, 4), transparent elsewhere: drawn once, laid over every frame."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width / 100, height / 100), dpi=100)
+    canvas = FigureCanvasAgg(fig)
+    fig.patch.set_alpha(0.0)
+    size = max(6.0, min(width, 1.5 * height) / 60)  # points: ~8 at 480 x 360
+    fig.text(0.01, 0.985, title, ha="left", va="top", fontsize=size,
+             bbox=dict(facecolor="white", alpha=0.75, edgecolor="none", pad=2))
+    breaking = params.stiffness * (params.break_length - params.rest_length)
+    home = params.stiffness * (params.initial_cable_length - params.rest_length)
+    ax = fig.add_axes((0.89, 0.3, 0.022, 0.4))
+    tension = np.linspace(0.0, breaking, 64)
+    ax.imshow(cable_colours(tension, params)[::-1, None, :], aspect="auto", extent=(0, 1, 0, breaking))
+    ax.set_xticks([])
+    ax.set_yticks([0.0, home, breaking], ["slack", f"home\n{home:.0f} N", f"break\n{breaking:.0f} N"],
+                  fontsize=0.85 * size)
+    ax.yaxis.tick_right()
+    ax.set_title("cable", fontsize=0.85 * size)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba(), dtype=float) / 255.0
+
+
+def _lay_over(image: np.ndarray, layer: np.ndarray) -> np.ndarray:
+    alpha = layer[..., 3:]
+    return (image * (1.0 - alpha) + 255.0 * layer[..., :3] * alpha).round().astype(np.uint8)
+
+
 def render_video(params: CableParams, traj: dict, out: str | Path, camera: str = "top", fps: int = 30,
                  width: int = 640, height: int = 480, still: str | Path | None = None,
-                 still_time: float | None = None) -> int:
+                 still_time: float | None = None, method: str | None = None, title: str | None = None) -> int:
     """Write ``traj`` as an H.264 mp4 at ``fps`` (ffmpeg from imageio-ffmpeg); returns the frame count.
 
     The video appears only when complete (written beside ``out``, then renamed). With ``still``,
-    the frame nearest ``still_time`` (default: the last) is also saved as a PNG for reports."""
+    the frame nearest ``still_time`` (default: the last) is also saved as a PNG for reports.
+    ``title`` defaults to :func:`video_title` (``method``, N and the target)."""
     if camera not in CAMERAS:
         raise CableMJError(f"unknown camera {camera!r}; expected one of {list(CAMERAS)}")
     model = render_model(params, width, height)
     data = mujoco.MjData(model)
     data.mocap_pos[0, :2] = traj["target"]
     samples = frame_samples(traj["time"], fps)
+    layer = overlay(params, title or video_title(params, traj, method), width, height)
     still_index = len(samples) - 1 if still_time is None else min(int(round(still_time * fps)), len(samples) - 1)
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     out = Path(out)
@@ -146,7 +193,7 @@ def render_video(params: CableParams, traj: dict, out: str | Path, camera: str =
             renderer.update_scene(data, camera=camera)
             renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0  # 4x faster on software GL
             _decorate(renderer.scene, params, traj, s)
-            image = renderer.render()
+            image = _lay_over(renderer.render(), layer)
             writer.add_image(image)
             if still is not None and k == still_index:
                 mediapy.write_image(still, image)

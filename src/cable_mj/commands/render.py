@@ -47,7 +47,7 @@ def run(args) -> int:
     start = time.perf_counter()
     traj = simulate(params, policy, args.target)
     frames = render_video(params, traj, args.out, camera=args.camera, fps=args.fps, width=args.width,
-                          height=args.height)
+                          height=args.height, method=args.method)
     png = args.out.with_suffix(".png")
     episode_figure([traj], [args.method], params).savefig(png, dpi=120)
     ending = f"cable broke at {traj['break_time']:.3f} s" if traj["break_time"] == traj["break_time"] else \
