@@ -1,4 +1,4 @@
-"""What each robot sees (SPEC §3), computed once for the suite, the evaluator and the wrappers.
+"""What each robot sees (SPEC §3), computed once for the suite, the evaluator and the RL interfaces.
 
 Robot i gets four numbers about the object B and the target T, nothing about other robots:
 
@@ -21,6 +21,15 @@ from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
 
 FRAMES = ("world", "robot")
+#: Where each frame's inputs sit in an observation dict (the dm_control suite's keys).
+OBSERVATION_KEYS = {"world": "inputs", "robot": "inputs_robot_frame"}
+
+
+def check_frame(frame: str) -> str:
+    """``frame`` if it is an input frame, else a one-line error."""
+    if frame not in FRAMES:
+        raise CableMJError(f"unknown input frame {frame!r}; expected one of {FRAMES}")
+    return frame
 
 
 def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, target: np.ndarray,
@@ -29,8 +38,7 @@ def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, tar
 
     ``robots`` is (N, 2) or (B, N, 2); ``obj_pos``, ``obj_vel``, ``target`` are (B, 2);
     ``center`` (2,) or (B, 2) is the point robot-frame axes face (default: the origin)."""
-    if frame not in FRAMES:
-        raise CableMJError(f"unknown input frame {frame!r}; expected one of {FRAMES}")
+    check_frame(frame)
     obj_pos, obj_vel, target = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (obj_pos, obj_vel, target))
     robots = np.asarray(robots, dtype=float)
     if robots.ndim == 2:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import time
 from pathlib import Path
 
@@ -23,8 +22,7 @@ from cable_mj.controller_io import load_controller
 from cable_mj.errors import CableMJError
 from cable_mj.methods import LEARNED, load_policy
 from cable_mj.params import CableParams
-from cable_mj.policy import DecentralisedPolicy
-from cable_mj.rollout import disabled_mask, run_episodes, summarize
+from cable_mj.rollout import dead_mask, run_episodes, summarize
 from cable_mj.scenarios import irregular_scenarios, scenario_set
 
 LABELS = {"gfs": "GFS (one per robot)", "qlearn": "Q-learning → ANN", "gfs-shared": "GFS shared (any N)",
@@ -76,21 +74,6 @@ QUICK = StudyConfig(n_test=8, shared_teams=(3, 5), irregular_teams=(4,), fault_t
                     command="cable-mj study --quick")
 
 
-class NoisyPolicy:
-    """A team policy whose robots read their inputs through Gaussian sensor noise (seeded).
-
-    Each robot's noise is drawn independently, so the policy stays decentralised."""
-
-    def __init__(self, policy: DecentralisedPolicy, sigma: float, seed: int):
-        self.policy, self.sigma = policy, sigma
-        self.frame, self.name, self.n_robots = policy.frame, policy.name, policy.n_robots
-        self.rng = np.random.default_rng(seed)
-
-    def __call__(self, inputs: np.ndarray) -> np.ndarray:
-        noisy = inputs + self.rng.normal(scale=self.sigma, size=inputs.shape)
-        return self.policy(np.clip(noisy, -1.0, 1.0))
-
-
 def _extra_methods(config: StudyConfig) -> list[str]:
     return ["gfs-shared"] if config.shared else []
 
@@ -140,7 +123,7 @@ def shared_controller(config: StudyConfig, bar) -> list[dict]:
         layouts, targets = irregular_scenarios(n, config.n_test, config.seed)
         params = CableParams(robot_positions=tuple(map(tuple, layouts[0])))
         row = {"layout": "irregular", "n_robots": n, "backend": config.sweep_backend}
-        row.update(_score(params, load_policy("gfs-shared", params), targets, config.sweep_backend, robots=layouts))
+        row.update(_score(params, load_policy("gfs-shared", params), targets, config.sweep_backend, layouts=layouts))
         rows.append(row)
         bar.update()
     return rows
@@ -157,8 +140,8 @@ def fault_tolerance(config: StudyConfig, bar) -> list[dict]:
             policy = load_policy(method, params)
             per_robot = []
             for dead in range(n):
-                disabled = disabled_mask(n, [dead], len(targets))
-                per_robot.append(_score(params, policy, targets, config.sweep_backend, disabled=disabled)["successes"])
+                mask = dead_mask(n, [dead], len(targets))
+                per_robot.append(_score(params, policy, targets, config.sweep_backend, dead=mask)["successes"])
             healthy = _score(params, policy, targets, config.sweep_backend)["successes"]
             rows.append({"method": method, "n_robots": n, "n": len(targets), "healthy": healthy,
                          "dead_robot_successes": per_robot, "mean": float(np.mean(per_robot)),
@@ -176,9 +159,9 @@ def robustness(config: StudyConfig, bar) -> dict:
         for method in list(config.methods) + _extra_methods(config):
             policy = load_policy(method, nominal)
             for k, sigma in enumerate(config.noise_levels):
-                noisy = NoisyPolicy(policy, sigma, seed=config.seed + k) if sigma > 0 else policy
                 noise.append({"method": method, "n_robots": n, "sigma": sigma,
-                              **_score(nominal, noisy, targets, config.sweep_backend)})
+                              **_score(nominal, policy, targets, config.sweep_backend, noise=sigma,
+                                       seed=config.seed + k)})
             for name, factor in config.model_errors:
                 actual = nominal.replace(**{name: getattr(nominal, name) * factor})
                 model.append({"method": method, "n_robots": n, "parameter": name, "factor": factor,
