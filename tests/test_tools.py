@@ -54,7 +54,7 @@ def test_plain_mujoco_steps_the_committed_file_like_the_generator(name):
     schedule = voltage_schedule(params)
     from_file, exact = c_trajectory(committed(name), schedule), c_trajectory(build_model(params), schedule)
     assert np.all(np.isfinite(from_file))
-    assert np.max(np.abs(from_file - exact)) <= 1e-5  # the file's 6 significant digits
+    assert np.max(np.abs(from_file - exact)) <= 1e-6  # the file's 6 significant digits (measured 1e-8)
 
 
 def test_mjx_trajectory_equals_c_mujoco():
@@ -182,4 +182,4 @@ def test_dm_control_mjcf_attach_works():
         physics.step()
         composed.append(data.qpos[qadr].copy())
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    assert np.max(np.abs(np.array(composed) - c_trajectory(committed(), schedule))) <= 1e-9
+    assert np.max(np.abs(np.array(composed) - c_trajectory(committed(), schedule))) <= 1e-12
