@@ -30,8 +30,9 @@ Parameters (SI units):
     Keep integrator="implicitfast" (or "implicit"). The motor's back-EMF damps each reel with
     3000 N s/m on 0.05 kg: a time constant of 17 us, far below the 0.001 s step.
     Euler and RK4 treat that damping explicitly and diverge within a few steps; only the implicit
-    integrators are stable. A scene this model is attached into needs the same option
-    (cable_mj.compose does it).
+    integrators are stable. A scene this model is attached into needs the same integrator, a step
+    of at most 0.001 s and no gravity on these bodies (the reels slide vertically):
+    attaching keeps the scene's options, so cable_mj.compose handles all three.
   -->
   <option timestep="0.001" gravity="0 0 0" integrator="implicitfast">
     <flag contact="disable"/>

@@ -47,8 +47,9 @@ INTEGRATOR_NOTE = """
 Keep integrator="implicitfast" (or "implicit"). The motor's back-EMF damps each reel with
 {damping:g} N s/m on {reel_mass:g} kg: a time constant of {tau_us:.0f} us, far below the {timestep:g} s step.
 Euler and RK4 treat that damping explicitly and diverge within a few steps; only the implicit
-integrators are stable. A scene this model is attached into needs the same option
-(cable_mj.compose does it).
+integrators are stable. A scene this model is attached into needs the same integrator, a step
+of at most {timestep:g} s and no gravity on these bodies (the reels slide vertically):
+attaching keeps the scene's options, so cable_mj.compose handles all three.
 """
 
 _HEADER = """
