@@ -145,9 +145,10 @@ def test_two_teams_in_a_user_scene_agree_with_one_team_alone(capfd):
     assert data.body("ball").xpos[2] < 0.9  # the scene's own body still falls
 
 
-def test_plain_attach_without_the_helper_diverges():
+def test_plain_attach_without_the_helper_diverges(tmp_path, monkeypatch):
     """Why the helper exists: attach keeps the scene's Euler step and the team blows up (MuJoCo
     flags the bad acceleration and resets the state) within 10 ms."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the working directory
     scene, _ = _user_scene()
     frame = scene.worldbody.add_frame()
     with warnings.catch_warnings():
