@@ -42,8 +42,8 @@ def test_crossover_copies_whole_blocks():
     rng = np.random.default_rng(1)
     a, b = np.zeros((50, 2, 116)), np.ones((50, 2, 116))
     child = gfs.crossover(a, b, rng, 1.0)
-    for block in range(gfs.BLOCKS.max() + 1):
-        part = child[..., gfs.BLOCKS == block]
+    for block in range(fuzzy.GENE_BLOCKS.max() + 1):
+        part = child[..., fuzzy.GENE_BLOCKS == block]
         assert np.all(part == part[..., :1])  # one parent per block
     assert 0.3 < child.mean() < 0.7
 
@@ -70,13 +70,13 @@ def test_killed_run_resumes_to_the_same_result(tmp_path, monkeypatch):
     monkeypatch.setattr(gfs, "scores", dies_after_three_generations)
     with pytest.raises(KeyboardInterrupt):
         gfs.train(TINY, tmp_path / "b.npz", progress=False)
-    assert int(np.load(tmp_path / "b.npz")["generation"]) == 2
+    assert gfs.load_checkpoint(tmp_path / "b.npz", TINY, CableParams(n_robots=3)).generation == 2
     monkeypatch.setattr(gfs, "scores", real)
     resumed, state2, meta2 = gfs.train(TINY, tmp_path / "b.npz", resume=True, progress=False)
     np.testing.assert_array_equal(resumed, straight)
     np.testing.assert_array_equal(state2.population, state.population)
     np.testing.assert_array_equal(state2.best_validation, state.best_validation)
-    assert meta2["picked_generation"] == meta["picked_generation"]
+    assert meta2["result"]["picked_generation"] == meta["result"]["picked_generation"]
 
 
 def test_resume_refuses_other_settings_and_missing_file(tmp_path):
@@ -86,7 +86,7 @@ def test_resume_refuses_other_settings_and_missing_file(tmp_path):
     with pytest.raises(CableMJError, match="no checkpoint"):
         gfs.train(TINY, tmp_path / "none.npz", resume=True, progress=False)
     (tmp_path / "bad.npz").write_bytes(b"not a zip")
-    with pytest.raises(CableMJError, match="corrupt"):
+    with pytest.raises(CableMJError, match="truncated or corrupt"):
         gfs.train(TINY, tmp_path / "bad.npz", resume=True, progress=False)
 
 
@@ -120,7 +120,7 @@ def test_loading_errors(team_file, tmp_path):
     with pytest.raises(CableMJError, match="'qlearn' controller, not 'gfs'"):
         fuzzy.load_team(other, 3)
     doc = json.loads(path.read_text())
-    doc["controller"]["robots"][1]["output"]["out2"] = [3.0, 1.0]
+    doc["controller"]["systems"][1]["output"]["out2"] = [3.0, 1.0]
     (tmp_path / "bad.json").write_text(json.dumps(doc))
     with pytest.raises(CableMJError, match="out2 must be a triangle"):
         fuzzy.load_team(tmp_path / "bad.json", 3)
@@ -229,5 +229,5 @@ def test_tiny_shared_training_run(tmp_path):
     assert main(["train", "gfs", "--shared", "--robots", "3", "--scenarios", "1", "--dead-motor", "1",
                  "--irregular", "1", "--population", "4", "--generations", "2", "--out", str(out)]) == 0
     meta = json.loads(out.read_text())["metadata"]
-    assert meta["shared"] and meta["train_scenarios"] == 3
+    assert meta["config"]["shared"] and meta["train_scenarios"] == 3 and meta["method"] == "gfs-shared"
     assert methods.load_policy("gfs-shared", CableParams(n_robots=6), out).n_robots == 6

@@ -1,7 +1,7 @@
-"""The method registry: baseline now, learned methods looked up lazily with one-line errors."""
+"""The method registry: the baseline, and learned methods loaded from their shipped files with
+one-line errors."""
 
-import sys
-import types
+import dataclasses
 
 import pytest
 
@@ -13,10 +13,10 @@ from cable_mj.policy import baseline_policy
 
 @pytest.fixture
 def fake_fuzzy(monkeypatch, tmp_path):
-    """A stand-in ``cable_mj.fuzzy`` whose loader returns the baseline, and an empty shipped dir."""
-    module = types.ModuleType("cable_mj.fuzzy")
-    module.policy_from_file = module.shared_policy_from_file = lambda path, params: baseline_policy(params)
-    monkeypatch.setitem(sys.modules, "cable_mj.fuzzy", module)
+    """GFS loaders that return the baseline, and an empty shipped dir."""
+    fake = {name: dataclasses.replace(methods.LEARNED[name], loader=lambda path, params: baseline_policy(params))
+            for name in ("gfs", "gfs-shared")}
+    monkeypatch.setattr(methods, "LEARNED", {**methods.LEARNED, **fake})
     monkeypatch.setattr(methods, "shipped_path", lambda name: tmp_path / name)
     return tmp_path
 
@@ -55,16 +55,9 @@ def test_explicit_file_must_exist(fake_fuzzy):
         methods.load_policy("gfs", CableParams(), fake_fuzzy / "nope.json")
 
 
-def test_missing_module_is_a_clear_error(monkeypatch, tmp_path):
-    monkeypatch.setitem(sys.modules, "cable_mj.qlearning", None)  # import raises ModuleNotFoundError
-    path = tmp_path / "q.json"
-    path.write_text("{}")
-    with pytest.raises(CableMJError, match="module cable_mj.qlearning missing"):
-        methods.load_policy("qlearn", CableParams(), path)
-
-
-def test_team_size_mismatch(fake_fuzzy):
-    sys.modules["cable_mj.fuzzy"].policy_from_file = lambda path, params: baseline_policy(CableParams(n_robots=3))
+def test_team_size_mismatch(fake_fuzzy, monkeypatch):
+    wrong = dataclasses.replace(methods.LEARNED["gfs"], loader=lambda path, params: baseline_policy(CableParams()))
+    monkeypatch.setitem(methods.LEARNED, "gfs", wrong)
     (fake_fuzzy / "gfs5.json").write_text("{}")
     with pytest.raises(CableMJError, match="policy for 3 robots, not 5"):
         methods.load_policy("gfs", CableParams(n_robots=5))

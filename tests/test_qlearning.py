@@ -122,7 +122,7 @@ def test_save_load_round_trip(tmp_path):
     table = ql.table_policy_from_file(path, params)
     assert np.allclose(table(inputs)[:, 0], ql.volt_levels(cfg, params)[ql.greedy_table(cfg, tables)[0, :50]])
     meta = json.loads(path.read_text())["metadata"]
-    assert meta["hyperparameters"] == cfg.to_dict() and meta["dataset_size"] == [len(centres)] * 3
+    assert meta["config"] == cfg.to_dict() and meta["result"]["dataset_size"] == [len(centres)] * 3
 
 
 def test_loading_errors(tmp_path):
@@ -132,7 +132,7 @@ def test_loading_errors(tmp_path):
     ql.save_run(path, cfg, params, tables, *ql.distil(cfg, params, tables))
     with pytest.raises(CableMJError, match="trained for 3 robots, not 5"):
         ql.policy_from_file(path, CableParams(n_robots=5))
-    with pytest.raises(CableMJError, match="3 tables, not 5"):
+    with pytest.raises(CableMJError, match="trained for 3 robots, not 5"):
         ql.table_policy_from_file(path, CableParams(n_robots=5))
     corrupt = tmp_path / "corrupt.json"
     corrupt.write_text(path.read_text()[:100])
@@ -142,10 +142,10 @@ def test_loading_errors(tmp_path):
     with pytest.raises(CableMJError, match="not 'qlearn'"):
         ql.policy_from_file(other, params)
     malformed = save_controller(tmp_path / "bad.json", "qlearn", 3, {"frame": "world"}, {})
-    with pytest.raises(CableMJError, match="malformed"):
+    with pytest.raises(CableMJError, match="under .systems."):
         ql.policy_from_file(malformed, params)
     doc = json.loads(path.read_text())
-    doc["controller"]["robots"][0]["w1"] = doc["controller"]["robots"][0]["w1"][:3]
+    doc["controller"]["systems"][0]["w1"] = doc["controller"]["systems"][0]["w1"][:3]
     truncated = save_controller(tmp_path / "short.json", "qlearn", 3, doc["controller"], {})
     with pytest.raises(CableMJError, match="do not fit 4-H-1"):
         ql.policy_from_file(truncated, params)
@@ -185,7 +185,7 @@ def test_resume_matches_an_uninterrupted_run(tmp_path, monkeypatch):
 def test_resume_refuses_other_settings(tmp_path):
     params = tiny_params()
     ql.train(params, ql.QConfig(**TINY), checkpoint=tmp_path / "c.npz", progress=False)
-    with pytest.raises(CableMJError, match="other settings"):
+    with pytest.raises(CableMJError, match="different settings"):
         ql.train(params, ql.QConfig(**{**TINY, "seed": 1}), checkpoint=tmp_path / "c.npz", resume=True)
     with pytest.raises(CableMJError, match="no checkpoint"):
         ql.train(params, ql.QConfig(**TINY), checkpoint=tmp_path / "missing.npz", resume=True)
@@ -198,4 +198,4 @@ def test_cli_trains_and_writes_a_loadable_controller(tmp_path, capsys):
     assert policy(np.zeros((4, 3, 4))).shape == (4, 3)
     assert main(["train", "qlearn", "--robots", "3", "--episodes", "10", "--scenarios", "2", "--seed", "1",
                  "--out", str(out), "--resume"]) == 2
-    assert "other settings" in capsys.readouterr().err
+    assert "different settings" in capsys.readouterr().err

@@ -4,9 +4,9 @@ MuJoCo models, an analytic twin, a dm_control-style suite and learned decentrali
 controllers (genetic fuzzy and Q-learning) after Sathyan, Cohen & Ma (IJAIA 2019).
 """
 
-import os
+from cable_mj.gl import settle_backend
 
 # MuJoCo picks its GL backend on first import: headless software EGL unless the user chose one.
-os.environ.setdefault("MUJOCO_GL", "egl")
+settle_backend()
 
 __version__ = "0.1.0"

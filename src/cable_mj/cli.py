@@ -1,31 +1,34 @@
-"""``cable-mj``: the project's one command line. Each subcommand lives in its own module and
-is listed here and exposes ``register(subparsers)``; bad input exits 2 with a one-line message."""
+"""``cable-mj``: MuJoCo models, controllers and the study of N robots steering one object by cables.
+
+Each subcommand lives in its own module under :mod:`cable_mj.commands`, listed in ``COMMANDS``,
+and exposes ``register(subparsers)``. Bad input (an option, a value, a path) exits with status
+2 and one line that names the problem; so does a usage error.
+"""
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
+from cable_mj.commands import crosscheck, evaluate, models, render, show, study, train
 from cable_mj.errors import CableMJError
 
-#: module that defines ``register(subparsers)`` for each group of subcommands.
-COMMAND_MODULES = [
-    "cable_mj.commands.models",
-    "cable_mj.commands.crosscheck",
-    "cable_mj.commands.render",
-    "cable_mj.commands.evaluate",
-    "cable_mj.commands.train",
-    "cable_mj.commands.show",
-    "cable_mj.commands.study",
-]
+#: The subcommand modules, in the order ``--help`` lists them.
+COMMANDS = (models, crosscheck, render, evaluate, train, show, study)
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line usage errors (argparse prints the whole usage block otherwise)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cable-mj", description=__doc__.splitlines()[0])
+    parser = Parser(prog="cable-mj", description=__doc__.split("\n\n")[0].strip("`: ").split(": ", 1)[1])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    for command in COMMANDS:
+        command.register(sub)
     return parser
 
 
@@ -35,8 +38,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except CableMJError as err:
-        print(f"cable-mj {args.command}: error: {err}", file=sys.stderr)
+        print(f"cable-mj {args.command}: error: {' '.join(str(err).split())}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"cable-mj {args.command}: interrupted; outputs are as they were before this run "
+              "(a training run continues with --resume)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

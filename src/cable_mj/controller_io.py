@@ -1,9 +1,13 @@
 """Controller files: one JSON schema for every learned method.
 
-``{"schema": "cable_mj.controller", "schema_version": 1, "kind": ..., "n_robots": N | null,
-"metadata": {...}, "controller": {...}}``. ``n_robots`` is null for a controller that serves any
-team (the shared GFS). Loading checks the schema, the kind and the team size and names the
-problem in one line; writing is atomic, so an interrupted save never corrupts a shipped file.
+``{"schema": "cable_mj.controller", "schema_version": 2, "kind": ..., "n_robots": N | null,
+"metadata": {...}, "controller": {"frame": ..., "systems": [...], ...}}``. ``systems`` holds one
+controller per robot, or one for every robot (the shared GFS, whose ``n_robots`` is null: it
+serves any team). Everything a controller needs is in this one file, so it is written in one
+atomic step and a reader never sees parts of two runs. Version 1 files (``systems`` was called
+``robots``; a Q-learning file kept its greedy tables in a ``.table.npz`` beside it) still load.
+
+Loading checks the schema, the kind and the team size and names the problem in one line.
 """
 
 from __future__ import annotations
@@ -12,36 +16,45 @@ import json
 import subprocess
 from pathlib import Path
 
-from cable_mj.atomic import write_text_atomic
 from cable_mj.errors import CableMJError
+from cable_mj.inputs import read_json
+from cable_mj.outputs import show
+from cable_mj.training import as_output
 
 SCHEMA = "cable_mj.controller"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 #: Where the shipped controllers live (the repository's controllers/ directory).
 SHIPPED_DIR = Path(__file__).resolve().parents[2] / "controllers"
 
 
-def save_controller(path: str | Path, kind: str, n_robots: int | None, controller: dict, metadata: dict) -> Path:
+def save_controller(out, kind: str, n_robots: int | None, controller: dict, metadata: dict) -> Path:
+    """Write a controller file (``out``: a path or a claimed :class:`~cable_mj.outputs.OutputFile`)."""
     doc = {"schema": SCHEMA, "schema_version": SCHEMA_VERSION, "kind": kind, "n_robots": n_robots,
            "metadata": metadata, "controller": controller}
-    path = Path(path)
-    write_text_atomic(path, json.dumps(doc, indent=1) + "\n")
-    return path
+    return as_output(out, "controller file").write_text(json.dumps(doc, indent=1) + "\n")
 
 
 def read_controller(path: str | Path) -> dict:
-    """The parsed document of any controller file, after checking its schema."""
+    """The parsed document of any controller file, after checking its schema; a version 1
+    document is returned in version 2's shape (``controller["systems"]``)."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise CableMJError(f"controller file not found: {path}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise CableMJError(f"controller file {path} is corrupt (not valid JSON: {err})") from None
+    doc = read_json(path, "controller file")
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
-        raise CableMJError(f"{path} is not a cable_mj controller file (missing schema {SCHEMA!r})")
-    if doc.get("schema_version") != SCHEMA_VERSION:
-        raise CableMJError(f"{path} has schema version {doc.get('schema_version')!r}; this cable_mj reads {SCHEMA_VERSION}")
+        raise CableMJError(f"{show(path)} is not a cable_mj controller file (missing schema {SCHEMA!r})")
+    version = doc.get("schema_version")
+    if version not in READABLE_VERSIONS or isinstance(version, bool):
+        raise CableMJError(f"{show(path)} has schema version {version!r}; this cable_mj reads {READABLE_VERSIONS}")
+    controller = doc.get("controller")
+    if not isinstance(controller, dict):
+        raise CableMJError(f"{show(path)} has no 'controller' section")
+    if version == 1 and "robots" in controller:
+        controller["systems"] = controller.pop("robots")
+    if not isinstance(doc.get("metadata", {}), dict):
+        raise CableMJError(f"{show(path)}: 'metadata' must be an object")
+    n = doc.get("n_robots")
+    if n is not None and (not isinstance(n, int) or isinstance(n, bool) or n < 3):
+        raise CableMJError(f"{show(path)}: n_robots must be null or an integer >= 3, got {n!r}")
     return doc
 
 
@@ -49,13 +62,20 @@ def load_controller(path: str | Path, kind: str, n_robots: int | None = None) ->
     """The parsed document, after checking it is a ``kind`` controller usable by ``n_robots`` robots."""
     doc = read_controller(path)
     if doc.get("kind") != kind:
-        raise CableMJError(f"{path} holds a {doc.get('kind')!r} controller, not {kind!r}")
+        raise CableMJError(f"{show(path)} holds a {doc.get('kind')!r} controller, not {kind!r}")
     file_n = doc.get("n_robots")
     if n_robots is not None and file_n is not None and file_n != n_robots:
-        raise CableMJError(f"{path} was trained for {file_n} robots, not {n_robots}")
-    if not isinstance(doc.get("controller"), dict):
-        raise CableMJError(f"{path} has no 'controller' section")
+        raise CableMJError(f"{show(path)} was trained for {file_n} robots, not {n_robots}")
     return doc
+
+
+def systems(path, doc: dict, count: int) -> list:
+    """The file's per-robot (or shared) systems: a list of ``count`` entries."""
+    found = doc["controller"].get("systems")
+    if not isinstance(found, list) or len(found) != count:
+        have = len(found) if isinstance(found, list) else "no"
+        raise CableMJError(f"{show(path)} must hold {count} system(s) under 'systems', has {have}")
+    return found
 
 
 def shipped_path(name: str) -> Path:

@@ -51,19 +51,30 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from cable_mj.controller_io import load_controller
+from cable_mj.controller_io import load_controller, systems
 from cable_mj.errors import CableMJError
+from cable_mj.outputs import show
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy
 
 N_INPUTS, N_INPUT_SETS, N_OUTPUT_SETS = 4, 3, 5
 N_RULES = N_INPUT_SETS ** N_INPUTS
-INPUT_POINTS = slice(0, 20)
-OUTPUT_POINTS = slice(20, 35)
-RULE_GENES = slice(35, 35 + N_RULES)
-N_GENES = 35 + N_RULES
-N_REAL_GENES = 35
+#: The gene layout, defined here only: 5 points per input, 3 vertices per output set, 1 gene per rule.
+POINTS_PER_INPUT, VERTICES_PER_SET = 5, 3
+N_REAL_GENES = N_INPUTS * POINTS_PER_INPUT + N_OUTPUT_SETS * VERTICES_PER_SET
+INPUT_POINTS = slice(0, N_INPUTS * POINTS_PER_INPUT)
+OUTPUT_POINTS = slice(INPUT_POINTS.stop, N_REAL_GENES)
+RULE_GENES = slice(N_REAL_GENES, N_REAL_GENES + N_RULES)
+N_GENES = N_REAL_GENES + N_RULES
 OUTPUT_RANGE = 12.0
+#: Lower/upper bound of each real gene (input points on [-1, 1], output vertices on +-12 V).
+REAL_LOW = np.r_[np.full(INPUT_POINTS.stop, -1.0), np.full(N_REAL_GENES - INPUT_POINTS.stop, -OUTPUT_RANGE)]
+REAL_HIGH = -REAL_LOW
+#: Block of each gene, the unit crossover copies whole: an input's points, an output set's
+#: vertices, one rule.
+GENE_BLOCKS = np.r_[np.repeat(np.arange(N_INPUTS), POINTS_PER_INPUT),
+                    N_INPUTS + np.repeat(np.arange(N_OUTPUT_SETS), VERTICES_PER_SET),
+                    N_INPUTS + N_OUTPUT_SETS + np.arange(N_RULES)]
 UNIVERSE_SIZE = 201
 UNIVERSE = np.linspace(-OUTPUT_RANGE, OUTPUT_RANGE, UNIVERSE_SIZE)
 INPUT_NAMES = {"world": ("rho", "phi", "vx", "vy"), "robot": ("rho", "phi", "vr", "vt")}
@@ -86,30 +97,30 @@ def canonical(genes: np.ndarray) -> np.ndarray:
     if not np.all(np.isfinite(genes)) or np.any(rules != np.round(rules)) or rules.min() < 0 \
             or rules.max() >= N_OUTPUT_SETS:
         raise CableMJError(f"fuzzy genes must be finite and rule consequents integers 0..{N_OUTPUT_SETS - 1}")
-    pts = np.clip(genes[..., INPUT_POINTS].reshape(genes.shape[:-1] + (N_INPUTS, 5)), -1.0, 1.0)
+    pts = np.clip(genes[..., INPUT_POINTS].reshape(genes.shape[:-1] + (N_INPUTS, POINTS_PER_INPUT)), -1.0, 1.0)
     pts[..., 1:4] = np.sort(pts[..., 1:4], axis=-1)
     out = np.sort(np.clip(genes[..., OUTPUT_POINTS], -OUTPUT_RANGE, OUTPUT_RANGE)
-                  .reshape(genes.shape[:-1] + (N_OUTPUT_SETS, 3)), axis=-1)
+                  .reshape(genes.shape[:-1] + (N_OUTPUT_SETS, VERTICES_PER_SET)), axis=-1)
     order = np.argsort(out[..., 1], axis=-1, kind="stable")
     out = np.take_along_axis(out, order[..., None], axis=-2)
     rank = np.argsort(order, axis=-1)  # new index of each old set
     rules = np.take_along_axis(rank, rules.astype(np.int64), axis=-1)
-    genes[..., INPUT_POINTS] = pts.reshape(genes.shape[:-1] + (20,))
-    genes[..., OUTPUT_POINTS] = out.reshape(genes.shape[:-1] + (15,))
+    genes[..., INPUT_POINTS] = pts.reshape(genes.shape[:-1] + (INPUT_POINTS.stop,))
+    genes[..., OUTPUT_POINTS] = out.reshape(genes.shape[:-1] + (N_REAL_GENES - INPUT_POINTS.stop,))
     genes[..., RULE_GENES] = rules
     return genes
 
 
 def input_sets(genes: np.ndarray) -> np.ndarray:
     """Input triangles (a, b, c), shape (..., 4 inputs, 3 sets, 3)."""
-    p = np.asarray(genes)[..., INPUT_POINTS].reshape(np.shape(genes)[:-1] + (N_INPUTS, 5))
+    p = np.asarray(genes)[..., INPUT_POINTS].reshape(np.shape(genes)[:-1] + (N_INPUTS, POINTS_PER_INPUT))
     lo, hi = np.full(p.shape[:-1], -1.0), np.full(p.shape[:-1], 1.0)
     return np.stack([np.stack([lo, lo, p[..., 0]], -1), p[..., 1:4], np.stack([p[..., 4], hi, hi], -1)], -2)
 
 
 def output_sets(genes: np.ndarray) -> np.ndarray:
     """Output triangles (a, b, c) in volts, shape (..., 5, 3)."""
-    return np.asarray(genes)[..., OUTPUT_POINTS].reshape(np.shape(genes)[:-1] + (N_OUTPUT_SETS, 3))
+    return np.asarray(genes)[..., OUTPUT_POINTS].reshape(np.shape(genes)[:-1] + (N_OUTPUT_SETS, VERTICES_PER_SET))
 
 
 def consequents(genes: np.ndarray) -> np.ndarray:
@@ -150,7 +161,7 @@ def compile_fis(genes: np.ndarray, no_fire_volts: float, universe: np.ndarray = 
     first = np.where(nonzero.any(-1), np.argmax(nonzero, axis=-1) - 1, size)
     last = np.where(nonzero.any(-1), size - 1 - np.argmax(nonzero[..., ::-1], axis=-1), -1)
     support = np.stack([np.maximum(first, 0), np.minimum(last, size - 2)], -1).astype(np.int64)
-    points = np.ascontiguousarray(genes[..., INPUT_POINTS].reshape(genes.shape[:-1] + (N_INPUTS, 5)))
+    points = np.ascontiguousarray(genes[..., INPUT_POINTS].reshape(genes.shape[:-1] + (N_INPUTS, POINTS_PER_INPUT)))
     return CompiledFIS(points, np.ascontiguousarray(np.swapaxes(sampled, -1, -2)), support, consequents(genes),
                        np.asarray(universe, dtype=np.float64), float(no_fire_volts))
 
@@ -304,7 +315,8 @@ def fis_to_dict(genes: np.ndarray, frame: str = "world") -> dict:
 
 def _triangle(doc: dict, key: str, where: str) -> list[float]:
     tri = doc.get(key)
-    if not (isinstance(tri, list) and len(tri) == 3 and all(isinstance(v, (int, float)) for v in tri)):
+    if not (isinstance(tri, list) and len(tri) == 3
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in tri)):
         raise CableMJError(f"{where}: {key} must be a triangle [a, b, c], got {tri!r}")
     return [float(v) for v in tri]
 
@@ -323,9 +335,11 @@ def fis_from_dict(doc: dict, frame: str = "world") -> np.ndarray:
         mf1, mf2, mf3 = (_triangle(ins[n], f"mf{k}", f"input {n}") for k in (1, 2, 3))
         if mf1[:2] != [-1.0, -1.0] or mf3[1:] != [1.0, 1.0]:
             raise CableMJError(f"input {n}: mf1 must start (-1, -1, .) and mf3 end (., 1, 1)")
-        genes[5 * i:5 * i + 5] = [mf1[2], *mf2, mf3[0]]
+        genes[INPUT_POINTS][POINTS_PER_INPUT * i:POINTS_PER_INPUT * (i + 1)] = [mf1[2], *mf2, mf3[0]]
+    if not isinstance(outs, dict):
+        raise CableMJError("fuzzy system: 'output' must map out1..out5 to triangles")
     for j in range(N_OUTPUT_SETS):
-        genes[20 + 3 * j:23 + 3 * j] = _triangle(outs, f"out{j + 1}", "output")
+        genes[OUTPUT_POINTS][VERTICES_PER_SET * j:VERTICES_PER_SET * (j + 1)] = _triangle(outs, f"out{j + 1}", "output")
     expected = [_rule_text(names, a, 0).rsplit(" -> ", 1)[0] for a in RULE_ANTECEDENTS]
     if not isinstance(rules, list) or len(rules) != N_RULES:
         raise CableMJError(f"fuzzy system must list {N_RULES} rules")
@@ -333,7 +347,7 @@ def fis_from_dict(doc: dict, frame: str = "world") -> np.ndarray:
         head, _, tail = str(text).partition(" -> out")
         if head != lhs or tail not in {str(j + 1) for j in range(N_OUTPUT_SETS)}:
             raise CableMJError(f"rule {r + 1} must read '{lhs} -> outK' (K = 1..5), got {text!r}")
-        genes[35 + r] = int(tail) - 1
+        genes[RULE_GENES][r] = int(tail) - 1
     if not np.array_equal(canonical(genes), genes):
         raise CableMJError("fuzzy system is not in canonical form (sorted vertices, outputs ordered by peak)")
     return genes
@@ -351,17 +365,16 @@ def load_team(path, n_robots: int | None = None, kind: str = "gfs") -> tuple[np.
         raise CableMJError(f"unknown fuzzy controller kind {kind!r}; expected one of {KINDS}")
     doc = load_controller(path, kind, n_robots)
     n_systems = 1 if kind == "gfs-shared" else doc["n_robots"] if n_robots is None else n_robots
-    ctrl = doc["controller"]
-    frame = ctrl.get("frame", "world")
-    if frame not in INPUT_NAMES or (kind == "gfs-shared" and frame != "robot"):
-        raise CableMJError(f"{path}: input frame {frame!r} is not valid for a {kind!r} controller")
-    systems = ctrl.get("robots")
-    if not isinstance(systems, list) or len(systems) != n_systems:
-        raise CableMJError(f"{path} must hold {n_systems} fuzzy system(s) under 'robots'")
+    if n_systems is None:
+        raise CableMJError(f"{show(path)}: a {kind!r} controller must give its team size (n_robots)")
+    frame = doc["controller"].get("frame", "world")
+    if not isinstance(frame, str) or frame not in INPUT_NAMES or (kind == "gfs-shared" and frame != "robot"):
+        raise CableMJError(f"{show(path)}: input frame {frame!r} is not valid for a {kind!r} controller")
+    found = systems(path, doc, n_systems)
     try:
-        genes = np.stack([fis_from_dict(s, frame) for s in systems])
+        genes = np.stack([fis_from_dict(s, frame) for s in found])
     except CableMJError as err:
-        raise CableMJError(f"{path}: {err}") from None
+        raise CableMJError(f"{show(path)}: {err}") from None
     return genes, frame, doc.get("metadata", {})
 
 

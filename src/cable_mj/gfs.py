@@ -39,18 +39,14 @@ batched fitness, then the generation loop with validation, checkpoints and the f
 from __future__ import annotations
 
 import dataclasses
-import io
-import json
+import math
 import time
-from pathlib import Path
 from typing import NamedTuple
 
-import numba
 import numpy as np
 from tqdm import tqdm
 
-from cable_mj import fuzzy
-from cable_mj.atomic import write_bytes_atomic
+from cable_mj import fuzzy, training
 from cable_mj.controller_io import git_commit, save_controller
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
@@ -62,36 +58,67 @@ from cable_mj.scenarios import irregular_scenarios, scenario_set
 class GAConfig:
     """Everything that determines a training run (same config and seed, same result)."""
 
+    #: Team size N.
     robots: int = 3
     #: One FIS broadcast to every robot (robot-frame inputs) instead of one per robot.
     shared: bool = False
+    #: Training targets (the standard train split; ``for_team`` gives 20 for N = 3, 12 otherwise).
     scenarios: int = 20
+    #: Validation targets, scored by each generation's best for the final pick.
     validation: int = 20
-    #: Extra train (and validation) scenarios with one dead motor, and on random layouts.
+    #: Extra train (and validation) scenarios with one dead motor (robot k mod N).
     dead_motor: int = 0
+    #: Extra train (and validation) targets, each on a random layout around the object.
     irregular: int = 0
+    #: Teams per generation.
     population: int = 40
+    #: Generations, counting the initial population.
     generations: int = 60
+    #: Seed of the run's one random generator.
     seed: int = 0
+    #: Best teams copied unchanged into the next generation.
     elite: int = 2
+    #: Entrants per tournament (the lowest cost wins).
     tournament: int = 3
+    #: Probability that a pair of parents is crossed at all.
     crossover_rate: float = 0.9
-    #: Probability that a real gene / a rule gene is mutated in a child.
+    #: Probability that a real gene is mutated in a child.
     mutation_rate: float = 0.08
+    #: Probability that a rule gene is mutated in a child.
     rule_mutation_rate: float = 0.03
     #: Share of the initial population that are noisy copies of the knowledge seed.
     seeded_fraction: float = 0.5
+    #: Generations between checkpoints.
     checkpoint_every: int = 5
 
     def __post_init__(self):
+        for f in dataclasses.fields(self):
+            value, kind = getattr(self, f.name), bool if f.type in ("bool", bool) else \
+                float if f.type in ("float", float) else int
+            ok = isinstance(value, bool) if kind is bool else \
+                isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) \
+                and (kind is float or float(value).is_integer())
+            if not ok:
+                raise CableMJError(f"GA setting {f.name} must be a finite {kind.__name__}, got {value!r}")
+        if self.robots < 3:
+            raise CableMJError(f"robots must be an integer >= 3, got {self.robots}")
         if self.population < self.elite + 2 or self.population < self.tournament:
             raise CableMJError(f"population must be at least {max(self.elite + 2, self.tournament)}, got {self.population}")
-        for name in ("scenarios", "validation", "generations"):
+        for name in ("scenarios", "validation", "generations", "tournament", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise CableMJError(f"{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("dead_motor", "irregular"):
+        for name in ("dead_motor", "irregular", "elite", "seed"):
             if getattr(self, name) < 0:
                 raise CableMJError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("crossover_rate", "mutation_rate", "rule_mutation_rate", "seeded_fraction"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise CableMJError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
+
+    @classmethod
+    def for_team(cls, robots: int, **settings) -> "GAConfig":
+        """The defaults for a team of ``robots``: fewer training targets past N = 3, where each
+        episode costs more and 12 targets already cover the workspace's directions."""
+        return cls(robots=robots, **{"scenarios": 20 if robots == 3 else 12, **settings})
 
     @property
     def n_systems(self) -> int:
@@ -110,13 +137,6 @@ class GAConfig:
 
 # -- genome ---------------------------------------------------------------------------------------
 
-#: Lower/upper bound of each real gene (input points on [-1, 1], output vertices on +-12 V).
-LOW = np.r_[np.full(20, -1.0), np.full(15, -fuzzy.OUTPUT_RANGE)]
-HIGH = -LOW
-#: Crossover block of each gene: an input's 5 points, an output set's 3 vertices, one rule.
-BLOCKS = np.r_[np.repeat(np.arange(4), 5), 4 + np.repeat(np.arange(5), 3), 9 + np.arange(fuzzy.N_RULES)]
-
-
 def knowledge_seed(params: CableParams) -> np.ndarray:
     """Hand-written FIS (116,): the output follows rho only, out1 let out fast .. out3 hold
     (the home holding voltage) .. out5 reel in fast; rho sets narrow around 0."""
@@ -130,7 +150,7 @@ def knowledge_seed(params: CableParams) -> np.ndarray:
 def random_teams(rng: np.random.Generator, count: int, n_systems: int) -> np.ndarray:
     """Uniformly random canonical teams, (count, F, 116)."""
     shape = (count, n_systems)
-    real = rng.uniform(LOW, HIGH, shape + (35,))
+    real = rng.uniform(fuzzy.REAL_LOW, fuzzy.REAL_HIGH, shape + (fuzzy.N_REAL_GENES,))
     rules = rng.integers(0, fuzzy.N_OUTPUT_SETS, shape + (fuzzy.N_RULES,))
     return fuzzy.canonical(np.concatenate([real, rules], axis=-1))
 
@@ -155,9 +175,9 @@ def tournament(costs: np.ndarray, rng: np.random.Generator, count: int, size: in
 def crossover(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, rate: float) -> np.ndarray:
     """Block-uniform crossover per robot FIS: each input's points, each output set and each
     rule comes whole from one parent, so no triangle is assembled from two parents' vertices."""
-    take_b = rng.random(a.shape[:-1] + (BLOCKS.max() + 1,)) < 0.5
+    take_b = rng.random(a.shape[:-1] + (fuzzy.GENE_BLOCKS.max() + 1,)) < 0.5
     take_b &= (rng.random(a.shape[0]) < rate)[:, None, None]
-    return np.where(take_b[..., BLOCKS], b, a)
+    return np.where(take_b[..., fuzzy.GENE_BLOCKS], b, a)
 
 
 def mutate(genes: np.ndarray, rng: np.random.Generator, rate: float, rule_rate: float) -> np.ndarray:
@@ -166,10 +186,11 @@ def mutate(genes: np.ndarray, rng: np.random.Generator, rate: float, rule_rate: 
     genes step to a neighbouring output set (sets are ordered by peak, so that is a small
     change of action), clipped to 0..4."""
     genes = genes.copy()
-    real, rules = genes[..., :35], genes[..., 35:]
+    real, rules = genes[..., :fuzzy.N_REAL_GENES], genes[..., fuzzy.RULE_GENES]
+    low, high = fuzzy.REAL_LOW, fuzzy.REAL_HIGH
     hit = rng.random(real.shape) < rate
-    step = (HIGH - LOW) * 10.0 ** rng.uniform(-3.0, -0.5, real.shape) * rng.standard_normal(real.shape)
-    real[...] = np.clip(real + np.where(hit, step, 0.0), LOW, HIGH)
+    step = (high - low) * 10.0 ** rng.uniform(-3.0, -0.5, real.shape) * rng.standard_normal(real.shape)
+    real[...] = np.clip(real + np.where(hit, step, 0.0), low, high)
     hit = rng.random(rules.shape) < rule_rate
     rules[...] = np.clip(rules + hit * rng.choice([-1, 1], rules.shape), 0, fuzzy.N_OUTPUT_SETS - 1)
     return fuzzy.canonical(genes)
@@ -248,31 +269,39 @@ class RunState:
     cpu_s: float                # process CPU time: on a shared machine wall time mostly measures the others
 
 
-def save_checkpoint(path: Path, cfg: GAConfig, state: RunState) -> None:
+#: RunState's arrays, in checkpoint order (the rest is the run record's progress).
+_ARRAYS = ("population", "costs", "best", "best_train", "best_validation", "best_successes", "mean_train")
+
+
+def _checkpoint_config(cfg: GAConfig, params: CableParams) -> dict:
+    """What a checkpoint must match to be resumed: the GA settings and the physics."""
+    return {**dataclasses.asdict(cfg), "params": training.params_record(params)}
+
+
+def save_checkpoint(out, cfg: GAConfig, params: CableParams, state: RunState) -> None:
     """Atomic npz: a crash mid-write leaves the previous checkpoint."""
-    buf = io.BytesIO()
-    arrays = {f.name: getattr(state, f.name) for f in dataclasses.fields(state) if f.name not in ("rng_state",)}
-    np.savez(buf, config=json.dumps(dataclasses.asdict(cfg)), rng_state=json.dumps(state.rng_state), **arrays)
-    write_bytes_atomic(path, buf.getvalue())
+    progress = {"generation": state.generation, "rng_state": state.rng_state, "wall_s": state.wall_s,
+                "cpu_s": state.cpu_s}
+    training.save_checkpoint(out, _checkpoint_config(cfg, params), {k: getattr(state, k) for k in _ARRAYS}, progress)
 
 
-def load_checkpoint(path: Path, cfg: GAConfig) -> RunState:
-    """The saved state, after checking it belongs to a run with the same configuration."""
+def load_checkpoint(path, cfg: GAConfig, params: CableParams) -> RunState:
+    """The saved state, after checking it belongs to a run with the same configuration and
+    that every array has the shape that configuration gives."""
+    arrays, progress = training.load_checkpoint(path, _checkpoint_config(cfg, params), _ARRAYS)
+    path = training.path_of(path)
     try:
-        with np.load(path) as data:
-            saved = json.loads(str(data["config"]))
-            fields = {f.name: data[f.name] for f in dataclasses.fields(RunState) if f.name != "rng_state"}
-            rng_state = json.loads(str(data["rng_state"]))
-    except FileNotFoundError:
-        raise CableMJError(f"no checkpoint to resume at {path}") from None
-    except (OSError, ValueError, KeyError) as err:
-        raise CableMJError(f"checkpoint {path} is corrupt ({err})") from None
-    if saved != dataclasses.asdict(cfg):
-        diff = sorted(k for k in saved if saved[k] != dataclasses.asdict(cfg).get(k))
-        raise CableMJError(f"checkpoint {path} is from a run with different settings ({', '.join(diff)})")
-    fields["generation"] = int(fields["generation"])
-    fields["wall_s"], fields["cpu_s"] = float(fields["wall_s"]), float(fields["cpu_s"])
-    return RunState(rng_state=rng_state, **fields)
+        generation, rng_state = int(progress["generation"]), progress["rng_state"]
+        wall_s, cpu_s = float(progress["wall_s"]), float(progress["cpu_s"])
+    except (KeyError, TypeError, ValueError):
+        raise CableMJError(f"checkpoint {path}: its progress record is incomplete") from None
+    if not 0 < generation <= cfg.generations:
+        raise CableMJError(f"checkpoint {path}: generation {generation} is not in 1..{cfg.generations}")
+    team = (cfg.n_systems, fuzzy.N_GENES)
+    shapes = {"population": (cfg.population, *team), "costs": (cfg.population,), "best": (generation, *team)}
+    for name in _ARRAYS:
+        training.check_array(path, name, arrays[name], shapes.get(name, (generation,)))
+    return RunState(generation=generation, rng_state=rng_state, wall_s=wall_s, cpu_s=cpu_s, **arrays)
 
 
 def _validate(params, best, validation: Scenarios, state: RunState, frame: str) -> tuple[float, int]:
@@ -306,15 +335,23 @@ def final_pick(state: RunState) -> int:
     return int(np.lexsort((state.best_train + state.best_validation, -state.best_successes))[0])
 
 
-def train(cfg: GAConfig, checkpoint: Path | None = None, resume: bool = False, progress: bool = True):
-    """Run the GA; returns (picked team (F, 116), RunState, metadata dict)."""
-    params = CableParams(n_robots=cfg.robots)
+def train(cfg: GAConfig, checkpoint=None, resume: bool = False, progress: bool = True,
+          params: CableParams | None = None):
+    """Run the GA (physics ``params``, default the standard ones for ``cfg.robots``); returns
+    (picked team (F, 116), RunState, metadata dict). ``checkpoint``: a path or a claimed
+    :class:`~cable_mj.outputs.OutputFile`."""
+    params = CableParams(n_robots=cfg.robots) if params is None else params
+    if params.n_robots != cfg.robots:
+        raise CableMJError(f"GA for {cfg.robots} robots given parameters of {params.n_robots}")
     scen, validation = make_scenarios(cfg, params, "train"), make_scenarios(cfg, params, "validation")
     t0, c0, commit = time.perf_counter(), time.process_time(), git_commit()  # the code that runs, not HEAD at the end
     if resume:
-        state = load_checkpoint(checkpoint, cfg)
+        state = load_checkpoint(checkpoint, cfg, params)
         rng = np.random.default_rng()
-        rng.bit_generator.state = state.rng_state
+        try:
+            rng.bit_generator.state = state.rng_state
+        except (TypeError, ValueError, KeyError):
+            raise CableMJError(f"checkpoint {training.path_of(checkpoint)}: unreadable random generator state") from None
     else:
         state, rng = _start(cfg, params, scen)
     wall0, cpu0 = state.wall_s, state.cpu_s
@@ -335,59 +372,21 @@ def train(cfg: GAConfig, checkpoint: Path | None = None, resume: bool = False, p
         bar.update()
         bar.set_postfix(best=f"{state.costs[i]:.4f}", mean=f"{state.costs.mean():.3f}", val=f"{val:.4f}", ok=successes)
         if checkpoint and (state.generation % cfg.checkpoint_every == 0 or state.generation == cfg.generations):
-            save_checkpoint(checkpoint, cfg, state)
+            save_checkpoint(checkpoint, cfg, params, state)
     bar.close()
     pick = final_pick(state)
-    metadata = {**dataclasses.asdict(cfg), "picked_generation": pick, "train_cost": float(state.best_train[pick]),
-                "validation_cost": float(state.best_validation[pick]),
-                "validation_successes": f"{int(state.best_successes[pick])}/{len(validation.targets)}",
-                "train_scenarios": len(scen.targets), "training_wall_s": round(state.wall_s, 1),
-                "training_cpu_s": round(state.cpu_s, 1),
-                "commit": commit, "backend": "twin", "universe_points": fuzzy.UNIVERSE_SIZE}
+    result = {"picked_generation": pick, "train_cost": float(state.best_train[pick]),
+              "validation_cost": float(state.best_validation[pick]),
+              "validation_successes": f"{int(state.best_successes[pick])}/{len(validation.targets)}",
+              "universe_points": fuzzy.UNIVERSE_SIZE}
+    metadata = training.training_metadata(cfg.kind, dataclasses.asdict(cfg), params, commit=commit,
+                                          train_scenarios=len(scen.targets), wall_s=state.wall_s,
+                                          cpu_s=state.cpu_s, result=result)
     return state.best[pick], state, metadata
 
 
-def save_team(path: Path, genes: np.ndarray, metadata: dict, frame: str = "world", kind: str = "gfs") -> Path:
+def save_team(out, genes: np.ndarray, metadata: dict, frame: str = "world", kind: str = "gfs"):
     """Write a trained team as a human-readable controller file; a ``gfs-shared`` file holds
     one system and serves any team size (``n_robots`` null)."""
-    controller = {"frame": frame, "robots": [fuzzy.fis_to_dict(g, frame) for g in genes]}
-    return save_controller(path, kind, None if kind == "gfs-shared" else len(genes), controller, metadata)
-
-
-# -- command line (registered by cable_mj.commands.train) -----------------------------------------
-
-def add_train_parser(sub) -> None:
-    """``cable-mj train gfs``."""
-    d = GAConfig()
-    p = sub.add_parser("gfs", help="train one genetic fuzzy system per robot, or one shared by all (GA on the twin)")
-    p.add_argument("--robots", type=int, default=d.robots)
-    p.add_argument("--shared", action="store_true", help="one FIS for every robot, robot-frame inputs (Frontiers)")
-    p.add_argument("--scenarios", type=int, default=None, help="training targets (default: 20 for N=3, 12 otherwise)")
-    p.add_argument("--dead-motor", type=int, default=d.dead_motor,
-                   help="extra train/validation scenarios with one dead motor (robot k mod N)")
-    p.add_argument("--irregular", type=int, default=d.irregular,
-                   help="extra train/validation targets, each on a random layout around the object")
-    p.add_argument("--population", type=int, default=d.population)
-    p.add_argument("--generations", type=int, default=d.generations)
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--out", type=Path, default=None, help="controller file (default: runs/gfsN.json)")
-    p.add_argument("--checkpoint", type=Path, default=None, help="default: OUT with suffix .ckpt.npz")
-    p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
-    p.add_argument("--threads", type=int, default=1,
-                   help="numba threads (default 1: a rollout is ~10^4 short parallel regions, and on a shared "
-                        "machine each waits for a descheduled thread, 10-20x slower; run trainings side by side)")
-    p.set_defaults(func=run)
-
-
-def run(args) -> int:
-    numba.set_num_threads(args.threads)
-    scenarios = args.scenarios if args.scenarios is not None else (20 if args.robots == 3 else 12)
-    cfg = GAConfig(robots=args.robots, shared=args.shared, scenarios=scenarios, dead_motor=args.dead_motor,
-                   irregular=args.irregular, population=args.population, generations=args.generations, seed=args.seed)
-    out = args.out or Path("runs") / ("gfs-shared.json" if cfg.shared else f"gfs{args.robots}.json")
-    checkpoint = args.checkpoint or out.with_suffix(".ckpt.npz")
-    genes, _, metadata = train(cfg, checkpoint, args.resume)
-    save_team(out, genes, metadata, cfg.frame, cfg.kind)
-    print(f"wrote {out}: train cost {metadata['train_cost']:.4f}, validation {metadata['validation_cost']:.4f}, "
-          f"{metadata['training_wall_s']:.0f} s")
-    return 0
+    controller = {"frame": frame, "systems": [fuzzy.fis_to_dict(g, frame) for g in genes]}
+    return save_controller(out, kind, None if kind == "gfs-shared" else len(genes), controller, metadata)

@@ -2,7 +2,8 @@
 
 Read top to bottom: hyperparameters, how inputs become table rows, the Eqn 4 update, the
 training loop (many episodes side by side on the twin), checkpoints, distillation into a
-4-30-1 tanh network, the two deployable controllers, files, and the CLI.
+4-30-1 tanh network, the two deployable controllers and the controller file (the CLI is in
+:mod:`cable_mj.commands.train`).
 
 Each robot i keeps its own table ``Q_i[s, a]`` over its own discretised SPEC §3 inputs
 (``scaled_inputs``) and a handful of voltage levels; it never sees another robot's inputs or
@@ -23,7 +24,6 @@ than the table it came from.
 from __future__ import annotations
 
 import dataclasses
-import io
 import json
 import math
 import time
@@ -32,9 +32,11 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from cable_mj.atomic import write_bytes_atomic
-from cable_mj.controller_io import git_commit, load_controller, save_controller, shipped_path
+from cable_mj import training
+from cable_mj.controller_io import git_commit, load_controller, save_controller, systems
 from cable_mj.errors import CableMJError
+from cable_mj.inputs import read_npz
+from cable_mj.outputs import show
 from cable_mj.observations import FRAMES, scaled_inputs
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy
@@ -51,15 +53,16 @@ class QConfig:
 
     #: Training targets (``scenario_set(params, "train", K)``); the seed paper used 50 for 5 robots.
     scenarios: int = 50
-    #: Episodes in all; episode e runs training target e mod ``scenarios``. The CLI's default
-    #: depends on the team (``default_episodes``).
+    #: Episodes in all; episode e runs training target e mod ``scenarios``. ``for_team`` gives
+    #: 5000 for 3 robots and 20000 for more.
     episodes: int = 5000
     #: Episodes simulated side by side on the twin (one batch row each).
     batch: int = 100
+    #: Seed of the exploration and of the network fits.
     seed: int = 0
     #: "plain" is Eqn 4; "hysteretic" (Matignon et al. 2007) learns from bad news at ``beta``
     #: only, so a robot does not blame its own action for a teammate's exploration.
-    variant: str = "plain"
+    variant: str = dataclasses.field(default="plain", metadata={"choices": VARIANTS})
     #: Eqn 4 learning rate. Constant: rewards are noisy (the object rings at ~30 Hz), a small
     #: constant rate averages that noise over ~1/alpha visits and keeps tracking the teammates
     #: (0.05 left the greedy action flipping between neighbouring levels).
@@ -77,7 +80,9 @@ class QConfig:
     #: Exploration: epsilon falls linearly from start to end over the first ``eps_decay`` of the
     #: episodes, then stays at the end value so every table keeps adapting to its teammates.
     eps_start: float = 0.5
+    #: Exploration rate after the decay.
     eps_end: float = 0.05
+    #: Share of the episodes over which epsilon decays.
     eps_decay: float = 0.7
     #: Behaviour only: a robot's level may move at most this many steps per control period
     #: (None: no limit). Q-learning is off-policy, so the update is still Eqn 4 on the level
@@ -88,7 +93,7 @@ class QConfig:
     slew: int | None = 1
     #: Velocity axes the robots see: "robot" (radial, tangential) lines bin edges up with the
     #: one direction the robot's own cable pulls; "world" is the paper's (x, y).
-    frame: str = "robot"
+    frame: str = dataclasses.field(default="robot", metadata={"choices": FRAMES})
     #: Bin edges of |rho| in m, mirrored about 0: fine near 0 because success needs 2 cm.
     rho_edges_m: tuple[float, ...] = (0.003, 0.008, 0.015, 0.03, 0.06, 0.12, 0.25)
     #: Bin edges of |phi| in rad, mirrored: 3 bins (~4 cm sideways at 0.5 m). A robot's cable
@@ -107,12 +112,15 @@ class QConfig:
     min_visits: int = 500
     #: The network: 30 tanh hidden units (paper), full-batch Adam on MSE of volts / V_max.
     hidden: int = 30
+    #: Adam's learning rate.
     lr: float = 0.01
     #: Early stopping: keep the weights with the lowest error on a held-out ``val_fraction`` of
     #: the states, stop after ``patience`` epochs without improvement. The loss plateaus for a
     #: few hundred epochs before the steps in rho are fitted, so 200 stopped too early.
     max_epochs: int = 5000
+    #: Epochs without improvement before the fit stops.
     patience: int = 500
+    #: Share of the states held out to pick the weights.
     val_fraction: float = 0.2
     #: Checkpoint after this many batches.
     checkpoint_every: int = 5
@@ -122,11 +130,41 @@ class QConfig:
             raise CableMJError(f"unknown Q-learning variant {self.variant!r}; expected one of {VARIANTS}")
         if self.frame not in FRAMES:
             raise CableMJError(f"unknown input frame {self.frame!r}; expected one of {FRAMES}")
-        for name in ("scenarios", "episodes", "batch", "min_visits", "hidden", "checkpoint_every"):
-            if getattr(self, name) < 1:
-                raise CableMJError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("scenarios", "episodes", "batch", "seed", "min_visits", "hidden", "max_epochs", "patience",
+                     "checkpoint_every", "slew"):
+            value = getattr(self, name)
+            if name == "slew" and value is None:
+                continue
+            if not isinstance(value, int) or isinstance(value, bool) or value < (0 if name == "seed" else 1):
+                raise CableMJError(f"Q-learning setting {name} must be an integer >= {0 if name == 'seed' else 1}, "
+                                   f"got {value!r}")
+        for name in ("alpha", "beta", "gamma", "break_penalty", "eps_start", "eps_end", "eps_decay", "lr",
+                     "val_fraction"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+                raise CableMJError(f"Q-learning setting {name} must be a finite number, got {value!r}")
         if not (0 < self.alpha <= 1 and 0 < self.beta <= 1 and 0 <= self.gamma < 1):
             raise CableMJError("need 0 < alpha, beta <= 1 and 0 <= gamma < 1")
+        if not (0 <= self.eps_end <= 1 and 0 <= self.eps_start <= 1 and 0 < self.eps_decay <= 1):
+            raise CableMJError("need eps_start, eps_end in [0, 1] and eps_decay in (0, 1]")
+        if not (self.lr > 0 and 0 < self.val_fraction < 1 and self.break_penalty >= 0):
+            raise CableMJError("need lr > 0, 0 < val_fraction < 1 and break_penalty >= 0")
+        for name in ("rho_edges_m", "phi_edges_rad", "vel_edges_ms", "volt_offsets"):
+            values = np.asarray(getattr(self, name), dtype=object)
+            if values.ndim != 1 or len(values) == 0 or not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+                raise CableMJError(f"Q-learning setting {name} must be a non-empty list of finite numbers")
+            if name != "volt_offsets" and not (values[0] > 0 and np.all(np.diff(values.astype(float)) > 0)):
+                raise CableMJError(f"Q-learning setting {name} must be positive and increasing, got {list(values)}")
+        if len(self.volt_offsets) > 127:
+            raise CableMJError("at most 127 voltage levels (greedy tables store int8 actions)")
+
+    @classmethod
+    def for_team(cls, n_robots: int, **settings) -> "QConfig":
+        """The defaults for a team of ``n_robots``: 5000 episodes for 3 robots, 20000 for more:
+        each robot moves the object by ~1/N of its reel, so a larger team's rewards carry less
+        of its own action (the paper also trained 5 robots longer)."""
+        return cls(**{"episodes": 5000 if n_robots <= 3 else 20000, **settings})
 
     def to_dict(self) -> dict:
         return json.loads(json.dumps(dataclasses.asdict(self)))
@@ -284,7 +322,7 @@ def train(params: CableParams, cfg: QConfig, checkpoint: Path | None = None, res
         tables.wall_s += time.perf_counter() - start
         batches += 1
         if checkpoint is not None and (batches % cfg.checkpoint_every == 0 or tables.episode >= cfg.episodes):
-            save_checkpoint(checkpoint, cfg, tables)
+            save_checkpoint(checkpoint, cfg, params, tables)
         bar.update(count)
         bar.set_postfix(ret_cm=f"{100 * returns.mean():.1f}", eps=f"{eps:.2f}", cover=f"{tables.coverage():.2f}")
     bar.close()
@@ -292,33 +330,36 @@ def train(params: CableParams, cfg: QConfig, checkpoint: Path | None = None, res
 
 
 # -- checkpoints -------------------------------------------------------------------------------
-def save_checkpoint(path: Path, cfg: QConfig, tables: Tables) -> None:
+_ARRAYS = ("q", "visits", "input_sum")
+
+
+def _checkpoint_config(cfg: QConfig, params: CableParams) -> dict:
+    return {**cfg.to_dict(), "params": training.params_record(params)}
+
+
+def save_checkpoint(out, cfg: QConfig, params: CableParams, tables: Tables) -> None:
     """Tables, RNG state and episode counter in one npz, written atomically."""
-    buf = io.BytesIO()
-    meta = {"config": cfg.to_dict(), "rng": tables.rng.bit_generator.state, "episode": tables.episode,
-            "wall_s": tables.wall_s}
-    np.savez_compressed(buf, q=tables.q, visits=tables.visits, input_sum=tables.input_sum,
-                        meta=np.array(json.dumps(meta)))
-    write_bytes_atomic(path, buf.getvalue())
+    progress = {"rng": tables.rng.bit_generator.state, "episode": tables.episode, "wall_s": tables.wall_s}
+    training.save_checkpoint(out, _checkpoint_config(cfg, params), {k: getattr(tables, k) for k in _ARRAYS}, progress)
 
 
-def load_checkpoint(path: Path | None, cfg: QConfig, params: CableParams) -> Tables:
+def load_checkpoint(path, cfg: QConfig, params: CableParams) -> Tables:
     """The checkpoint of a run with this exact configuration, or a one-line error."""
-    if path is None or not Path(path).exists():
-        raise CableMJError(f"no checkpoint to resume at {path}")
-    try:
-        with np.load(path) as f:
-            meta = json.loads(str(f["meta"]))
-            q, visits, input_sum = f["q"], f["visits"], f["input_sum"]
-    except (OSError, ValueError, KeyError) as err:
-        raise CableMJError(f"checkpoint {path} is unreadable ({err})") from None
-    if meta["config"] != cfg.to_dict():
-        raise CableMJError(f"checkpoint {path} was written with other settings; rerun without --resume")
-    if q.shape != Tables.empty(cfg, params).q.shape:
-        raise CableMJError(f"checkpoint {path} holds tables of shape {q.shape}, not for {params.n_robots} robots")
+    arrays, progress = training.load_checkpoint(path, _checkpoint_config(cfg, params), _ARRAYS)
+    path = training.path_of(path)
+    shape = Tables.empty(cfg, params).q.shape
+    training.check_array(path, "q", arrays["q"], shape)
+    training.check_array(path, "visits", arrays["visits"], shape, kind="i")
+    training.check_array(path, "input_sum", arrays["input_sum"], shape[:2] + (4,))
     rng = np.random.default_rng()
-    rng.bit_generator.state = meta["rng"]
-    return Tables(q, visits, input_sum, rng, meta["episode"], meta["wall_s"])
+    try:
+        rng.bit_generator.state = progress["rng"]
+        episode, wall_s = int(progress["episode"]), float(progress["wall_s"])
+    except (KeyError, TypeError, ValueError):
+        raise CableMJError(f"checkpoint {path}: its progress record is incomplete") from None
+    if not 0 < episode <= cfg.episodes:
+        raise CableMJError(f"checkpoint {path}: episode {episode} is not in 1..{cfg.episodes}")
+    return Tables(arrays["q"], arrays["visits"], arrays["input_sum"], rng, episode, wall_s)
 
 
 # -- distillation ------------------------------------------------------------------------------
@@ -412,77 +453,86 @@ def distil(cfg: QConfig, params: CableParams, tables: Tables) -> tuple[list[dict
 
 
 # -- files -------------------------------------------------------------------------------------
-def table_path(path: Path) -> Path:
-    return Path(path).with_suffix(".table.npz")
+def save_run(out, cfg: QConfig, params: CableParams, tables: Tables, weights: list[dict],
+             reports: list[dict]):
+    """One controller file: the networks, and the greedy tables they were distilled from
+    (``greedy_tables``, one row of actions per robot, -1 for a state visited too rarely)."""
+    result = {"episodes": tables.episode, "dataset_size": [r["samples"] for r in reports], "fit": reports}
+    meta = training.training_metadata(KIND, cfg.to_dict(), params, commit=git_commit(),
+                                      train_scenarios=cfg.scenarios, wall_s=tables.wall_s, cpu_s=None,
+                                      result=result)
+    controller = {"frame": cfg.frame, "systems": weights, "greedy_tables": greedy_table(cfg, tables).tolist()}
+    return save_controller(out, KIND, params.n_robots, controller, meta)
 
 
-def save_run(path: Path, cfg: QConfig, params: CableParams, tables: Tables, weights: list[dict],
-             reports: list[dict]) -> None:
-    """The network controller as JSON, and the greedy table it was distilled from next to it."""
-    meta = {"n_robots": params.n_robots, "seed": cfg.seed, "scenarios": cfg.scenarios, "episodes": tables.episode,
-            "hyperparameters": cfg.to_dict(), "training_wall_s": round(tables.wall_s, 1),
-            "dataset_size": [r["samples"] for r in reports], "fit": reports, "commit": git_commit()}
-    save_controller(path, KIND, params.n_robots, {"frame": cfg.frame, "robots": weights}, meta)
-    buf = io.BytesIO()
-    np.savez_compressed(buf, actions=greedy_table(cfg, tables).astype(np.int8), config=np.array(json.dumps(cfg.to_dict())))
-    write_bytes_atomic(table_path(path), buf.getvalue())
+def _networks(path, doc: dict, params: CableParams) -> list[NetworkController]:
+    controllers = []
+    for i, w in enumerate(systems(path, doc, params.n_robots)):
+        try:
+            net = NetworkController(w, params.max_voltage)
+        except (KeyError, TypeError, ValueError) as err:
+            raise CableMJError(f"{show(path)}: network {i} is malformed ({' '.join(str(err).split())})") from None
+        if not all(np.all(np.isfinite(a)) for a in (net.w1, net.b1, net.w2, net.b2)):
+            raise CableMJError(f"{show(path)}: network {i} has NaN or infinite weights")
+        controllers.append(net)
+    return controllers
+
+
+def _frame(path, doc: dict) -> str:
+    frame = doc["controller"].get("frame")
+    if not isinstance(frame, str) or frame not in FRAMES:
+        raise CableMJError(f"{show(path)}: input frame {frame!r} is not one of {FRAMES}")
+    return frame
 
 
 def policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
-    """The shipped network policy (method registry entry)."""
+    """The network policy (method registry entry), every weight checked."""
     doc = load_controller(path, KIND, params.n_robots)
+    return DecentralisedPolicy(_networks(path, doc, params), frame=_frame(path, doc), name=f"qlearn{params.n_robots}")
+
+
+def _hyperparameters(path, settings) -> QConfig:
     try:
-        robots, frame = doc["controller"]["robots"], doc["controller"]["frame"]
-        controllers = [NetworkController(w, params.max_voltage) for w in robots]
-    except (KeyError, TypeError, ValueError) as err:
-        raise CableMJError(f"{path} has a malformed qlearn controller ({err!r})") from None
-    if len(controllers) != params.n_robots:
-        raise CableMJError(f"{path} holds {len(controllers)} networks, not {params.n_robots}")
-    return DecentralisedPolicy(controllers, frame=frame, name=f"qlearn{params.n_robots}")
+        return QConfig(**settings)
+    except (TypeError, CableMJError) as err:
+        raise CableMJError(f"{show(path)}: its Q-learning settings are invalid ({err})") from None
+
+
+def _tables_v1(path: Path, doc: dict) -> tuple[np.ndarray, QConfig]:
+    """A version-1 file's tables, from the ``.table.npz`` beside it; the pair must agree."""
+    table = path.with_suffix(".table.npz")
+    data = read_npz(table, "greedy table file", ("actions", "config"))
+    try:
+        settings = json.loads(str(data["config"]))
+    except ValueError:
+        raise CableMJError(f"greedy table file {show(table)} has an unreadable config") from None
+    if settings != doc.get("metadata", {}).get("hyperparameters"):
+        raise CableMJError(f"greedy table file {show(table)} does not belong to {show(path)} (their settings "
+                           "differ: they come from two runs)")
+    return data["actions"], _hyperparameters(table, settings)
 
 
 def table_policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
-    """The greedy Q-tables saved next to a controller file (``path``: the .json or the .npz)."""
-    path = Path(path) if str(path).endswith(".npz") else table_path(path)
-    try:
-        with np.load(path) as f:
-            actions, cfg = f["actions"].astype(np.int64), QConfig(**json.loads(str(f["config"])))
-    except (OSError, ValueError, KeyError, TypeError) as err:
-        raise CableMJError(f"greedy table file {path} is unreadable ({err})") from None
-    if actions.shape[0] != params.n_robots:
-        raise CableMJError(f"{path} holds {actions.shape[0]} tables, not {params.n_robots}")
+    """The greedy Q-tables a controller file was distilled from, every action checked."""
+    path = Path(path)
+    doc = load_controller(path, KIND, params.n_robots)
+    if doc["schema_version"] == 1:
+        actions, cfg = _tables_v1(path, doc)
+    else:
+        meta = doc.get("metadata", {})
+        cfg = _hyperparameters(path, meta.get("config") if isinstance(meta, dict) else None)
+        actions = doc["controller"].get("greedy_tables")
     edges, levels = bin_edges(cfg, params), volt_levels(cfg, params)
+    try:
+        actions = np.array(actions, dtype=np.int64)
+    except (TypeError, ValueError, OverflowError):
+        raise CableMJError(f"{show(path)}: greedy tables must be lists of integer actions") from None
+    shape = (params.n_robots, n_states(edges))
+    if actions.shape != shape:
+        raise CableMJError(f"{show(path)}: greedy tables have shape {actions.shape}, expected {shape} "
+                           f"({params.n_robots} robots x {shape[1]} states)")
+    if actions.min() < -1 or actions.max() >= len(levels):
+        raise CableMJError(f"{show(path)}: greedy table actions must lie in -1..{len(levels) - 1}, found "
+                           f"{actions.min()}..{actions.max()}")
     controllers = [TableController(a, edges, levels, params.hold_voltage) for a in actions]
     return DecentralisedPolicy(controllers, frame=cfg.frame, name=f"qlearn{params.n_robots}-table")
-
-
-# -- CLI ---------------------------------------------------------------------------------------
-def default_episodes(n_robots: int) -> int:
-    """5000 for 3 robots, 20000 for more: each robot moves the object by ~1/N of its reel, so
-    a larger team's rewards carry less of its own action (the seed also trained 5 longer)."""
-    return 5000 if n_robots <= 3 else 20000
-
-
-def add_train_parser(train_subparsers) -> None:
-    p = train_subparsers.add_parser("qlearn", help="independent Q-learners distilled into networks (paper §4.2)")
-    p.add_argument("--robots", type=int, default=3, help="team size N (default 3)")
-    p.add_argument("--scenarios", type=int, default=QConfig.scenarios, help="training targets K (default 50)")
-    p.add_argument("--episodes", type=int, default=None, help="training episodes (default 5000 for 3 robots, 20000 for more)")
-    p.add_argument("--seed", type=int, default=QConfig.seed)
-    p.add_argument("--variant", choices=VARIANTS, default=QConfig.variant)
-    p.add_argument("--out", type=Path, default=None, help="controller file (default controllers/qlearn{N}.json)")
-    p.add_argument("--resume", action="store_true", help="continue the checkpoint next to --out")
-    p.set_defaults(func=run)
-
-
-def run(args) -> int:
-    params = CableParams(n_robots=args.robots)
-    episodes = default_episodes(params.n_robots) if args.episodes is None else args.episodes
-    cfg = QConfig(scenarios=args.scenarios, episodes=episodes, seed=args.seed, variant=args.variant)
-    out = args.out or shipped_path(f"qlearn{params.n_robots}.json")
-    tables = train(params, cfg, checkpoint=Path(out).with_suffix(".ckpt.npz"), resume=args.resume)
-    weights, reports = distil(cfg, params, tables)
-    save_run(out, cfg, params, tables, weights, reports)
-    print(f"wrote {out} and {table_path(out)} ({tables.wall_s:.0f} s training, "
-          f"dataset sizes {[r['samples'] for r in reports]})")
-    return 0

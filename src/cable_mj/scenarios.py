@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cable_mj.atomic import write_text_atomic
 from cable_mj.errors import CableMJError
+from cable_mj.inputs import read_json
+from cable_mj.outputs import OutputFile, show
 from cable_mj.params import CableParams, inside_polygon
 
 SPLIT_SEEDS = {"train": 11, "validation": 23, "test": 37}
@@ -45,7 +46,10 @@ def scenario_set(params: CableParams, split: str, count: int | None = None) -> n
 
 def check_targets(params: CableParams, targets) -> np.ndarray:
     """Targets as a (K, 2) float array, or a one-line error naming the first bad one."""
-    arr = np.array(targets, dtype=float)
+    try:
+        arr = np.array(targets, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise CableMJError("targets must be a list of [x, y] pairs of numbers") from None
     if arr.ndim == 1 and arr.shape == (2,):
         arr = arr[None]
     if arr.ndim != 2 or arr.shape[1] != 2:
@@ -64,23 +68,25 @@ def check_targets(params: CableParams, targets) -> np.ndarray:
 
 def save_targets(path: str | Path, targets: np.ndarray) -> None:
     """Write targets as a JSON list of [x, y], atomically."""
-    write_text_atomic(path, json.dumps(np.asarray(targets, dtype=float).tolist(), indent=1) + "\n")
+    OutputFile(path, "targets file").write_text(json.dumps(np.asarray(targets, dtype=float).tolist(), indent=1) + "\n")
 
 
 def load_targets(path: str | Path, params: CableParams) -> np.ndarray:
-    """Read a JSON list of [x, y] targets and check they lie in the workspace."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise CableMJError(f"targets file not found: {path}") from None
-    except json.JSONDecodeError as err:
-        raise CableMJError(f"targets file {path} is not valid JSON ({err.msg} at line {err.lineno})") from None
+    """Read a JSON list of [x, y] targets (or ``{"targets": [...]}``) and check they lie in the workspace."""
+    data = read_json(path, "targets file")
     if isinstance(data, dict) and "targets" in data:
         data = data["targets"]
+    if not isinstance(data, list) or not data:
+        raise CableMJError(f"targets file {show(path)} must hold a non-empty list of [x, y] pairs")
+    for k, t in enumerate(data):
+        if not (isinstance(t, list) and len(t) == 2
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in t)):
+            raise CableMJError(f"targets file {show(path)}: target {k} must be [x, y] with two numbers, "
+                               f"got {json.dumps(t)[:60]}")
     try:
         return check_targets(params, data)
-    except (TypeError, ValueError) as err:
-        raise CableMJError(f"targets file {path}: {err}") from None
+    except (TypeError, ValueError, OverflowError) as err:
+        raise CableMJError(f"targets file {show(path)}: {' '.join(str(err).split())}") from None
 
 
 def irregular_layouts(n_robots: int, count: int, seed: int) -> np.ndarray:

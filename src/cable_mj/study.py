@@ -10,6 +10,7 @@ model error. Everything it writes is regenerated from the shipped controllers by
 from __future__ import annotations
 
 import dataclasses
+import fnmatch
 import json
 import math
 import time
@@ -18,14 +19,16 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from cable_mj.atomic import write_text_atomic
 from cable_mj.controller_io import load_controller
 from cable_mj.errors import CableMJError
+from cable_mj.gl import check_rendering
 from cable_mj.methods import LEARNED, load_policy
+from cable_mj.outputs import OutputDir, claim
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy
 from cable_mj.rollout import disabled_mask, run_episodes, summarize
 from cable_mj.scenarios import irregular_scenarios, scenario_set
+from cable_mj.training import training_summary
 
 LABELS = {"gfs": "GFS (one per robot)", "qlearn": "Q-learning → ANN", "gfs-shared": "GFS shared (any N)",
           "baseline": "baseline (hand-written)"}
@@ -99,10 +102,7 @@ def _training_info(method: str, n: int) -> dict:
     """Training scenarios and wall time from the shipped controller's metadata."""
     if method not in LEARNED:
         return {}
-    path = LEARNED[method].shipped_file(n)
-    meta = load_controller(path, method, None)["metadata"]
-    return {"train_scenarios": meta.get("train_scenarios", meta.get("scenarios")), "train_wall_s": meta.get("training_wall_s"),
-            "train_cpu_s": meta.get("training_cpu_s")}
+    return training_summary(load_controller(LEARNED[method].shipped_file(n), method, None)["metadata"])
 
 
 def _score(params, policy, targets, backend, **kwargs) -> dict:
@@ -270,7 +270,7 @@ def write_report(out: Path, config: StudyConfig, results: dict) -> str:
         parts += ["## Videos", ""] + [f"- [{LABELS[m]}, {n} robots]({m}{n}.mp4)" for n in config.teams
                                       for m in config.methods] + [""]
     text = "\n".join(parts)
-    write_text_atomic(out / "study.md", text)
+    (out / "study.md").write_text(text)
     return text
 
 
@@ -312,13 +312,38 @@ def write_figures(out: Path, config: StudyConfig, comparison_rows: list[dict]) -
     fig.savefig(out / "fig_distributions.png", dpi=90)
 
 
-def run_study(out: str | Path, config: StudyConfig = StudyConfig(), figures: bool = True) -> dict:
-    """Run every part, write ``study.md`` / ``study.json`` (and figures, videos) into ``out``."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+#: Files a study writes, for a directory written before study.json listed them (``files``).
+STUDY_FILES = ("study.md", "study.json", "fig_*.png", "still_*.png", "*.mp4")
+
+
+def _keep(old_manifest: list[str] | None):
+    """Which entries of the old directory a new study carries over: those no study wrote."""
+    def keep(name: str) -> bool:
+        if old_manifest is not None:
+            return name not in old_manifest
+        return not any(fnmatch.fnmatch(name, pattern) for pattern in STUDY_FILES)
+    return keep
+
+
+def _old_manifest(directory: Path) -> list[str] | None:
+    try:
+        files = json.loads((directory / "study.json").read_text()).get("files")
+    except (OSError, ValueError, AttributeError, RecursionError):
+        return None
+    return files if isinstance(files, list) and all(isinstance(f, str) for f in files) else None
+
+
+def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True) -> dict:
+    """Run every part, write ``study.md`` / ``study.json`` (and figures, videos) into ``out``
+    (a path or an :class:`~cable_mj.outputs.OutputDir`). The directory is built beside ``out``
+    and swapped in when complete, so a killed study leaves the previous one as it was; files
+    in ``out`` that no study writes are carried over."""
+    out = out if isinstance(out, OutputDir) else OutputDir(out, "study directory", marker="study.json")
     for method in config.methods:
         if method not in LEARNED and method != "baseline":
             raise CableMJError(f"unknown method {method!r} in the study")
+    if figures and config.videos:
+        check_rendering()
     parts = {"comparison": comparison, "shared": shared_controller, "faults": fault_tolerance,
              "robustness": robustness}
     extra = len(_extra_methods(config))
@@ -328,16 +353,20 @@ def run_study(out: str | Path, config: StudyConfig = StudyConfig(), figures: boo
              + sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams)
              + len(config.teams) * (len(config.methods) + extra))
     results, timing = {}, {}
-    with tqdm(total=total, desc="study", unit="part") as bar:
-        for name, part in parts.items():
-            start = time.perf_counter()
-            results[name] = part(config, bar)
-            timing[name] = round(time.perf_counter() - start, 2)
-    if figures:
-        start = time.perf_counter()
-        write_figures(out, config, results["comparison"])
-        timing["figures"] = round(time.perf_counter() - start, 2)
-    write_report(out, config, results)
-    write_text_atomic(out / "study.json", json.dumps({"config": dataclasses.asdict(config), "results": results,
-                                                      "wall_s": timing}, indent=1) + "\n")
+    with claim(out):
+        keep = _keep(_old_manifest(out.real))
+        with tqdm(total=total, desc="study", unit="part") as bar:
+            for name, part in parts.items():
+                start = time.perf_counter()
+                results[name] = part(config, bar)
+                timing[name] = round(time.perf_counter() - start, 2)
+        with out.staged(keep) as stage:
+            if figures:
+                start = time.perf_counter()
+                write_figures(stage, config, results["comparison"])
+                timing["figures"] = round(time.perf_counter() - start, 2)
+            write_report(stage, config, results)
+            files = sorted({p.name for p in stage.iterdir()} | {"study.json"})
+            (stage / "study.json").write_text(json.dumps({"config": dataclasses.asdict(config), "results": results,
+                                                          "wall_s": timing, "files": files}, indent=1) + "\n")
     return results

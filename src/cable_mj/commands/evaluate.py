@@ -6,12 +6,12 @@ import json
 import time
 from pathlib import Path
 
-
-from cable_mj.atomic import write_text_atomic
+from cable_mj.commands.options import add_set_option, check_threads, params_from_args
 from cable_mj.methods import METHODS, load_policy
-from cable_mj.params import CableParams
+from cable_mj.outputs import OutputFile, claim
 from cable_mj.rollout import BACKENDS, disabled_mask, episode_rows, run_episodes, summarize
 from cable_mj.scenarios import load_targets, scenario_set
+from cable_mj.training import params_record
 
 
 def register(sub) -> None:
@@ -23,25 +23,31 @@ def register(sub) -> None:
     p.add_argument("--backend", choices=BACKENDS, default="mujoco", help="physics (default: mujoco)")
     p.add_argument("--disable-robot", type=int, nargs="+", action="extend", default=[], metavar="I",
                    help="hold these robots' motors at 0 V all episode")
+    p.add_argument("--threads", type=int, default=None, help="worker threads (default: every core)")
     p.add_argument("--json", type=Path, metavar="OUT.json", help="write the summary and per-episode rows here")
+    add_set_option(p)
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    params = CableParams(n_robots=args.robots)
+    out = OutputFile(args.json, "--json output") if args.json is not None else None
+    threads = check_threads(args.threads)
+    params = params_from_args(args.robots, args.set)
     targets = load_targets(args.targets, params) if args.targets else scenario_set(params, "test")
     disabled = disabled_mask(params.n_robots, args.disable_robot, len(targets))
     policy = load_policy(args.method, params, args.controller)
-    start = time.perf_counter()
-    episodes = run_episodes(params, policy, targets, backend=args.backend, disabled=disabled, progress=True)
-    report = {"method": args.method, "n_robots": params.n_robots, "backend": args.backend,
-              "controller": str(args.controller) if args.controller else None,
-              "targets": str(args.targets) if args.targets else "test",
-              "disabled_robots": sorted(set(args.disable_robot)), **summarize(episodes),
-              "wall_s": time.perf_counter() - start, "episodes": episode_rows(episodes, targets)}
-    if args.json:
-        write_text_atomic(args.json, json.dumps(report, indent=1) + "\n")
-    print(summary_line(report))
+    with claim(out):
+        start = time.perf_counter()
+        episodes = run_episodes(params, policy, targets, backend=args.backend, disabled=disabled, progress=True,
+                                threads=threads)
+        report = {"method": args.method, "n_robots": params.n_robots, "backend": args.backend,
+                  "controller": str(args.controller) if args.controller else None,
+                  "targets": str(args.targets) if args.targets else "test", "params": params_record(params),
+                  "disabled_robots": sorted(set(args.disable_robot)), **summarize(episodes),
+                  "wall_s": time.perf_counter() - start, "episodes": episode_rows(episodes, targets)}
+        print(summary_line(report))  # first: a result that cannot be written is still shown
+        if out is not None:
+            out.write_text(json.dumps(report, indent=1) + "\n")
     return 0
 
 

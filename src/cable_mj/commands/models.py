@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cable_mj.atomic import write_text_atomic
 from cable_mj.model import to_xml
+from cable_mj.outputs import OutputFile, claim, show
 from cable_mj.params import CableParams
 
 #: The models shipped in ``models/``: file name -> parameters.
@@ -20,8 +20,9 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    for name, params in SHIPPED_MODELS.items():
-        path = args.out / name
-        write_text_atomic(path, to_xml(params))
-        print(f"wrote {path}")
+    files = {name: OutputFile(args.out / name, "model file") for name in SHIPPED_MODELS}
+    with claim(*files.values()):
+        for name, params in SHIPPED_MODELS.items():
+            files[name].write_text(to_xml(params))
+            print(f"wrote {show(files[name].path)}")
     return 0

@@ -2,35 +2,42 @@
 
 from __future__ import annotations
 
+import argparse
+import io
+import json
 import time
 from pathlib import Path
 
+from cable_mj.commands.options import add_set_option, params_from_args
 from cable_mj.errors import CableMJError
+from cable_mj.gl import check_rendering
 from cable_mj.methods import METHODS, load_policy
-from cable_mj.params import CableParams
+from cable_mj.outputs import OutputFile, claim, show
 from cable_mj.plots import episode_figure
 from cable_mj.render import CAMERAS, render_video, simulate
+from cable_mj.scenarios import check_targets
+from cable_mj.training import params_record
 
 
 def register(sub) -> None:
-    p = sub.add_parser("render", help="render one episode to an mp4 and a PNG of path, distance and voltages")
-    p.add_argument("--robots", type=int, default=3, help="team size N >= 3 (default 3)")
-    p.add_argument("--method", default="baseline", help=f"team policy, one of {list(METHODS)} (default baseline)")
-    p.add_argument("--controller", type=Path, default=None, help="controller file (default: the shipped one)")
+    p = sub.add_parser("render", help="render one episode to an mp4 and a PNG of path, distance and voltages",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--robots", type=int, default=3, help="team size N >= 3")
+    p.add_argument("--method", default="baseline", help=f"team policy, one of {list(METHODS)}")
+    p.add_argument("--controller", type=Path, default=None, help="controller file (None: the shipped one)")
     p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), required=True, help="target, m")
     p.add_argument("--out", type=Path, required=True, help="video path, .mp4 (the PNG goes next to it)")
-    p.add_argument("--camera", choices=CAMERAS, default="top")
-    p.add_argument("--fps", type=int, default=30)
-    p.add_argument("--width", type=int, default=640)
-    p.add_argument("--height", type=int, default=480)
-    p.add_argument("--seconds", type=float, default=None, help="episode length, s (default: the 20 s episode)")
+    p.add_argument("--camera", choices=CAMERAS, default="top", help="camera of the model")
+    p.add_argument("--fps", type=int, default=30, help="video frames per second")
+    p.add_argument("--width", type=int, default=640, help="video width, pixels")
+    p.add_argument("--height", type=int, default=480, help="video height, pixels")
+    p.add_argument("--seconds", type=float, default=None, help="episode length, s (None: the 20 s episode)")
+    add_set_option(p)
     p.set_defaults(func=run)
 
 
 def check_video_args(args) -> None:
     """One-line errors for options ffmpeg would reject with a page of output."""
-    if args.out.suffix != ".mp4":
-        raise CableMJError(f"--out must end in .mp4, got {args.out}")
     if not 1 <= args.fps <= 240:
         raise CableMJError(f"--fps must lie in [1, 240], got {args.fps}")
     for name in ("width", "height"):
@@ -40,17 +47,27 @@ def check_video_args(args) -> None:
 
 
 def run(args) -> int:
+    video = OutputFile(args.out, "--out video", suffix=".mp4")
+    png = OutputFile(video.path.with_suffix(".png"), "figure")
     check_video_args(args)
-    params = CableParams(n_robots=args.robots) if args.seconds is None else \
-        CableParams(n_robots=args.robots, episode_s=args.seconds)
+    settings = args.set + ([] if args.seconds is None else [f"episode_s={args.seconds}"])
+    params = params_from_args(args.robots, settings)
+    target = check_targets(params, args.target)[0]
     policy = load_policy(args.method, params, args.controller)
-    start = time.perf_counter()
-    traj = simulate(params, policy, args.target)
-    frames = render_video(params, traj, args.out, camera=args.camera, fps=args.fps, width=args.width,
-                          height=args.height)
-    png = args.out.with_suffix(".png")
-    episode_figure([traj], [args.method], params).savefig(png, dpi=120)
-    ending = f"cable broke at {traj['break_time']:.3f} s" if traj["break_time"] == traj["break_time"] else \
-        f"final distance {100 * traj['dist'][-1]:.2f} cm"
-    print(f"wrote {args.out} ({frames} frames) and {png} in {time.perf_counter() - start:.1f} s; {ending}")
+    check_rendering()
+    with claim(video, png):
+        start = time.perf_counter()
+        traj = simulate(params, policy, target)
+        ending = f"cable broke at {traj['break_time']:.3f} s" if traj["break_time"] == traj["break_time"] else \
+            f"final distance {100 * traj['dist'][-1]:.2f} cm"
+        print(f"{args.method} N={params.n_robots} to ({target[0]:g}, {target[1]:g}): {ending}")
+        with video.staged() as path:
+            frames = render_video(params, traj, path, camera=args.camera, fps=args.fps, width=args.width,
+                                  height=args.height)
+        buf = io.BytesIO()
+        note = json.dumps({"method": args.method, "target": target.tolist(), "params": params_record(params)})
+        episode_figure([traj], [args.method], params).savefig(buf, format="png", dpi=120,
+                                                              metadata={"Description": note})
+        png.write_bytes(buf.getvalue())
+    print(f"wrote {show(video.path)} ({frames} frames) and {show(png.path)} in {time.perf_counter() - start:.1f} s")
     return 0

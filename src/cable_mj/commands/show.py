@@ -3,18 +3,19 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 
 from cable_mj import fuzzy
-from cable_mj.atomic import write_text_atomic
 from cable_mj.controller_io import read_controller, shipped_path
+from cable_mj.outputs import OutputFile, claim, show
 
 
 def register(sub) -> None:
     p = sub.add_parser("show", help="plot a trained GFS (membership functions, rule table) or export .fis")
-    p.add_argument("name", help="shipped controller name (gfs3, gfs5) or a path to a controller file")
+    p.add_argument("name", help="shipped controller name (gfs3, gfs5, gfs-shared) or a path to a controller file")
     p.add_argument("--out", type=Path, default=None, help="PNG to write (default: renders/NAME_fis.png)")
     p.add_argument("--fis", type=Path, default=None, metavar="OUT_DIR", help="write one MATLAB .fis per robot here")
     p.set_defaults(func=run)
@@ -28,17 +29,21 @@ def resolve(name: str) -> Path:
 
 def run(args) -> int:
     path = resolve(args.name)
+    if args.fis is None:
+        png = OutputFile(args.out or Path("renders") / f"{path.stem}_fis.png", "--out figure", suffix=".png")
     genes, frame, _ = fuzzy.load_team(path, kind=read_controller(path)["kind"])
     stem = path.stem
     if args.fis is not None:
-        for i, g in enumerate(genes):
-            out = args.fis / f"{stem}_robot{i}.fis"
-            write_text_atomic(out, to_matlab_fis(g, f"{stem}_robot{i}", frame))
-            print(f"wrote {out}")
+        files = [(OutputFile(args.fis / f"{stem}_robot{i}.fis", "--fis file"), g, f"{stem}_robot{i}")
+                 for i, g in enumerate(genes)]
+        with claim(*(out for out, _, _ in files)):
+            for out, g, name in files:
+                out.write_text(to_matlab_fis(g, name, frame))
+                print(f"wrote {show(out.path)}")
     else:
-        out = args.out or Path("renders") / f"{stem}_fis.png"
-        plot_team(genes, frame, stem, out)
-        print(f"wrote {out}")
+        with claim(png):
+            png.write_bytes(plot_team(genes, frame, stem))
+        print(f"wrote {show(png.path)}")
     return 0
 
 
@@ -72,8 +77,8 @@ def to_matlab_fis(genes: np.ndarray, name: str, frame: str = "world") -> str:
 
 # -- plot ----------------------------------------------------------------------------------------
 
-def plot_team(genes: np.ndarray, frame: str, title: str, out: Path) -> None:
-    """One row per robot: the four inputs' sets, the output sets, the 9 x 9 rule table."""
+def plot_team(genes: np.ndarray, frame: str, title: str) -> bytes:
+    """One row per robot: the four inputs' sets, the output sets, the 9 x 9 rule table (PNG bytes)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -89,9 +94,10 @@ def plot_team(genes: np.ndarray, frame: str, title: str, out: Path) -> None:
         _plot_rules(axes[i, 5], fuzzy.consequents(g), names)
     fig.suptitle(f"{title}: learned membership functions and rules")
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=80)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=80)
     plt.close(fig)
+    return buf.getvalue()
 
 
 def _plot_sets(ax, x, triangles, labels, title) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from cable_mj.outputs import OutputDir, show
 from cable_mj.study import QUICK, StudyConfig, run_study
 
 
@@ -17,9 +18,10 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    out = OutputDir(args.out, "--out directory", marker="study.json")
     start = time.perf_counter()
     config = QUICK if args.quick else StudyConfig()
-    results = run_study(args.out, config, figures=not args.no_figures)
+    results = run_study(out, config, figures=not args.no_figures)
     best = ", ".join(f"{r['method']} N={r['n_robots']}: {r['successes']}/{r['n']}" for r in results["comparison"])
-    print(f"wrote {args.out / 'study.md'} in {time.perf_counter() - start:.0f} s; success {best}")
+    print(f"wrote {show(out.path / 'study.md')} in {time.perf_counter() - start:.0f} s; success {best}")
     return 0

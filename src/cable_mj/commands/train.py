@@ -1,19 +1,95 @@
-"""``cable-mj train METHOD``: one subcommand per learning method, each registered by the
-method's own module through ``add_train_parser(subparsers)``."""
+"""``cable-mj train gfs|qlearn``: every setting of a run is an option, generated from the
+method's config dataclass (:class:`~cable_mj.gfs.GAConfig`, :class:`~cable_mj.qlearning.QConfig`),
+with the team's defaults from its ``for_team``.
+
+Outputs are checked and locked before the run starts: by default they go under ``runs/``, so
+training never touches the shipped controllers unless ``--out`` names them. A checkpoint is
+written every few generations/batches; ``--resume`` continues it to the result an uninterrupted
+run gives, and also finishes a run whose controller could not be written at the end.
+"""
 
 from __future__ import annotations
 
-import importlib
+from pathlib import Path
 
-#: Modules that define ``add_train_parser(sub)`` for one ``train`` subcommand each.
-TRAIN_MODULES = [
-    "cable_mj.gfs",
-    "cable_mj.qlearning",
-]
+import numba
+
+from cable_mj import gfs, qlearning
+from cable_mj.commands.options import (add_config_options, add_set_option, check_threads, config_settings,
+                                       params_from_args)
+from cable_mj.errors import CableMJError
+from cable_mj.outputs import OutputFile, claim, show
+
+THREADS_HELP = ("numba threads (default 1: a rollout is ~10^4 short parallel regions, and on a shared machine each "
+                "waits for a descheduled thread, 10-20x slower; run trainings side by side)")
 
 
 def register(sub) -> None:
     p = sub.add_parser("train", help="train a learned controller")
     methods = p.add_subparsers(dest="method", required=True, metavar="METHOD")
-    for name in TRAIN_MODULES:
-        importlib.import_module(name).add_train_parser(methods)
+    g = methods.add_parser("gfs", help="train one genetic fuzzy system per robot, or one shared by all (GA on the twin)")
+    add_config_options(g, gfs.GAConfig, gfs.GAConfig())
+    _add_run_options(g, "runs/gfsN.json, runs/gfs-shared.json with --shared")
+    g.set_defaults(func=run_gfs)
+    q = methods.add_parser("qlearn", help="independent Q-learners distilled into networks (paper §4.2)")
+    q.add_argument("--robots", type=int, default=3, help="team size N (default: 3)")
+    add_config_options(q, qlearning.QConfig, qlearning.QConfig.for_team(3))
+    _add_run_options(q, "runs/qlearnN.json")
+    q.set_defaults(func=run_qlearn)
+
+
+def _add_run_options(p, default_out: str) -> None:
+    p.add_argument("--out", type=Path, default=None, help=f"controller file (default: {default_out})")
+    p.add_argument("--checkpoint", type=Path, default=None, help="checkpoint file (default: OUT with suffix .ckpt.npz)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    p.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
+    add_set_option(p)
+
+
+def _outputs(args, default_name: str) -> tuple[OutputFile, OutputFile]:
+    out = OutputFile(args.out if args.out is not None else Path("runs") / default_name, "controller file",
+                     suffix=".json")
+    checkpoint = OutputFile(args.checkpoint if args.checkpoint is not None else out.path.with_suffix(".ckpt.npz"),
+                            "checkpoint")
+    return out, checkpoint
+
+
+def _publish(save, out: OutputFile, checkpoint: OutputFile) -> None:
+    """Write the controller; if that fails the training is still in the final checkpoint."""
+    try:
+        save()
+    except CableMJError as err:
+        if checkpoint.real.exists():
+            raise CableMJError(f"{err}; the finished run is in {show(checkpoint.path)}: rerun with --resume to "
+                               "write it") from None
+        raise
+    print(f"wrote {show(out.path)}")
+
+
+def run_gfs(args) -> int:
+    cfg = gfs.GAConfig.for_team(**{"robots": 3, **config_settings(gfs.GAConfig, args)})
+    params = params_from_args(cfg.robots, args.set)
+    out, checkpoint = _outputs(args, "gfs-shared.json" if cfg.shared else f"gfs{cfg.robots}.json")
+    numba.set_num_threads(check_threads(args.threads))
+    with claim(out, checkpoint):
+        genes, _, meta = gfs.train(cfg, checkpoint, args.resume, params=params)
+        result = meta["result"]
+        print(f"{cfg.kind} N={cfg.robots}: train cost {result['train_cost']:.4f}, validation "
+              f"{result['validation_cost']:.4f} ({result['validation_successes']} held), "
+              f"{meta['training_wall_s']:.0f} s")
+        _publish(lambda: gfs.save_team(out, genes, meta, cfg.frame, cfg.kind), out, checkpoint)
+    return 0
+
+
+def run_qlearn(args) -> int:
+    params = params_from_args(args.robots, args.set)
+    cfg = qlearning.QConfig.for_team(params.n_robots, **config_settings(qlearning.QConfig, args))
+    out, checkpoint = _outputs(args, f"qlearn{params.n_robots}.json")
+    numba.set_num_threads(check_threads(args.threads))
+    with claim(out, checkpoint):
+        tables = qlearning.train(params, cfg, checkpoint=checkpoint, resume=args.resume)
+        weights, reports = qlearning.distil(cfg, params, tables)
+        print(f"qlearn N={params.n_robots}: {tables.episode} episodes, {tables.wall_s:.0f} s training, "
+              f"dataset sizes {[r['samples'] for r in reports]}")
+        _publish(lambda: qlearning.save_run(out, cfg, params, tables, weights, reports), out, checkpoint)
+    return 0

@@ -1,0 +1,95 @@
+"""What a training run leaves besides its controller: checkpoints, and the metadata schema.
+
+Both trainers (:mod:`cable_mj.gfs`, :mod:`cable_mj.qlearning`) checkpoint through
+:func:`save_checkpoint` / :func:`load_checkpoint` (one ``.npz``: the run's arrays and one JSON
+record of its configuration and progress, written atomically) and describe a finished run with
+:func:`training_metadata`, so a controller file says the same things in the same places
+whichever method made it.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+
+import numpy as np
+
+from cable_mj.errors import CableMJError
+from cable_mj.inputs import read_npz
+from cable_mj.outputs import OutputFile, show
+from cable_mj.params import CableParams
+
+METADATA_SCHEMA = "cable_mj.training"
+
+
+def as_output(out, what: str) -> OutputFile:
+    """``out`` as an :class:`OutputFile` (commands pass claimed ones, library callers paths)."""
+    return out if isinstance(out, OutputFile) else OutputFile(out, what)
+
+
+def path_of(out):
+    return out.path if isinstance(out, OutputFile) else out
+
+
+def save_checkpoint(out, config: dict, arrays: dict[str, np.ndarray], progress: dict) -> None:
+    """``arrays`` and ``{"config": config, "progress": progress}`` (JSON) in one npz, atomically:
+    a run killed mid-write leaves the previous checkpoint."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, record=np.array(json.dumps({"config": config, "progress": progress})), **arrays)
+    as_output(out, "checkpoint").write_bytes(buf.getvalue())
+
+
+def load_checkpoint(path, config: dict, names: tuple[str, ...]) -> tuple[dict[str, np.ndarray], dict]:
+    """The arrays ``names`` and the progress record of a checkpoint written with ``config``, or a
+    one-line error (missing, unreadable, truncated, or from a run with other settings)."""
+    path = path_of(path)
+    if path is None:
+        raise CableMJError("no checkpoint to resume: give --checkpoint")
+    if not path.exists():
+        raise CableMJError(f"no checkpoint to resume at {show(path)}")
+    data = read_npz(path, "checkpoint", ("record", *names))
+    try:
+        record = json.loads(str(data.pop("record")))
+        saved, progress = record["config"], record["progress"]
+    except (ValueError, KeyError, TypeError, RecursionError):
+        raise CableMJError(f"checkpoint {show(path)} has no readable run record; not a cable_mj checkpoint") from None
+    if saved != config:
+        diff = sorted(k for k in set(saved) | set(config) if saved.get(k) != config.get(k))
+        raise CableMJError(f"checkpoint {show(path)} is from a run with different settings ({', '.join(diff)}); "
+                           "rerun without --resume or with the same settings")
+    return data, progress
+
+
+def check_array(path, name: str, array: np.ndarray, shape: tuple, kind: str = "f") -> np.ndarray:
+    """A checkpoint array of the expected shape (-1: any length) and dtype kind ("f", "i"), finite."""
+    ok = array.ndim == len(shape) and all(want in (-1, got) for want, got in zip(shape, array.shape))
+    if not ok or array.dtype.kind != kind:
+        raise CableMJError(f"checkpoint {show(path)}: {name} has shape {array.shape} ({array.dtype}), "
+                           f"expected {shape} ({kind})")
+    if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
+        raise CableMJError(f"checkpoint {show(path)}: {name} holds NaN or infinity")
+    return array
+
+
+def params_record(params: CableParams) -> dict:
+    """The physical parameters a run used that differ from the defaults (``--set`` overrides),
+    plus the team size: enough to rebuild its ``CableParams``."""
+    defaults = CableParams(n_robots=params.n_robots).to_dict()
+    return {k: v for k, v in params.to_dict().items() if k == "n_robots" or v != defaults[k]}
+
+
+def training_metadata(method: str, config: dict, params: CableParams, *, commit: str, train_scenarios: int,
+                      wall_s: float, cpu_s: float | None, result: dict) -> dict:
+    """The metadata of a finished training run, the same schema for every method: what ran
+    (method, config, parameters, code), what it cost, and the method's own results."""
+    return {"schema": METADATA_SCHEMA, "method": method, "config": config, "params": params_record(params),
+            "commit": commit, "backend": "twin", "train_scenarios": int(train_scenarios),
+            "training_wall_s": round(float(wall_s), 1),
+            "training_cpu_s": None if cpu_s is None else round(float(cpu_s), 1), "result": result}
+
+
+def training_summary(metadata: dict) -> dict:
+    """Training scenarios, wall and CPU time of any controller's metadata, this schema or the
+    first one (GFS: config fields at the top level; Q-learning: ``scenarios``)."""
+    return {"train_scenarios": metadata.get("train_scenarios", metadata.get("scenarios")),
+            "train_wall_s": metadata.get("training_wall_s"), "train_cpu_s": metadata.get("training_cpu_s")}
