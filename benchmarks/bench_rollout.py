@@ -70,7 +70,7 @@ def evaluator(params: CableParams, targets: np.ndarray, repeats: int, **kwargs) 
     """Env-steps/s of ``run_episodes``, after a two-period warm-up at the same batch size (JIT caches,
     thread pools)."""
     policy = baseline_policy(params)
-    run_episodes(params.replace(episode_s=2 * params.control_period), policy, targets, **kwargs)
+    run_episodes(params.with_episode(2 * params.control_period), policy, targets, **kwargs)
     return best_rate(lambda: run_episodes(params, policy, targets, **kwargs),
                      len(targets) * params.n_physics_steps, repeats)
 
@@ -131,7 +131,7 @@ def measure(quick: bool) -> list[tuple[str, float, int, float]]:
             ("twin_1_thread", "twin", lambda *a: evaluator(*a, backend="twin", threads=1)),
             ("twin", "twin", lambda *a: evaluator(*a, backend="twin"))):
         episodes, horizon = SIZES[size][quick]
-        rate = run(base.replace(episode_s=horizon), sample_targets(base, episodes, seed=1), REPEATS)
+        rate = run(base.with_episode(horizon), sample_targets(base, episodes, seed=1), REPEATS)
         rows.append((name, rate, episodes, horizon))
     return rows
 

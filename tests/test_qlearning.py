@@ -155,7 +155,7 @@ TINY = dict(scenarios=3, episodes=6, batch=2, checkpoint_every=1)
 
 
 def tiny_params():
-    return CableParams(episode_s=0.2)  # 10 control steps
+    return CableParams().with_episode(0.2)  # 10 control steps
 
 
 def test_resume_matches_an_uninterrupted_run(tmp_path, monkeypatch):

@@ -28,9 +28,13 @@ def settle_backend() -> None:
     """Default to EGL; set aside an unknown ``MUJOCO_GL`` (see the module docstring)."""
     global REJECTED
     value = os.environ.setdefault("MUJOCO_GL", "egl")
-    if value.lower().strip() not in BACKENDS + OFF + ON:
+    backend = value.lower().strip()
+    if backend not in BACKENDS + OFF + ON:
         REJECTED = value
         os.environ["MUJOCO_GL"] = "disabled"
+    elif backend in ON + ("glfw",) and not os.environ.get("DISPLAY"):
+        # glfw warns on import that there is no display, on every command: check_rendering says it once
+        warnings.filterwarnings("ignore", module="glfw")
 
 
 def check_rendering() -> None:

@@ -65,7 +65,7 @@ def _check_parent(path: Path, what: str) -> None:
         raise CableMJError(f"{what} {show(path)}: {show(ancestor)} is on a read-only file system")
     if not os.access(ancestor, os.W_OK | os.X_OK):
         raise CableMJError(f"{what} {show(path)}: no permission to write in {show(ancestor)}")
-    if fs.f_bavail == 0:
+    if fs.f_blocks > 0 and fs.f_bavail == 0:  # /proc and other pseudo file systems report no blocks at all
         raise CableMJError(f"{what} {show(path)}: no space left on the file system of {show(ancestor)}")
 
 
@@ -168,12 +168,14 @@ class OutputFile(_Output):
         if suffix is not None and self.path.suffix != suffix:
             raise CableMJError(f"{what} {show(self.path)} must end in {suffix}")
         try:
-            st = os.stat(self.real)
+            st = os.stat(self.path)  # through symlinks, as open() goes (/dev/stdout -> /proc/self/fd/1 -> a pipe)
         except FileNotFoundError:
             st = None
         except OSError as err:
             raise CableMJError(f"{what} {show(self.path)}: {err.strerror}") from None
         self.special = st is not None and not stat.S_ISREG(st.st_mode) and not stat.S_ISDIR(st.st_mode)
+        if self.special:
+            self.real = self.path  # written through as named: a pipe's "real path" names no file
         if st is not None and stat.S_ISDIR(st.st_mode):
             raise CableMJError(f"{what} {show(self.path)} is a directory; give a file name")
         if self.special:

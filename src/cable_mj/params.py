@@ -74,24 +74,25 @@ class CableParams:
 
     def __post_init__(self) -> None:
         if self.robot_positions is not None:
-            pos = np.asarray(self.robot_positions, dtype=float)
-            if pos.ndim != 2 or pos.shape[1] != 2:
-                raise CableMJError(f"robot_positions must be a list of (x, y) pairs, got shape {pos.shape}")
-            if not np.all(np.isfinite(pos)):
-                raise CableMJError("robot_positions must be finite numbers")
-            object.__setattr__(self, "robot_positions", tuple(map(tuple, pos.tolist())))
-            object.__setattr__(self, "n_robots", len(pos))
-        if not isinstance(self.n_robots, (int, np.integer)) or isinstance(self.n_robots, bool) or self.n_robots < 3:
-            raise CableMJError(f"n_robots must be an integer >= 3, got {self.n_robots!r}")
+            object.__setattr__(self, "robot_positions", _positions(self.robot_positions))
+            object.__setattr__(self, "n_robots", len(self.robot_positions))
+        if not isinstance(self.n_robots, (int, np.integer)) or isinstance(self.n_robots, bool) \
+                or not 3 <= self.n_robots <= MAX_ROBOTS:
+            raise CableMJError(f"n_robots must be an integer >= 3 and at most {MAX_ROBOTS}, got {self.n_robots!r}")
         object.__setattr__(self, "n_robots", int(self.n_robots))
         positive = ("radius", "mass", "stiffness", "rest_length", "break_length", "max_voltage", "stall_force",
-                    "noload_speed", "reel_mass", "reel_min", "timestep", "control_period", "episode_s",
+                    "noload_speed", "reel_mass", "reel_min", "reel_max", "timestep", "control_period", "episode_s",
                     "arrival_radius", "workspace_scale", "rho_scale", "phi_scale", "velocity_scale")
-        for name in positive:
+        for name in positive + ("initial_cable_length", "table_damping", "hold_s"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise CableMJError(f"{name} must be a positive finite number, got {value!r}")
-        if self.table_damping < 0 or not math.isfinite(self.table_damping):
+            if not (isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
+                    and math.isfinite(value)):
+                raise CableMJError(f"{name} must be a finite number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise CableMJError(f"{name} must be a positive finite number, got {getattr(self, name)!r}")
+        if self.table_damping < 0:
             raise CableMJError(f"table_damping must be >= 0, got {self.table_damping!r}")
         if not self.rest_length < self.initial_cable_length < self.break_length:
             raise CableMJError(
@@ -99,15 +100,21 @@ class CableParams:
                 f"{self.initial_cable_length} not in ({self.rest_length}, {self.break_length})")
         if self.timestep > 0.001:
             raise CableMJError(f"timestep must be at most 1 ms (SPEC §2), got {self.timestep}")
-        ratio = self.control_period / self.timestep
-        if abs(ratio - round(ratio)) > 1e-9:
-            raise CableMJError(f"control_period {self.control_period} is not a whole number of timesteps {self.timestep}")
+        _whole(self.control_period, self.timestep, "control_period", "timesteps")
+        _whole(self.episode_s, self.control_period, "episode_s", "control periods")
+        if not 0 <= self.hold_s <= self.episode_s:
+            raise CableMJError(f"hold_s must lie in [0, episode_s = {self.episode_s}], got {self.hold_s}")
+        _whole(self.hold_s, self.timestep, "hold_s", "timesteps", allow_zero=True)
         if not 0 < self.workspace_scale <= 1:
             raise CableMJError(f"workspace_scale must lie in (0, 1], got {self.workspace_scale}")
-        if self.robot_positions is not None and not _surrounds(self.robots, self.home_object_position):
-            raise CableMJError("robot_positions must surround the object's start point (their convex hull must contain it)")
+        if not self.reel_min < self.reel_max:
+            raise CableMJError(f"reel_max must exceed reel_min, got reel_min {self.reel_min}, reel_max {self.reel_max}")
+        _check_layout(self.robots, self.home_object_position, regular=self.is_regular)
         if np.any(self.home_reel_lengths <= self.reel_min):
             raise CableMJError("a robot is too far from the start point for a 1.5 m cable; bring the robots closer")
+        if np.any(self.home_reel_lengths >= self.reel_max):
+            raise CableMJError(f"at home a spool would hold {self.home_reel_lengths.max():.3f} m of cable, beyond "
+                               f"reel_max {self.reel_max}; raise reel_max or move the robots out")
 
     # -- derived quantities -------------------------------------------------------------------
     @cached_property
@@ -176,8 +183,65 @@ class CableParams:
     def replace(self, **changes) -> "CableParams":
         return dataclasses.replace(self, **changes)
 
+    def with_episode(self, seconds: float) -> "CableParams":
+        """The same system over an episode of ``seconds``; a hold window longer than that
+        episode shrinks to it (every other value must already fit)."""
+        return self.replace(episode_s=seconds, hold_s=min(self.hold_s, seconds))
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+#: Largest team: a regular polygon of 0.5 m with more robots puts them closer than ~3 cm, and
+#: a MuJoCo model of that many actuators takes seconds to compile.
+MAX_ROBOTS = 100
+#: Degenerate layouts (the stated criterion): robots closer than MIN_ROBOT_SPACING to each other,
+#: or a start point closer than MIN_CLEARANCE to a robot or to an edge of the robots' convex hull
+#: (the object could then barely move toward that side before its cables line up).
+MIN_ROBOT_SPACING = 0.02
+MIN_CLEARANCE = 0.05
+
+
+def _positions(value) -> tuple[tuple[float, float], ...]:
+    """Explicit robot positions as a tuple of (x, y) floats, or a one-line error."""
+    def number(v):
+        return isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
+    try:
+        rows = [tuple(p) for p in value]
+    except TypeError:
+        raise CableMJError("robot_positions must be a list of (x, y) pairs") from None
+    if not all(len(p) == 2 and all(number(v) for v in p) for p in rows):
+        raise CableMJError("robot_positions must be a list of (x, y) pairs of numbers")
+    pos = np.array(rows, dtype=float).reshape(-1, 2)
+    if not np.all(np.isfinite(pos)):
+        raise CableMJError("robot_positions must be finite numbers")
+    if not 3 <= len(pos) <= MAX_ROBOTS:
+        raise CableMJError(f"robot_positions must place 3..{MAX_ROBOTS} robots, got {len(pos)}")
+    return tuple(map(tuple, pos.tolist()))
+
+
+def _whole(value: float, unit: float, name: str, units: str, allow_zero: bool = False) -> None:
+    ratio = value / unit
+    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or (round(ratio) < 1 and not allow_zero):
+        raise CableMJError(f"{name} {value} is not a whole number (>= 1) of {units} of {unit} s")
+
+
+def _check_layout(robots: np.ndarray, home: np.ndarray, regular: bool) -> None:
+    """Reject degenerate layouts by the criterion stated at MIN_ROBOT_SPACING."""
+    gaps = np.linalg.norm(robots[:, None] - robots[None], axis=-1)[np.triu_indices(len(robots), 1)]
+    if gaps.min() < MIN_ROBOT_SPACING:
+        raise CableMJError(f"two robots stand {gaps.min():.4f} m apart; robots must be at least "
+                           f"{MIN_ROBOT_SPACING} m apart")
+    if not regular and not _surrounds(robots, home):
+        raise CableMJError("robot_positions must surround the object's start point (their convex hull must contain it)")
+    hull = _convex_hull(robots)
+    edge = (np.roll(hull, -1, axis=0) - hull)
+    normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1) / np.linalg.norm(edge, axis=1, keepdims=True)
+    clearance = min(float(np.min(-np.einsum("kj,kj->k", home - hull, normal))),
+                    float(np.linalg.norm(robots - home, axis=1).min()))
+    if clearance < MIN_CLEARANCE:
+        raise CableMJError(f"the object's start point is {clearance:.4f} m from a robot or from the line between two "
+                           f"robots; the layout must leave at least {MIN_CLEARANCE} m all round")
 
 
 def _convex_hull(points: np.ndarray) -> np.ndarray:

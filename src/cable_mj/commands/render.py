@@ -31,7 +31,8 @@ def register(sub) -> None:
     p.add_argument("--fps", type=int, default=30, help="video frames per second")
     p.add_argument("--width", type=int, default=640, help="video width, pixels")
     p.add_argument("--height", type=int, default=480, help="video height, pixels")
-    p.add_argument("--seconds", type=float, default=None, help="episode length, s (None: the 20 s episode)")
+    p.add_argument("--seconds", type=float, default=None,
+                   help="episode length, s (None: the 20 s episode); a shorter one also shortens hold_s to it")
     add_set_option(p)
     p.set_defaults(func=run)
 
@@ -50,8 +51,8 @@ def run(args) -> int:
     video = OutputFile(args.out, "--out video", suffix=".mp4")
     png = OutputFile(video.path.with_suffix(".png"), "figure")
     check_video_args(args)
-    settings = args.set + ([] if args.seconds is None else [f"episode_s={args.seconds}"])
-    params = params_from_args(args.robots, settings)
+    params = params_from_args(args.robots, args.set)
+    params = params if args.seconds is None else params.with_episode(args.seconds)
     target = check_targets(params, args.target)[0]
     policy = load_policy(args.method, params, args.controller)
     check_rendering()
