@@ -11,12 +11,10 @@ from __future__ import annotations
 import json
 import zipfile
 import zlib
-from pathlib import Path
-
 import numpy as np
 
 from cable_mj.errors import CableMJError
-from cable_mj.outputs import show
+from cable_mj.outputs import as_path, show
 
 #: Larger inputs are refused: the biggest file cable_mj writes (a study.json) is ~1 MB, and a
 #: device such as /dev/zero would otherwise be read until memory runs out.
@@ -24,7 +22,7 @@ MAX_BYTES = 64 * 2**20
 
 
 def read_bytes(path, what: str) -> bytes:
-    path = Path(path)
+    path = as_path(path, what)
     try:
         with open(path, "rb") as fh:
             data = fh.read(MAX_BYTES + 1)
@@ -61,7 +59,7 @@ def read_json(path, what: str):
 
 def read_npz(path, what: str, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
     """The named arrays of an ``.npz`` (no pickles), read in full, or a one-line error."""
-    path = Path(path)
+    path = as_path(path, what)
     if path.is_dir():
         raise CableMJError(f"{what} {show(path)} is a directory, not a file")
     try:

@@ -43,6 +43,13 @@ def show(path) -> str:
     return text if text.isprintable() else repr(text)
 
 
+def as_path(path, what: str) -> Path:
+    """``path`` as a Path, or a one-line error for what no system call accepts (a NUL byte)."""
+    if "\x00" in str(path):
+        raise CableMJError(f"{what} {show(path)}: a path cannot hold a NUL character")
+    return Path(path)
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
@@ -75,7 +82,7 @@ class _Output:
     def __init__(self, path, what: str):
         if isinstance(path, str) and not path:
             raise CableMJError(f"{what}: the path is empty")
-        self.path = Path(path)
+        self.path = as_path(path, what)
         self.what = what
         self.real = Path(os.path.realpath(self.path))  # symlinks followed: the link itself is never replaced
         self._lock_fd: int | None = None
@@ -169,7 +176,7 @@ class OutputFile(_Output):
             raise CableMJError(f"{what} {show(self.path)} must end in {suffix}")
         try:
             st = os.stat(self.path)  # through symlinks, as open() goes (/dev/stdout -> /proc/self/fd/1 -> a pipe)
-        except FileNotFoundError:
+        except (FileNotFoundError, NotADirectoryError):  # a new file, or a parent that is a file: see below
             st = None
         except OSError as err:
             raise CableMJError(f"{what} {show(self.path)}: {err.strerror}") from None

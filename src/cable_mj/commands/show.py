@@ -10,6 +10,7 @@ import numpy as np
 
 from cable_mj import fuzzy
 from cable_mj.controller_io import read_controller, shipped_path
+from cable_mj.errors import CableMJError
 from cable_mj.outputs import OutputFile, claim, show
 
 
@@ -31,7 +32,10 @@ def run(args) -> int:
     path = resolve(args.name)
     if args.fis is None:
         png = OutputFile(args.out or Path("renders") / f"{path.stem}_fis.png", "--out figure", suffix=".png")
-    genes, frame, _ = fuzzy.load_team(path, kind=read_controller(path)["kind"])
+    kind = read_controller(path)["kind"]
+    if kind not in fuzzy.KINDS:
+        raise CableMJError(f"{show(path)} holds a {kind!r} controller; show draws fuzzy ones ({', '.join(fuzzy.KINDS)})")
+    genes, frame, _ = fuzzy.load_team(path, kind=kind)
     stem = path.stem
     if args.fis is not None:
         files = [(OutputFile(args.fis / f"{stem}_robot{i}.fis", "--fis file"), g, f"{stem}_robot{i}")
