@@ -9,8 +9,6 @@ deeper than Python's parser can follow, or a truncated ``.npz`` all end the same
 from __future__ import annotations
 
 import json
-import zipfile
-import zlib
 import numpy as np
 
 from cable_mj.errors import CableMJError
@@ -64,12 +62,14 @@ def read_npz(path, what: str, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
         raise CableMJError(f"{what} {show(path)} is a directory, not a file")
     try:
         with np.load(path, allow_pickle=False) as data:
-            missing = [k for k in keys if k not in data.files]
-            if missing:
-                raise CableMJError(f"{what} {show(path)} lacks {', '.join(missing)}; not a cable_mj file")
-            return {k: data[k] for k in keys}
+            found = {k: data[k] for k in keys if k in data.files}
     except FileNotFoundError:
         raise CableMJError(f"{what} not found: {show(path)}") from None
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+    except Exception as err:  # noqa: BLE001 - numpy reports damaged bytes in a dozen ways (BadZipFile,
+        # EOFError, zlib.error, SyntaxError and tokenize.TokenError from the header, ...): all mean "corrupt"
         raise CableMJError(f"{what} {show(path)} is truncated or corrupt ({type(err).__name__}: "
-                           f"{' '.join(str(err).split())})") from None
+                           f"{' '.join(str(err).split())[:160]})") from None
+    missing = [k for k in keys if k not in found]
+    if missing:
+        raise CableMJError(f"{what} {show(path)} lacks {', '.join(missing)}; not a cable_mj file")
+    return found
