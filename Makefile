@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test install models bench clean
+.PHONY: demo test install models bench mutation clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,10 @@ models: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_rollout.py
+
+# Mutation testing of physics, observations, metrics and learners (long: minutes per target).
+mutation: $(STAMP)
+	$(BIN)/python tools/mutation.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -24,15 +24,17 @@ def register(sub) -> None:
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--robots", type=int, default=3, help="team size N >= 3")
     p.add_argument("--method", default="baseline", help=f"team policy, one of {list(METHODS)}")
-    p.add_argument("--controller", type=Path, default=None, help="controller file (None: the shipped one)")
-    p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), required=True, help="target, m")
-    p.add_argument("--out", type=Path, required=True, help="video path, .mp4 (the PNG goes next to it)")
+    p.add_argument("--controller", type=Path, default=None, help="controller file (if not given: the shipped one)")
+    p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), required=True, default=argparse.SUPPRESS,
+                   help="target, m")
+    p.add_argument("--out", type=Path, required=True, default=argparse.SUPPRESS,
+                   help="video path, .mp4 (the PNG goes next to it)")
     p.add_argument("--camera", choices=CAMERAS, default="top", help="camera of the model")
     p.add_argument("--fps", type=int, default=30, help="video frames per second")
     p.add_argument("--width", type=int, default=640, help="video width, pixels")
     p.add_argument("--height", type=int, default=480, help="video height, pixels")
     p.add_argument("--seconds", type=float, default=None,
-                   help="episode length, s (None: the 20 s episode); a shorter one also shortens hold_s to it")
+                   help="episode length, s (if not given: the 20 s episode); a shorter one also shortens hold_s to it")
     add_set_option(p)
     p.set_defaults(func=run)
 

@@ -1,0 +1,121 @@
+"""Mutation testing (cosmic-ray) of the code the study's numbers rest on: ``make mutation``.
+
+Each target is a module, the functions in it whose mutants count, and the fast tests that
+should kill them. cosmic-ray rewrites the module on disk for every mutant, so the run works on
+a copy of the repository (an interrupted run never leaves a mutant in the tree). Mutants of
+JIT-compiled modules run with a fresh numba cache each: numba's on-disk cache would otherwise
+serve a kernel compiled before the mutation (a rollout kernel inlines the twin's step).
+
+    python tools/mutation.py                  # every target
+    python tools/mutation.py observations     # some of them
+
+Prints, per target, killed / survived / timed out and the score (killed share), then each
+survivor (line, operator) so a missing test can be written. Not part of ``make test``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+#: name -> (module, functions whose mutants count (None: all), tests, fresh JIT cache per mutant)
+TARGETS = {
+    "observations": ("src/cable_mj/observations.py", None,
+                     ["tests/test_science.py", "tests/test_suite.py", "tests/test_gfs.py"], False),
+    "metrics": ("src/cable_mj/rollout.py", ("record_step", "_record_chunk", "_new_accumulator", "_finish",
+                                             "summarize", "_stat", "disabled_mask", "_command"),
+                ["tests/test_science.py", "tests/test_rollout.py"], True),
+    "physics": ("src/cable_mj/twin.py", ("forces_one", "limit_acceleration", "step_one", "pack_constants"),
+                ["tests/test_physics.py", "tests/test_science.py"], True),
+    "ga": ("src/cable_mj/gfs.py", ("tournament", "crossover", "mutate", "next_generation", "final_pick",
+                                    "knowledge_seed", "make_scenarios"),
+           ["tests/test_gfs.py", "tests/test_science.py"], False),
+    "qlearning": ("src/cable_mj/qlearning.py", ("q_update", "bin_edges", "state_index", "volt_levels", "greedy",
+                                                 "hold_first", "epsilon", "explore", "run_batch", "greedy_table",
+                                                 "dataset"),
+                  ["tests/test_qlearning.py", "tests/test_science.py"], True),
+}
+COPIED = ("src", "tests", "controllers", "renders", "models", "pyproject.toml", "README.md")
+
+
+def run_tests(tests: list[str], fresh_cache: bool) -> int:
+    """The test command cosmic-ray runs for each mutant (this script, re-entered)."""
+    env = dict(os.environ, PYTHONPATH=str(Path.cwd() / "src"))
+    with tempfile.TemporaryDirectory() as cache:
+        if fresh_cache:
+            env["NUMBA_CACHE_DIR"] = cache
+        return subprocess.call([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def mutate(name: str, work: Path, timeout: float) -> dict:
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import TestOutcome, WorkerOutcome, WorkResult
+
+    module, functions, tests, fresh = TARGETS[name]
+    config, session = work / f"{name}.toml", work / f"{name}.sqlite"
+    command = " ".join([sys.executable, str(Path(__file__).resolve()), "--run-tests", *(["--fresh-cache"] if fresh
+                                                                                         else []), *tests])
+    config.write_text(f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout}\nexcluded-modules = []\n'
+                      f"test-command = {command!r}\n\n[cosmic-ray.distributor]\nname = \"local\"\n")
+    cosmic = [sys.executable, "-m", "cosmic_ray.cli"]
+    subprocess.run([*cosmic, "init", str(config), str(session), "--force"], cwd=work, check=True)
+    with use_db(str(session), WorkDB.Mode.open) as db:
+        for item in list(db.pending_work_items):
+            if functions is not None and item.mutations[0].definition_name not in functions:
+                db.set_result(item.job_id, WorkResult(worker_outcome=WorkerOutcome.SKIPPED, output="not a target"))
+    subprocess.run([*cosmic, "exec", str(config), str(session)], cwd=work, check=True)
+    tally = {"killed": 0, "survived": 0, "timeout": 0, "survivors": []}
+    with use_db(str(session), WorkDB.Mode.open) as db:
+        for item, result in db.completed_work_items:
+            if result.worker_outcome == WorkerOutcome.SKIPPED:
+                continue
+            spec = item.mutations[0]
+            if result.test_outcome == TestOutcome.SURVIVED:
+                tally["survived"] += 1
+                tally["survivors"].append(f"{module}:{spec.start_pos[0]} {spec.definition_name}: "
+                                          f"{spec.operator_name} #{spec.occurrence}")
+            elif result.output == "timeout":
+                tally["timeout"] += 1
+            else:
+                tally["killed"] += 1
+    return tally
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("targets", nargs="*", metavar="TARGET", help=f"some of {', '.join(TARGETS)} (default: all)")
+    parser.add_argument("--timeout", type=float, default=300.0, help="seconds per mutant's tests")
+    parser.add_argument("--run-tests", nargs="+", metavar="TEST", help=argparse.SUPPRESS)
+    parser.add_argument("--fresh-cache", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.run_tests:
+        return run_tests(args.run_tests, args.fresh_cache)
+    unknown = set(args.targets) - set(TARGETS)
+    if unknown:
+        parser.error(f"unknown target(s) {', '.join(sorted(unknown))}; choose from {', '.join(TARGETS)}")
+    with tempfile.TemporaryDirectory(prefix="cable_mj-mutation-") as tmp:
+        work = Path(tmp)
+        for entry in COPIED:
+            (shutil.copytree if (ROOT / entry).is_dir() else shutil.copy)(ROOT / entry, work / entry)
+        for name in args.targets or TARGETS:
+            t = mutate(name, work, args.timeout)
+            total = t["killed"] + t["survived"] + t["timeout"]
+            score = (t["killed"] + t["timeout"]) / total if total else float("nan")
+            print(f"{name}: {total} mutants, {t['killed']} killed, {t['timeout']} timed out, {t['survived']} survived: "
+                  f"score {100 * score:.1f}%", flush=True)
+            for survivor in t["survivors"]:
+                print(f"  survived: {survivor}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
