@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from cable_mj.crosscheck import report
-
 
 def register(sub) -> None:
     p = sub.add_parser("crosscheck", help="MuJoCo vs the analytic twin vs the paper's Eqn 1: worst errors")
@@ -15,6 +13,8 @@ def _sci(value) -> str:
 
 
 def run(args) -> int:
+    from cable_mj.crosscheck import report  # builds MuJoCo models: imported when the command runs, not for --help
+
     print("layout       states  slack  taut  acc twin-vs-mujoco  acc eqn1-vs-mujoco  2 s trajectories (m)")
     for r in report():
         print(f"{r['layout']:<12} {r['states']:>6} {r['slack']:>6} {r['taut']:>5} {_sci(r['twin_vs_mujoco']):>20} "

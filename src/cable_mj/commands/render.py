@@ -13,7 +13,6 @@ from cable_mj.errors import CableMJError
 from cable_mj.gl import check_rendering
 from cable_mj.methods import METHODS, load_policy
 from cable_mj.outputs import OutputFile, claim, show
-from cable_mj.plots import episode_figure
 from cable_mj.render import CAMERAS, render_video, simulate
 from cable_mj.scenarios import check_targets
 from cable_mj.training import params_record
@@ -50,6 +49,8 @@ def check_video_args(args) -> None:
 
 
 def run(args) -> int:
+    from cable_mj.plots import episode_figure  # matplotlib: imported when a figure is drawn, not at startup
+
     video = OutputFile(args.out, "--out video", suffix=".mp4")
     png = OutputFile(video.path.with_suffix(".png"), "figure")
     check_video_args(args)
