@@ -1,0 +1,79 @@
+"""The command line: every training setting is an option generated from its config dataclass,
+per-team defaults come from the configs, --set reaches every physical parameter and is recorded."""
+
+import dataclasses
+import json
+
+import pytest
+
+from cable_mj import cli, gfs, qlearning
+from cable_mj.commands.options import config_settings, field_help, params_from_args
+from cable_mj.errors import CableMJError
+from cable_mj.params import CableParams
+
+
+@pytest.mark.parametrize("method, cls", [("gfs", gfs.GAConfig), ("qlearn", qlearning.QConfig)])
+def test_every_config_field_is_an_option_with_help(method, cls):
+    parser = cli.build_parser()
+    sub = parser._subparsers._group_actions[0].choices["train"]._subparsers._group_actions[0].choices[method]
+    options = {a.dest: a for a in sub._actions}
+    notes = field_help(cls)
+    for f in dataclasses.fields(cls):
+        assert f.name in options, f"--{f.name.replace('_', '-')} missing"
+        assert notes.get(f.name), f"{cls.__name__}.{f.name} has no #: comment for its help"
+
+
+def test_options_parse_into_the_config():
+    args = cli.build_parser().parse_args(["train", "qlearn", "--robots", "5", "--slew", "none", "--volt-offsets", "-1",
+                                          "0", "1", "--variant", "hysteretic", "--alpha", "0.02"])
+    cfg = qlearning.QConfig.for_team(5, **config_settings(qlearning.QConfig, args))
+    assert cfg.slew is None and cfg.volt_offsets == (-1.0, 0.0, 1.0) and cfg.variant == "hysteretic"
+    assert cfg.alpha == 0.02 and cfg.episodes == 20000  # the 5-robot default, not given
+    args = cli.build_parser().parse_args(["train", "gfs", "--robots", "5", "--shared", "--tournament", "4"])
+    cfg = gfs.GAConfig.for_team(**config_settings(gfs.GAConfig, args))
+    assert cfg.shared and cfg.tournament == 4 and cfg.scenarios == 12 and cfg.robots == 5
+
+
+def test_per_team_defaults_live_on_the_configs():
+    assert gfs.GAConfig.for_team(3).scenarios == 20 and gfs.GAConfig.for_team(5).scenarios == 12
+    assert qlearning.QConfig.for_team(3).episodes == 5000 and qlearning.QConfig.for_team(7).episodes == 20000
+    assert gfs.GAConfig.for_team(5, scenarios=3).scenarios == 3
+
+
+def test_set_overrides_any_parameter_and_refuses_the_rest():
+    p = params_from_args(4, ["stiffness=80", "robot_positions=[[0,0.5],[-0.5,0],[0,-0.5],[0.5,0]]"])
+    assert p.stiffness == 80.0 and p.n_robots == 4 and p.robot_positions[1] == (-0.5, 0.0)
+    for bad, message in [("n_robots=4", "--robots"), ("mass", "KEY=VALUE"), ("colour=red", "unknown parameter"),
+                         ("robot_positions=[[0,0.5],[-0.5,0],[0.5,0]]", "--robots is 4")]:
+        with pytest.raises(CableMJError, match=message):
+            params_from_args(4, [bad])
+
+
+def test_training_records_set_overrides_and_writes_under_runs(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["train", "gfs", "--population", "4", "--scenarios", "1", "--validation", "1", "--generations",
+                     "1", "--set", "episode_s=0.2", "--set", "hold_s=0.1", "--set", "stiffness=90"]) == 0
+    meta = json.loads((tmp_path / "runs" / "gfs3.json").read_text())["metadata"]
+    assert meta["params"] == {"n_robots": 3, "stiffness": 90.0, "episode_s": 0.2, "hold_s": 0.1}
+    assert meta["schema"] == "cable_mj.training" and meta["method"] == "gfs" and meta["config"]["population"] == 4
+    assert (tmp_path / "runs" / "gfs3.ckpt.npz").exists()
+
+
+def test_the_description_is_a_whole_sentence():
+    description = cli.build_parser().description
+    assert description.endswith(".") and "N robots" in description
+
+
+def test_usage_errors_are_one_line(capsys):
+    with pytest.raises(SystemExit) as stop:
+        cli.build_parser().parse_args(["evaluate", "--robots", "x", "--method", "gfs"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "invalid int value" in err
+
+
+def test_render_help_shows_defaults(capsys):
+    with pytest.raises(SystemExit):
+        cli.build_parser().parse_args(["render", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "(default: 30)" in text and "(default: 640)" in text and "(default: top)" in text
