@@ -16,6 +16,7 @@ survivor (line, operator) so a missing test can be written. Not part of ``make t
 from __future__ import annotations
 
 import argparse
+import ast
 import os
 import shutil
 import subprocess
@@ -56,6 +57,24 @@ def run_tests(tests: list[str], fresh_cache: bool) -> int:
                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
+def annotation_spans(path: Path) -> list[tuple[int, int, int, int]]:
+    """(line, column) positions inside type annotations: never evaluated (``from __future__
+    import annotations``), so mutating them gives equivalent mutants only."""
+    spans = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        found = [node.returns] if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) else []
+        if isinstance(node, ast.arg):
+            found = [node.annotation]
+        elif isinstance(node, ast.AnnAssign):
+            found = [node.annotation]
+        spans += [(a.lineno, a.col_offset, a.end_lineno, a.end_col_offset) for a in found if a is not None]
+    return spans
+
+
+def in_annotation(spans, position: tuple[int, int]) -> bool:
+    return any((l0, c0) <= tuple(position) < (l1, c1) for l0, c0, l1, c1 in spans)
+
+
 def mutate(name: str, work: Path, timeout: float) -> dict:
     from cosmic_ray.work_db import WorkDB, use_db
     from cosmic_ray.work_item import TestOutcome, WorkerOutcome, WorkResult
@@ -68,9 +87,12 @@ def mutate(name: str, work: Path, timeout: float) -> dict:
                       f"test-command = {command!r}\n\n[cosmic-ray.distributor]\nname = \"local\"\n")
     cosmic = [sys.executable, "-m", "cosmic_ray.cli"]
     subprocess.run([*cosmic, "init", str(config), str(session), "--force"], cwd=work, check=True)
+    annotations = annotation_spans(work / module)
     with use_db(str(session), WorkDB.Mode.open) as db:
         for item in list(db.pending_work_items):
-            if functions is not None and item.mutations[0].definition_name not in functions:
+            spec = item.mutations[0]
+            if (functions is not None and spec.definition_name not in functions) or \
+                    in_annotation(annotations, spec.start_pos):
                 db.set_result(item.job_id, WorkResult(worker_outcome=WorkerOutcome.SKIPPED, output="not a target"))
     subprocess.run([*cosmic, "exec", str(config), str(session)], cwd=work, check=True)
     tally = {"killed": 0, "survived": 0, "timeout": 0, "survivors": []}

@@ -32,9 +32,7 @@ def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, tar
     if frame not in FRAMES:
         raise CableMJError(f"unknown input frame {frame!r}; expected one of {FRAMES}")
     obj_pos, obj_vel, target = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (obj_pos, obj_vel, target))
-    robots = np.asarray(robots, dtype=float)
-    if robots.ndim == 2:
-        robots = robots[None]
+    robots = np.asarray(robots, dtype=float)  # (N, 2) broadcasts against (B, 1, 2) below
     to_obj = obj_pos[:, None, :] - robots
     to_tgt = target[:, None, :] - robots
     rho = np.linalg.norm(to_obj, axis=-1) - np.linalg.norm(to_tgt, axis=-1)
