@@ -2,9 +2,10 @@
 
 Each target is a module, the functions in it whose mutants count, and the fast tests that
 should kill them. cosmic-ray rewrites the module on disk for every mutant, so the run works on
-a copy of the repository (an interrupted run never leaves a mutant in the tree). Mutants of
-JIT-compiled modules run with a fresh numba cache each: numba's on-disk cache would otherwise
-serve a kernel compiled before the mutation (a rollout kernel inlines the twin's step).
+a copy of the repository (an interrupted run never leaves a mutant in the tree). Numba
+recompiles a module's kernels when its file changes, but not the kernels of other modules that
+inlined them: the rollout kernels inline the twin's step, so mutants of twin.py run with a fresh
+numba cache each (slow: every kernel compiles again).
 
     python tools/mutation.py                  # every target
     python tools/mutation.py observations     # some of them
@@ -27,13 +28,13 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-#: name -> (module, functions whose mutants count (None: all), tests, fresh JIT cache per mutant)
+#: name -> (module, functions whose mutants count (None: all), tests, fresh numba cache per mutant)
 TARGETS = {
     "observations": ("src/cable_mj/observations.py", None,
                      ["tests/test_science.py", "tests/test_suite.py", "tests/test_gfs.py"], False),
     "metrics": ("src/cable_mj/rollout.py", ("record_step", "_record_chunk", "_new_accumulator", "_finish",
                                              "summarize", "_stat", "disabled_mask", "_command"),
-                ["tests/test_science.py", "tests/test_rollout.py"], True),
+                ["tests/test_science.py", "tests/test_rollout.py"], False),
     "physics": ("src/cable_mj/twin.py", ("forces_one", "limit_acceleration", "step_one", "pack_constants"),
                 ["tests/test_physics.py", "tests/test_science.py"], True),
     "ga": ("src/cable_mj/gfs.py", ("tournament", "crossover", "mutate", "next_generation", "final_pick",
@@ -42,7 +43,7 @@ TARGETS = {
     "qlearning": ("src/cable_mj/qlearning.py", ("q_update", "bin_edges", "state_index", "volt_levels", "greedy",
                                                  "hold_first", "epsilon", "explore", "run_batch", "greedy_table",
                                                  "dataset"),
-                  ["tests/test_qlearning.py", "tests/test_science.py"], True),
+                  ["tests/test_qlearning.py", "tests/test_science.py"], False),
 }
 COPIED = ("src", "tests", "controllers", "renders", "models", "pyproject.toml", "README.md")
 
