@@ -132,10 +132,25 @@ def test_scaled_inputs_divide_by_the_fixed_ranges_and_clip():
                                    -0.15], atol=1e-12)
 
 
-def test_phi_of_opposite_directions_is_plus_pi():
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_phi_of_opposite_directions_is_plus_pi(side):
+    """Object and target on opposite sides of the robot: phi = +pi, whichever sign the zero
+    cross product has (arctan2(-0.0, -1) is -pi)."""
     robots = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
-    x = raw_inputs(robots, np.array([[-0.1, 0.0]]), np.zeros((1, 2)), np.array([[0.1, 0.0]]))
+    x = raw_inputs(robots, np.array([[-0.1 * side, 0.0]]), np.zeros((1, 2)), np.array([[0.1 * side, 0.0]]))
     assert x[0, 0, 1] == math.pi
+
+
+def test_robot_frame_faces_the_given_center():
+    """Robot at (0.3, 0), center (0, 0.4): radial = (-0.6, 0.8), tangential = (-0.8, -0.6)."""
+    robots = np.array([[0.3, 0.0], [-0.5, 0.5], [-0.5, -0.5]])
+    x = raw_inputs(robots, np.zeros((1, 2)), np.array([[0.1, 0.2]]), np.array([[0.0, 0.1]]), frame="robot",
+                   center=np.array([0.0, 0.4]))
+    np.testing.assert_allclose(x[0, 0, 2:], [-0.06 + 0.16, -0.08 - 0.12], atol=1e-12)
+    batched = raw_inputs(robots, np.zeros((2, 2)), np.array([[0.1, 0.2]] * 2), np.array([[0.0, 0.1]] * 2),
+                         frame="robot", center=np.array([[0.0, 0.4], [0.0, 0.0]]))
+    np.testing.assert_allclose(batched[0], x[0], atol=1e-12)
+    np.testing.assert_allclose(batched[1, 0, 2:], [-0.1, -0.2], atol=1e-12)  # center at the origin: axes -x, -y
 
 
 # -- dead motors ------------------------------------------------------------------------------------

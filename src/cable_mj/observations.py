@@ -20,7 +20,23 @@ import numpy as np
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
 
-FRAMES = ("world", "robot")
+def _world_axes(vel: np.ndarray, robots: np.ndarray, center: np.ndarray):
+    """The paper's velocity inputs: the object's velocity along world x and y."""
+    return vel[..., 0], vel[..., 1]
+
+
+def _robot_axes(vel: np.ndarray, robots: np.ndarray, center: np.ndarray):
+    """Each robot's own axes: radial (toward ``center``) and tangential (radial turned +90 deg)."""
+    inward = center[..., None, :] - robots
+    inward = inward / np.linalg.norm(inward, axis=-1, keepdims=True)
+    tangent = np.stack([-inward[..., 1], inward[..., 0]], axis=-1)
+    return (np.einsum("bnk,bnk->bn", vel, np.broadcast_to(inward, vel.shape)),
+            np.einsum("bnk,bnk->bn", vel, np.broadcast_to(tangent, vel.shape)))
+
+
+#: Input frame -> the two velocity components it gives each robot.
+VELOCITY_AXES = {"world": _world_axes, "robot": _robot_axes}
+FRAMES = tuple(VELOCITY_AXES)
 
 
 def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, target: np.ndarray,
@@ -39,18 +55,10 @@ def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, tar
     cross = to_tgt[..., 0] * to_obj[..., 1] - to_tgt[..., 1] * to_obj[..., 0]
     dot = np.einsum("bnk,bnk->bn", to_tgt, to_obj)
     phi = np.arctan2(cross, dot)
-    phi = np.where(phi <= -np.pi, np.pi, phi)
+    phi = np.where(phi <= -np.pi, np.pi, phi)  # arctan2 gives -pi for a cross of -0.0: the range is (-pi, pi]
     vel = np.broadcast_to(obj_vel[:, None, :], to_obj.shape)
-    if frame == "world":
-        v1, v2 = vel[..., 0], vel[..., 1]
-    else:
-        c = np.zeros(2) if center is None else np.asarray(center, dtype=float)
-        c = c[:, None, :] if c.ndim == 2 else c
-        inward = c - robots
-        inward = inward / np.linalg.norm(inward, axis=-1, keepdims=True)
-        v1 = np.einsum("bnk,bnk->bn", vel, np.broadcast_to(inward, vel.shape))
-        tangent = np.stack([-inward[..., 1], inward[..., 0]], axis=-1)
-        v2 = np.einsum("bnk,bnk->bn", vel, np.broadcast_to(tangent, vel.shape))
+    center = np.zeros(2) if center is None else np.asarray(center, dtype=float)
+    v1, v2 = VELOCITY_AXES[frame](vel, robots, center)
     return np.stack([rho, phi, v1, v2], axis=-1)
 
 
