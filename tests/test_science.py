@@ -124,6 +124,22 @@ def test_phi_is_negative_when_the_object_is_clockwise_of_the_target():
     assert x[0] > 0 and x[1] < 0
 
 
+def test_robot_frame_faces_the_origin_by_default_and_the_start_point_when_scaled():
+    """Raw inputs face the origin unless told otherwise; scaled inputs face the layout's start
+    point (its geometric median, not the origin, for an irregular layout) unless told otherwise."""
+    params = CableParams(robot_positions=((0.1, 0.6), (-0.5, 0.0), (0.2, -0.5)))
+    args = (params.robots, np.zeros((1, 2)) + 0.02, np.array([[0.1, 0.2]]), np.array([[0.0, 0.05]]))
+    np.testing.assert_array_equal(raw_inputs(*args, frame="robot"), raw_inputs(*args, frame="robot", center=[0, 0]))
+    home = params.home_object_position
+    assert np.linalg.norm(home) > 0.01
+    scales = np.array([0.5, math.pi / 2, 0.2, 0.2])
+    expected = np.clip(raw_inputs(*args, frame="robot", center=home) / scales, -1, 1)
+    np.testing.assert_allclose(scaled_inputs(params, *args, frame="robot"), expected, atol=1e-12)
+    elsewhere = np.clip(raw_inputs(*args, frame="robot", center=[0.1, 0.1]) / scales, -1, 1)
+    np.testing.assert_allclose(scaled_inputs(params, *args, frame="robot", center=[0.1, 0.1]), elsewhere, atol=1e-12)
+    assert not np.allclose(expected, elsewhere)
+
+
 def test_scaled_inputs_divide_by_the_fixed_ranges_and_clip():
     params = CableParams(n_robots=3)
     obj, vel, target = np.array([[0.1, 0.0]]), np.array([[0.5, -0.03]]), np.array([[0.0, 0.0]])

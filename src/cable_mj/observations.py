@@ -40,7 +40,7 @@ FRAMES = tuple(VELOCITY_AXES)
 
 
 def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, target: np.ndarray,
-               frame: str = "world", center: np.ndarray | None = None) -> np.ndarray:
+               frame: str = "world", center=(0.0, 0.0)) -> np.ndarray:
     """Unscaled inputs, shape (B, N, 4): rho [m], phi [rad], two velocity components [m/s].
 
     ``robots`` is (N, 2) or (B, N, 2); ``obj_pos``, ``obj_vel``, ``target`` are (B, 2);
@@ -57,8 +57,7 @@ def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, tar
     phi = np.arctan2(cross, dot)
     phi = np.where(phi <= -np.pi, np.pi, phi)  # arctan2 gives -pi for a cross of -0.0: the range is (-pi, pi]
     vel = np.broadcast_to(obj_vel[:, None, :], to_obj.shape)
-    center = np.zeros(2) if center is None else np.asarray(center, dtype=float)
-    v1, v2 = VELOCITY_AXES[frame](vel, robots, center)
+    v1, v2 = VELOCITY_AXES[frame](vel, robots, np.asarray(center, dtype=float))
     return np.stack([rho, phi, v1, v2], axis=-1)
 
 
