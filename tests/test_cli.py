@@ -3,6 +3,9 @@ per-team defaults come from the configs, --set reaches every physical parameter 
 
 import dataclasses
 import json
+import os
+import subprocess
+import sys
 
 import pytest
 
@@ -77,3 +80,14 @@ def test_render_help_shows_defaults(capsys):
         cli.build_parser().parse_args(["render", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "(default: 30)" in text and "(default: 640)" in text and "(default: top)" in text
+
+
+@pytest.mark.parametrize("backend, words", [("bogus", "is not an OpenGL backend"), ("glfw", "DISPLAY is not set")])
+def test_a_gl_backend_that_cannot_render_is_one_line(tmp_path, backend, words):
+    """A bad MUJOCO_GL must not break `import mujoco` for every command, and render says why it
+    cannot draw before it simulates (a real process: the backend is fixed at import)."""
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"} | {"MUJOCO_GL": backend}
+    run = subprocess.run([sys.executable, "-m", "cable_mj.cli", "render", "--target", "0", "0", "--seconds", "0.1",
+                          "--out", str(tmp_path / "v.mp4")], env=env, capture_output=True, text=True, timeout=120)
+    assert run.returncode == 2 and run.stderr.count("\n") == 1 and words in run.stderr
+    assert list(tmp_path.iterdir()) == []
