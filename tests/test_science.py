@@ -32,12 +32,14 @@ def episodes(params, policy, targets, dead=None, **kwargs):
     return rollout.run_episodes(params, policy, targets, disabled=dead, **kwargs)
 
 
-def score_distances(params: CableParams, dist: np.ndarray, longest: np.ndarray | None = None) -> rollout.Episodes:
+def score_distances(params: CableParams, dist: np.ndarray, longest: np.ndarray | None = None,
+                    start: float = 0.1) -> rollout.Episodes:
     """The evaluator's metrics for one crafted episode: ``dist[j - 1]`` is the object-target
-    distance after physics step j (j = 1..n), ``longest`` the longest cable then."""
+    distance after physics step j (j = 1..n), ``longest`` the longest cable then, ``start`` the
+    distance at step 0."""
     dist = np.asarray(dist, dtype=float)[None]
     longest = np.full_like(dist, params.initial_cable_length) if longest is None else np.asarray(longest)[None]
-    acc = rollout._new_accumulator(np.array([0.1]), params.arrival_radius)
+    acc = rollout._new_accumulator(np.array([start]), params.arrival_radius)
     rollout._record_chunk(acc, 1, dist, longest, params.break_length, params.arrival_radius, params.timestep)
     return rollout._finish(params, acc, None)
 
@@ -88,6 +90,20 @@ def test_a_break_in_the_last_step_is_no_success_and_pays_the_penalty():
     ep = score_distances(P, entering_at(1000), longest)
     assert ep.broken[0] and not ep.success[0] and ep.t_end[0] == 20.0
     np.testing.assert_allclose(ep.cost[0], FAR * 0.999 + NEAR * (20.0 - 0.999), rtol=1e-9)
+
+
+def test_a_start_within_the_radius_is_an_arrival_at_t_0():
+    for start in (0.0, P.arrival_radius):  # on the radius counts as within it
+        ep = score_distances(P, np.full(N_STEPS, NEAR), start=start)
+        assert ep.arrival_time[0] == ep.settling_time[0] == 0.0 and ep.success[0]
+    ep = score_distances(P, np.full(N_STEPS, NEAR), start=P.arrival_radius * (1 + 1e-12))
+    assert ep.arrival_time[0] == ep.settling_time[0] == 0.001
+
+
+def test_the_radius_and_the_break_length_are_inclusive_and_exclusive():
+    """Exactly on the arrival radius is within it; exactly at the break length is not broken."""
+    ep = score_distances(P, np.full(N_STEPS, P.arrival_radius), np.full(N_STEPS, P.break_length))
+    assert ep.success[0] and not ep.broken[0] and ep.t_end[0] == 20.0
 
 
 def test_cost_is_eqn2_integral_of_distance():
