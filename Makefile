@@ -10,7 +10,7 @@ STAMP  := $(VENV)/.installed-$(subst $(comma),-,$(EXTRAS))
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test install models bench clean
+.PHONY: demo test install models bench mutation clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +31,10 @@ models: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_rollout.py
+
+# Mutation testing of physics, observations, metrics and learners (long: minutes per target).
+mutation: $(STAMP)
+	$(BIN)/python tools/mutation.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -174,7 +174,7 @@ def test_bad_arguments_are_one_line_errors():
 
 
 def test_a_moving_target_holds_over_each_period_and_is_scored_against():
-    params = CableParams(n_robots=3, episode_s=0.4)
+    params = CableParams(n_robots=3, episode_s=0.4, hold_s=0.2)
     k = params.n_control_steps
     t = np.arange(k + 1) * params.control_period
     path = np.stack([0.05 * np.cos(2 * t), 0.05 * np.sin(2 * t)], axis=1)

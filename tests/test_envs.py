@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode
 import cable_mj  # noqa: F401  (registers the ids)
 from cable_mj.errors import CableMJError
 
-SHORT = {"episode_s": 0.4}  # 20 control steps: the checks see many episode ends
+SHORT = {"episode_s": 0.4, "hold_s": 0.2}  # 20 control steps: the checks see many episode ends
 
 
 def test_ids_are_registered_with_both_entry_points():

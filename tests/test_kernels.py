@@ -62,7 +62,7 @@ import numpy as np
 from cable_mj.params import CableParams
 from cable_mj.policy import baseline_policy
 from cable_mj.rollout import run_episodes
-p = CableParams(n_robots=3, episode_s=0.2)
+p = CableParams(n_robots=3, episode_s=0.2, hold_s=0.1)
 print(repr(float(run_episodes(p, baseline_policy(p), [[0.1, 0.0]]).cost[0])))
 """
 

@@ -32,5 +32,6 @@ def test_the_table_shows_arrival_as_a_ratio_to_the_oracle(tmp_path, capsys):
 
 def test_bad_arguments_exit_2(tmp_path, capsys):
     assert ladder.main(["--count", "0"]) == 2
-    assert ladder.main(["--json", str(tmp_path / "missing" / "x.json"), "--count", "1"]) == 2
+    (tmp_path / "a_file").write_text("")
+    assert ladder.main(["--json", str(tmp_path / "a_file" / "x.json"), "--count", "1"]) == 2  # checked before the compute
     assert capsys.readouterr().err.startswith("error:")

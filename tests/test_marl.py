@@ -10,7 +10,7 @@ from pettingzoo.test import parallel_api_test
 from cable_mj.errors import CableMJError
 from cable_mj.marl import MultiAgentVectorEnv, parallel_env
 
-SHORT = {"episode_s": 0.4}
+SHORT = {"episode_s": 0.4, "hold_s": 0.2}
 
 
 @pytest.mark.parametrize("n, frame", [(3, "world"), (5, "robot")])

@@ -65,6 +65,6 @@ def test_only_a_centralised_policy_is_handed_the_environment():
             seen.append(env)
             return np.full((env.batch, env.params.n_robots), env.params.hold_voltage)
 
-    params = CableParams(n_robots=3, episode_s=0.1)
+    params = CableParams(n_robots=3, episode_s=0.1, hold_s=0.1)
     run_episodes(params, Spy(), np.array([[0.05, 0.0]]))
     assert len(seen) == 5 and all(isinstance(e, BatchEnv) for e in seen)

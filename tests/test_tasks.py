@@ -15,7 +15,7 @@ from cable_mj.policy import baseline_policy
 from cable_mj.rollout import run_episodes
 from cable_mj.scenarios import scenario_set
 
-WOBBLY = tasks.Task("wobbly", "a test task: every kind of draw", overrides=(("episode_s", 0.4),),
+WOBBLY = tasks.Task("wobbly", "a test task: every kind of draw", overrides=(("episode_s", 0.4), ("hold_s", 0.2)),
                     ranges=(("mass", 0.01, 0.05), ("stiffness", 60.0, 120.0)), log_fields=("mass",),
                     noise=(0.0, 0.02), delay=(0, 2))
 

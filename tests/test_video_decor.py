@@ -12,7 +12,7 @@ from cable_mj.params import CableParams  # noqa: E402
 from cable_mj.render import BREAK, SLACK, _decorate, overlay, render_model, render_video, video_title  # noqa: E402
 from tests.test_render import read_video  # noqa: E402
 
-PARAMS = CableParams(n_robots=5, episode_s=0.4)
+PARAMS = CableParams(n_robots=5, episode_s=0.4, hold_s=0.2)
 
 
 def resting_trajectory(params: CableParams, target=(0.2, -0.1)) -> dict:

@@ -220,25 +220,37 @@ def accelerations(c, rx, ry, x, y, vx, vy, p, v, volts, obj_acc, reel_acc):
 @numba.njit(error_model="numpy", cache=True)
 def score_block(c, rx, ry, tx, ty, qpos, qvel, volts, live, step0, track_from, radius, acc):
     """Score a block of states another simulator produced (MuJoCo: ``qpos``/``qvel`` (B, S, 2 + N),
-    the state after each of S physics steps) with the same per-step rule the twin uses."""
+    the state after each of S physics steps, under held ``volts`` (N, B)) with the same per-step
+    rule the twin uses."""
     batch, steps, nq = qpos.shape
     n = nq - 2
+    dist, longest, energy = np.empty((batch, steps)), np.zeros((batch, steps)), np.zeros((batch, steps))
+    for b in range(batch):
+        for s in range(steps):
+            for i in range(n):
+                ddx = rx[i, b] - qpos[b, s, 0]
+                ddy = ry[i, b] - qpos[b, s, 1]
+                longest[b, s] = max(longest[b, s], np.sqrt(ddx * ddx + ddy * ddy) + qpos[b, s, 2 + i])
+                energy[b, s] += _power(c[EMF_K, b], c[INV_R, b], volts[i, b], c[V_MAX, b], qvel[b, s, 2 + i]) * c[H, b]
+            ex = qpos[b, s, 0] - tx[b]
+            ey = qpos[b, s, 1] - ty[b]
+            dist[b, s] = np.sqrt(ex * ex + ey * ey)
+    score_steps(c, dist, longest, energy, live, step0, track_from, radius, acc)
+
+
+@numba.njit(error_model="numpy", cache=True)
+def score_steps(c, dist, longest, energy, live, step0, track_from, radius, acc):
+    """Fold S consecutive physics steps, numbered from ``step0`` (B,), into the accumulators of the
+    live episodes: the object-target distance, the longest cable and the motors' energy after
+    each step (B, S). An episode stops at the step its cable breaks (``live`` goes False)."""
+    batch, steps = dist.shape
     for b in range(batch):
         if not live[b]:
             continue
         for s in range(steps):
-            longest = 0.0
-            energy = acc[ENERGY, b]
-            for i in range(n):
-                ddx = rx[i, b] - qpos[b, s, 0]
-                ddy = ry[i, b] - qpos[b, s, 1]
-                longest = max(longest, np.sqrt(ddx * ddx + ddy * ddy) + qpos[b, s, 2 + i])
-                energy += _power(c[EMF_K, b], c[INV_R, b], volts[i, b], c[V_MAX, b], qvel[b, s, 2 + i]) * c[H, b]
-            acc[ENERGY, b] = energy
-            ex = qpos[b, s, 0] - tx[b]
-            ey = qpos[b, s, 1] - ty[b]
-            if not _score(acc, b, float(step0[b] + s), np.sqrt(ex * ex + ey * ey), longest, c[L_BREAK, b], radius,
-                          c[H, b], track_from[b], True):
+            acc[ENERGY, b] += energy[b, s]
+            if not _score(acc, b, float(step0[b] + s), dist[b, s], longest[b, s], c[L_BREAK, b], radius, c[H, b],
+                          track_from[b], True):
                 live[b] = False
                 break
 

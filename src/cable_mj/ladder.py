@@ -18,12 +18,11 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path
 
 import numba
 from tqdm import tqdm
 
-from cable_mj.atomic import write_text_atomic
+from cable_mj.outputs import OutputFile, claim
 from cable_mj.backends import BACKENDS
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
@@ -130,16 +129,16 @@ def main(argv=None) -> int:
     try:
         if args.count is not None and args.count < 1:
             raise CableMJError(f"--count must be >= 1, got {args.count}")
-        if args.json and not Path(args.json).parent.is_dir():
-            raise CableMJError(f"--json: directory {Path(args.json).parent} does not exist")
+        out = OutputFile(args.json, "--json output") if args.json else None
         numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
-        rows = ladder(args.methods, args.levels, args.robots, args.backend, args.count, args.threads)
+        with claim(out):
+            rows = ladder(args.methods, args.levels, args.robots, args.backend, args.count, args.threads)
+            print(markdown(rows))
+            if out is not None:
+                out.write_text(json.dumps(arrival_ratios(rows), indent=1) + "\n")
     except CableMJError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    if args.json:
-        write_text_atomic(args.json, json.dumps(arrival_ratios(rows), indent=1) + "\n")
-    print(markdown(rows))
     return 0
 
 
