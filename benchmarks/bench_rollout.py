@@ -5,7 +5,10 @@
     fed the task's ``inputs`` observation;
 (b) ``run_episodes(backend="mujoco")`` (``mujoco.rollout``) on 1 thread and on every core;
 (c) ``run_episodes(backend="twin")`` on 1 thread and on every core;
-(d) ``vector_env``: ``gymnasium.make_vec("cable_mj/Reach5-v0", num_envs=4096,
+(d) ``run_episodes(backend="warp")``: MuJoCo Warp, one world per episode, on Warp's default device
+    (the CPU here, the GPU where there is one; ``--warp-worlds`` sets the batch), where the
+    ``warp`` extra is installed;
+(e) ``vector_env``: ``gymnasium.make_vec("cable_mj/Reach5-v0", num_envs=4096,
     vectorization_mode="vector_entry_point")`` stepped with fixed voltages.
 
 Slow paths run a shorter horizon; every figure is normalised to env-steps/s and is the fastest
@@ -19,6 +22,7 @@ suite (tests/test_benchmarks.py only checks that it runs).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import platform
 import resource
@@ -43,6 +47,7 @@ SIZES = {
     "python_loop": ((4, 1.0), (2, 0.4)),
     "mujoco": ((4096, 0.2), (1024, 0.1)),
     "twin": ((4096, 4.0), (4096, 1.0)),
+    "warp": ((1024, 0.5), (64, 0.1)),
     "vector_env": ((4096, 4.0), (4096, 1.0)),
 }
 #: Timed runs per measurement; the fastest counts.
@@ -146,18 +151,43 @@ def peak_rss(batch: int) -> tuple[float, float]:
     return float(before), float(peak)
 
 
-def measure(quick: bool) -> list[tuple[str, float, int, float]]:
-    """(name, env-steps/s, episodes, horizon s) of every path, each at its size from SIZES."""
+def warp_device() -> str | None:
+    """The device the warp backend runs on, or None without the ``warp`` extra."""
+    if importlib.util.find_spec("mujoco_warp") is None:
+        return None
+    from cable_mj.warp_backend import import_warp
+
+    return str(import_warp()[0].get_device())
+
+
+def warp_setup_s(rows: list) -> float:
+    """Seconds of a warp run of one control period at the measured batch: what each run pays
+    before it steps (model upload and graph capture), beyond one period of physics."""
+    _, _, episodes, _ = next(row for row in rows if row[0] == "warp")
+    params = CableParams(n_robots=N_ROBOTS)
+    targets = sample_targets(params, episodes, seed=1)
+    short = params.replace(episode_s=params.control_period)
+    start = time.perf_counter()
+    run_episodes(short, baseline_policy(params), targets, backend="warp")
+    return time.perf_counter() - start
+
+
+def measure(quick: bool, warp: bool, warp_worlds: int | None) -> list[tuple[str, float, int, float]]:
+    """(name, env-steps/s, episodes, horizon s) of every path, each at its size from SIZES; the
+    warp row only if ``warp``."""
     base = CableParams(n_robots=N_ROBOTS)
+    paths = [("python_loop", "python_loop", python_loop),
+             ("mujoco_1_thread", "mujoco", lambda *a: evaluator(*a, backend="mujoco", threads=1)),
+             ("mujoco_all_threads", "mujoco", lambda *a: evaluator(*a, backend="mujoco")),
+             ("twin_1_thread", "twin", lambda *a: evaluator(*a, backend="twin", threads=1)),
+             ("twin", "twin", lambda *a: evaluator(*a, backend="twin"))]
+    paths += [("warp", "warp", lambda *a: evaluator(*a, backend="warp"))] if warp else []
+    paths += [("vector_env", "vector_env", vector_env)]
     rows = []
-    for name, size, run in (
-            ("python_loop", "python_loop", python_loop),
-            ("mujoco_1_thread", "mujoco", lambda *a: evaluator(*a, backend="mujoco", threads=1)),
-            ("mujoco_all_threads", "mujoco", lambda *a: evaluator(*a, backend="mujoco")),
-            ("twin_1_thread", "twin", lambda *a: evaluator(*a, backend="twin", threads=1)),
-            ("twin", "twin", lambda *a: evaluator(*a, backend="twin")),
-            ("vector_env", "vector_env", vector_env)):
+    for name, size, run in paths:
         episodes, horizon = SIZES[size][quick]
+        if name == "warp" and warp_worlds:
+            episodes = warp_worlds
         rate = run(base.replace(episode_s=horizon), sample_targets(base, episodes, seed=1), REPEATS)
         rows.append((name, rate, episodes, horizon))
     return rows
@@ -166,20 +196,32 @@ def measure(quick: bool) -> list[tuple[str, float, int, float]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter horizons and batches")
+    parser.add_argument("--warp-worlds", type=int, metavar="B",
+                        help="episodes (worlds) of the warp row (default 1024, --quick 64; a GPU wants more)")
     parser.add_argument("--rss-child", type=int, metavar="B", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.warp_worlds is not None and args.warp_worlds < 1:
+        parser.error(f"--warp-worlds must be a positive integer, got {args.warp_worlds}")
     if args.rss_child:
         peak_rss_child(args.rss_child)
         return
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"load average {os.getloadavg()[0]:.1f}; mujoco {mujoco.__version__}; N = {N_ROBOTS}")
-    rows = measure(args.quick)
+    device = warp_device()
+    rows = measure(args.quick, device is not None, args.warp_worlds)
     for name, rate, episodes, horizon in rows:
-        print(f"{name:18s} {rate:14,.0f} env-steps/s   ({episodes} episodes x {horizon:g} s)")
+        size = f"worlds x {horizon:g} s on {device}" if name == "warp" else f"episodes x {horizon:g} s"
+        print(f"{name:18s} {rate:14,.0f} env-steps/s   ({episodes} {size})")
+    if device is None:
+        print("warp               not measured: MuJoCo Warp is not installed (pip install 'cable_mj[warp]')")
+    else:
+        print(f"warp set-up per run (model upload, graph capture; included above): {warp_setup_s(rows):.2f} s")
     rates = {name: rate for name, rate, _, _ in rows}
     print(f"mujoco all threads vs 1 thread: {rates['mujoco_all_threads'] / rates['mujoco_1_thread']:.2f}x")
     print(f"twin all threads vs 1 thread: {rates['twin'] / rates['twin_1_thread']:.2f}x")
     print(f"twin 1 thread vs mujoco 1 thread: {rates['twin_1_thread'] / rates['mujoco_1_thread']:.1f}x")
+    if "warp" in rates:
+        print(f"warp vs mujoco all threads: {rates['warp'] / rates['mujoco_all_threads']:.2f}x")
     hz, scalar_peak, simd_peak = machine_peak_flops()
     flops = twin_flops_per_step(N_ROBOTS)
     rate = rates["twin"] * flops

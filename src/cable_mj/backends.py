@@ -5,9 +5,11 @@ one control period and scores every physics step with the same kernel.
   over episodes, chunks over threads, scoring fused into the step;
 - ``mujoco``: real MuJoCo, ``mujoco.rollout`` on a persistent thread pool, one call per control
   period for the running episodes; the block of states that comes back is scored by
-  ``kernels.score_block``, the twin's per-step rule.
+  ``kernels.score_block``, the twin's per-step rule;
+- ``warp``: MuJoCo Warp, every row a world of one model, one captured graph per control period,
+  scored the same way (:mod:`cable_mj.warp_backend`; needs the ``warp`` extra).
 
-Both read the environment's per-episode tables (:class:`Rows`) and report the current state as
+All read the environment's per-episode tables (:class:`Rows`) and report the current state as
 a :class:`~cable_mj.twin.TwinState`. Rows of episodes that are not running are left untouched.
 """
 
@@ -49,6 +51,22 @@ class Rows:
         return cls([params] * batch, np.zeros((kernels.N_CONSTANTS, batch)), np.zeros((n, batch)),
                    np.zeros((n, batch)), np.zeros((batch, n, 2)), np.zeros((batch, 2)), np.zeros((batch, n)),
                    np.zeros(batch), np.zeros(batch), np.zeros(batch), np.zeros(batch, dtype=np.int64))
+
+
+def score_period(rows: Rows, run: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, volts: np.ndarray,
+                 live: np.ndarray, step0: np.ndarray, radius: float, acc: np.ndarray) -> np.ndarray:
+    """Score the states another simulator went through in one control period, ``qpos``/``qvel``
+    (M, S, 2 + N) of the running rows ``run``, with the twin's per-step rule (``kernels.score_block``),
+    into ``acc`` and ``live``. Returns, per running row, the step whose state the row keeps: the
+    last, or the step its cable broke."""
+    sub_acc, sub_live = np.ascontiguousarray(acc[:, run]), live[run].copy()
+    kernels.score_block(np.ascontiguousarray(rows.constants[:, run]), np.ascontiguousarray(rows.rx[:, run]),
+                        np.ascontiguousarray(rows.ry[:, run]), rows.tx[run], rows.ty[run],
+                        np.ascontiguousarray(qpos, dtype=np.float64), np.ascontiguousarray(qvel, dtype=np.float64),
+                        np.ascontiguousarray(volts[:, run]), sub_live, step0[run], rows.track_from[run], radius,
+                        sub_acc)
+    acc[:, run], live[run] = sub_acc, sub_live
+    return np.where(sub_live, qpos.shape[1] - 1, sub_acc[kernels.END] - step0[run]).astype(int)
 
 
 class TwinBackend:
@@ -145,16 +163,8 @@ class MujocoBackend:
                           nstep=substeps, control_spec=mujoco.mjtState.mjSTATE_CTRL.value, state=block)
         # full-physics state rows are [time, qpos, qvel, ...]; every joint is a slide, so qvel has
         # qpos's layout [x, y, p_0..p_{N-1}]
-        qpos = np.ascontiguousarray(block[..., 1:1 + nq])
-        qvel = np.ascontiguousarray(block[..., 1 + nq:1 + 2 * nq])
-        r = self.rows
-        sub_acc, sub_live = np.ascontiguousarray(acc[:, run]), live[run].copy()
-        kernels.score_block(np.ascontiguousarray(r.constants[:, run]), np.ascontiguousarray(r.rx[:, run]),
-                            np.ascontiguousarray(r.ry[:, run]), r.tx[run], r.ty[run], qpos, qvel,
-                            np.ascontiguousarray(volts[:, run]), sub_live, step0[run], r.track_from[run], radius,
-                            sub_acc)
-        acc[:, run], live[run] = sub_acc, sub_live
-        last = np.where(sub_live, substeps - 1, sub_acc[kernels.END] - step0[run]).astype(int)
+        last = score_period(self.rows, run, block[..., 1:1 + nq], block[..., 1 + nq:1 + 2 * nq], volts, live, step0,
+                            radius, acc)
         self.start[run] = block[np.arange(m), last]
 
     def object_rows(self) -> tuple[np.ndarray, ...]:
@@ -172,4 +182,12 @@ class MujocoBackend:
         self.pool.close()
 
 
-BACKENDS = {"twin": TwinBackend, "mujoco": MujocoBackend}
+def warp_backend(rows: Rows, threads: int | None):
+    """MuJoCo Warp (:class:`cable_mj.warp_backend.WarpBackend`), imported only when asked for, so the
+    package works without the ``warp`` extra."""
+    from cable_mj.warp_backend import WarpBackend
+
+    return WarpBackend(rows, threads)
+
+
+BACKENDS = {"twin": TwinBackend, "mujoco": MujocoBackend, "warp": warp_backend}
