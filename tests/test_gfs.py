@@ -14,6 +14,7 @@ from cable_mj.controller_io import save_controller
 from cable_mj.errors import CableMJError
 from cable_mj.observations import scaled_inputs
 from cable_mj.params import CableParams
+from cable_mj.tasks import TASKS
 
 @pytest.fixture(autouse=True)
 def one_numba_thread():
@@ -61,11 +62,11 @@ def test_killed_run_resumes_to_the_same_result(tmp_path, monkeypatch):
     calls = {"n": 0}
     real = gfs.scores
 
-    def dies_after_three_generations(*args):
-        calls["n"] += 1
-        if calls["n"] > 6:  # initial + validation, then children + validation per generation
+    def dies_after_three_generations(cfg, params, teams, scen):
+        calls["n"] += len(teams) == TINY.population - TINY.elite  # the children of a generation
+        if calls["n"] == 3:  # generation 3's children: generations 0-2 are done, 2 checkpointed
             raise KeyboardInterrupt
-        return real(*args)
+        return real(cfg, params, teams, scen)
 
     monkeypatch.setattr(gfs, "scores", dies_after_three_generations)
     with pytest.raises(KeyboardInterrupt):
@@ -75,7 +76,8 @@ def test_killed_run_resumes_to_the_same_result(tmp_path, monkeypatch):
     resumed, state2, meta2 = gfs.train(TINY, tmp_path / "b.npz", resume=True, progress=False)
     np.testing.assert_array_equal(resumed, straight)
     np.testing.assert_array_equal(state2.population, state.population)
-    np.testing.assert_array_equal(state2.best_validation, state.best_validation)
+    for name in gfs.CURVE:
+        np.testing.assert_array_equal(state2.curve[name], state.curve[name])
     assert meta2["result"]["picked_generation"] == meta["result"]["picked_generation"]
 
 
@@ -210,18 +212,65 @@ def test_dead_motor_and_irregular_scenarios():
     cfg = gfs.GAConfig(robots=5, shared=True, scenarios=3, dead_motor=7, irregular=2)
     params = CableParams(n_robots=5)
     scen = gfs.make_scenarios(cfg, params, "train")
-    assert scen.targets.shape == (12, 2) and scen.layouts.shape == (12, 5, 2)
+    layouts = np.array([p.robots for p in scen.physics])
+    assert scen.targets.shape == (12, 2) and layouts.shape == (12, 5, 2)
     assert scen.dead[:3].sum() == 0 and scen.dead[10:].sum() == 0
     np.testing.assert_array_equal(np.argmax(scen.dead[3:10], axis=1), np.arange(7) % 5)
-    np.testing.assert_array_equal(scen.layouts[:10], np.broadcast_to(params.robots, (10, 5, 2)))
-    assert not np.allclose(scen.layouts[10], params.robots)
-    assert gfs.make_scenarios(dataclasses.replace(cfg, dead_motor=0, irregular=0), params, "train").layouts is None
+    np.testing.assert_array_equal(layouts[:10], np.broadcast_to(params.robots, (10, 5, 2)))
+    assert not np.allclose(layouts[10], params.robots)
+    plain = gfs.make_scenarios(dataclasses.replace(cfg, dead_motor=0, irregular=0), params, "train")
+    assert plain.physics is None and plain.dead is None
+
+
+def test_task_scenarios_carry_the_tasks_draws():
+    """reach-random: every scenario its own drawn physics, delay and seeded noise, the same on
+    every call (the GA compares teams on the same episodes); validation draws differ."""
+    cfg = gfs.GAConfig(robots=3, task="reach-random", scenarios=4, validation=4)
+    params = TASKS["reach-random"].params(n_robots=3)
+    train, again, val = (gfs.make_scenarios(cfg, params, s) for s in ("train", "train", "validation"))
+    masses = [p.mass for p in train.physics]
+    assert len(set(masses)) == 4 and masses == [p.mass for p in again.physics]
+    assert masses != [p.mass for p in val.physics]
+    assert train.delay.shape == (4,) and train.noise.shape == (4,) and train.seed is not None
+    np.testing.assert_array_equal(train.targets, again.targets)
+    assert train.tiled(2)["physics"] == train.physics * 2
 
 
 def test_final_pick_prefers_validation_successes():
-    state = gfs.RunState(3, None, None, None, np.array([0.1, 0.3, 0.2]), np.array([0.1, 0.3, 0.25]),
-                         np.array([18, 20, 20]), None, {}, 0.0, 0.0)
+    curve = {name: np.zeros(3) for name in gfs.CURVE}
+    curve.update(train_objective=np.array([0.1, 0.3, 0.2]), validation_objective=np.array([0.1, 0.3, 0.25]),
+                 validation_successes=np.array([18, 20, 20]))
+    state = gfs.RunState(3, None, None, None, curve, {}, 0.0, 0.0)
     assert gfs.final_pick(state) == 2
+
+
+def test_the_objective_counts_what_success_counts():
+    """Two teams with the same Eqn 2 cost: the one that fails the strict test, spends longer
+    outside the radius or chatters harder costs more; all weights 0 is Eqn 2 alone."""
+    from cable_mj.batch import Episodes
+    from cable_mj.objective import episode_objective
+
+    params = CableParams(n_robots=3)
+    one = np.ones(4)
+    ep = Episodes(cost=0.5 * one, t_end=20 * one, broken=one < 0, arrived=one > 0, arrival_time=one,
+                  success=np.array([True, False, True, True]), settling_time=one, sse=one,
+                  energy_j=one, mean_abs_dv=np.array([0.1, 0.1, 0.1, 5.0]), ripple_v=one, rms_error=one,
+                  max_error=one, inside_fraction=np.array([0.9, 0.9, 0.5, 0.9]))
+    j = episode_objective(ep, params, 2.0, 1.0, 0.05)
+    assert j[1] == pytest.approx(j[0] + 1.0) and j[2] == pytest.approx(j[0] + 0.8)
+    assert j[3] == pytest.approx(j[0] + 0.05 * 4.9)
+    np.testing.assert_array_equal(episode_objective(ep, params, 0.0, 0.0, 0.0), ep.cost)
+
+
+def test_training_saves_a_learning_curve_and_the_seed_it_must_beat(tmp_path):
+    _, state, meta = gfs.train(TINY, progress=False)
+    curve = meta["learning_curve"]
+    assert curve["x"] == "generation" and curve["generation"] == list(range(TINY.generations))
+    for name in gfs.CURVE:
+        assert len(curve[name]) == TINY.generations
+    assert meta["result"]["seed"]["validation_successes"].endswith(f"/{TINY.validation}")
+    assert meta["task"] == "reach" and meta["load_average"] is None or len(meta["load_average"]) == 3
+    json.dumps(meta, allow_nan=False)
 
 
 def test_tiny_shared_training_run(tmp_path):
@@ -231,3 +280,10 @@ def test_tiny_shared_training_run(tmp_path):
     meta = json.loads(out.read_text())["metadata"]
     assert meta["config"]["shared"] and meta["train_scenarios"] == 3 and meta["method"] == "gfs-shared"
     assert methods.load_policy("gfs-shared", CableParams(n_robots=6), out).n_robots == 6
+
+
+def test_a_fully_seeded_population_has_no_random_teams():
+    cfg = gfs.GAConfig(robots=3, population=6, seeded_fraction=1.0)
+    pop = gfs.initial_population(cfg, CableParams(n_robots=3), np.random.default_rng(0))
+    assert pop.shape == (6, 3, 116)
+    np.testing.assert_array_equal(pop[0], gfs.broadcast_seed(cfg, CableParams(n_robots=3)))

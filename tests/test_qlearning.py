@@ -159,8 +159,13 @@ def tiny_params():
 
 
 def test_resume_matches_an_uninterrupted_run(tmp_path, monkeypatch):
-    params, cfg = tiny_params(), ql.QConfig(**TINY)
+    """Killed after the third batch (episodes 0-3 done, one learning-curve block of 4 closed),
+    resumed: the same tables, generator and learning curve (a point at 4 and at the end)."""
+    params, cfg = tiny_params(), ql.QConfig(**{**TINY, "curve_every": 4, "validation": 2})
     whole = ql.train(params, cfg, checkpoint=tmp_path / "whole.npz", progress=False)
+    curve = ql.learning_curve(cfg, whole)
+    assert curve["x"] == "episodes" and curve["episodes"] == [4, 6] and curve["sizes"]["validation"] == 2
+    assert all(len(curve[name]) == 2 for name in ql.CURVE)
 
     real, calls = ql.run_batch, []
 
@@ -180,6 +185,7 @@ def test_resume_matches_an_uninterrupted_run(tmp_path, monkeypatch):
     for name in ("q", "visits", "input_sum"):
         assert np.array_equal(getattr(resumed, name), getattr(whole, name))
     assert resumed.rng.bit_generator.state == whole.rng.bit_generator.state
+    assert ql.learning_curve(cfg, resumed) == curve
 
 
 def test_resume_refuses_other_settings(tmp_path):
@@ -199,3 +205,25 @@ def test_cli_trains_and_writes_a_loadable_controller(tmp_path, capsys):
     assert main(["train", "qlearn", "--robots", "3", "--episodes", "10", "--scenarios", "2", "--seed", "1",
                  "--out", str(out), "--resume"]) == 2
     assert "different settings" in capsys.readouterr().err
+
+
+def test_the_reward_charges_time_outside_the_radius():
+    """Eqn 3 alone, minus the outside term's share of the period (cable_mj.objective)."""
+    from cable_mj.objective import step_reward
+
+    params = CableParams(n_robots=3)
+    progress, inside = np.array([0.01, 0.01, 0.0]), np.array([1.0, 0.0, 0.5])
+    r = step_reward(progress, inside, params, 2.0)
+    np.testing.assert_allclose(r, [0.01, 0.01 - 2.0 / 1000, -1.0 / 1000])
+    np.testing.assert_array_equal(step_reward(progress, inside, params, 0.0), progress)
+
+
+def test_a_task_trains_on_its_draws(tmp_path):
+    """--task reach-random: the run's scenarios carry the task's physics; the metadata says which task."""
+    out = tmp_path / "q.json"
+    assert main(["train", "qlearn", "--robots", "3", "--task", "reach-random", "--episodes", "4", "--batch", "2",
+                 "--scenarios", "2", "--validation", "2", "--min-visits", "1", "--out", str(out)]) == 0
+    meta = json.loads(out.read_text())["metadata"]
+    assert meta["task"] == "reach-random" and meta["params"]["workspace_scale"] == 0.9
+    assert meta["command"].startswith("cable-mj train qlearn --robots 3 --task reach-random")
+    assert meta["learning_curve"]["episodes"] == [4] and meta["training_cpu_s"] > 0

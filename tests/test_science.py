@@ -255,7 +255,7 @@ def test_q_learning_improves_over_its_initial_policy():
     """400 episodes of 2 s: the greedy tables bring the object nearer its training targets than
     the initial tables (every state untried: hold), which leave it at the start."""
     params = CableParams(n_robots=3).with_episode(2.0)
-    cfg = ql.QConfig(scenarios=4, episodes=400, batch=100, min_visits=1, seed=0)
+    cfg = ql.QConfig(scenarios=4, episodes=400, batch=100, min_visits=1, seed=0, outside_weight=0.0)  # Eqn 3 alone
     targets = scenario_set(params, "train", cfg.scenarios)
     before = episodes(params, _table_policy(cfg, params, ql.Tables.empty(cfg, params)), targets)
     after = episodes(params, _table_policy(cfg, params, ql.train(params, cfg, progress=False)), targets)
@@ -271,7 +271,7 @@ def test_q_learning_reward_is_progress_toward_the_target():
     offsets = np.asarray(ql.QConfig().volt_offsets)
     reel_in = int(np.argmax(offsets))
     cfg = ql.QConfig(scenarios=1, episodes=2, batch=2, slew=None, eps_start=0.0, eps_end=0.0,
-                     volt_offsets=tuple(offsets))
+                     volt_offsets=tuple(offsets), outside_weight=0.0)
     tables = ql.Tables.empty(cfg, params)
     tables.q[0, :, reel_in] = 1.0  # robot 0's greedy action: reel in at full voltage
     toward = 0.1 * params.robots[0] / np.linalg.norm(params.robots[0])

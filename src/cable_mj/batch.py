@@ -241,7 +241,9 @@ class BatchEnv:
     def step(self, volts) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
         """Hold ``volts`` (B, N) for one control period. Returns inputs (B, N, 4), reward (B,)
         (Eqn 3 for rows that ran, 0 otherwise), done (B,) (the episode ended in this period) and
-        info: "broken" and "time_limit" (B,) say why."""
+        info: "broken" and "time_limit" (B,) say why, "inside" (B,) is the share of the period's
+        physics steps within the arrival radius (counted from ``track_from_s``; a step after a
+        break is outside)."""
         p = self.params
         command = check_volts(volts, (self.batch, p.n_robots))
         ran = self.live.copy()
@@ -251,7 +253,7 @@ class BatchEnv:
                         self.ripple_sum, self.ripple_sq)
         if self.recorder:
             self.recorder.sample(ran, self.steps, self.backend.state(), self.rows, self.applied.T)
-        before = self.acc[kernels.DIST].copy()
+        before, inside_before = self.acc[kernels.DIST].copy(), self.acc[kernels.IN_AFTER].copy()
         self.backend.advance(self.applied, self.live, self.steps * p.substeps + 1, p.substeps, p.arrival_radius,
                              self.acc)
         self.steps += ran
@@ -266,7 +268,8 @@ class BatchEnv:
         if self.recorder and done.any():
             self.recorder.finish(done, self.steps, self.backend.state(), self.rows, self.applied.T)
         reward = np.where(ran, progress_reward(before, self.acc[kernels.DIST]), 0.0)
-        return self.observe(), reward, done, {"broken": broken, "time_limit": time_limit}
+        inside = (self.acc[kernels.IN_AFTER] - inside_before) / p.substeps
+        return self.observe(), reward, done, {"broken": broken, "time_limit": time_limit, "inside": inside}
 
     # -- what the loops read ---------------------------------------------------------------------
     def state(self) -> TwinState:

@@ -84,6 +84,12 @@ def shipped_path(name: str) -> Path:
     return SHIPPED_DIR / name
 
 
+def task_file_name(stem: str, task: str = "reach") -> str:
+    """The file name of a controller trained on ``task``: ``gfs5.json`` for the paper's
+    ``reach``, ``gfs5-reach-heavy.json``, ``gfs-shared-reach-random.json``, ... otherwise."""
+    return f"{stem}.json" if task == "reach" else f"{stem}-{task}.json"
+
+
 def git_commit() -> str:
     """The commit the code runs at (recorded in controller metadata), or 'unknown'."""
     try:

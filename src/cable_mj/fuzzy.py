@@ -94,8 +94,8 @@ def canonical(genes: np.ndarray) -> np.ndarray:
     if genes.shape[-1] != N_GENES:
         raise CableMJError(f"a fuzzy system has {N_GENES} genes, got {genes.shape[-1]}")
     rules = genes[..., RULE_GENES]
-    if not np.all(np.isfinite(genes)) or np.any(rules != np.round(rules)) or rules.min() < 0 \
-            or rules.max() >= N_OUTPUT_SETS:
+    if not np.all(np.isfinite(genes)) or np.any(rules != np.round(rules)) or np.any(rules < 0) \
+            or np.any(rules >= N_OUTPUT_SETS):  # np.any: an empty batch (no random teams) is valid
         raise CableMJError(f"fuzzy genes must be finite and rule consequents integers 0..{N_OUTPUT_SETS - 1}")
     pts = np.clip(genes[..., INPUT_POINTS].reshape(genes.shape[:-1] + (N_INPUTS, POINTS_PER_INPUT)), -1.0, 1.0)
     pts[..., 1:4] = np.sort(pts[..., 1:4], axis=-1)

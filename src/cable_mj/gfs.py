@@ -10,17 +10,23 @@ batched fitness, then the generation loop with validation, checkpoints and the f
   The 35 real genes per FIS get real-valued operators; the 81 rule genes are integers 0..4
   and get integer operators only (block crossover copies them, mutation steps them to a
   neighbouring output set), so they never drift between values.
-- **Fitness**: the mean Eqn 2 cost over the training scenarios on the twin; the whole
-  population is ONE batched ``run_episodes`` call per generation (P x K episodes).
-- **Scenarios**: the standard train targets of the regular N-robot layout; optionally (meant
-  for the shared GFS, still "trained on N robots") some of them again with one dead motor
-  (robot k mod N at 0 V) and some targets on random layouts around the object, so the GA
-  cannot exploit the regular polygon or a team where every robot pulls. The validation set
-  is built the same way from the validation split. The shipped shared GFS uses random layouts
-  only: a dead motor at 0 V lets its cable creep out, and to keep the object still the GA
-  then learns to let every cable creep (mean tension 48 -> 19 N over 20 s, invisible to Eqn 2
-  and to the 20 s success test), which lost 17/100 random 3-robot layouts; trained without
-  them the team keeps its tension and still survives a dead motor.
+- **Fitness**: the mean of the objective J over the training scenarios on the twin
+  (:mod:`cable_mj.objective`: Eqn 2, the paper's term, plus the share of the episode spent
+  outside the 2 cm radius, a failed strict success, and the mean |dV| per period; weights
+  ``outside_weight``, ``failure_weight``, ``effort_weight``, all 0 for the paper's Eqn 2
+  alone). The whole population is ONE batched ``run_episodes`` call per generation (P x K
+  episodes).
+- **Scenarios**: the task's standard train episodes (:func:`cable_mj.tasks.standard_targets`
+  and the task's seeded draws of physics, delay and noise; ``reach``: the paper's targets of
+  the regular N-robot layout); optionally (meant for the shared GFS, still "trained on N
+  robots") some of them again with one dead motor (robot k mod N at 0 V) and some targets on
+  random layouts around the object, so the GA cannot exploit the regular polygon or a team
+  where every robot pulls. The validation set is built the same way from the validation split.
+  The reach-trained shared GFS uses random layouts only: a dead motor at 0 V lets its cable
+  creep out, and to keep the object still the GA then learns to let every cable creep (mean
+  tension 48 -> 19 N over 20 s, invisible to Eqn 2 and to the 20 s success test), which lost
+  17/100 random 3-robot layouts; trained without them the team keeps its tension and still
+  survives a dead motor.
 - **GA** (hand-written: the genome is mixed real/integer, which CMA-ES does not model, and
   a GA is what the paper uses): elitism, tournament selection, block-uniform crossover,
   Gaussian mutation with a scale-free step (see :func:`mutate`) and +-1 rule mutation.
@@ -30,8 +36,11 @@ batched fitness, then the generation loop with validation, checkpoints and the f
   arrival radius is 0.04 in scaled rho). The rest is uniformly random.
 - **Validation and pick**: each generation's best is also scored on the validation set; the
   shipped team is the generation best with the most strict validation successes (SPEC §5),
-  ties broken by the lowest train + validation cost. Eqn 2 barely punishes a late drift out of
-  the 2 cm radius (the first shipped gfs3 lost a test target that way), success does.
+  ties broken by the lowest train + validation objective. With Eqn 2 alone the GA lowered the
+  training cost while validation successes fell (a late drift out of the 2 cm radius costs
+  Eqn 2 almost nothing); the outside and failure terms make the objective count what success
+  counts. Every generation's best is kept as the learning curve (train and validation
+  objective, Eqn 2 cost, strict successes, mean arrival), saved in the controller's metadata.
 - **Checkpoints** every few generations hold the population, its costs, the history and the
   RNG state, written atomically, so ``--resume`` continues a killed run to the same result.
 """
@@ -49,9 +58,11 @@ from tqdm import tqdm
 from cable_mj import fuzzy, training
 from cable_mj.controller_io import git_commit, save_controller
 from cable_mj.errors import CableMJError
+from cable_mj.objective import episode_objective
 from cable_mj.params import CableParams
 from cable_mj.rollout import run_episodes
-from cable_mj.scenarios import irregular_scenarios, scenario_set
+from cable_mj.scenarios import SPLIT_SEEDS, irregular_scenarios
+from cable_mj.tasks import TASKS, get_task, standard_rng, standard_targets
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,6 +71,8 @@ class GAConfig:
 
     #: Team size N.
     robots: int = 3
+    #: The task whose standard train / validation episodes the GA scores (cable_mj.tasks).
+    task: str = dataclasses.field(default="reach", metadata={"choices": tuple(TASKS)})
     #: One FIS broadcast to every robot (robot-frame inputs) instead of one per robot.
     shared: bool = False
     #: Training targets (the standard train split; ``for_team`` gives 20 for N = 3, 12 otherwise).
@@ -90,9 +103,18 @@ class GAConfig:
     seeded_fraction: float = 0.5
     #: Generations between checkpoints.
     checkpoint_every: int = 5
+    #: Objective weight of the share of the episode outside the 2 cm radius (cable_mj.objective).
+    outside_weight: float = 2.0
+    #: Objective cost of an episode that is not a strict success.
+    failure_weight: float = 1.0
+    #: Objective cost per volt of mean |dV| per control period (an effort term).
+    effort_weight: float = 0.05
 
     def __post_init__(self):
+        get_task(self.task)
         for f in dataclasses.fields(self):
+            if f.type in ("str", str):
+                continue
             value, kind = getattr(self, f.name), bool if f.type in ("bool", bool) else \
                 float if f.type in ("float", float) else int
             ok = isinstance(value, bool) if kind is bool else \
@@ -113,6 +135,9 @@ class GAConfig:
         for name in ("crossover_rate", "mutation_rate", "rule_mutation_rate", "seeded_fraction"):
             if not 0 <= getattr(self, name) <= 1:
                 raise CableMJError(f"{name} must lie in [0, 1], got {getattr(self, name)}")
+        for name in ("outside_weight", "failure_weight", "effort_weight"):
+            if getattr(self, name) < 0:
+                raise CableMJError(f"{name} must be >= 0, got {getattr(self, name)}")
 
     @classmethod
     def for_team(cls, robots: int, **settings) -> "GAConfig":
@@ -155,10 +180,15 @@ def random_teams(rng: np.random.Generator, count: int, n_systems: int) -> np.nda
     return fuzzy.canonical(np.concatenate([real, rules], axis=-1))
 
 
+def broadcast_seed(cfg: GAConfig, params: CableParams) -> np.ndarray:
+    """The knowledge seed as a team of the run, (F, 116)."""
+    return np.broadcast_to(knowledge_seed(params), (cfg.n_systems, fuzzy.N_GENES)).copy()
+
+
 def initial_population(cfg: GAConfig, params: CableParams, rng: np.random.Generator) -> np.ndarray:
     """Knowledge-seeded copies (the first one exact, the rest mutated) plus random teams."""
     n_seeded = int(round(cfg.seeded_fraction * cfg.population))
-    seeded = np.broadcast_to(knowledge_seed(params), (n_seeded, cfg.n_systems, fuzzy.N_GENES)).copy()
+    seeded = np.broadcast_to(broadcast_seed(cfg, params), (n_seeded, cfg.n_systems, fuzzy.N_GENES)).copy()
     if n_seeded > 1:
         seeded[1:] = mutate(seeded[1:], rng, 0.3, 0.1)
     return np.concatenate([seeded, random_teams(rng, cfg.population - n_seeded, cfg.n_systems)])
@@ -209,18 +239,23 @@ def next_generation(pop: np.ndarray, costs: np.ndarray, cfg: GAConfig, rng: np.r
 # -- scenarios and fitness ------------------------------------------------------------------------
 
 class Scenarios(NamedTuple):
-    """Training or validation episodes: targets (K, 2), optional per-scenario layouts
-    (K, N, 2) and dead motors (K, N) (None: the regular polygon, every motor working)."""
+    """Training or validation episodes: targets (K, 2), and per scenario (None: the same for
+    all) its system (a CableParams: the task's draw, a random layout), dead motors (K, N),
+    control delay (K,) and sensor noise (K,), the noise seeded by ``seed``."""
 
     targets: np.ndarray
-    layouts: np.ndarray | None
+    physics: list | None
     dead: np.ndarray | None
+    delay: np.ndarray | None
+    noise: np.ndarray | None
+    seed: int | None
 
     def tiled(self, reps: int) -> dict:
         """``run_episodes`` arguments for ``reps`` individuals x these K scenarios."""
         def tile(a):
             return None if a is None else np.tile(a, (reps,) + (1,) * (a.ndim - 1))
-        return {"targets": tile(self.targets), "layouts": tile(self.layouts), "dead": tile(self.dead)}
+        return {"targets": tile(self.targets), "physics": None if self.physics is None else self.physics * reps,
+                "dead": tile(self.dead), "delay": tile(self.delay), "noise": tile(self.noise), "seed": self.seed}
 
 
 #: Seeds of the random layouts per split, far from the study's test layouts (seed 0).
@@ -228,49 +263,76 @@ LAYOUT_SEEDS = {"train": 1001, "validation": 1002}
 
 
 def make_scenarios(cfg: GAConfig, params: CableParams, split: str) -> Scenarios:
-    """The split's regular targets, then ``cfg.dead_motor`` of them again with robot k mod N
-    dead, then ``cfg.irregular`` targets each on its own random layout."""
-    targets = scenario_set(params, split, cfg.scenarios if split == "train" else cfg.validation)
-    if not (cfg.dead_motor or cfg.irregular):
-        return Scenarios(targets, None, None)
+    """The task's standard targets of the split, then ``cfg.dead_motor`` of them again with
+    robot k mod N dead, then ``cfg.irregular`` targets each on its own random layout; every
+    scenario gets its own draw of the task's physics, delay and noise."""
+    task = get_task(cfg.task)
+    targets = standard_targets(task, params, split, cfg.scenarios if split == "train" else cfg.validation)
     k, n, d = len(targets), cfg.robots, cfg.dead_motor
     layouts, extra = irregular_scenarios(n, cfg.irregular, LAYOUT_SEEDS[split])
-    dead = np.zeros((k + d + cfg.irregular, n), dtype=bool)
-    dead[k + np.arange(d), np.arange(d) % n] = True
-    all_layouts = np.concatenate([np.broadcast_to(params.robots, (k + d, n, 2)), layouts.reshape(-1, n, 2)])
-    return Scenarios(np.concatenate([targets, targets[np.arange(d) % k], extra]), all_layouts, dead)
+    total = k + d + cfg.irregular
+    draw = task.draw(params, total, standard_rng(task, n, split))
+    physics = draw.physics
+    if cfg.irregular:
+        physics = list(physics or [params] * total)
+        for j, layout in enumerate(layouts):
+            physics[k + d + j] = physics[k + d + j].replace(robot_positions=tuple(map(tuple, layout)))
+    dead = None
+    if d or cfg.irregular:
+        dead = np.zeros((total, n), dtype=bool)
+        dead[k + np.arange(d), np.arange(d) % n] = True
+    return Scenarios(np.concatenate([targets, targets[np.arange(d) % k], extra.reshape(-1, 2)]), physics, dead,
+                     draw.delay, draw.noise, SPLIT_SEEDS[split] if draw.noise is not None else None)
 
 
-def scores(params: CableParams, teams: np.ndarray, scen: Scenarios, frame: str) -> tuple[np.ndarray, np.ndarray]:
-    """Mean Eqn 2 cost and strict successes of each team (P, F, 116) over the K scenarios: one
-    batched rollout of P x K episodes, row p*K + k = team p on scenario k."""
+#: What :func:`scores` reports per team, in this order: objective J, Eqn 2 cost, strict
+#: successes (counts), mean arrival time (s, over the episodes that arrived).
+METRICS = ("objective", "eqn2", "successes", "arrival_s")
+
+
+def scores(cfg: GAConfig, params: CableParams, teams: np.ndarray, scen: Scenarios) -> np.ndarray:
+    """(P, 4) the :data:`METRICS` of each team (P, F, 116) over the K scenarios: one batched
+    rollout of P x K episodes, row p*K + k = team p on scenario k."""
     p, k = len(teams), len(scen.targets)
-    policy = fuzzy.team_policy(np.repeat(teams, k, axis=0), params, frame)
+    policy = fuzzy.team_policy(np.repeat(teams, k, axis=0), params, cfg.frame)
     episodes = run_episodes(params, policy, backend="twin", **scen.tiled(p))
-    return episodes.cost.reshape(p, k).mean(axis=1), episodes.success.reshape(p, k).sum(axis=1)
+    objective = episode_objective(episodes, params, cfg.outside_weight, cfg.failure_weight, cfg.effort_weight)
+    arrival = episodes.arrival_time.reshape(p, k)
+    arrived = np.isfinite(arrival).sum(axis=1)
+    mean_arrival = np.where(arrived > 0, np.nansum(arrival, axis=1) / np.maximum(arrived, 1), np.nan)
+    return np.stack([objective.reshape(p, k).mean(axis=1), episodes.cost.reshape(p, k).mean(axis=1),
+                     episodes.success.reshape(p, k).sum(axis=1), mean_arrival], axis=1)
 
 
 # -- training loop --------------------------------------------------------------------------------
+
+#: The learning curve: per generation, its best team's :data:`METRICS` on the training
+#: scenarios (``train_*``) and on the validation set (``validation_*``), and the population's
+#: mean objective.
+CURVE = tuple(f"{split}_{m}" for split in ("train", "validation") for m in METRICS) + ("mean_train_objective",)
+
 
 @dataclasses.dataclass
 class RunState:
     """Everything a checkpoint holds: enough to continue exactly where the run stopped."""
 
     generation: int             # generations completed
-    population: np.ndarray      # (P, N, 116), evaluated
-    costs: np.ndarray           # (P,) mean training cost
-    best: np.ndarray            # (G_done, N, 116) each generation's best team
-    best_train: np.ndarray      # (G_done,)
-    best_validation: np.ndarray  # (G_done,)
-    best_successes: np.ndarray  # (G_done,) strict validation successes
-    mean_train: np.ndarray      # (G_done,)
+    population: np.ndarray      # (P, F, 116), evaluated
+    metrics: np.ndarray         # (P, 4) the population's METRICS on the training scenarios
+    best: np.ndarray            # (G_done, F, 116) each generation's best team
+    curve: dict                 # CURVE name -> (G_done,)
     rng_state: dict
     wall_s: float
     cpu_s: float                # process CPU time: on a shared machine wall time mostly measures the others
 
+    @property
+    def costs(self) -> np.ndarray:
+        """(P,) the population's training objective (what selection reads)."""
+        return self.metrics[:, 0]
+
 
 #: RunState's arrays, in checkpoint order (the rest is the run record's progress).
-_ARRAYS = ("population", "costs", "best", "best_train", "best_validation", "best_successes", "mean_train")
+_ARRAYS = ("population", "metrics", "best") + CURVE
 
 
 def _checkpoint_config(cfg: GAConfig, params: CableParams) -> dict:
@@ -282,7 +344,8 @@ def save_checkpoint(out, cfg: GAConfig, params: CableParams, state: RunState) ->
     """Atomic npz: a crash mid-write leaves the previous checkpoint."""
     progress = {"generation": state.generation, "rng_state": state.rng_state, "wall_s": state.wall_s,
                 "cpu_s": state.cpu_s}
-    training.save_checkpoint(out, _checkpoint_config(cfg, params), {k: getattr(state, k) for k in _ARRAYS}, progress)
+    arrays = {"population": state.population, "metrics": state.metrics, "best": state.best, **state.curve}
+    training.save_checkpoint(out, _checkpoint_config(cfg, params), arrays, progress)
 
 
 def load_checkpoint(path, cfg: GAConfig, params: CableParams) -> RunState:
@@ -298,49 +361,57 @@ def load_checkpoint(path, cfg: GAConfig, params: CableParams) -> RunState:
     if not 0 < generation <= cfg.generations:
         raise CableMJError(f"checkpoint {path}: generation {generation} is not in 1..{cfg.generations}")
     team = (cfg.n_systems, fuzzy.N_GENES)
-    shapes = {"population": (cfg.population, *team), "costs": (cfg.population,), "best": (generation, *team)}
-    for name in _ARRAYS:
-        training.check_array(path, name, arrays[name], shapes.get(name, (generation,)))
-    return RunState(generation=generation, rng_state=rng_state, wall_s=wall_s, cpu_s=cpu_s, **arrays)
+    shapes = {"population": (cfg.population, *team), "metrics": (cfg.population, len(METRICS)),
+              "best": (generation, *team)}
+    for name in _ARRAYS:  # a mean arrival is NaN where no episode arrived
+        training.check_array(path, name, arrays[name], shapes.get(name, (generation,)),
+                             allow_nan="arrival" in name or name == "metrics")
+    curve = {name: arrays[name] for name in CURVE}
+    return RunState(generation, arrays["population"], arrays["metrics"], arrays["best"], curve, rng_state, wall_s,
+                    cpu_s)
 
 
-def _validate(params, best, validation: Scenarios, state: RunState, frame: str) -> tuple[float, int]:
-    """Validation cost and successes of this generation's best, reused when it is unchanged."""
+def _validate(cfg, params, best, validation: Scenarios, state: RunState) -> np.ndarray:
+    """Validation :data:`METRICS` of this generation's best, reused when it is unchanged."""
     if len(state.best) and np.array_equal(state.best[-1], best):
-        return float(state.best_validation[-1]), int(state.best_successes[-1])
-    cost, successes = scores(params, best[None], validation, frame)
-    return float(cost[0]), int(successes[0])
+        return np.array([state.curve[f"validation_{m}"][-1] for m in METRICS])
+    return scores(cfg, params, best[None], validation)[0]
 
 
-def _record(state: RunState, best, train, val, successes, mean) -> None:
+def _record(state: RunState, best, train: np.ndarray, validation: np.ndarray) -> None:
     state.best = np.concatenate([state.best, best[None]])
-    state.best_train = np.r_[state.best_train, train]
-    state.best_validation = np.r_[state.best_validation, val]
-    state.best_successes = np.r_[state.best_successes, successes]
-    state.mean_train = np.r_[state.mean_train, mean]
+    values = dict(zip(CURVE, [*train, *validation, state.costs.mean()]))
+    state.curve = {name: np.r_[state.curve[name], values[name]] for name in CURVE}
 
 
 def _start(cfg: GAConfig, params: CableParams, scen: Scenarios) -> tuple[RunState, np.random.Generator]:
     rng = np.random.default_rng(cfg.seed)
     pop = initial_population(cfg, params, rng)
-    empty = np.zeros(0)
-    state = RunState(0, pop, scores(params, pop, scen, cfg.frame)[0], np.zeros((0,) + pop.shape[1:]), empty, empty,
-                     empty, empty, rng.bit_generator.state, 0.0, 0.0)
+    state = RunState(0, pop, scores(cfg, params, pop, scen), np.zeros((0,) + pop.shape[1:]),
+                     {name: np.zeros(0) for name in CURVE}, rng.bit_generator.state, 0.0, 0.0)
     return state, rng
 
 
 def final_pick(state: RunState) -> int:
     """Generation whose best has the most validation successes, then the lowest train +
-    validation cost (SPEC §4: the final pick uses both sets)."""
-    return int(np.lexsort((state.best_train + state.best_validation, -state.best_successes))[0])
+    validation objective (SPEC §4: the final pick uses both sets)."""
+    c = state.curve
+    return int(np.lexsort((c["train_objective"] + c["validation_objective"], -c["validation_successes"]))[0])
+
+
+def learning_curve(state: RunState, scen: Scenarios, validation: Scenarios) -> dict:
+    """The run's learning curve for the controller's metadata (:func:`cable_mj.training.learning_curve`)."""
+    return training.learning_curve("generation", np.arange(state.generation),
+                                   {"train": len(scen.targets), "validation": len(validation.targets)},
+                                   **{name: state.curve[name] for name in CURVE})
 
 
 def train(cfg: GAConfig, checkpoint=None, resume: bool = False, progress: bool = True,
           params: CableParams | None = None):
-    """Run the GA (physics ``params``, default the standard ones for ``cfg.robots``); returns
-    (picked team (F, 116), RunState, metadata dict). ``checkpoint``: a path or a claimed
-    :class:`~cable_mj.outputs.OutputFile`."""
-    params = CableParams(n_robots=cfg.robots) if params is None else params
+    """Run the GA (physics ``params``, default the task's nominal system for ``cfg.robots``);
+    returns (picked team (F, 116), RunState, metadata dict). ``checkpoint``: a path or a
+    claimed :class:`~cable_mj.outputs.OutputFile`."""
+    params = get_task(cfg.task).params(n_robots=cfg.robots) if params is None else params
     if params.n_robots != cfg.robots:
         raise CableMJError(f"GA for {cfg.robots} robots given parameters of {params.n_robots}")
     scen, validation = make_scenarios(cfg, params, "train"), make_scenarios(cfg, params, "validation")
@@ -355,34 +426,51 @@ def train(cfg: GAConfig, checkpoint=None, resume: bool = False, progress: bool =
     else:
         state, rng = _start(cfg, params, scen)
     wall0, cpu0 = state.wall_s, state.cpu_s
-    bar = tqdm(total=cfg.generations, initial=state.generation, disable=not progress, unit="gen", desc=f"{cfg.kind} N={cfg.robots}")
+    bar = tqdm(total=cfg.generations, initial=state.generation, disable=not progress, unit="gen",
+               desc=f"{cfg.kind} N={cfg.robots} {cfg.task}")
     while state.generation < cfg.generations:
         if state.generation > 0:  # generation 0 is the initial population
             pop = next_generation(state.population, state.costs, cfg, rng)
-            costs = np.r_[np.sort(state.costs)[:cfg.elite], scores(params, pop[cfg.elite:], scen, cfg.frame)[0]]
-            state.population, state.costs = pop, costs
+            elite = state.metrics[np.argsort(state.costs, kind="stable")[:cfg.elite]]
+            state.population = pop
+            state.metrics = np.concatenate([elite, scores(cfg, params, pop[cfg.elite:], scen)])
         i = int(np.argmin(state.costs))
         best = state.population[i]
-        val, successes = _validate(params, best, validation, state, cfg.frame)
-        _record(state, best, state.costs[i], val, successes, state.costs.mean())
+        val = _validate(cfg, params, best, validation, state)
+        _record(state, best, state.metrics[i], val)
         state.generation += 1
         state.rng_state = rng.bit_generator.state
         state.wall_s = wall0 + time.perf_counter() - t0
         state.cpu_s = cpu0 + time.process_time() - c0
         bar.update()
-        bar.set_postfix(best=f"{state.costs[i]:.4f}", mean=f"{state.costs.mean():.3f}", val=f"{val:.4f}", ok=successes)
+        bar.set_postfix(best=f"{state.costs[i]:.4f}", ok=int(state.metrics[i, 2]), val=f"{val[0]:.4f}",
+                        val_ok=int(val[2]))
         if checkpoint and (state.generation % cfg.checkpoint_every == 0 or state.generation == cfg.generations):
             save_checkpoint(checkpoint, cfg, params, state)
     bar.close()
     pick = final_pick(state)
-    result = {"picked_generation": pick, "train_cost": float(state.best_train[pick]),
-              "validation_cost": float(state.best_validation[pick]),
-              "validation_successes": f"{int(state.best_successes[pick])}/{len(validation.targets)}",
+    picked = [np.array([state.curve[f"{split}_{m}"][pick] for m in METRICS]) for split in ("train", "validation")]
+    seed = broadcast_seed(cfg, params)[None]
+    result = {"picked_generation": pick, **_summary(*picked, len(validation.targets)),
+              # the knowledge seed on the same sets: what the GA must beat
+              "seed": _summary(scores(cfg, params, seed, scen)[0], scores(cfg, params, seed, validation)[0],
+                               len(validation.targets)),
               "universe_points": fuzzy.UNIVERSE_SIZE}
     metadata = training.training_metadata(cfg.kind, dataclasses.asdict(cfg), params, commit=commit,
                                           train_scenarios=len(scen.targets), wall_s=state.wall_s,
-                                          cpu_s=state.cpu_s, result=result)
+                                          cpu_s=state.cpu_s, result=result, curve=learning_curve(state, scen, validation),
+                                          task=cfg.task)
     return state.best[pick], state, metadata
+
+
+def _summary(train: np.ndarray, validation: np.ndarray, n_validation: int) -> dict:
+    """A team's :data:`METRICS` on the train and validation sets, for the metadata."""
+    def num(x):
+        return None if not np.isfinite(x) else round(float(x), 6)
+    (objective, eqn2, successes, _), (v_objective, v_eqn2, v_successes, v_arrival) = train, validation
+    return {"train_objective": num(objective), "train_cost": num(eqn2), "train_successes": int(successes),
+            "validation_objective": num(v_objective), "validation_cost": num(v_eqn2),
+            "validation_successes": f"{int(v_successes)}/{n_validation}", "validation_arrival_s": num(v_arrival)}
 
 
 def save_team(out, genes: np.ndarray, metadata: dict, frame: str = "world", kind: str = "gfs"):

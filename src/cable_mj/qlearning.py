@@ -7,9 +7,12 @@ training loop (many episodes side by side on the twin), checkpoints, distillatio
 
 Each robot i keeps its own table ``Q_i[s, a]`` over its own discretised SPEC §3 inputs
 (``scaled_inputs``) and a handful of voltage levels; it never sees another robot's inputs or
-actions. All robots get the same reward, Eqn 3: ``R_t = |r_BT(t)| - |r_BT(t+1)|`` per control
-step, the progress the object made toward the target. A broken cable ends the episode: that
-transition gets ``-break_penalty`` and no bootstrap. The 20 s time limit is not a terminal
+actions. All robots get the same reward: Eqn 3, ``R_t = |r_BT(t)| - |r_BT(t+1)|`` per control
+step, the progress the object made toward the target, minus the share of the period spent
+outside the 2 cm radius times ``outside_weight / K`` (:func:`cable_mj.objective.step_reward`:
+the GA's outside term, spread over the periods, so both learners count reaching the radius and
+staying there; ``outside_weight = 0`` is the paper's reward). A broken cable ends the episode:
+that transition gets ``-break_penalty`` and no bootstrap. The 20 s time limit is not a terminal
 state (time is not an input), so the last transition of an episode still bootstraps.
 
 What shaped the choices below: the object on its cables is an undamped 27 Hz (N=3) to 35 Hz
@@ -37,11 +40,13 @@ from cable_mj.batch import BatchEnv
 from cable_mj.controller_io import git_commit, load_controller, save_controller, systems
 from cable_mj.errors import CableMJError
 from cable_mj.inputs import read_npz
+from cable_mj.objective import outside_share, step_reward
 from cable_mj.outputs import show
 from cable_mj.observations import FRAMES, check_frame
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy
-from cable_mj.scenarios import scenario_set
+from cable_mj.rollout import run_episodes
+from cable_mj.tasks import TASKS, EpisodeDraw, get_task, standard_episodes
 
 KIND = "qlearn"
 VARIANTS = ("plain", "hysteretic")
@@ -51,7 +56,10 @@ VARIANTS = ("plain", "hysteretic")
 class QConfig:
     """Every training choice, with the reason for its default."""
 
-    #: Training targets (``scenario_set(params, "train", K)``); the seed paper used 50 for 5 robots.
+    #: The task whose standard train episodes the robots learn on (cable_mj.tasks).
+    task: str = dataclasses.field(default="reach", metadata={"choices": tuple(TASKS)})
+    #: Training scenarios: the task's standard train episodes (targets and the task's draws of
+    #: physics, delay and noise); the seed paper used 50 targets for 5 robots.
     scenarios: int = 50
     #: Episodes in all; episode e runs training target e mod ``scenarios``. ``for_team`` gives
     #: 5000 for 3 robots and 20000 for more.
@@ -124,13 +132,24 @@ class QConfig:
     val_fraction: float = 0.2
     #: Checkpoint after this many batches.
     checkpoint_every: int = 5
+    #: Reward weight of the share of the episode outside the 2 cm radius (cable_mj.objective;
+    #: the GA's default weight). Near the target Eqn 3's progress is mm-sized noise of the
+    #: object's ringing, which does not tell a level that holds the object inside from one that
+    #: lets it drift out; this term does.
+    outside_weight: float = 2.0
+    #: Validation episodes (the task's standard validation split), scored by the greedy tables
+    #: at every point of the learning curve.
+    validation: int = 20
+    #: Episodes between points of the learning curve.
+    curve_every: int = 1000
 
     def __post_init__(self) -> None:
+        get_task(self.task)
         if self.variant not in VARIANTS:
             raise CableMJError(f"unknown Q-learning variant {self.variant!r}; expected one of {VARIANTS}")
         check_frame(self.frame)
         for name in ("scenarios", "episodes", "batch", "seed", "min_visits", "hidden", "max_epochs", "patience",
-                     "checkpoint_every", "slew"):
+                     "checkpoint_every", "slew", "validation", "curve_every"):
             value = getattr(self, name)
             if name == "slew" and value is None:
                 continue
@@ -138,7 +157,7 @@ class QConfig:
                 raise CableMJError(f"Q-learning setting {name} must be an integer >= {0 if name == 'seed' else 1}, "
                                    f"got {value!r}")
         for name in ("alpha", "beta", "gamma", "break_penalty", "eps_start", "eps_end", "eps_decay", "lr",
-                     "val_fraction"):
+                     "val_fraction", "outside_weight"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
                 raise CableMJError(f"Q-learning setting {name} must be a finite number, got {value!r}")
@@ -146,8 +165,8 @@ class QConfig:
             raise CableMJError("need 0 < alpha, beta <= 1 and 0 <= gamma < 1")
         if not (0 <= self.eps_end <= 1 and 0 <= self.eps_start <= 1 and 0 < self.eps_decay <= 1):
             raise CableMJError("need eps_start, eps_end in [0, 1] and eps_decay in (0, 1]")
-        if not (self.lr > 0 and 0 < self.val_fraction < 1 and self.break_penalty >= 0):
-            raise CableMJError("need lr > 0, 0 < val_fraction < 1 and break_penalty >= 0")
+        if not (self.lr > 0 and 0 < self.val_fraction < 1 and self.break_penalty >= 0 and self.outside_weight >= 0):
+            raise CableMJError("need lr > 0, 0 < val_fraction < 1, break_penalty >= 0 and outside_weight >= 0")
         for name in ("rho_edges_m", "phi_edges_rad", "vel_edges_ms", "volt_offsets"):
             values = np.asarray(getattr(self, name), dtype=object)
             if values.ndim != 1 or len(values) == 0 or not all(
@@ -243,6 +262,9 @@ class Tables:
     rng: np.random.Generator
     episode: int = 0       # episodes completed
     wall_s: float = 0.0    # training time so far
+    cpu_s: float = 0.0     # process CPU time so far
+    curve: dict = dataclasses.field(default_factory=lambda: {name: np.zeros(0) for name in CURVE})
+    block: dict = dataclasses.field(default_factory=lambda: dict.fromkeys(BLOCK, 0.0))  # the curve's open block
 
     @classmethod
     def empty(cls, cfg: QConfig, params: CableParams) -> "Tables":
@@ -269,15 +291,16 @@ def explore(rng: np.random.Generator, greedy_actions: np.ndarray, eps: float, n_
 
 
 def run_batch(cfg: QConfig, params: CableParams, tables: Tables, env: BatchEnv, targets: np.ndarray,
-              eps: float) -> np.ndarray:
+              eps: float, episode_kwargs: dict | None = None) -> np.ndarray:
     """One batch of episodes from home on ``env`` (a twin :class:`BatchEnv` with one row per
-    target, ``cfg.frame`` inputs), learning at every control step (behaviour: local
-    epsilon-greedy, then the slew limit); returns each episode's return."""
+    target, ``cfg.frame`` inputs; ``episode_kwargs``: the rows' physics, delay and noise for its
+    reset), learning at every control step (behaviour: local epsilon-greedy, then the slew
+    limit); returns each episode's return (the reward summed, undiscounted)."""
     edges, levels, order = bin_edges(cfg, params), volt_levels(cfg, params), hold_first(cfg)
     beta = cfg.beta if cfg.variant == "hysteretic" else cfg.alpha
     n, batch = params.n_robots, len(targets)
     robot_rows = np.arange(n)[None, :]
-    x = env.reset(targets)
+    x = env.reset(targets, **(episode_kwargs or {}))
     s = state_index(x, edges)
     live, returns = np.ones(batch, bool), np.zeros(batch)
     previous = np.full((batch, n), order[0])
@@ -289,7 +312,7 @@ def run_batch(cfg: QConfig, params: CableParams, tables: Tables, env: BatchEnv, 
         x_next, progress, _, info = env.step(levels[a])
         s_next = state_index(x_next, edges)
         terminal = info["broken"]
-        r = np.where(terminal, -cfg.break_penalty, progress)
+        r = np.where(terminal, -cfg.break_penalty, step_reward(progress, info["inside"], params, cfg.outside_weight))
         q_update(tables.q, tables.visits, tables.input_sum, s, a, r, s_next, x, terminal, live,
                  cfg.alpha, beta, cfg.gamma)
         returns += np.where(live, r, 0.0)
@@ -298,37 +321,109 @@ def run_batch(cfg: QConfig, params: CableParams, tables: Tables, env: BatchEnv, 
     return returns
 
 
+def _reset_rows(draw: EpisodeDraw, rows: np.ndarray, rng: np.random.Generator) -> dict:
+    """``env.reset`` keywords for training scenarios ``rows`` of the task's draw (the sensor
+    noise seeded from the run's generator, so a run with noise is reproducible too)."""
+    kwargs = {}
+    if draw.physics is not None:
+        kwargs["physics"] = [draw.physics[r] for r in rows]
+    if draw.delay is not None:
+        kwargs["delay"] = draw.delay[rows]
+    if draw.noise is not None:
+        kwargs.update(noise=draw.noise[rows], seed=int(rng.integers(2**63)))
+    return kwargs
+
+
+#: The learning curve, one point per ``curve_every`` episodes: the training episodes of that
+#: block (exploring: mean Eqn 2 cost, mean return, share of strict successes: its "size" is 1) and the greedy
+#: tables on the validation episodes (strict successes, mean arrival s, mean Eqn 2 cost, mean
+#: share of the episode outside the radius).
+CURVE = ("train_eqn2", "train_return", "train_success_share", "validation_successes", "validation_arrival_s",
+         "validation_eqn2", "validation_outside")
+#: Running sums over the curve's open block of training episodes.
+BLOCK = ("episodes", "eqn2", "return", "successes")
+
+
+def curve_points(cfg: QConfig, episodes_closed: int) -> np.ndarray:
+    """Episodes done at each curve point closed once ``episodes_closed`` episodes are in
+    closed blocks: every ``curve_every``, and the end of the run."""
+    return np.unique(np.r_[np.arange(cfg.curve_every, episodes_closed + 1, cfg.curve_every),
+                           [episodes_closed] if episodes_closed == cfg.episodes else []]).astype(int)
+
+
+def validation_episodes(cfg: QConfig, params: CableParams):
+    return standard_episodes(get_task(cfg.task), params, "validation", cfg.validation)
+
+
+def _validation_scores(params: CableParams, policy, validation) -> np.ndarray:
+    """Strict successes, mean arrival (s), mean Eqn 2 cost and mean outside share of ``policy``."""
+    targets, draw = validation
+    ep = run_episodes(params, policy, targets, **draw.episode_kwargs())
+    arrival = ep.arrival_time[np.isfinite(ep.arrival_time)]
+    return np.array([ep.success.sum(), arrival.mean() if len(arrival) else np.nan, ep.cost.mean(),
+                     outside_share(ep, params).mean()])
+
+
+def _close_block(cfg: QConfig, params: CableParams, tables: Tables, validation) -> None:
+    """Add the open block's point to the learning curve: its training episodes' means and the
+    greedy tables (every visited state; unvisited ones hold) on the validation episodes."""
+    b = tables.block
+    tables_policy = DecentralisedPolicy([TableController(a, bin_edges(cfg, params), volt_levels(cfg, params),
+                                                         params.hold_voltage) for a in greedy_table(cfg, tables, 1)],
+                                        frame=cfg.frame)
+    train = [b["eqn2"] / b["episodes"], b["return"] / b["episodes"], b["successes"] / b["episodes"]]
+    values = dict(zip(CURVE, [*train, *_validation_scores(params, tables_policy, validation)]))
+    tables.curve = {name: np.r_[tables.curve[name], values[name]] for name in CURVE}
+    tables.block = dict.fromkeys(BLOCK, 0.0)
+
+
 def train(params: CableParams, cfg: QConfig, checkpoint: Path | None = None, resume: bool = False,
           progress: bool = True) -> Tables:
-    """Run ``cfg.episodes`` episodes in batches, checkpointing; ``resume`` continues a checkpoint
-    and ends exactly where an uninterrupted run with the same seed would."""
+    """Run ``cfg.episodes`` episodes in batches, checkpointing, with a point of the learning
+    curve every ``curve_every`` episodes; ``resume`` continues a checkpoint and ends exactly
+    where an uninterrupted run with the same seed would."""
     from tqdm import tqdm
 
-    targets = scenario_set(params, "train", cfg.scenarios)
+    targets, draw = standard_episodes(get_task(cfg.task), params, "train", cfg.scenarios)
+    validation = validation_episodes(cfg, params)
     tables = load_checkpoint(checkpoint, cfg, params) if resume else Tables.empty(cfg, params)
     bar = tqdm(total=cfg.episodes, initial=tables.episode, disable=not progress, unit="ep",
-               desc=f"qlearn N={params.n_robots} {cfg.variant}")
+               desc=f"qlearn N={params.n_robots} {cfg.task} {cfg.variant}")
     batches, envs = 0, {}
     while tables.episode < cfg.episodes:
-        start = time.perf_counter()
-        count = min(cfg.batch, cfg.episodes - tables.episode)
+        start, cpu = time.perf_counter(), time.process_time()
+        count = min(cfg.batch, cfg.episodes - tables.episode, cfg.curve_every - tables.episode % cfg.curve_every)
         eps = epsilon(cfg, tables.episode)
         rows = (tables.episode + np.arange(count)) % cfg.scenarios
         env = envs.setdefault(count, BatchEnv(params, count, frame=cfg.frame))
-        returns = run_batch(cfg, params, tables, env, targets[rows], eps)
+        returns = run_batch(cfg, params, tables, env, targets[rows], eps, _reset_rows(draw, rows, tables.rng))
+        done, b = env.episodes(), tables.block
+        tables.block = {"episodes": b["episodes"] + count, "eqn2": b["eqn2"] + done.cost.sum(),
+                        "return": b["return"] + returns.sum(), "successes": b["successes"] + done.success.sum()}
         tables.episode += count
+        if tables.episode % cfg.curve_every == 0 or tables.episode >= cfg.episodes:
+            _close_block(cfg, params, tables, validation)
         tables.wall_s += time.perf_counter() - start
+        tables.cpu_s += time.process_time() - cpu
         batches += 1
         if checkpoint is not None and (batches % cfg.checkpoint_every == 0 or tables.episode >= cfg.episodes):
             save_checkpoint(checkpoint, cfg, params, tables)
         bar.update(count)
-        bar.set_postfix(ret_cm=f"{100 * returns.mean():.1f}", eps=f"{eps:.2f}", cover=f"{tables.coverage():.2f}")
+        held = tables.curve["validation_successes"]
+        bar.set_postfix(ret_cm=f"{100 * returns.mean():.1f}", eps=f"{eps:.2f}", cover=f"{tables.coverage():.2f}",
+                        val_ok=int(held[-1]) if len(held) else "-")
     bar.close()
     return tables
 
 
+def learning_curve(cfg: QConfig, tables: Tables) -> dict:
+    """The run's learning curve for the controller's metadata (x: episodes done at each point)."""
+    return training.learning_curve("episodes", curve_points(cfg, tables.episode),
+                                   {"train": 1, "validation": cfg.validation}, **tables.curve)
+
+
 # -- checkpoints -------------------------------------------------------------------------------
-_ARRAYS = ("q", "visits", "input_sum")
+_ARRAYS = ("q", "visits", "input_sum") + tuple(f"curve_{name}" for name in CURVE)
 
 
 def _checkpoint_config(cfg: QConfig, params: CableParams) -> dict:
@@ -337,8 +432,11 @@ def _checkpoint_config(cfg: QConfig, params: CableParams) -> dict:
 
 def save_checkpoint(out, cfg: QConfig, params: CableParams, tables: Tables) -> None:
     """Tables, RNG state and episode counter in one npz, written atomically."""
-    progress = {"rng": tables.rng.bit_generator.state, "episode": tables.episode, "wall_s": tables.wall_s}
-    training.save_checkpoint(out, _checkpoint_config(cfg, params), {k: getattr(tables, k) for k in _ARRAYS}, progress)
+    progress = {"rng": tables.rng.bit_generator.state, "episode": tables.episode, "wall_s": tables.wall_s,
+                "cpu_s": tables.cpu_s, "block": {k: float(v) for k, v in tables.block.items()}}
+    arrays = {"q": tables.q, "visits": tables.visits, "input_sum": tables.input_sum,
+              **{f"curve_{name}": values for name, values in tables.curve.items()}}
+    training.save_checkpoint(out, _checkpoint_config(cfg, params), arrays, progress)
 
 
 def load_checkpoint(path, cfg: QConfig, params: CableParams) -> Tables:
@@ -352,19 +450,24 @@ def load_checkpoint(path, cfg: QConfig, params: CableParams) -> Tables:
     rng = np.random.default_rng()
     try:
         rng.bit_generator.state = progress["rng"]
-        episode, wall_s = int(progress["episode"]), float(progress["wall_s"])
+        episode, wall_s, cpu_s = int(progress["episode"]), float(progress["wall_s"]), float(progress["cpu_s"])
+        block = {k: float(progress["block"][k]) for k in BLOCK}
     except (KeyError, TypeError, ValueError):
         raise CableMJError(f"checkpoint {path}: its progress record is incomplete") from None
     if not 0 < episode <= cfg.episodes:
         raise CableMJError(f"checkpoint {path}: episode {episode} is not in 1..{cfg.episodes}")
-    return Tables(arrays["q"], arrays["visits"], arrays["input_sum"], rng, episode, wall_s)
+    points = len(curve_points(cfg, episode - int(block["episodes"])))
+    curve = {name: training.check_array(path, f"curve_{name}", arrays[f"curve_{name}"], (points,), allow_nan=True)
+             for name in CURVE}
+    return Tables(arrays["q"], arrays["visits"], arrays["input_sum"], rng, episode, wall_s, cpu_s, curve, block)
 
 
 # -- distillation ------------------------------------------------------------------------------
-def greedy_table(cfg: QConfig, tables: Tables) -> np.ndarray:
-    """(N, S) greedy action per state, -1 where the state had fewer than ``min_visits`` visits."""
+def greedy_table(cfg: QConfig, tables: Tables, min_visits: int | None = None) -> np.ndarray:
+    """(N, S) greedy action per state, -1 where the state had fewer than ``min_visits`` visits
+    (default ``cfg.min_visits``: the distillation's threshold)."""
     actions = greedy(tables.q, hold_first(cfg))
-    return np.where(tables.visits.sum(-1) >= cfg.min_visits, actions, -1)
+    return np.where(tables.visits.sum(-1) >= (cfg.min_visits if min_visits is None else min_visits), actions, -1)
 
 
 def dataset(cfg: QConfig, params: CableParams, tables: Tables, robot: int) -> tuple[np.ndarray, np.ndarray]:
@@ -452,13 +555,20 @@ def distil(cfg: QConfig, params: CableParams, tables: Tables) -> tuple[list[dict
 
 # -- files -------------------------------------------------------------------------------------
 def save_run(out, cfg: QConfig, params: CableParams, tables: Tables, weights: list[dict],
-             reports: list[dict]):
+             reports: list[dict], command: str | None = None):
     """One controller file: the networks, and the greedy tables they were distilled from
-    (``greedy_tables``, one row of actions per robot, -1 for a state visited too rarely)."""
-    result = {"episodes": tables.episode, "dataset_size": [r["samples"] for r in reports], "fit": reports}
+    (``greedy_tables``, one row of actions per robot, -1 for a state visited too rarely), with
+    the learning curve and the networks' own validation score in the metadata."""
+    network = DecentralisedPolicy([NetworkController(w, params.max_voltage) for w in weights], frame=cfg.frame)
+    successes, arrival, cost, _ = _validation_scores(params, network, validation_episodes(cfg, params))
+    result = {"episodes": tables.episode, "dataset_size": [r["samples"] for r in reports], "fit": reports,
+              "validation_successes": f"{int(successes)}/{cfg.validation}",
+              "validation_arrival_s": None if np.isnan(arrival) else round(float(arrival), 4),
+              "validation_cost": round(float(cost), 6)}
     meta = training.training_metadata(KIND, cfg.to_dict(), params, commit=git_commit(),
-                                      train_scenarios=cfg.scenarios, wall_s=tables.wall_s, cpu_s=None,
-                                      result=result)
+                                      train_scenarios=cfg.scenarios, wall_s=tables.wall_s, cpu_s=tables.cpu_s,
+                                      result=result, curve=learning_curve(cfg, tables), task=cfg.task)
+    meta["command"] = command
     controller = {"frame": cfg.frame, "systems": weights, "greedy_tables": greedy_table(cfg, tables).tolist()}
     return save_controller(out, KIND, params.n_robots, controller, meta)
 

@@ -14,6 +14,7 @@ import typing
 
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
+from cable_mj.tasks import TASKS, get_task
 
 
 # -- --set key=value -------------------------------------------------------------------------------
@@ -36,9 +37,10 @@ def _parse_value(key: str, text: str, kind) -> object:
         raise CableMJError(f"--set {key}: {text!r} is not a JSON list of [x, y] pairs") from None
 
 
-def params_from_args(n_robots: int, settings: list[str]) -> CableParams:
-    """``CableParams`` for ``n_robots`` robots with each ``KEY=VALUE`` applied (validated by
-    ``CableParams`` itself, so an override can never build an invalid system)."""
+def params_from_args(n_robots: int, settings: list[str], task: str = "reach") -> CableParams:
+    """``CableParams`` for ``n_robots`` robots: the task's nominal system with each ``KEY=VALUE``
+    applied over it (validated by ``CableParams`` itself, so an override can never build an
+    invalid system)."""
     hints = typing.get_type_hints(CableParams)
     fields = {f.name for f in dataclasses.fields(CableParams)}
     changes = {}
@@ -52,10 +54,15 @@ def params_from_args(n_robots: int, settings: list[str]) -> CableParams:
         if key not in fields:
             raise CableMJError(f"--set: unknown parameter {key!r}; see --help for the list")
         changes[key] = _parse_value(key, text.strip(), float if hints[key] is float else object)
-    params = CableParams(n_robots=n_robots, **changes)
+    params = CableParams(n_robots=n_robots, **{**dict(get_task(task).overrides), **changes})
     if params.n_robots != n_robots:
         raise CableMJError(f"--set robot_positions gives {params.n_robots} robots, but --robots is {n_robots}")
     return params
+
+
+def add_task_option(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--task", choices=tuple(TASKS), default="reach",
+                        help=f"{what} (default: reach, the paper's operating point; see cable_mj.tasks)")
 
 
 # -- --threads ---------------------------------------------------------------------------------------

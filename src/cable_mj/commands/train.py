@@ -10,6 +10,7 @@ run gives, and also finishes a run whose controller could not be written at the 
 
 from __future__ import annotations
 
+import shlex
 from pathlib import Path
 
 import numba
@@ -17,6 +18,7 @@ import numba
 from cable_mj import gfs, qlearning
 from cable_mj.commands.options import (add_config_options, add_set_option, check_threads, config_settings,
                                        params_from_args)
+from cable_mj.controller_io import task_file_name
 from cable_mj.errors import CableMJError
 from cable_mj.outputs import OutputFile, claim, show
 
@@ -29,12 +31,12 @@ def register(sub) -> None:
     methods = p.add_subparsers(dest="method", required=True, metavar="METHOD")
     g = methods.add_parser("gfs", help="train one genetic fuzzy system per robot, or one shared by all (GA on the twin)")
     add_config_options(g, gfs.GAConfig, gfs.GAConfig())
-    _add_run_options(g, "runs/gfsN.json, runs/gfs-shared.json with --shared")
+    _add_run_options(g, "runs/gfsN.json, runs/gfs-shared.json with --shared; runs/gfsN-TASK.json for another task")
     g.set_defaults(func=run_gfs)
     q = methods.add_parser("qlearn", help="independent Q-learners distilled into networks (paper §4.2)")
     q.add_argument("--robots", type=int, default=3, help="team size N (default: 3)")
     add_config_options(q, qlearning.QConfig, qlearning.QConfig.for_team(3))
-    _add_run_options(q, "runs/qlearnN.json")
+    _add_run_options(q, "runs/qlearnN.json; runs/qlearnN-TASK.json for another task")
     q.set_defaults(func=run_qlearn)
 
 
@@ -46,12 +48,17 @@ def _add_run_options(p, default_out: str) -> None:
     add_set_option(p)
 
 
-def _outputs(args, default_name: str) -> tuple[OutputFile, OutputFile]:
-    out = OutputFile(args.out if args.out is not None else Path("runs") / default_name, "controller file",
-                     suffix=".json")
+def _outputs(args, stem: str, task: str) -> tuple[OutputFile, OutputFile]:
+    out = OutputFile(args.out if args.out is not None else Path("runs") / task_file_name(stem, task),
+                     "controller file", suffix=".json")
     checkpoint = OutputFile(args.checkpoint if args.checkpoint is not None else out.path.with_suffix(".ckpt.npz"),
                             "checkpoint")
     return out, checkpoint
+
+
+def _command(args) -> str:
+    """The command line that ran this training (recorded in the controller's metadata)."""
+    return shlex.join(["cable-mj", *args.argv]) if getattr(args, "argv", None) is not None else None
 
 
 def _publish(save, out: OutputFile, checkpoint: OutputFile) -> None:
@@ -68,28 +75,31 @@ def _publish(save, out: OutputFile, checkpoint: OutputFile) -> None:
 
 def run_gfs(args) -> int:
     cfg = gfs.GAConfig.for_team(**{"robots": 3, **config_settings(gfs.GAConfig, args)})
-    params = params_from_args(cfg.robots, args.set)
-    out, checkpoint = _outputs(args, "gfs-shared.json" if cfg.shared else f"gfs{cfg.robots}.json")
+    params = params_from_args(cfg.robots, args.set, cfg.task)
+    out, checkpoint = _outputs(args, "gfs-shared" if cfg.shared else f"gfs{cfg.robots}", cfg.task)
     numba.set_num_threads(check_threads(args.threads))
     with claim(out, checkpoint):
         genes, _, meta = gfs.train(cfg, checkpoint, args.resume, params=params)
-        result = meta["result"]
-        print(f"{cfg.kind} N={cfg.robots}: train cost {result['train_cost']:.4f}, validation "
-              f"{result['validation_cost']:.4f} ({result['validation_successes']} held), "
-              f"{meta['training_wall_s']:.0f} s")
+        meta["command"] = _command(args)
+        result, seed = meta["result"], meta["result"]["seed"]
+        print(f"{cfg.kind} N={cfg.robots} {cfg.task}: generation {result['picked_generation']}, validation "
+              f"{result['validation_successes']} held, mean arrival {result['validation_arrival_s']} s, objective "
+              f"{result['validation_objective']} (knowledge seed: {seed['validation_successes']}, "
+              f"{seed['validation_arrival_s']} s, {seed['validation_objective']}), {meta['training_wall_s']:.0f} s")
         _publish(lambda: gfs.save_team(out, genes, meta, cfg.frame, cfg.kind), out, checkpoint)
     return 0
 
 
 def run_qlearn(args) -> int:
-    params = params_from_args(args.robots, args.set)
-    cfg = qlearning.QConfig.for_team(params.n_robots, **config_settings(qlearning.QConfig, args))
-    out, checkpoint = _outputs(args, f"qlearn{params.n_robots}.json")
+    cfg = qlearning.QConfig.for_team(args.robots, **config_settings(qlearning.QConfig, args))
+    params = params_from_args(args.robots, args.set, cfg.task)
+    out, checkpoint = _outputs(args, f"qlearn{params.n_robots}", cfg.task)
     numba.set_num_threads(check_threads(args.threads))
     with claim(out, checkpoint):
         tables = qlearning.train(params, cfg, checkpoint=checkpoint, resume=args.resume)
         weights, reports = qlearning.distil(cfg, params, tables)
         print(f"qlearn N={params.n_robots}: {tables.episode} episodes, {tables.wall_s:.0f} s training, "
               f"dataset sizes {[r['samples'] for r in reports]}")
-        _publish(lambda: qlearning.save_run(out, cfg, params, tables, weights, reports), out, checkpoint)
+        _publish(lambda: qlearning.save_run(out, cfg, params, tables, weights, reports, command=_command(args)),
+                 out, checkpoint)
     return 0
