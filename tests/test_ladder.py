@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from cable_mj import ladder
+from cable_mj.errors import CableMJError
 from cable_mj.policy import baseline_policy
 from cable_mj.rollout import run_episodes, summarize
 from cable_mj.tasks import get_task, standard_episodes
@@ -35,3 +38,29 @@ def test_bad_arguments_exit_2(tmp_path, capsys):
     (tmp_path / "a_file").write_text("")
     assert ladder.main(["--json", str(tmp_path / "a_file" / "x.json"), "--count", "1"]) == 2  # checked before the compute
     assert capsys.readouterr().err.startswith("error:")
+
+
+def test_rows_name_the_controller_of_each_cell(monkeypatch, tmp_path):
+    """A learned row runs the level's own controller, else the reach-random one, else reach's, and
+    the table marks the borrowed ones; METHOD@TASK runs one controller on every level."""
+    import shutil
+
+    from cable_mj import controller_io
+    from cable_mj.package_data import controllers_dir
+
+    monkeypatch.setattr(controller_io, "SHIPPED_DIR", tmp_path)
+    shutil.copy(controllers_dir() / "gfs3.json", tmp_path / "gfs3.json")
+    shutil.copy(controllers_dir() / "gfs3.json", tmp_path / "gfs3-reach-heavy.json")
+    assert ladder.cell_controller("gfs", "reach-heavy", 3) == ("gfs3-reach-heavy.json", "reach-heavy")
+    assert ladder.cell_controller("gfs", "reach-fast", 3) == ("gfs3.json", "reach")
+    assert ladder.cell_controller("gfs@reach-heavy", "reach", 3) == ("gfs3-reach-heavy.json", "reach-heavy")
+    assert ladder.cell_controller("oracle", "reach", 3) == (None, None)
+    rows = ladder.ladder(["gfs", "gfs@reach-heavy"], ["reach-fast", "reach-heavy"], (3,), count=1, progress=False)
+    assert [r["controller"] for r in rows] == ["gfs3.json", "gfs3-reach-heavy.json", "gfs3-reach-heavy.json",
+                                               "gfs3-reach-heavy.json"]
+    text = ladder.markdown(rows)
+    assert "| gfs | 0/1‡" in text or "| gfs | 1/1‡" in text
+    assert "‡ the one trained on reach" in text
+    for bad in ("ppo", "oracle@reach", "gfs@nowhere"):
+        with pytest.raises(CableMJError):
+            ladder.parse_row(bad)

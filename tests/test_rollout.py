@@ -2,6 +2,7 @@
 ``cable-mj evaluate`` reports them (or a one-line error)."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -12,7 +13,9 @@ from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy, baseline_policy
 from cable_mj.batch import BREAK_PENALTY
 from cable_mj.rollout import run_episodes, summarize
+from cable_mj.package_data import controllers_dir
 from cable_mj.scenarios import save_targets, scenario_set
+from cable_mj.tasks import TASKS
 
 
 class Constant:
@@ -142,6 +145,33 @@ def test_cli_evaluate_writes_json(tmp_path, capsys):
                                           "t_end", "settling_s"}
     stdout = capsys.readouterr().out
     assert stdout.count("\n") == 1 and "3/3 arrive" in stdout
+
+
+def test_cli_evaluate_task_records_each_episodes_draw(tmp_path, capsys):
+    """--task reach-random: the task's physics, delay and noise drawn per episode and written in
+    each JSON row; the oracle (centralised) runs through the same command."""
+    params = TASKS["reach-random"].params(n_robots=3)
+    save_targets(tmp_path / "t.json", scenario_set(params, "test", 2))
+    out = tmp_path / "eval.json"
+    assert cli.main(["evaluate", "--method", "oracle", "--robots", "3", "--task", "reach-random", "--targets",
+                     str(tmp_path / "t.json"), "--backend", "twin", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report["task"] == "reach-random" and report["params"]["workspace_scale"] == 0.9
+    draws = [row["draw"] for row in report["episodes"]]
+    assert set(draws[0]) == {"mass", "noload_speed", "stiffness", "delay", "noise"} and draws[0] != draws[1]
+    assert 0.01 <= draws[0]["mass"] <= 0.5 and draws[0]["delay"] in range(4)
+    assert "oracle N=3 reach-random (twin)" in capsys.readouterr().out
+
+
+def test_cli_evaluate_task_falls_back_to_the_reach_controller_and_says_so(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(controller_io, "SHIPPED_DIR", tmp_path)
+    shutil.copy(controllers_dir() / "gfs3.json", tmp_path / "gfs3.json")
+    save_targets(tmp_path / "t.json", scenario_set(CableParams(n_robots=3), "test", 1))
+    assert cli.main(["evaluate", "--method", "gfs", "--robots", "3", "--task", "reach-heavy", "--targets",
+                     str(tmp_path / "t.json"), "--backend", "twin", "--json", str(tmp_path / "e.json")]) == 0
+    assert "controller: gfs3.json (trained on reach: none shipped for reach-heavy)" in capsys.readouterr().err
+    report = json.loads((tmp_path / "e.json").read_text())
+    assert report["trained_on"] == "reach" and report["controller"].endswith("gfs3.json")
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -2,12 +2,15 @@
 standard test episodes (:func:`cable_mj.tasks.standard_episodes`: 100 targets, the level's
 seeded draws of physics, delay and noise), scored by :func:`cable_mj.rollout.summarize`.
 
-Methods: the hand-written ``baseline``, the GA's knowledge ``seed`` (the hand-written fuzzy
-system every GA run starts from, :func:`cable_mj.gfs.knowledge_seed`), the shipped learned
-controllers (``gfs``, ``gfs-shared``, ``qlearn``) and the centralised ``oracle``. A learned
-controller is loaded for the level's nominal system (it never sees the per-episode draws)::
+Rows: the hand-written ``baseline``, the GA's knowledge ``seed``, every learned method of the
+registry (:data:`cable_mj.methods.LEARNED`, so a method registered there is a row here too),
+and the centralised ``oracle``. A learned row ``METHOD`` runs, on each level, the shipped
+controller for that level (:func:`cable_mj.methods.controller_for`: trained on the level, else
+on reach-random, else on reach; the cell records which); a row ``METHOD@TASK`` runs the
+controller trained on TASK on every level (``gfs-shared@reach-random``: one controller for
+the whole ladder). A learned controller sees only its robots' inputs, never the draws::
 
-    python -m cable_mj.ladder                                # every method x level x N in {3, 5}, twin
+    python -m cable_mj.ladder                                # the default rows x level x N in {3, 5}, twin
     python -m cable_mj.ladder --backend mujoco --count 10    # MuJoCo spot checks
     python -m cable_mj.ladder --json runs/ladder.json        # the rows, for the study
 """
@@ -22,57 +25,90 @@ import time
 import numba
 from tqdm import tqdm
 
-from cable_mj.outputs import OutputFile, claim
 from cable_mj.backends import BACKENDS
 from cable_mj.errors import CableMJError
-from cable_mj.params import CableParams
+from cable_mj.methods import HAND_WRITTEN, LEARNED, controller_for, load_policy
+from cable_mj.outputs import OutputFile, claim
 from cable_mj.rollout import run_episodes, summarize
 from cable_mj.tasks import TASKS, get_task, standard_episodes
 
-METHODS = ("baseline", "seed", "gfs", "gfs-shared", "qlearn", "oracle")
 TEAMS = (3, 5)
 
 
-def method_policy(method: str, params: CableParams):
-    """The policy ``method`` runs on a level whose nominal system is ``params``."""
-    if method == "oracle":
-        from cable_mj.oracle import oracle_policy
-
-        return oracle_policy(params)
-    if method == "seed":
-        from cable_mj import fuzzy
-        from cable_mj.gfs import knowledge_seed
-
-        return fuzzy.team_policy(knowledge_seed(params)[None], params, "world", name="seed")
-    from cable_mj.methods import load_policy
-
-    return load_policy(method, params)
+def default_rows(teams=TEAMS) -> tuple[str, ...]:
+    """Every method (learned ones per level), then ``METHOD@reach-random`` for each learned
+    method with a reach-random controller shipped for every team, then the oracle."""
+    learned = [m for m, spec in LEARNED.items() if spec.ladder]
+    randomised = [f"{m}@reach-random" for m in learned
+                  if all(LEARNED[m].shipped_file(n, "reach-random").exists() for n in teams)]
+    return (*HAND_WRITTEN, *learned, *randomised, "oracle")
 
 
-def measure(method: str, level: str, n_robots: int, backend: str = "twin", count: int | None = None,
+#: The default rows (see :func:`default_rows`).
+METHODS = default_rows()
+
+
+def parse_row(row: str) -> tuple[str, str | None]:
+    """``"gfs"`` -> ("gfs", None: per level); ``"gfs-shared@reach-random"`` -> (method, task)."""
+    method, _, trained_on = row.partition("@")
+    if method not in (*HAND_WRITTEN, *LEARNED, "oracle") or (trained_on and method not in LEARNED):
+        raise CableMJError(f"unknown ladder row {row!r}; expected one of {(*HAND_WRITTEN, *LEARNED, 'oracle')} "
+                           "or METHOD@TASK")
+    if trained_on:
+        get_task(trained_on)
+    return method, trained_on or None
+
+
+def cell_controller(row: str, level: str, n_robots: int) -> tuple[str | None, str | None]:
+    """(controller file name, task it was trained on) that ``row`` runs on ``level`` (None, None
+    for a method without a file)."""
+    method, trained_on = parse_row(row)
+    if method not in LEARNED:
+        return None, None
+    if trained_on is not None:
+        path = LEARNED[method].shipped_file(n_robots, trained_on)
+        if not path.exists():
+            raise CableMJError(f"ladder row {row!r}: controllers/{path.name} is not shipped")
+        return path.name, trained_on
+    path, trained_on = controller_for(method, n_robots, level)
+    return path.name, trained_on
+
+
+def measure(row: str, level: str, n_robots: int, backend: str = "twin", count: int | None = None,
             threads: int | None = None) -> dict:
-    """One cell of the ladder: ``method`` on ``level``'s standard test episodes for N robots."""
+    """One cell of the ladder: ``row`` on ``level``'s standard test episodes for N robots."""
+    method, _ = parse_row(row)
     task = get_task(level)
     params = task.params(n_robots=n_robots)
     targets, draw = standard_episodes(task, params, "test", count)
-    policy = method_policy(method, params)
+    name, trained_on = cell_controller(row, level, n_robots)
+    from cable_mj.controller_io import shipped_path
+
+    policy = load_policy(method, params, None if name is None else shipped_path(name))
     start, cpu = time.perf_counter(), time.process_time()
     episodes = run_episodes(params, policy, targets, backend=backend, threads=threads, **draw.episode_kwargs())
-    return {"method": method, "level": level, "n_robots": n_robots, "backend": backend, **summarize(episodes),
-            "wall_s": round(time.perf_counter() - start, 2), "cpu_s": round(time.process_time() - cpu, 2)}
+    return {"method": row, "level": level, "n_robots": n_robots, "backend": backend, "controller": name,
+            "trained_on": trained_on, **summarize(episodes), "wall_s": round(time.perf_counter() - start, 2),
+            "cpu_s": round(time.process_time() - cpu, 2)}
 
 
 def ladder(methods=METHODS, levels=tuple(TASKS), teams=TEAMS, backend: str = "twin", count: int | None = None,
            threads: int | None = None, progress: bool = True) -> list[dict]:
-    """Every cell, methods x levels x teams, in that order."""
-    for name in methods:
-        if name not in METHODS:
-            raise CableMJError(f"unknown ladder method {name!r}; expected one of {METHODS}")
+    """Every cell, teams x levels x rows, in that order. Rows that run the same controller on a
+    level (``gfs-shared`` and ``gfs-shared@reach-random`` on reach-random) are scored once."""
+    for row in methods:
+        parse_row(row)
+    for level in levels:
+        get_task(level)
     cells = [(m, lv, n) for n in teams for lv in levels for m in methods]
-    for _, lv, _ in cells:
-        get_task(lv)
-    bar = tqdm(cells, disable=not progress, file=sys.stderr, unit="cell", desc=f"ladder ({backend})")
-    return [measure(m, lv, n, backend, count, threads) for m, lv, n in bar]
+    done: dict = {}
+    rows = []
+    for m, lv, n in tqdm(cells, disable=not progress, file=sys.stderr, unit="cell", desc=f"ladder ({backend})"):
+        key = (parse_row(m)[0], cell_controller(m, lv, n)[0], lv, n)
+        if key not in done:
+            done[key] = measure(m, lv, n, backend, count, threads)
+        rows.append({**done[key], "method": m})
+    return rows
 
 
 def arrival_ratios(rows: list[dict]) -> list[dict]:
@@ -87,10 +123,39 @@ def arrival_ratios(rows: list[dict]) -> list[dict]:
     return out
 
 
-def markdown(rows: list[dict]) -> str:
-    """Per team: a success table (strict successes / n, mean arrival s and its ratio to the
-    oracle's) and an effort table (energy J, mean |dV| V per period, ripple V), method x level."""
-    rows = arrival_ratios(rows)
+#: How a cell marks a controller scored on a level it was not trained on.
+MARKS = {"reach-random": "†", "reach": "‡"}
+LEGEND = ("† the controller trained on reach-random (none shipped for this level); "
+          "‡ the one trained on reach")
+
+
+def mark(cell: dict) -> str:
+    """The cell's mark when its controller was trained on another task than the level ("" if not)."""
+    method, fixed = parse_row(cell["method"])
+    trained_on = cell.get("trained_on")
+    if fixed is not None or trained_on in (None, cell["level"]):
+        return ""
+    return MARKS.get(trained_on, f" ({trained_on})")
+
+
+def _fmt(x, digits=2) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def success_cell(c: dict) -> str:
+    return (f"{c['successes']}/{c['n']}{mark(c)} ({_fmt(c['mean_arrival_s'])} s, "
+            f"x{_fmt(c.get('arrival_vs_oracle'))})")
+
+
+def effort_cell(c: dict) -> str:
+    return f"{_fmt(c['mean_energy_j'], 0)} / {_fmt(c['mean_abs_dv_v'], 3)} / {_fmt(c['mean_ripple_v'], 3)}"
+
+
+def tables(rows: list[dict], labels: dict | None = None) -> list[tuple[int, str, str]]:
+    """Per team: (N, success table, effort table), method x level (markdown). Success cells:
+    strict successes / n, mean arrival s and its ratio to the oracle's; effort cells: energy J
+    / mean |dV| V per period / ripple V over the last second."""
+    rows, labels = arrival_ratios(rows), labels or {}
     out = []
     for n in sorted({r["n_robots"] for r in rows}):
         mine = [r for r in rows if r["n_robots"] == n]
@@ -98,27 +163,28 @@ def markdown(rows: list[dict]) -> str:
         methods = list(dict.fromkeys(r["method"] for r in mine))
         cell = {(r["method"], r["level"]): r for r in mine}
         head = "| method | " + " | ".join(levels) + " |\n|---|" + "---|" * len(levels)
+        made = []
+        for fmt in (success_cell, effort_cell):
+            body = [f"| {labels.get(m, m)} | " + " | ".join(fmt(cell[m, lv]) for lv in levels) + " |" for m in methods]
+            made.append("\n".join([head, *body]))
+        out.append((n, *made))
+    return out
 
-        def fmt(x, digits=2):
-            return "-" if x is None else f"{x:.{digits}f}"
 
-        out.append(f"N = {n}: strict successes / n (mean arrival s, x oracle)\n\n{head}")
-        for m in methods:
-            out.append(f"| {m} | " + " | ".join(
-                f"{c['successes']}/{c['n']} ({fmt(c['mean_arrival_s'])} s, x{fmt(c['arrival_vs_oracle'])})"
-                for c in (cell[m, lv] for lv in levels)) + " |")
-        out.append(f"\nN = {n}: effort: energy J / mean |dV| V / ripple V\n\n{head}")
-        for m in methods:
-            out.append(f"| {m} | " + " | ".join(
-                f"{fmt(c['mean_energy_j'], 0)} / {fmt(c['mean_abs_dv_v'], 3)} / {fmt(c['mean_ripple_v'], 3)}"
-                for c in (cell[m, lv] for lv in levels)) + " |")
-        out.append("")
+def markdown(rows: list[dict]) -> str:
+    out = []
+    for n, success, effort in tables(rows):
+        out += [f"N = {n}: strict successes / n (mean arrival s, x oracle)\n", success,
+                f"\nN = {n}: effort: energy J / mean |dV| V / ripple V\n", effort, ""]
+    if any(mark(r) for r in rows):
+        out.append(LEGEND)
     return "\n".join(out)
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m cable_mj.ladder", description=__doc__.split("\n\n")[0])
-    parser.add_argument("--methods", nargs="+", default=list(METHODS), choices=METHODS)
+    parser.add_argument("--methods", nargs="+", default=list(METHODS), metavar="ROW",
+                        help=f"rows: methods or METHOD@TASK (default: {' '.join(METHODS)})")
     parser.add_argument("--levels", nargs="+", default=list(TASKS), choices=list(TASKS))
     parser.add_argument("--robots", nargs="+", type=int, default=list(TEAMS))
     parser.add_argument("--backend", choices=tuple(BACKENDS), default="twin")
@@ -129,6 +195,8 @@ def main(argv=None) -> int:
     try:
         if args.count is not None and args.count < 1:
             raise CableMJError(f"--count must be >= 1, got {args.count}")
+        for row in args.methods:
+            parse_row(row)
         out = OutputFile(args.json, "--json output") if args.json else None
         numba.set_num_threads(min(args.threads, numba.config.NUMBA_NUM_THREADS))
         with claim(out):

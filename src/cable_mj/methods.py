@@ -1,7 +1,18 @@
-"""Method registry: a method name and team size -> a ready ``DecentralisedPolicy``.
+"""Method registry: a method name, team size and task -> a ready team policy.
 
-Each learned method names its loader (``loader(path, params) -> DecentralisedPolicy``) and
-its shipped file; a missing shipped file is a one-line error that says how to train one.
+The hand-written methods take no file: ``baseline`` (the distance servo), ``seed`` (the GA's
+knowledge-seeded fuzzy system, :func:`cable_mj.gfs.knowledge_seed`, that every GA run starts
+from) and ``oracle`` (centralised, :mod:`cable_mj.oracle`; the one policy that reads the whole
+environment). Each learned method names its loader (``loader(path, params) -> policy``) and
+its shipped files: ``<stem>.json`` trained on ``reach`` (``gfs5.json``), ``<stem>-<task>.json``
+trained on another task (``gfs5-reach-heavy.json``, ``gfs-shared-reach-random.json``).
+
+For a level of the ladder, :func:`controller_for` picks the first shipped file of: trained on
+that level, on ``reach-random`` (the domain-randomised controller, meant for every level), on
+``reach`` (the paper's operating point: only its own controllers serve it); it
+says which, so a report can mark a controller scored on a task it was not trained on. A
+missing file is a one-line error that says how to train one. A learned method registered here
+(``ladder=True``) is a row of the ladder and the study without further changes.
 """
 
 from __future__ import annotations
@@ -11,61 +22,99 @@ from pathlib import Path
 from typing import Callable
 
 from cable_mj import fuzzy, qlearning
-from cable_mj.controller_io import shipped_path
+from cable_mj.controller_io import shipped_path, task_file_name
 from cable_mj.errors import CableMJError
 from cable_mj.outputs import show
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy, baseline_policy
+from cable_mj.tasks import get_task
 
 
 @dataclasses.dataclass(frozen=True)
 class LearnedMethod:
-    """How a learned method's files load and what its shipped file is called."""
+    """How a learned method's files load and what its shipped files are called."""
 
     loader: Callable[[Path, CableParams], DecentralisedPolicy]
-    file_pattern: str  # ``{n}`` is replaced by the team size
-    train_hint: str  # the command that trains one
+    stem: str  # file name stem; ``{n}`` is replaced by the team size
+    train_hint: str  # the command that trains one for reach
+    #: A row of the ladder (False for a second view of another method's file).
+    ladder: bool = True
 
     @property
     def per_team(self) -> bool:
         """False for a controller that serves any team size (one file for all N)."""
-        return "{n}" in self.file_pattern
+        return "{n}" in self.stem
 
-    def shipped_file(self, n_robots: int) -> Path:
-        return shipped_path(self.file_pattern.format(n=n_robots))
+    def shipped_file(self, n_robots: int, task: str = "reach") -> Path:
+        return shipped_path(task_file_name(self.stem.format(n=n_robots), task))
+
+    def hint(self, n_robots: int, task: str) -> str:
+        return self.train_hint.format(n=n_robots) + ("" if task == "reach" else f" --task {task}")
 
 
 LEARNED = {
-    "gfs": LearnedMethod(fuzzy.policy_from_file, "gfs{n}.json", "cable-mj train gfs --robots {n}"),
-    "gfs-shared": LearnedMethod(fuzzy.shared_policy_from_file, "gfs-shared.json",
-                                "cable-mj train gfs --shared --robots 5 --irregular 5 --generations 50 "
-                                "--out controllers/gfs-shared.json"),
-    "qlearn": LearnedMethod(qlearning.policy_from_file, "qlearn{n}.json", "cable-mj train qlearn --robots {n}"),
+    "gfs": LearnedMethod(fuzzy.policy_from_file, "gfs{n}", "cable-mj train gfs --robots {n}"),
+    "gfs-shared": LearnedMethod(fuzzy.shared_policy_from_file, "gfs-shared",
+                                "cable-mj train gfs --shared --robots 5 --irregular 5 --generations 50"),
+    "qlearn": LearnedMethod(qlearning.policy_from_file, "qlearn{n}", "cable-mj train qlearn --robots {n}"),
     # The greedy Q-tables the shipped networks were distilled from, so the two can be compared.
-    "qlearn-table": LearnedMethod(qlearning.table_policy_from_file, "qlearn{n}.json",
-                                  "cable-mj train qlearn --robots {n}"),
+    "qlearn-table": LearnedMethod(qlearning.table_policy_from_file, "qlearn{n}", "cable-mj train qlearn --robots {n}",
+                                  ladder=False),
 }
-METHODS = ("baseline", *LEARNED)
+#: Methods without a controller file.
+HAND_WRITTEN = ("baseline", "seed")
+METHODS = (*HAND_WRITTEN, *LEARNED, "oracle")
 
 
-def load_policy(method: str, params: CableParams, path: str | Path | None = None) -> DecentralisedPolicy:
-    """The team policy of ``method`` for ``params.n_robots`` robots, from ``path`` or the shipped file."""
-    if method == "baseline":
-        if path is not None:
-            raise CableMJError("the baseline is hand-written and takes no controller file")
-        return baseline_policy(params)
-    if method not in LEARNED:
+def fallback_tasks(task: str) -> tuple[str, ...]:
+    """The tasks whose controllers serve ``task``, best first: itself, then for a level of the
+    ladder reach-random and reach (``reach`` is served by reach controllers only)."""
+    return ("reach",) if task == "reach" else tuple(dict.fromkeys((task, "reach-random", "reach")))
+
+
+def controller_for(method: str, n_robots: int, task: str = "reach") -> tuple[Path, str]:
+    """The shipped file ``method`` runs on ``task`` for ``n_robots`` robots and the task it was
+    trained on (see the module docstring), or a one-line error that says how to train one."""
+    get_task(task)
+    spec = LEARNED[method]
+    for trained_on in fallback_tasks(task):
+        path = spec.shipped_file(n_robots, trained_on)
+        if path.exists():
+            return path, trained_on
+    team = f" for {n_robots} robots" if spec.per_team else ""
+    names = ", ".join(spec.shipped_file(n_robots, t).name for t in fallback_tasks(task))
+    raise CableMJError(f"method {method!r} has no shipped controller{team} (controllers/{names} missing); "
+                       f"train one with `{spec.hint(n_robots, task)}`")
+
+
+def load_policy(method: str, params: CableParams, path: str | Path | None = None, task: str = "reach"):
+    """The team policy of ``method`` for ``params.n_robots`` robots, from ``path`` or the shipped
+    file for ``task`` (:func:`controller_for`)."""
+    if method not in METHODS:
         raise CableMJError(f"unknown method {method!r}; expected one of {METHODS}")
-    spec, n = LEARNED[method], params.n_robots
+    if method in HAND_WRITTEN or method == "oracle":
+        if path is not None:
+            raise CableMJError(f"the {method} is {'centralised' if method == 'oracle' else 'hand-written'} "
+                               "and takes no controller file")
+        return _built_in(method, params)
+    n = params.n_robots
     if path is None:
-        path = spec.shipped_file(n)
-        if not path.exists():
-            team = f" for {n} robots" if spec.per_team else ""
-            raise CableMJError(f"method {method!r} has no shipped controller{team} "
-                               f"(controllers/{path.name} missing); train one with `{spec.train_hint.format(n=n)}`")
+        path, _ = controller_for(method, n, task)
     elif not Path(path).exists():
         raise CableMJError(f"controller file not found: {show(path)}")
-    policy = spec.loader(Path(path), params)
+    policy = LEARNED[method].loader(Path(path), params)
     if policy.n_robots != n:
         raise CableMJError(f"{show(path)} gives a policy for {policy.n_robots} robots, not {n}")
     return policy
+
+
+def _built_in(method: str, params: CableParams):
+    if method == "baseline":
+        return baseline_policy(params)
+    if method == "seed":
+        from cable_mj.gfs import knowledge_seed
+
+        return fuzzy.team_policy(knowledge_seed(params)[None], params, "world", name="seed")
+    from cable_mj.oracle import oracle_policy
+
+    return oracle_policy(params)

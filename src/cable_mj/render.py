@@ -52,7 +52,7 @@ def simulate(params: CableParams, policy: DecentralisedPolicy, target, backend: 
     with BatchEnv(params, 1, backend=backend, frame=policy.frame, record=True) as env:
         inputs = env.reset(target[None])
         while env.running.any():
-            inputs, *_ = env.step(policy(inputs))
+            inputs, *_ = env.step(policy(env) if getattr(policy, "centralised", False) else policy(inputs))
         done = env.episodes()
     last = int(env.steps[0]) + 1
     traj = {key: value[:last] for key, value in episode(done.trajectories, 0).items() if key != "target"}
