@@ -14,8 +14,11 @@ def test_quick_study_is_reproducible(tmp_path, capsys):
         assert cli.main(["study", "--quick", "--no-figures", "--out", str(tmp_path / run)]) == 0
     first, second = ((tmp_path / run / "study.md").read_text() for run in ("a", "b"))
     assert first == second
-    for section in ("The paper's comparison", "One shared controller", "A robot fails", "Sensor noise", "Model error"):
+    for section in ("The paper's comparison", "The difficulty ladder", "What the training runs learned",
+                    "One shared controller", "A robot fails", "Sensor noise", "Model error"):
         assert section in first
+    for row in ("baseline (hand-written)", "knowledge seed (GA generation 0)", "oracle (centralised)"):
+        assert f"| {row} | 3 |" in first  # the comparison's rows beyond the paper's two methods
     assert "wrote" in capsys.readouterr().out
 
 

@@ -83,3 +83,43 @@ def episode_figure(trajectories: Sequence[dict], labels: Sequence[str], params: 
     for col, (traj, label) in enumerate(zip(trajectories, labels)):
         plot_episode(axes[:, col], traj, params, string.ascii_lowercase[3 * col:3 * col + 3], label)
     return fig
+
+
+def success_share(curve: dict, split: str) -> np.ndarray | None:
+    """A learning curve's strict successes on ``split`` ("train", "validation") as shares."""
+    if f"{split}_success_share" in curve:
+        return np.array(curve[f"{split}_success_share"], dtype=float)
+    if f"{split}_successes" in curve:
+        return np.array(curve[f"{split}_successes"], dtype=float) / curve["sizes"][split]
+    return None
+
+
+def learning_curve_figure(curves: Sequence[tuple[str, dict]]) -> Figure:
+    """One row per controller's learning curve (as saved in its metadata): (left) Eqn 2 cost on
+    the training and validation episodes, and the objective the learner minimised where it
+    has one; (right) strict successes as a share of the training and validation episodes."""
+    fig = Figure(figsize=(10, 2.6 * len(curves)), layout="constrained")
+    axes = fig.subplots(len(curves), 2, squeeze=False)
+    for (label, curve), (ax_cost, ax_ok) in zip(curves, axes):
+        x = np.array(curve[curve["x"]], dtype=float)
+        for name, style in (("train_eqn2", "-"), ("validation_eqn2", "-"), ("train_objective", "--"),
+                            ("validation_objective", "--")):
+            if name in curve:
+                ax_cost.plot(x, np.array(curve[name], dtype=float), style, lw=1.0,
+                             label=name.replace("_eqn2", " Eqn 2").replace("_", " "))
+        ax_cost.set_yscale("log")
+        ax_cost.set_ylabel("mean cost")
+        ax_cost.set_title(f"{label}: cost", fontsize=9)
+        ax_cost.legend(fontsize=7)
+        for split in ("train", "validation"):
+            share = success_share(curve, split)
+            if share is not None:
+                ax_ok.plot(x, 100 * share, lw=1.0, label=f"{split} ({curve['sizes'][split]} episodes)"
+                           if curve["sizes"][split] > 1 else f"{split} (the block's episodes, exploring)")
+        ax_ok.set_ylim(-3, 103)
+        ax_ok.set_ylabel("strict successes [%]")
+        ax_ok.set_title(f"{label}: successes", fontsize=9)
+        ax_ok.legend(fontsize=7, loc="lower right")
+        for ax in (ax_cost, ax_ok):
+            ax.set_xlabel(curve["x"])
+    return fig

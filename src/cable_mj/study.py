@@ -1,10 +1,17 @@
 """The study: the paper's comparison table from the shipped controllers, then past the papers.
 
-``run_study`` scores every method on the 100 test targets per team size (MuJoCo), puts the
-papers' numbers (SPEC §6) beside ours, and goes on to what the papers claim but do not measure:
-one shared controller for any team and irregular layouts, robots that fail, sensor noise and
-model error. Everything it writes is regenerated from the shipped controllers by one command;
-``study.md`` holds no wall-clock figure of this run, so the same seed gives the same file.
+``run_study`` scores every method on the 100 test targets per team size (MuJoCo): the
+hand-written baseline, the GA's knowledge seed, the trained controllers and the centralised
+oracle, with the papers' numbers (SPEC §6) beside ours and the effort each spends; then the
+difficulty ladder (every method on every level of :mod:`cable_mj.tasks`, arrival as a ratio to
+the oracle's), what the training runs learned (their learning curves, the GA against its
+seed), and what the papers claim but do not measure: one shared controller for any team and
+irregular layouts, robots that fail, sensor noise and model error. Each part is a function
+``part(config, bar) -> rows`` (:data:`PARTS`) and each section of ``study.md`` a function
+``section(config, results) -> markdown lines`` (:data:`SECTIONS`), so a part is added in two
+places. Everything is regenerated from the shipped controllers by one command, training
+nothing; ``study.md`` holds no wall-clock figure of this run, so the same seed gives the same
+file.
 """
 
 from __future__ import annotations
@@ -18,18 +25,28 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from cable_mj.controller_io import load_controller
+from cable_mj import ladder
+from cable_mj.controller_io import SHIPPED_DIR, load_controller, read_controller
 from cable_mj.errors import CableMJError
 from cable_mj.gl import check_rendering
-from cable_mj.methods import LEARNED, load_policy
+from cable_mj.methods import LEARNED, METHODS, load_policy
 from cable_mj.outputs import OutputDir, claim
 from cable_mj.params import CableParams
 from cable_mj.rollout import dead_mask, run_episodes, summarize
 from cable_mj.scenarios import irregular_scenarios, scenario_set
-from cable_mj.training import training_summary
+from cable_mj.tasks import TASKS
+from cable_mj.training import METADATA_SCHEMA, training_summary
 
 LABELS = {"gfs": "GFS (one per robot)", "qlearn": "Q-learning → ANN", "gfs-shared": "GFS shared (any N)",
-          "baseline": "baseline (hand-written)"}
+          "baseline": "baseline (hand-written)", "seed": "knowledge seed (GA generation 0)",
+          "oracle": "oracle (centralised)", "qlearn-table": "Q-tables (greedy)"}
+
+
+def label(row: str) -> str:
+    """A method's or a ladder row's name in the tables ("gfs-shared@reach-random" too)."""
+    method, _, trained_on = row.partition("@")
+    name = LABELS.get(method, method)
+    return f"{name}, trained on {trained_on}" if trained_on else name
 
 #: SPEC §6: what the papers report, as printed, keyed by (method, N).
 PAPERS = {
@@ -50,9 +67,16 @@ class StudyConfig:
     reduced one the reproducibility test runs."""
 
     teams: tuple[int, ...] = (3, 5)
+    #: The methods of the figures, videos and the robustness parts.
     methods: tuple[str, ...] = ("gfs", "qlearn")
+    #: The rows of the paper's comparison table (main backend).
+    comparison_methods: tuple[str, ...] = ("baseline", "seed", "gfs", "gfs-shared", "qlearn", "oracle")
     n_test: int = 100
     backend: str = "mujoco"
+    #: The difficulty ladder: rows (methods, METHOD@TASK), levels and teams, on the sweep backend.
+    ladder_methods: tuple[str, ...] = ladder.METHODS
+    ladder_levels: tuple[str, ...] = tuple(TASKS)
+    ladder_teams: tuple[int, ...] = (3, 5)
     #: Also study the one shared controller (``gfs-shared``) in every part below.
     shared: bool = True
     #: Team sizes for the shared controller on regular and on random irregular layouts.
@@ -74,7 +98,7 @@ class StudyConfig:
 
 QUICK = StudyConfig(n_test=8, shared_teams=(3, 5), irregular_teams=(4,), fault_teams=(5,), noise_levels=(0.0, 0.05),
                     model_errors=(("stiffness", 1.2),), backend="twin", videos=False,
-                    command="cable-mj study --quick")
+                    ladder_levels=("reach", "reach-heavy"), command="cable-mj study --quick")
 
 
 def _extra_methods(config: StudyConfig) -> list[str]:
@@ -85,7 +109,8 @@ def _training_info(method: str, n: int) -> dict:
     """Training scenarios and wall time from the shipped controller's metadata."""
     if method not in LEARNED:
         return {}
-    return training_summary(load_controller(LEARNED[method].shipped_file(n), method, None)["metadata"])
+    kind = "qlearn" if method == "qlearn-table" else method
+    return training_summary(load_controller(LEARNED[method].shipped_file(n), kind, None)["metadata"])
 
 
 def _score(params, policy, targets, backend, **kwargs) -> dict:
@@ -98,13 +123,48 @@ def comparison(config: StudyConfig, bar) -> list[dict]:
     for n in config.teams:
         params = CableParams(n_robots=n)
         targets = scenario_set(params, "test", config.n_test)
-        for method in config.methods:
+        for method in config.comparison_methods:
             episodes = run_episodes(params, load_policy(method, params), targets, backend=config.backend)
             row = {"method": method, "n_robots": n, "backend": config.backend, **summarize(episodes),
                    **_training_info(method, n),
                    "arrival_times": [None if np.isnan(t) else float(t) for t in episodes.arrival_time]}
             rows.append(row)
             bar.update()
+    return rows
+
+
+def ladder_part(config: StudyConfig, bar) -> list[dict]:
+    """Every ladder row on every level and team (:func:`cable_mj.ladder.ladder`), sweep backend."""
+    rows = []
+    for n in config.ladder_teams:
+        rows += ladder.ladder(config.ladder_methods, config.ladder_levels, (n,), config.sweep_backend,
+                              count=config.n_test, progress=False)
+        bar.update()
+    return [{k: v for k, v in r.items() if k not in ("wall_s", "cpu_s")} for r in ladder.arrival_ratios(rows)]
+
+
+def shipped_training() -> list[dict]:
+    """Every shipped controller's training record: file, method, task, team, the command that
+    trained it, cost, the GA's pick against its knowledge seed, and its learning curve."""
+    rows = []
+    for path in sorted(SHIPPED_DIR.glob("*.json")):
+        doc = read_controller(path)
+        meta = doc.get("metadata", {})
+        if meta.get("schema") != METADATA_SCHEMA:
+            rows.append({"file": path.name, "kind": doc["kind"], "n_robots": doc.get("n_robots"), "task": "reach",
+                         "command": None, "learning_curve": None, "result": {}, **training_summary(meta)})
+            continue
+        rows.append({"file": path.name, "kind": doc["kind"], "n_robots": doc.get("n_robots"),
+                     "task": meta.get("task", "reach"), "command": meta.get("command"),
+                     "load_average": meta.get("load_average"), "result": meta.get("result", {}),
+                     "learning_curve": meta.get("learning_curve"), **training_summary(meta)})
+    return rows
+
+
+def training_part(config: StudyConfig, bar) -> list[dict]:
+    """The shipped controllers' training records (read from their files: nothing runs)."""
+    rows = shipped_training()
+    bar.update()
     return rows
 
 
@@ -184,18 +244,19 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 
 def comparison_table(rows: list[dict]) -> str:
     header = ["method", "N", "success", "arrive", "arrival mean / max (s)", "mean cost (Eqn 2)",
-              "SSE mean / max (cm)", "train scenarios", "train wall / CPU (s)", "papers (success)"]
-    body = [[LABELS[r["method"]], str(r["n_robots"]), f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
+              "SSE mean / max (cm)", "energy (J)", "mean abs dV (V)", "ripple (V)", "train scenarios",
+              "train wall / CPU (s)", "papers (success)"]
+    body = [[label(r["method"]), str(r["n_robots"]), f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
              f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}", _fmt(r["mean_cost"]),
-             f"{_fmt(r['mean_sse_m'], 2, 100)} / {_fmt(r['max_sse_m'], 2, 100)}",
+             f"{_fmt(r['mean_sse_m'], 2, 100)} / {_fmt(r['max_sse_m'], 2, 100)}", _fmt(r["mean_energy_j"], 0),
+             _fmt(r["mean_abs_dv_v"], 3), _fmt(r["mean_ripple_v"], 3),
              str(r.get("train_scenarios") or "—"), f"{_fmt(r.get('train_wall_s'), 0)} / {_fmt(r.get('train_cpu_s'), 0)}",
              PAPERS.get((r["method"], r["n_robots"]), "—")] for r in rows]
     return _table(header, body)
 
 
-def write_report(out: Path, config: StudyConfig, results: dict) -> str:
-    """``study.md``: the tables, with the figures and videos it links."""
-    parts = [
+def header_section(config: StudyConfig, results: dict) -> list[str]:
+    return [
         "# cable_mj study",
         "",
         f"Regenerate with `{config.command}` from the shipped controllers. "
@@ -204,7 +265,17 @@ def write_report(out: Path, config: StudyConfig, results: dict) -> str:
         f"per team size, backend `{config.backend}`; the sweeps below run on `{config.sweep_backend}` "
         f"(the analytic twin, tested equal to MuJoCo).",
         "",
+    ]
+
+
+def comparison_section(config: StudyConfig, results: dict) -> list[str]:
+    return [
         "## The paper's comparison",
+        "",
+        "Every method on the paper's task (`reach`): the hand-written distance servo, the GA's knowledge seed "
+        "(the hand-written fuzzy system every GA run starts from), the trained controllers, and the centralised "
+        "oracle (full state and the model; the one controller that is not decentralised). Effort: electrical "
+        "energy over the episode, mean |ΔV| per control period, and the RMS voltage ripple over the last second.",
         "",
         comparison_table(results["comparison"]),
         "",
@@ -213,62 +284,146 @@ def write_report(out: Path, config: StudyConfig, results: dict) -> str:
         "![distributions](fig_distributions.png)",
         "",
     ]
-    if "shared" in results:
-        rows = results["shared"]
-        parts += ["## One shared controller for any team (Frontiers)", "",
-                  _table(["layout", "N", "backend", "success", "arrive", "arrival mean / max (s)", "SSE max (cm)", "paper"],
-                         [[r["layout"], str(r["n_robots"]), r["backend"], f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
-                           f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}",
-                           _fmt(r["max_sse_m"], 2, 100),
-                           PAPERS.get(("gfs-shared", r["n_robots"]), "—") if r["layout"] == "regular" else "—"]
-                          for r in rows]),
-                  "", "Irregular layouts: robots at random bearings and 0.4-0.6 m from the origin, one layout and "
-                  "one target per episode.", ""]
-    if "faults" in results:
-        parts += ["## A robot fails (dead motor, 0 V all episode)", "",
-                  _table(["method", "N", "healthy", "one dead: mean", "worst robot", "best robot", "per robot"],
-                         [[LABELS[r["method"]], str(r["n_robots"]), f"{r['healthy']}/{r['n']}",
-                           f"{r['mean']:.1f}/{r['n']}", str(r["worst"]), str(r["best"]),
-                           " ".join(map(str, r["dead_robot_successes"]))] for r in results["faults"]]), ""]
-    if "robustness" in results:
-        noise = results["robustness"]["noise"]
-        sigmas = sorted({r["sigma"] for r in noise})
-        keys = sorted({(r["method"], r["n_robots"]) for r in noise}, key=lambda k: (k[1], k[0]))
-        parts += ["## Sensor noise", "",
-                  "Gaussian noise of standard deviation σ on every scaled input (range [-1, 1]; σ = 0.02 is 1 cm "
-                  "of ρ, 1.8° of φ, 4 mm/s of velocity), drawn independently per robot and step. Successes:", "",
-                  _table(["method", "N"] + [f"σ = {s:g}" for s in sigmas],
-                         [[LABELS[m], str(n)] + [str(next(r["successes"] for r in noise if
-                                                          (r["method"], r["n_robots"], r["sigma"]) == (m, n, s)))
-                                                 for s in sigmas] for m, n in keys]), ""]
-        model = results["robustness"]["model"]
-        errs = [(r["parameter"], r["factor"]) for r in model if (r["method"], r["n_robots"]) == keys[0]]
-        parts += ["## Model error", "", "The true cable stiffness or object mass differs from the one trained on. "
-                  "Successes:", "",
-                  _table(["method", "N"] + [f"{p} × {f:g}" for p, f in errs],
-                         [[LABELS[m], str(n)] + [str(next(r["successes"] for r in model if
-                                                          (r["method"], r["n_robots"], r["parameter"], r["factor"]) ==
-                                                          (m, n, p, f))) for p, f in errs] for m, n in keys]), ""]
-    if config.videos:
-        parts += ["## Videos", ""] + [f"- [{LABELS[m]}, {n} robots]({m}{n}.mp4)" for n in config.teams
-                                      for m in config.methods] + [""]
-    text = "\n".join(parts)
+
+
+def ladder_section(config: StudyConfig, results: dict) -> list[str]:
+    rows = results["ladder"]
+    papers = {m: " / ".join(PAPERS.get((m, n), "—") for n in config.ladder_teams) for m in LEARNED}
+    parts = ["## The difficulty ladder", "",
+             f"Every method on every level of the ladder ({', '.join(f'`{lv}`' for lv in config.ladder_levels)}; "
+             "`python -m cable_mj.tasks` levels, each with why its numbers are physically plausible, in "
+             f"`src/cable_mj/tasks.py`), on each level's {config.n_test} standard test episodes (its targets and "
+             f"seeded per-episode draws of physics, delay and noise), backend `{config.sweep_backend}`. "
+             "A learned row runs the controller trained on that level; `@reach-random` rows run the one "
+             "domain-randomised controller on every level. Cells: strict successes (mean arrival s, x the "
+             "oracle's mean arrival). Regenerate the table alone with `python -m cable_mj.ladder`.", ""]
+    for n, success, effort in ladder.tables(rows, {m: label(m) for m in config.ladder_methods}):
+        parts += [f"**N = {n}**: strict successes", "", success, "",
+                  f"**N = {n}**: effort, energy J / mean abs dV V / ripple V", "", effort, ""]
+    if any(ladder.mark(r) for r in rows):
+        parts += [ladder.LEGEND, ""]
+    parts += ["The papers report the paper's task only (`reach`, N = " +
+              " / ".join(map(str, config.ladder_teams)) + "): " +
+              "; ".join(f"{label(m)} {papers[m]}" for m in LEARNED if m in config.ladder_methods
+                        and papers[m].strip(" /—")) + ".", ""]
+    return parts
+
+
+def _training_row(r: dict) -> list[str]:
+    res = r["result"]
+    seed = res.get("seed") or {}
+    learned = (f"{res.get('validation_successes', '—')} ({_fmt(res.get('validation_arrival_s'))} s)"
+               if "validation_successes" in res else "—")
+    versus = (f"{seed['validation_successes']} ({_fmt(seed.get('validation_arrival_s'))} s)" if seed else "—")
+    return [r["file"], r["task"], learned, versus, str(res.get("picked_generation", "—")),
+            f"{_fmt(r.get('train_wall_s'), 0)} / {_fmt(r.get('train_cpu_s'), 0)}",
+            "—" if not r.get("load_average") else f"{r['load_average'][-1]:.1f}",
+            f"`{r['command']}`" if r.get("command") else "—"]
+
+
+def training_section(config: StudyConfig, results: dict) -> list[str]:
+    rows = results["training"]
+    curves = [r for r in rows if r.get("learning_curve")]
+    parts = ["## What the training runs learned", "",
+             "Every shipped controller, from its metadata: validation strict successes and mean arrival of the "
+             "controller shipped (for a GA run: the generation picked) and of the GA's knowledge seed on the same "
+             "validation episodes, training wall / CPU time, the 15-minute load average at the end (two cores, "
+             "shared), and the command that trained it. The GA minimises Eqn 2 plus the share of the episode "
+             "outside the 2 cm radius (x 2), a failed strict success (1) and the mean |ΔV| per period (x 0.05 "
+             "per V); Q-learning's reward is Eqn 3 minus the same outside term per control period "
+             "(`src/cable_mj/objective.py`). Files without a learning curve predate it.", "",
+             _table(["file", "task", "validation (arrival)", "knowledge seed (arrival)", "picked generation",
+                     "train wall / CPU (s)", "load", "command"], [_training_row(r) for r in rows]), ""]
+    if curves:
+        parts += ["![learning curves](fig_learning_curves.png)", ""]
+    return parts
+
+
+def shared_section(config: StudyConfig, results: dict) -> list[str]:
+    rows = results["shared"]
+    return ["## One shared controller for any team (Frontiers)", "",
+            _table(["layout", "N", "backend", "success", "arrive", "arrival mean / max (s)", "SSE max (cm)", "paper"],
+                   [[r["layout"], str(r["n_robots"]), r["backend"], f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
+                     f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}",
+                     _fmt(r["max_sse_m"], 2, 100),
+                     PAPERS.get(("gfs-shared", r["n_robots"]), "—") if r["layout"] == "regular" else "—"]
+                    for r in rows]),
+            "", "Irregular layouts: robots at random bearings and 0.4-0.6 m from the origin, one layout and "
+            "one target per episode.", ""]
+
+
+def faults_section(config: StudyConfig, results: dict) -> list[str]:
+    return ["## A robot fails (dead motor, 0 V all episode)", "",
+            _table(["method", "N", "healthy", "one dead: mean", "worst robot", "best robot", "per robot"],
+                   [[label(r["method"]), str(r["n_robots"]), f"{r['healthy']}/{r['n']}",
+                     f"{r['mean']:.1f}/{r['n']}", str(r["worst"]), str(r["best"]),
+                     " ".join(map(str, r["dead_robot_successes"]))] for r in results["faults"]]), ""]
+
+
+def robustness_section(config: StudyConfig, results: dict) -> list[str]:
+    noise = results["robustness"]["noise"]
+    sigmas = sorted({r["sigma"] for r in noise})
+    keys = sorted({(r["method"], r["n_robots"]) for r in noise}, key=lambda k: (k[1], k[0]))
+    parts = ["## Sensor noise", "",
+             "Gaussian noise of standard deviation σ on every scaled input (range [-1, 1]; σ = 0.02 is 1 cm "
+             "of ρ, 1.8° of φ, 4 mm/s of velocity), drawn independently per robot and step. Successes:", "",
+             _table(["method", "N"] + [f"σ = {s:g}" for s in sigmas],
+                    [[label(m), str(n)] + [str(next(r["successes"] for r in noise if
+                                                    (r["method"], r["n_robots"], r["sigma"]) == (m, n, s)))
+                                           for s in sigmas] for m, n in keys]), ""]
+    model = results["robustness"]["model"]
+    errs = [(r["parameter"], r["factor"]) for r in model if (r["method"], r["n_robots"]) == keys[0]]
+    parts += ["## Model error", "", "The true cable stiffness or object mass differs from the one trained on. "
+              "Successes:", "",
+              _table(["method", "N"] + [f"{p} × {f:g}" for p, f in errs],
+                     [[label(m), str(n)] + [str(next(r["successes"] for r in model if
+                                                     (r["method"], r["n_robots"], r["parameter"], r["factor"]) ==
+                                                     (m, n, p, f))) for p, f in errs] for m, n in keys]), ""]
+    return parts
+
+
+def videos_section(config: StudyConfig, results: dict) -> list[str]:
+    if not config.videos:
+        return []
+    return ["## Videos", ""] + [f"- [{label(m)}, {n} robots]({m}{n}.mp4)" for n in config.teams
+                                for m in config.methods] + [""]
+
+
+#: The parts of a study, in order: name -> ``part(config, bar)`` (its results under that name).
+PARTS = {"comparison": comparison, "ladder": ladder_part, "training": training_part, "shared": shared_controller,
+         "faults": fault_tolerance, "robustness": robustness}
+#: The sections of study.md, in order: (the part whose results it needs, ``section(config, results)``).
+SECTIONS = (("comparison", header_section), ("comparison", comparison_section), ("ladder", ladder_section),
+            ("training", training_section), ("shared", shared_section), ("faults", faults_section),
+            ("robustness", robustness_section), ("comparison", videos_section))
+
+
+def write_report(out: Path, config: StudyConfig, results: dict) -> str:
+    """``study.md``: the sections whose parts ran, with the figures and videos they link."""
+    text = "\n".join(line for part, section in SECTIONS if part in results for line in section(config, results))
     (out / "study.md").write_text(text)
     return text
 
 
-def write_figures(out: Path, config: StudyConfig, comparison_rows: list[dict]) -> None:
-    """The paper's Fig. 8/9 (test scenario 0, both methods side by side), the distributions, the videos."""
+def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
+    """The paper's Fig. 8/9 (test scenario 0, both methods side by side), the distributions, the
+    learning curves of the shipped controllers, the videos."""
     from matplotlib.figure import Figure
 
-    from cable_mj.plots import episode_figure
+    from cable_mj.plots import episode_figure, learning_curve_figure
     from cable_mj.render import render_video, simulate
+
+    comparison_rows = results["comparison"]
+    curves = [(f"{r['file']} ({r['task']})", r["learning_curve"]) for r in results.get("training", [])
+              if r.get("learning_curve")]
+    if curves:
+        learning_curve_figure(curves).savefig(out / "fig_learning_curves.png", dpi=80)
 
     for n in config.teams:
         params = CableParams(n_robots=n)
         target = scenario_set(params, "test", config.n_test)[0]
         trajs = [simulate(params, load_policy(m, params), target) for m in config.methods]
-        fig = episode_figure(trajs, [LABELS[m] for m in config.methods], params)
+        fig = episode_figure(trajs, [label(m) for m in config.methods], params)
         fig.savefig(out / f"fig_episode_n{n}.png", dpi=90)
         if config.videos:
             for m, traj in zip(config.methods, trajs):
@@ -277,7 +432,7 @@ def write_figures(out: Path, config: StudyConfig, comparison_rows: list[dict]) -
                              still_time=2.0)
     fig = Figure(figsize=(10, 4), layout="constrained")
     ax_bar, ax_hist = fig.subplots(1, 2)
-    names = [f"{LABELS[r['method']].split(' (')[0]}\nN={r['n_robots']}" for r in comparison_rows]
+    names = [f"{r['method']}\nN={r['n_robots']}" for r in comparison_rows]
     ax_bar.bar(names, [r["successes"] for r in comparison_rows], color="tab:green", label="success (strict)")
     ax_bar.bar(names, [r["arrivals"] - r["successes"] for r in comparison_rows],
                bottom=[r["successes"] for r in comparison_rows], color="tab:olive", label="arrived, not held")
@@ -285,9 +440,11 @@ def write_figures(out: Path, config: StudyConfig, comparison_rows: list[dict]) -
     ax_bar.legend(loc="lower right")
     ax_bar.set_title("outcomes on the test targets")
     for r in comparison_rows:
+        if r["method"] not in (*config.methods, "seed", "oracle"):
+            continue
         times = [t for t in r["arrival_times"] if t is not None]
         ax_hist.hist(times, bins=np.linspace(0, 20, 41), histtype="step",
-                     label=f"{LABELS[r['method']].split(' (')[0]}, N={r['n_robots']}")
+                     label=f"{label(r['method']).split(' (')[0]}, N={r['n_robots']}")
     ax_hist.set_xlabel("arrival time (s)")
     ax_hist.set_ylabel("episodes")
     ax_hist.set_title("arrival times")
@@ -316,25 +473,31 @@ def _old_manifest(directory: Path) -> list[str] | None:
     return files if isinstance(files, list) and all(isinstance(f, str) for f in files) else None
 
 
+def _part_sizes(config: StudyConfig) -> dict[str, int]:
+    """How many progress steps each part reports."""
+    extra = len(_extra_methods(config))
+    return {"comparison": len(config.teams) * len(config.comparison_methods), "ladder": len(config.ladder_teams),
+            "training": 1, "shared": extra * (len(config.shared_teams) + len(config.irregular_teams)),
+            "faults": sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams),
+            "robustness": len(config.teams) * (len(config.methods) + extra)}
+
+
 def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True) -> dict:
     """Run every part, write ``study.md`` / ``study.json`` (and figures, videos) into ``out``
     (a path or an :class:`~cable_mj.outputs.OutputDir`). The directory is built beside ``out``
     and swapped in when complete, so a killed study leaves the previous one as it was; files
     in ``out`` that no study writes are carried over."""
     out = out if isinstance(out, OutputDir) else OutputDir(out, "study directory", marker="study.json")
-    for method in config.methods:
-        if method not in LEARNED and method != "baseline":
+    for method in (*config.methods, *config.comparison_methods):
+        if method not in METHODS:
             raise CableMJError(f"unknown method {method!r} in the study")
+    for row in config.ladder_methods:
+        ladder.parse_row(row)
     if figures and config.videos:
         check_rendering()
-    parts = {"comparison": comparison, "shared": shared_controller, "faults": fault_tolerance,
-             "robustness": robustness}
-    extra = len(_extra_methods(config))
-    if not config.shared:
-        del parts["shared"]
-    total = (len(config.teams) * len(config.methods) + extra * (len(config.shared_teams) + len(config.irregular_teams))
-             + sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams)
-             + len(config.teams) * (len(config.methods) + extra))
+    parts = {name: part for name, part in PARTS.items() if config.shared or name != "shared"}
+    sizes = _part_sizes(config)
+    total = sum(sizes[name] for name in parts)
     results, timing = {}, {}
     with claim(out):
         keep = _keep(_old_manifest(out.real))
@@ -346,7 +509,7 @@ def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True) ->
         with out.staged(keep) as stage:
             if figures:
                 start = time.perf_counter()
-                write_figures(stage, config, results["comparison"])
+                write_figures(stage, config, results)
                 timing["figures"] = round(time.perf_counter() - start, 2)
             write_report(stage, config, results)
             files = sorted({p.name for p in stage.iterdir()} | {"study.json"})
