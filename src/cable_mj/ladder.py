@@ -23,9 +23,11 @@ import sys
 import time
 
 import numba
+import numpy as np
 from tqdm import tqdm
 
 from cable_mj.backends import BACKENDS
+from cable_mj.controller_io import shipped_path
 from cable_mj.errors import CableMJError
 from cable_mj.methods import HAND_WRITTEN, LEARNED, controller_for, load_policy
 from cable_mj.outputs import OutputFile, claim
@@ -75,21 +77,23 @@ def cell_controller(row: str, level: str, n_robots: int) -> tuple[str | None, st
 
 
 def measure(row: str, level: str, n_robots: int, backend: str = "twin", count: int | None = None,
-            threads: int | None = None) -> dict:
-    """One cell of the ladder: ``row`` on ``level``'s standard test episodes for N robots."""
+            threads: int | None = None, arrival_times: bool = False) -> dict:
+    """One cell of the ladder: ``row`` on ``level``'s standard test episodes for N robots (with
+    each episode's arrival time, None if it never arrived, when ``arrival_times``)."""
     method, _ = parse_row(row)
     task = get_task(level)
     params = task.params(n_robots=n_robots)
     targets, draw = standard_episodes(task, params, "test", count)
     name, trained_on = cell_controller(row, level, n_robots)
-    from cable_mj.controller_io import shipped_path
-
     policy = load_policy(method, params, None if name is None else shipped_path(name))
     start, cpu = time.perf_counter(), time.process_time()
     episodes = run_episodes(params, policy, targets, backend=backend, threads=threads, **draw.episode_kwargs())
-    return {"method": row, "level": level, "n_robots": n_robots, "backend": backend, "controller": name,
+    cell = {"method": row, "level": level, "n_robots": n_robots, "backend": backend, "controller": name,
             "trained_on": trained_on, **summarize(episodes), "wall_s": round(time.perf_counter() - start, 2),
             "cpu_s": round(time.process_time() - cpu, 2)}
+    if arrival_times:
+        cell["arrival_times"] = [None if np.isnan(t) else float(t) for t in episodes.arrival_time]
+    return cell
 
 
 def ladder(methods=METHODS, levels=tuple(TASKS), teams=TEAMS, backend: str = "twin", count: int | None = None,

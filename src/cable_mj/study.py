@@ -26,7 +26,7 @@ import numpy as np
 from tqdm import tqdm
 
 from cable_mj import ladder
-from cable_mj.controller_io import SHIPPED_DIR, load_controller, read_controller
+from cable_mj.controller_io import SHIPPED_DIR, read_controller
 from cable_mj.errors import CableMJError
 from cable_mj.gl import check_rendering
 from cable_mj.methods import LEARNED, METHODS, load_policy
@@ -69,14 +69,13 @@ class StudyConfig:
     teams: tuple[int, ...] = (3, 5)
     #: The methods of the figures, videos and the robustness parts.
     methods: tuple[str, ...] = ("gfs", "qlearn")
-    #: The rows of the paper's comparison table (main backend).
-    comparison_methods: tuple[str, ...] = ("baseline", "seed", "gfs", "gfs-shared", "qlearn", "oracle")
+    #: The rows of the comparison and the ladder (methods, METHOD@TASK; cable_mj.ladder).
+    ladder_methods: tuple[str, ...] = ladder.METHODS
     n_test: int = 100
     backend: str = "mujoco"
-    #: The difficulty ladder: rows (methods, METHOD@TASK), levels and teams, on the sweep backend.
-    ladder_methods: tuple[str, ...] = ladder.METHODS
-    ladder_levels: tuple[str, ...] = tuple(TASKS)
-    ladder_teams: tuple[int, ...] = (3, 5)
+    #: The ladder's levels past the paper's task (whose column is the comparison, on the main
+    #: backend), on the sweep backend.
+    ladder_levels: tuple[str, ...] = tuple(t for t in TASKS if t != "reach")
     #: Also study the one shared controller (``gfs-shared``) in every part below.
     shared: bool = True
     #: Team sizes for the shared controller on regular and on random irregular layouts.
@@ -98,49 +97,49 @@ class StudyConfig:
 
 QUICK = StudyConfig(n_test=8, shared_teams=(3, 5), irregular_teams=(4,), fault_teams=(5,), noise_levels=(0.0, 0.05),
                     model_errors=(("stiffness", 1.2),), backend="twin", videos=False,
-                    ladder_levels=("reach", "reach-heavy"), command="cable-mj study --quick")
+                    ladder_levels=("reach-heavy",), command="cable-mj study --quick")
 
 
 def _extra_methods(config: StudyConfig) -> list[str]:
     return ["gfs-shared"] if config.shared else []
 
 
-def _training_info(method: str, n: int) -> dict:
-    """Training scenarios and wall time from the shipped controller's metadata."""
-    if method not in LEARNED:
-        return {}
-    kind = "qlearn" if method == "qlearn-table" else method
-    return training_summary(load_controller(LEARNED[method].shipped_file(n), kind, None)["metadata"])
+def _training_info(row: str, n: int) -> dict:
+    """Training scenarios and wall time from the metadata of the controller a row runs on reach."""
+    name, _ = ladder.cell_controller(row, "reach", n)
+    return {} if name is None else training_summary(read_controller(SHIPPED_DIR / name).get("metadata", {}))
 
 
 def _score(params, policy, targets, backend, **kwargs) -> dict:
     return summarize(run_episodes(params, policy, targets, backend=backend, **kwargs))
 
 
+def _cell(row: dict) -> dict:
+    """A ladder cell without this run's timings (study.md and study.json stay reproducible)."""
+    return {k: v for k, v in row.items() if k not in ("wall_s", "cpu_s")}
+
+
 def comparison(config: StudyConfig, bar) -> list[dict]:
-    """SPEC §5's table: every method and team size on the test targets."""
+    """SPEC §5's table, the ladder's ``reach`` column: every row and team size on the test
+    targets, main backend."""
     rows = []
     for n in config.teams:
-        params = CableParams(n_robots=n)
-        targets = scenario_set(params, "test", config.n_test)
-        for method in config.comparison_methods:
-            episodes = run_episodes(params, load_policy(method, params), targets, backend=config.backend)
-            row = {"method": method, "n_robots": n, "backend": config.backend, **summarize(episodes),
-                   **_training_info(method, n),
-                   "arrival_times": [None if np.isnan(t) else float(t) for t in episodes.arrival_time]}
-            rows.append(row)
+        for row in config.ladder_methods:
+            rows.append({**_cell(ladder.measure(row, "reach", n, config.backend, config.n_test, arrival_times=True)),
+                         **_training_info(row, n)})
             bar.update()
     return rows
 
 
 def ladder_part(config: StudyConfig, bar) -> list[dict]:
-    """Every ladder row on every level and team (:func:`cable_mj.ladder.ladder`), sweep backend."""
+    """Every ladder row on the levels past reach and every team (:func:`cable_mj.ladder.ladder`),
+    sweep backend."""
     rows = []
-    for n in config.ladder_teams:
+    for n in config.teams:
         rows += ladder.ladder(config.ladder_methods, config.ladder_levels, (n,), config.sweep_backend,
                               count=config.n_test, progress=False)
         bar.update()
-    return [{k: v for k, v in r.items() if k not in ("wall_s", "cpu_s")} for r in ladder.arrival_ratios(rows)]
+    return [_cell(r) for r in rows]
 
 
 def shipped_training() -> list[dict]:
@@ -287,23 +286,23 @@ def comparison_section(config: StudyConfig, results: dict) -> list[str]:
 
 
 def ladder_section(config: StudyConfig, results: dict) -> list[str]:
-    rows = results["ladder"]
-    papers = {m: " / ".join(PAPERS.get((m, n), "—") for n in config.ladder_teams) for m in LEARNED}
+    rows = [{k: v for k, v in r.items() if k != "arrival_times"} for r in results["comparison"]] + results["ladder"]
+    papers = {m: " / ".join(PAPERS.get((m, n), "—") for n in config.teams) for m in LEARNED}
     parts = ["## The difficulty ladder", "",
-             f"Every method on every level of the ladder ({', '.join(f'`{lv}`' for lv in config.ladder_levels)}; "
-             "`python -m cable_mj.tasks` levels, each with why its numbers are physically plausible, in "
-             f"`src/cable_mj/tasks.py`), on each level's {config.n_test} standard test episodes (its targets and "
-             f"seeded per-episode draws of physics, delay and noise), backend `{config.sweep_backend}`. "
-             "A learned row runs the controller trained on that level; `@reach-random` rows run the one "
-             "domain-randomised controller on every level. Cells: strict successes (mean arrival s, x the "
-             "oracle's mean arrival). Regenerate the table alone with `python -m cable_mj.ladder`.", ""]
+             "Every method on every level (`src/cable_mj/tasks.py` says why each level's numbers are physically "
+             f"plausible for a cable-and-spool robot), on each level's {config.n_test} standard test episodes (its "
+             "targets and seeded per-episode draws of physics, delay and noise): `reach` is the comparison above "
+             f"(backend `{config.backend}`), the other levels run on `{config.sweep_backend}`. A learned row runs the "
+             "controller trained on that level; a `trained on reach-random` row runs the one domain-randomised "
+             "controller on every level. Cells: strict successes (mean arrival s, x the oracle's mean arrival). "
+             "The same table on the twin alone: `python -m cable_mj.ladder`.", ""]
     for n, success, effort in ladder.tables(rows, {m: label(m) for m in config.ladder_methods}):
         parts += [f"**N = {n}**: strict successes", "", success, "",
                   f"**N = {n}**: effort, energy J / mean abs dV V / ripple V", "", effort, ""]
     if any(ladder.mark(r) for r in rows):
         parts += [ladder.LEGEND, ""]
     parts += ["The papers report the paper's task only (`reach`, N = " +
-              " / ".join(map(str, config.ladder_teams)) + "): " +
+              " / ".join(map(str, config.teams)) + "): " +
               "; ".join(f"{label(m)} {papers[m]}" for m in LEARNED if m in config.ladder_methods
                         and papers[m].strip(" /—")) + ".", ""]
     return parts
@@ -476,7 +475,7 @@ def _old_manifest(directory: Path) -> list[str] | None:
 def _part_sizes(config: StudyConfig) -> dict[str, int]:
     """How many progress steps each part reports."""
     extra = len(_extra_methods(config))
-    return {"comparison": len(config.teams) * len(config.comparison_methods), "ladder": len(config.ladder_teams),
+    return {"comparison": len(config.teams) * len(config.ladder_methods), "ladder": len(config.teams),
             "training": 1, "shared": extra * (len(config.shared_teams) + len(config.irregular_teams)),
             "faults": sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams),
             "robustness": len(config.teams) * (len(config.methods) + extra)}
@@ -488,7 +487,7 @@ def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True) ->
     and swapped in when complete, so a killed study leaves the previous one as it was; files
     in ``out`` that no study writes are carried over."""
     out = out if isinstance(out, OutputDir) else OutputDir(out, "study directory", marker="study.json")
-    for method in (*config.methods, *config.comparison_methods):
+    for method in config.methods:
         if method not in METHODS:
             raise CableMJError(f"unknown method {method!r} in the study")
     for row in config.ladder_methods:
