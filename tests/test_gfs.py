@@ -62,11 +62,11 @@ def test_killed_run_resumes_to_the_same_result(tmp_path, monkeypatch):
     calls = {"n": 0}
     real = gfs.scores
 
-    def dies_after_three_generations(cfg, params, teams, scen):
+    def dies_after_three_generations(cfg, teams, scen):
         calls["n"] += len(teams) == TINY.population - TINY.elite  # the children of a generation
         if calls["n"] == 3:  # generation 3's children: generations 0-2 are done, 2 checkpointed
             raise KeyboardInterrupt
-        return real(cfg, params, teams, scen)
+        return real(cfg, teams, scen)
 
     monkeypatch.setattr(gfs, "scores", dies_after_three_generations)
     with pytest.raises(KeyboardInterrupt):
@@ -211,14 +211,14 @@ def test_wrong_kind_is_a_clear_error(shared_file, team_file):
 def test_dead_motor_and_irregular_scenarios():
     cfg = gfs.GAConfig(robots=5, shared=True, scenarios=3, dead_motor=7, irregular=2)
     params = CableParams(n_robots=5)
-    scen = gfs.make_scenarios(cfg, params, "train")
+    (scen,) = gfs.make_scenarios(cfg, params, "train")
     layouts = np.array([p.robots for p in scen.physics])
     assert scen.targets.shape == (12, 2) and layouts.shape == (12, 5, 2)
     assert scen.dead[:3].sum() == 0 and scen.dead[10:].sum() == 0
     np.testing.assert_array_equal(np.argmax(scen.dead[3:10], axis=1), np.arange(7) % 5)
     np.testing.assert_array_equal(layouts[:10], np.broadcast_to(params.robots, (10, 5, 2)))
     assert not np.allclose(layouts[10], params.robots)
-    plain = gfs.make_scenarios(dataclasses.replace(cfg, dead_motor=0, irregular=0), params, "train")
+    (plain,) = gfs.make_scenarios(dataclasses.replace(cfg, dead_motor=0, irregular=0), params, "train")
     assert plain.physics is None and plain.dead is None
 
 
@@ -227,7 +227,7 @@ def test_task_scenarios_carry_the_tasks_draws():
     every call (the GA compares teams on the same episodes); validation draws differ."""
     cfg = gfs.GAConfig(robots=3, task="reach-random", scenarios=4, validation=4)
     params = TASKS["reach-random"].params(n_robots=3)
-    train, again, val = (gfs.make_scenarios(cfg, params, s) for s in ("train", "train", "validation"))
+    train, again, val = (gfs.make_scenarios(cfg, params, s)[0] for s in ("train", "train", "validation"))
     masses = [p.mass for p in train.physics]
     assert len(set(masses)) == 4 and masses == [p.mass for p in again.physics]
     assert masses != [p.mass for p in val.physics]
@@ -287,3 +287,20 @@ def test_a_fully_seeded_population_has_no_random_teams():
     pop = gfs.initial_population(cfg, CableParams(n_robots=3), np.random.default_rng(0))
     assert pop.shape == (6, 3, 116)
     np.testing.assert_array_equal(pop[0], gfs.broadcast_seed(cfg, CableParams(n_robots=3)))
+
+
+def test_a_shared_gfs_trains_on_several_team_sizes(tmp_path):
+    """--more-robots: one system scored on every team size's scenarios; the checkpoint resumes."""
+    cfg = gfs.GAConfig(robots=3, shared=True, more_robots=(4,), scenarios=2, validation=2, population=4,
+                       generations=2, checkpoint_every=1)
+    train = gfs.make_scenarios(cfg, CableParams(n_robots=3), "train")
+    assert [s.params.n_robots for s in train] == [3, 4] and gfs.size(train) == 4
+    seed = gfs.broadcast_seed(cfg, CableParams(n_robots=3))[None]
+    both, alone = gfs.scores(cfg, seed, train)[0], gfs.scores(cfg, seed, train[:1])[0]
+    assert both[2] <= 4 and both[1] != alone[1]
+    _, _, meta = gfs.train(cfg, tmp_path / "c.npz", progress=False)
+    gfs.train(cfg, tmp_path / "c.npz", resume=True, progress=False)  # tuples survive the JSON record
+    assert meta["train_scenarios"] == 4 and meta["learning_curve"]["sizes"] == {"train": 4, "validation": 4}
+    for bad in ({"shared": False}, {"more_robots": (3,)}, {"more_robots": (2,)}):
+        with pytest.raises(CableMJError, match="more_robots"):
+            dataclasses.replace(cfg, **bad)

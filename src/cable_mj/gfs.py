@@ -48,6 +48,7 @@ batched fitness, then the generation loop with validation, checkpoints and the f
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import time
 from typing import NamedTuple
@@ -83,6 +84,9 @@ class GAConfig:
     dead_motor: int = 0
     #: Extra train (and validation) targets, each on a random layout around the object.
     irregular: int = 0
+    #: Shared GFS only: further team sizes trained on, each with the same scenarios as ``robots``
+    #: (one system serves every team; the metadata's train_scenarios counts them all).
+    more_robots: tuple[int, ...] = ()
     #: Teams per generation.
     population: int = 40
     #: Generations, counting the initial population.
@@ -113,7 +117,7 @@ class GAConfig:
     def __post_init__(self):
         get_task(self.task)
         for f in dataclasses.fields(self):
-            if f.type in ("str", str):
+            if f.type in ("str", str) or f.name == "more_robots":
                 continue
             value, kind = getattr(self, f.name), bool if f.type in ("bool", bool) else \
                 float if f.type in ("float", float) else int
@@ -138,6 +142,12 @@ class GAConfig:
         for name in ("outside_weight", "failure_weight", "effort_weight"):
             if getattr(self, name) < 0:
                 raise CableMJError(f"{name} must be >= 0, got {getattr(self, name)}")
+        more = self.more_robots
+        if not isinstance(more, tuple) or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 3
+                                                   for n in more):
+            raise CableMJError(f"more_robots must be team sizes >= 3, got {more!r}")
+        if more and (not self.shared or len(set(more) | {self.robots}) != len(more) + 1):
+            raise CableMJError("more_robots needs --shared (one system for every team) and sizes other than robots")
 
     @classmethod
     def for_team(cls, robots: int, **settings) -> "GAConfig":
@@ -239,10 +249,12 @@ def next_generation(pop: np.ndarray, costs: np.ndarray, cfg: GAConfig, rng: np.r
 # -- scenarios and fitness ------------------------------------------------------------------------
 
 class Scenarios(NamedTuple):
-    """Training or validation episodes: targets (K, 2), and per scenario (None: the same for
-    all) its system (a CableParams: the task's draw, a random layout), dead motors (K, N),
-    control delay (K,) and sensor noise (K,), the noise seeded by ``seed``."""
+    """Training or validation episodes of one team size: its nominal system ``params``, targets
+    (K, 2), and per scenario (None: the same for all) its system (a CableParams: the task's
+    draw, a random layout), dead motors (K, N), control delay (K,) and sensor noise (K,), the
+    noise seeded by ``seed``. A split is a tuple of them, one per team size trained on."""
 
+    params: CableParams
     targets: np.ndarray
     physics: list | None
     dead: np.ndarray | None
@@ -262,13 +274,26 @@ class Scenarios(NamedTuple):
 LAYOUT_SEEDS = {"train": 1001, "validation": 1002}
 
 
-def make_scenarios(cfg: GAConfig, params: CableParams, split: str) -> Scenarios:
-    """The task's standard targets of the split, then ``cfg.dead_motor`` of them again with
-    robot k mod N dead, then ``cfg.irregular`` targets each on its own random layout; every
-    scenario gets its own draw of the task's physics, delay and noise."""
+def team_params(cfg: GAConfig, params: CableParams) -> list[CableParams]:
+    """The nominal system of each team size trained on: ``params`` (``cfg.robots``), then the
+    same physics for each of ``cfg.more_robots``."""
+    if cfg.more_robots and params.robot_positions is not None:
+        raise CableMJError("more_robots needs the regular layout (no robot_positions)")
+    return [params] + [params.replace(n_robots=n) for n in cfg.more_robots]
+
+
+def make_scenarios(cfg: GAConfig, params: CableParams, split: str) -> tuple[Scenarios, ...]:
+    """Per team size (:func:`team_params`): the task's standard targets of the split, then
+    ``cfg.dead_motor`` of them again with robot k mod N dead, then ``cfg.irregular`` targets each
+    on its own random layout; every scenario gets its own draw of the task's physics, delay and
+    noise."""
+    return tuple(_team_scenarios(cfg, p, split) for p in team_params(cfg, params))
+
+
+def _team_scenarios(cfg: GAConfig, params: CableParams, split: str) -> Scenarios:
     task = get_task(cfg.task)
     targets = standard_targets(task, params, split, cfg.scenarios if split == "train" else cfg.validation)
-    k, n, d = len(targets), cfg.robots, cfg.dead_motor
+    k, n, d = len(targets), params.n_robots, cfg.dead_motor
     layouts, extra = irregular_scenarios(n, cfg.irregular, LAYOUT_SEEDS[split])
     total = k + d + cfg.irregular
     draw = task.draw(params, total, standard_rng(task, n, split))
@@ -281,8 +306,13 @@ def make_scenarios(cfg: GAConfig, params: CableParams, split: str) -> Scenarios:
     if d or cfg.irregular:
         dead = np.zeros((total, n), dtype=bool)
         dead[k + np.arange(d), np.arange(d) % n] = True
-    return Scenarios(np.concatenate([targets, targets[np.arange(d) % k], extra.reshape(-1, 2)]), physics, dead,
-                     draw.delay, draw.noise, SPLIT_SEEDS[split] if draw.noise is not None else None)
+    return Scenarios(params, np.concatenate([targets, targets[np.arange(d) % k], extra.reshape(-1, 2)]), physics,
+                     dead, draw.delay, draw.noise, SPLIT_SEEDS[split] if draw.noise is not None else None)
+
+
+def size(split: tuple[Scenarios, ...]) -> int:
+    """Episodes in a split, over its team sizes."""
+    return sum(len(s.targets) for s in split)
 
 
 #: What :func:`scores` reports per team, in this order: objective J, Eqn 2 cost, strict
@@ -290,18 +320,26 @@ def make_scenarios(cfg: GAConfig, params: CableParams, split: str) -> Scenarios:
 METRICS = ("objective", "eqn2", "successes", "arrival_s")
 
 
-def scores(cfg: GAConfig, params: CableParams, teams: np.ndarray, scen: Scenarios) -> np.ndarray:
-    """(P, 4) the :data:`METRICS` of each team (P, F, 116) over the K scenarios: one batched
-    rollout of P x K episodes, row p*K + k = team p on scenario k."""
-    p, k = len(teams), len(scen.targets)
-    policy = fuzzy.team_policy(np.repeat(teams, k, axis=0), params, cfg.frame)
-    episodes = run_episodes(params, policy, backend="twin", **scen.tiled(p))
-    objective = episode_objective(episodes, params, cfg.outside_weight, cfg.failure_weight, cfg.effort_weight)
-    arrival = episodes.arrival_time.reshape(p, k)
+def scores(cfg: GAConfig, teams: np.ndarray, split: tuple[Scenarios, ...]) -> np.ndarray:
+    """(P, 4) the :data:`METRICS` of each team (P, F, 116) over a split's scenarios (every team
+    size): one batched rollout of P x K episodes per team size, row p*K + k = team p on
+    scenario k; means over all of the split's episodes."""
+    p = len(teams)
+    objective, eqn2, success, arrival = [], [], [], []
+    for scen in split:
+        k = len(scen.targets)
+        policy = fuzzy.team_policy(np.repeat(teams, k, axis=0), scen.params, cfg.frame)
+        episodes = run_episodes(scen.params, policy, backend="twin", **scen.tiled(p))
+        objective.append(episode_objective(episodes, scen.params, cfg.outside_weight, cfg.failure_weight,
+                                           cfg.effort_weight).reshape(p, k))
+        eqn2.append(episodes.cost.reshape(p, k))
+        success.append(episodes.success.reshape(p, k))
+        arrival.append(episodes.arrival_time.reshape(p, k))
+    arrival = np.concatenate(arrival, axis=1)
     arrived = np.isfinite(arrival).sum(axis=1)
     mean_arrival = np.where(arrived > 0, np.nansum(arrival, axis=1) / np.maximum(arrived, 1), np.nan)
-    return np.stack([objective.reshape(p, k).mean(axis=1), episodes.cost.reshape(p, k).mean(axis=1),
-                     episodes.success.reshape(p, k).sum(axis=1), mean_arrival], axis=1)
+    return np.stack([np.concatenate(objective, axis=1).mean(axis=1), np.concatenate(eqn2, axis=1).mean(axis=1),
+                     np.concatenate(success, axis=1).sum(axis=1), mean_arrival], axis=1)
 
 
 # -- training loop --------------------------------------------------------------------------------
@@ -336,8 +374,9 @@ _ARRAYS = ("population", "metrics", "best") + CURVE
 
 
 def _checkpoint_config(cfg: GAConfig, params: CableParams) -> dict:
-    """What a checkpoint must match to be resumed: the GA settings and the physics."""
-    return {**dataclasses.asdict(cfg), "params": training.params_record(params)}
+    """What a checkpoint must match to be resumed: the GA settings and the physics (as JSON
+    reads them back: tuples are lists)."""
+    return json.loads(json.dumps({**dataclasses.asdict(cfg), "params": training.params_record(params)}))
 
 
 def save_checkpoint(out, cfg: GAConfig, params: CableParams, state: RunState) -> None:
@@ -371,11 +410,11 @@ def load_checkpoint(path, cfg: GAConfig, params: CableParams) -> RunState:
                     cpu_s)
 
 
-def _validate(cfg, params, best, validation: Scenarios, state: RunState) -> np.ndarray:
+def _validate(cfg, best, validation, state: RunState) -> np.ndarray:
     """Validation :data:`METRICS` of this generation's best, reused when it is unchanged."""
     if len(state.best) and np.array_equal(state.best[-1], best):
         return np.array([state.curve[f"validation_{m}"][-1] for m in METRICS])
-    return scores(cfg, params, best[None], validation)[0]
+    return scores(cfg, best[None], validation)[0]
 
 
 def _record(state: RunState, best, train: np.ndarray, validation: np.ndarray) -> None:
@@ -384,10 +423,10 @@ def _record(state: RunState, best, train: np.ndarray, validation: np.ndarray) ->
     state.curve = {name: np.r_[state.curve[name], values[name]] for name in CURVE}
 
 
-def _start(cfg: GAConfig, params: CableParams, scen: Scenarios) -> tuple[RunState, np.random.Generator]:
+def _start(cfg: GAConfig, params: CableParams, scen) -> tuple[RunState, np.random.Generator]:
     rng = np.random.default_rng(cfg.seed)
     pop = initial_population(cfg, params, rng)
-    state = RunState(0, pop, scores(cfg, params, pop, scen), np.zeros((0,) + pop.shape[1:]),
+    state = RunState(0, pop, scores(cfg, pop, scen), np.zeros((0,) + pop.shape[1:]),
                      {name: np.zeros(0) for name in CURVE}, rng.bit_generator.state, 0.0, 0.0)
     return state, rng
 
@@ -399,10 +438,10 @@ def final_pick(state: RunState) -> int:
     return int(np.lexsort((c["train_objective"] + c["validation_objective"], -c["validation_successes"]))[0])
 
 
-def learning_curve(state: RunState, scen: Scenarios, validation: Scenarios) -> dict:
+def learning_curve(state: RunState, scen, validation) -> dict:
     """The run's learning curve for the controller's metadata (:func:`cable_mj.training.learning_curve`)."""
     return training.learning_curve("generation", np.arange(state.generation),
-                                   {"train": len(scen.targets), "validation": len(validation.targets)},
+                                   {"train": size(scen), "validation": size(validation)},
                                    **{name: state.curve[name] for name in CURVE})
 
 
@@ -433,10 +472,10 @@ def train(cfg: GAConfig, checkpoint=None, resume: bool = False, progress: bool =
             pop = next_generation(state.population, state.costs, cfg, rng)
             elite = state.metrics[np.argsort(state.costs, kind="stable")[:cfg.elite]]
             state.population = pop
-            state.metrics = np.concatenate([elite, scores(cfg, params, pop[cfg.elite:], scen)])
+            state.metrics = np.concatenate([elite, scores(cfg, pop[cfg.elite:], scen)])
         i = int(np.argmin(state.costs))
         best = state.population[i]
-        val = _validate(cfg, params, best, validation, state)
+        val = _validate(cfg, best, validation, state)
         _record(state, best, state.metrics[i], val)
         state.generation += 1
         state.rng_state = rng.bit_generator.state
@@ -451,13 +490,12 @@ def train(cfg: GAConfig, checkpoint=None, resume: bool = False, progress: bool =
     pick = final_pick(state)
     picked = [np.array([state.curve[f"{split}_{m}"][pick] for m in METRICS]) for split in ("train", "validation")]
     seed = broadcast_seed(cfg, params)[None]
-    result = {"picked_generation": pick, **_summary(*picked, len(validation.targets)),
+    result = {"picked_generation": pick, **_summary(*picked, size(validation)),
               # the knowledge seed on the same sets: what the GA must beat
-              "seed": _summary(scores(cfg, params, seed, scen)[0], scores(cfg, params, seed, validation)[0],
-                               len(validation.targets)),
+              "seed": _summary(scores(cfg, seed, scen)[0], scores(cfg, seed, validation)[0], size(validation)),
               "universe_points": fuzzy.UNIVERSE_SIZE}
     metadata = training.training_metadata(cfg.kind, dataclasses.asdict(cfg), params, commit=commit,
-                                          train_scenarios=len(scen.targets), wall_s=state.wall_s,
+                                          train_scenarios=size(scen), wall_s=state.wall_s,
                                           cpu_s=state.cpu_s, result=result, curve=learning_curve(state, scen, validation),
                                           task=cfg.task)
     return state.best[pick], state, metadata
