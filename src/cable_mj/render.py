@@ -16,6 +16,7 @@ drawn once with matplotlib and laid over every frame.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Iterator
 
 import imageio_ffmpeg
 import mediapy
@@ -162,38 +163,53 @@ def _lay_over(image: np.ndarray, layer: np.ndarray) -> np.ndarray:
     return (image * (1.0 - alpha) + 255.0 * layer[..., :3] * alpha).round().astype(np.uint8)
 
 
-def render_video(params: CableParams, traj: dict, out: str | Path, camera: str = "top", fps: int = 30,
-                 width: int = 640, height: int = 480, still: str | Path | None = None,
-                 still_time: float | None = None, method: str | None = None, title: str | None = None) -> int:
-    """Write ``traj`` as an H.264 mp4 at ``fps`` (ffmpeg from imageio-ffmpeg); returns the frame count.
-
-    The video appears only when complete (written beside ``out``, then renamed). With ``still``,
-    the frame nearest ``still_time`` (default: the last) is also saved as a PNG for reports.
-    ``title`` defaults to :func:`video_title` (``method``, N and the target)."""
-    if camera not in CAMERAS:
+def frames(params: CableParams, traj: dict, camera: str = "top", fps: int = 30, width: int = 640, height: int = 480,
+           method: str | None = None, title: str | None = None) -> Iterator[np.ndarray]:
+    """The video frames of ``traj`` (H, W, 3) uint8 at ``fps``, one recorded state replayed into
+    MuJoCo per frame: what :func:`render_video` encodes and a notebook shows inline
+    (``mediapy.show_video(list(frames(...)), fps=...)``). ``title`` defaults to
+    :func:`video_title` (``method``, N and the target)."""
+    if camera not in CAMERAS:  # checked now, before a caller opens its output
         raise CableMJError(f"unknown camera {camera!r}; expected one of {list(CAMERAS)}")
     model = render_model(params, width, height)
+    layer = overlay(params, title or video_title(params, traj, method), width, height)
+    return _replay(params, traj, model, camera, fps, layer)
+
+
+def _replay(params: CableParams, traj: dict, model: mujoco.MjModel, camera: str, fps: int,
+            layer: np.ndarray) -> Iterator[np.ndarray]:
     data = mujoco.MjData(model)
     data.mocap_pos[0, :2] = traj["target"]
-    samples = frame_samples(traj["time"], fps)
-    layer = overlay(params, title or video_title(params, traj, method), width, height)
-    still_index = len(samples) - 1 if still_time is None else min(int(round(still_time * fps)), len(samples) - 1)
-    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    partial = out.with_name(f".{out.stem}.partial{out.suffix}")
-    with mujoco.Renderer(model, height, width) as renderer, \
-            mediapy.VideoWriter(partial, (height, width), fps=fps) as writer:
-        for k, s in enumerate(samples):
+    height, width = layer.shape[:2]
+    with mujoco.Renderer(model, height, width) as renderer:
+        for s in frame_samples(traj["time"], fps):
             data.qpos[:] = traj["qpos"][s]
             mujoco.mj_forward(model, data)
             model.tendon_rgba[:] = cable_colours(traj["tension"][s], params)
             renderer.update_scene(data, camera=camera)
             renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0  # 4x faster on software GL
             _decorate(renderer.scene, params, traj, s)
-            image = _lay_over(renderer.render(), layer)
+            yield _lay_over(renderer.render(), layer)
+
+
+def render_video(params: CableParams, traj: dict, out: str | Path, camera: str = "top", fps: int = 30,
+                 width: int = 640, height: int = 480, still: str | Path | None = None,
+                 still_time: float | None = None, method: str | None = None, title: str | None = None) -> int:
+    """Write ``traj`` as an H.264 mp4 at ``fps`` (ffmpeg from imageio-ffmpeg); returns the frame count.
+
+    The video appears only when complete (written beside ``out``, then renamed). With ``still``,
+    the frame nearest ``still_time`` (default: the last) is also saved as a PNG for reports."""
+    images = frames(params, traj, camera, fps, width, height, method, title)
+    count = len(frame_samples(traj["time"], fps))
+    still_index = count - 1 if still_time is None else min(int(round(still_time * fps)), count - 1)
+    mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    partial = out.with_name(f".{out.stem}.partial{out.suffix}")
+    with mediapy.VideoWriter(partial, (height, width), fps=fps) as writer:
+        for k, image in enumerate(images):
             writer.add_image(image)
             if still is not None and k == still_index:
                 mediapy.write_image(still, image)
     partial.replace(out)
-    return len(samples)
+    return count
