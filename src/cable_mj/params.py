@@ -111,7 +111,8 @@ class CableParams:
             raise CableMJError(f"reel_max must exceed reel_min, got reel_min {self.reel_min}, reel_max {self.reel_max}")
         with np.errstate(over="ignore", invalid="ignore"):  # absurd sizes overflow to inf: refused below
             _check_layout(self.robots, self.home_object_position, regular=self.is_regular)
-        if not np.all(np.isfinite(self.home_reel_lengths)) or np.any(self.home_reel_lengths <= self.reel_min):
+            reels = self.home_reel_lengths
+        if not np.all(np.isfinite(reels)) or np.any(reels <= self.reel_min):
             raise CableMJError("a robot is too far from the start point for a 1.5 m cable; bring the robots closer")
         if np.any(self.home_reel_lengths >= self.reel_max):
             raise CableMJError(f"at home a spool would hold {self.home_reel_lengths.max():.3f} m of cable, beyond "
