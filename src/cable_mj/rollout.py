@@ -22,14 +22,17 @@ def dead_mask(n_robots: int, robots, batch: int) -> np.ndarray:
     """(B, N) ``dead`` mask with the motors of robot indices ``robots`` dead in every episode."""
     mask = np.zeros((batch, n_robots), dtype=bool)
     for i in robots:
-        if not 0 <= i < n_robots:
+        if not isinstance(i, (int, np.integer)) or isinstance(i, bool) or not 0 <= i < n_robots:
             raise CableMJError(f"disabled robot {i}: robot index must be in 0..{n_robots - 1}")
         mask[:, i] = True
     return mask
 
 
 def _check_shape(targets) -> np.ndarray:
-    targets = np.asarray(targets, dtype=float)
+    try:
+        targets = np.asarray(targets, dtype=float)
+    except (TypeError, ValueError):
+        raise CableMJError("targets must be a (B, 2) array of [x, y] numbers") from None
     if targets.ndim != 2 or targets.shape[1] != 2 or len(targets) == 0:
         raise CableMJError(f"targets must be a non-empty (B, 2) array of [x, y], got shape {targets.shape}")
     return targets

@@ -262,7 +262,14 @@ class Reach(base.Task):
 def make_environment(params: CableParams, targets=None, time_limit=None, random=None,
                      environment_kwargs=None, task: Task = TASKS["reach"]) -> control.Environment:
     """A ``task`` environment for any :class:`CableParams` (the task's nominal system);
-    every domain factory ends here."""
+    every domain factory ends here. ``time_limit`` (s) must be a positive whole number of control
+    periods (dm_control would otherwise round it silently)."""
+    if time_limit is not None:
+        try:
+            params.with_episode(time_limit)
+        except (CableMJError, TypeError):
+            raise CableMJError(f"time_limit must be a positive whole number of {params.control_period} s control "
+                               f"periods, got {time_limit!r}") from None
     physics = Physics.from_params(params)
     task = Reach(params, targets=targets, random=random, task=task)
     return control.Environment(physics, task, time_limit=params.episode_s if time_limit is None else time_limit,
