@@ -22,7 +22,8 @@ default ``next-step`` mode (``metadata["autoreset_mode"]``; ``autoreset_mode=`` 
 task has it, comes from one generator for the whole batch, seeded by ``seed``: reproducible,
 but not the numbers of single envs). At each episode end
 ``info["episode"]`` holds its return "r", length "l" and the scores (success, arrived, cost,
-arrival_s), with ``info["_episode"]`` marking the envs that ended.
+arrival_s, and rms_error: the tracking error after the task's settle time), with
+``info["_episode"]`` marking the envs that ended.
 """
 
 from __future__ import annotations
@@ -53,7 +54,9 @@ class _Teams:
 
     def __init__(self, num_envs: int, frame: str, backend: str, targets, params: CableParams, task: Task):
         self.params, self.task = params, task
-        self.batch = BatchEnv(params, num_envs, backend=backend, frame=frame)
+        if task.paths and targets is not None:
+            raise CableMJError(f"task {task.name!r} moves its targets along drawn paths; it takes no targets")
+        self.batch = BatchEnv(params, num_envs, backend=backend, frame=frame, track_from_s=task.settle_s)
         self.targets = None if targets is None else check_targets(params, targets)
         self.rngs = [seeding.np_random()[0] for _ in range(num_envs)]
         self.episode = np.zeros(num_envs, dtype=np.int64)
@@ -63,7 +66,9 @@ class _Teams:
         if seed is not None:
             for i in rows:
                 self.rngs[i] = seeding.np_random(int(seed) + int(i))[0]
-        if self.targets is not None:
+        if self.task.paths:
+            new = None  # the draw's paths give the targets
+        elif self.targets is not None:
             new = self.targets[self.episode[rows] % len(self.targets)]
         else:
             new = np.array([self.task.sample_targets(self.params, 1, self.rngs[i])[0] for i in rows]).reshape(-1, 2)
@@ -77,7 +82,8 @@ class _Teams:
         physics = None if draws[0].physics is None else [d.physics[0] for d in draws]
         delay = None if draws[0].delay is None else np.concatenate([d.delay for d in draws])
         noise = None if draws[0].noise is None else np.concatenate([d.noise for d in draws])
-        return self.batch.reset(new, mask=mask, physics=physics, delay=delay, noise=noise, seed=seed)
+        paths = None if draws[0].paths is None else np.concatenate([d.paths for d in draws])
+        return self.batch.reset(new, paths=paths, mask=mask, physics=physics, delay=delay, noise=noise, seed=seed)
 
     def step(self, volts) -> tuple:
         obs, reward, done, info = self.batch.step(volts)
@@ -89,7 +95,7 @@ class _Teams:
         ep = self.batch.episodes()
         steps = self.batch.steps
         stats = {"r": self.returns.copy(), "l": steps.copy(), "success": ep.success, "arrived": ep.arrived,
-                 "cost": ep.cost, "arrival_s": ep.arrival_time}
+                 "cost": ep.cost, "arrival_s": ep.arrival_time, "rms_error": ep.rms_error}
         return {"episode": {k: np.where(done, v, np.zeros_like(v)) for k, v in stats.items()},
                 "_episode": done.copy()}
 

@@ -42,22 +42,25 @@ TRAIL_SEGMENTS = 120
 ROBOT_LABEL_OFFSET = 0.07
 
 
-def simulate(params: CableParams, policy: DecentralisedPolicy, target, backend: str = "mujoco") -> dict:
+def simulate(params: CableParams, policy: DecentralisedPolicy, target, backend: str = "mujoco",
+             path=None) -> dict:
     """Run one ``params.episode_s`` episode on the batched environment, recorded at every control step.
 
     Returns a dict of arrays over S samples (t_k = k * control period, up to the end or the
     control step in which a cable broke): "time" (S,), "obj_pos" (S, 2), "dist" (S,), "volts"
-    (S, N) (in effect from t_k), "tension" (S, N), "qpos" (S, 2 + N) (MuJoCo's qpos, for replay);
-    plus "target" (2,) and "break_time" (s, or nan)."""
-    target = check_targets(params, target)[0]
+    (S, N) (in effect from t_k), "tension" (S, N), "qpos" (S, 2 + N) (MuJoCo's qpos, for replay),
+    "target_path" (S, 2) (the target at t_k); plus "target" (2,) (the first) and "break_time"
+    (s, or nan). A moving target: ``path`` (K + 1, 2) and ``target`` None."""
+    goal = {"targets": check_targets(params, target)[:1]} if path is None else {"paths": np.asarray(path)[None]}
     with BatchEnv(params, 1, backend=backend, frame=policy.frame, record=True) as env:
-        inputs = env.reset(target[None])
+        inputs = env.reset(**goal)
         while env.running.any():
             inputs, *_ = env.step(policy(inputs))
         done = env.episodes()
     last = int(env.steps[0]) + 1
     traj = {key: value[:last] for key, value in episode(done.trajectories, 0).items() if key != "target"}
-    return {**traj, "qpos": done.trajectories["qpos"][0, :last], "target": target,
+    return {**traj, "qpos": done.trajectories["qpos"][0, :last], "target": done.trajectories["target"][0],
+            "target_path": done.trajectories["target_path"][0, :last],
             "break_time": float(done.t_end[0]) if done.broken[0] else np.nan}
 
 
@@ -184,6 +187,8 @@ def _replay(params: CableParams, traj: dict, model: mujoco.MjModel, camera: str,
     with mujoco.Renderer(model, height, width) as renderer:
         for s in frame_samples(traj["time"], fps):
             data.qpos[:] = traj["qpos"][s]
+            if "target_path" in traj:  # a moving target
+                data.mocap_pos[0, :2] = traj["target_path"][s]
             mujoco.mj_forward(model, data)
             model.tendon_rgba[:] = cable_colours(traj["tension"][s], params)
             renderer.update_scene(data, camera=camera)

@@ -40,26 +40,32 @@ def _check_shape(targets) -> np.ndarray:
 
 def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin", layouts=None, dead=None,
                  physics=None, delay=None, noise=None, seed=None, record: bool = False,
-                 progress: bool = False, threads: int | None = None) -> Episodes:
+                 progress: bool = False, threads: int | None = None, paths=None,
+                 track_from_s: float = 0.0) -> Episodes:
     """Run one closed-loop episode per target row from home and score it.
 
     ``layouts`` (B, N, 2) or ``physics`` (a CableParams per episode) give per-episode systems,
     ``dead`` (B, N) motors held at 0 V, ``delay`` (B,) control delays in periods, ``noise`` the
     sensor noise (one number or (B,), seeded by ``seed``), ``threads`` the worker threads
-    (default: every core).
+    (default: every core). A moving target: ``paths`` (B, K + 1, 2) with ``targets`` None, the
+    tracking metrics counted from ``track_from_s``.
 
     ``policy`` maps the robots' inputs (B, N, 4) to voltages (B, N); a policy marked
     ``centralised = True`` (the oracle, :mod:`cable_mj.oracle`, the one exception to
     decentralisation) is called with the environment itself instead."""
     if backend not in BACKENDS:
         raise CableMJError(f"unknown backend {backend!r}; expected one of {tuple(BACKENDS)}")
-    targets = _check_shape(targets)
-    env = BatchEnv(params, len(targets), backend=backend, frame=policy.frame, threads=threads, record=record)
+    if paths is not None and targets is not None:
+        raise CableMJError("give targets or target paths, not both")
+    goal = {"paths": paths} if paths is not None else {"targets": _check_shape(targets)}
+    count = len(next(iter(goal.values())))
+    env = BatchEnv(params, count, backend=backend, frame=policy.frame, threads=threads, record=record,
+                   track_from_s=track_from_s)
     centralised = getattr(policy, "centralised", False)
     try:
-        inputs = env.reset(targets, layouts=layouts, physics=physics, dead=dead, delay=delay, noise=noise, seed=seed)
+        inputs = env.reset(**goal, layouts=layouts, physics=physics, dead=dead, delay=delay, noise=noise, seed=seed)
         for _ in tqdm(range(params.n_control_steps), disable=not progress, file=sys.stderr, unit="step",
-                      desc=f"{backend} x{len(targets)}"):
+                      desc=f"{backend} x{count}"):
             inputs, *_ = env.step(policy(env) if centralised else policy(inputs))
             if not env.running.any():
                 break

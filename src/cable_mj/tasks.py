@@ -13,7 +13,8 @@ level moves one thing a real cable-and-spool robot may differ in, far enough tha
 hand-written distance servo (:func:`cable_mj.policy.baseline_policy`) fails while the
 centralised oracle (:mod:`cable_mj.oracle`) still succeeds; ``reach-random`` draws all of them
 per episode. Each task's ``why`` says why its numbers are physically plausible;
-``python -m cable_mj.ladder`` measures every method on every level.
+``python -m cable_mj.ladder`` measures every method on every level. Past the ladder, ``track``
+moves the target along a path per episode (:mod:`cable_mj.paths`, scored by :mod:`cable_mj.tracking`).
 """
 
 from __future__ import annotations
@@ -25,13 +26,15 @@ import numpy as np
 
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams, inside_polygon
+from cable_mj.paths import path, speed_limit
 from cable_mj.scenarios import DEFAULT_SIZES, SPLIT_SEEDS, sample_targets, scenario_set
 
 
 @dataclasses.dataclass(frozen=True)
 class EpisodeDraw:
     """What a task drew for ``count`` episodes: a CableParams per episode (None when the physics
-    is fixed), control delays and sensor noise (None when zero), and the drawn values by name."""
+    is fixed), control delays and sensor noise (None when zero), the drawn values by name, and
+    for a moving target its path per episode (count, K + 1, 2) and when tracking is scored from."""
 
     physics: list | None
     delay: np.ndarray | None
@@ -39,10 +42,15 @@ class EpisodeDraw:
     values: dict
     #: Seed of the sensor noise (None: the caller's).
     seed: int | None = None
+    paths: np.ndarray | None = None
+    track_from_s: float = 0.0
 
     def episode_kwargs(self) -> dict:
-        """Keywords for :func:`~cable_mj.rollout.run_episodes` / :meth:`~cable_mj.batch.BatchEnv.reset`."""
+        """Keywords for :func:`~cable_mj.rollout.run_episodes` (for a moving target: with no
+        ``targets``, the paths replace them)."""
         kwargs = {"physics": self.physics, "delay": self.delay, "noise": self.noise}
+        if self.paths is not None:
+            kwargs.update(paths=self.paths, track_from_s=self.track_from_s)
         return kwargs if self.seed is None else {**kwargs, "seed": self.seed}
 
     def rows(self) -> list[dict]:
@@ -61,8 +69,11 @@ class Task:
     standard deviation of the sensor noise on each scaled input, drawn per episode; ``delay``:
     (low, high) control delay in whole periods, drawn per episode; ``target_inner_scale``:
     targets are drawn from the workspace minus the polygon shrunk to this scale about the start
-    (0: the whole workspace; the workspace itself is ``workspace_scale``); ``why``: why the
-    numbers are physically plausible for a cable-and-spool robot (the docs print it)."""
+    (0: the whole workspace; the workspace itself is ``workspace_scale``); ``paths``: shapes of
+    a moving target (:data:`cable_mj.paths.SHAPES`), one drawn per episode with a speed uniform
+    in ``speed`` (fractions of :func:`cable_mj.paths.speed_limit`), tracking scored from
+    ``settle_s``; ``why``: why the numbers are physically plausible for a cable-and-spool robot
+    (the docs print it)."""
 
     name: str
     summary: str
@@ -72,6 +83,9 @@ class Task:
     noise: tuple[float, float] = (0.0, 0.0)
     delay: tuple[int, int] = (0, 0)
     target_inner_scale: float = 0.0
+    paths: tuple[str, ...] = ()
+    speed: tuple[float, float] = (0.0, 0.0)
+    settle_s: float = 0.0
     why: str = ""
 
     def params(self, n_robots: int = 3, robot_positions=None, **fields) -> CableParams:
@@ -94,7 +108,12 @@ class Task:
             delay = values["delay"] = rng.integers(self.delay[0], self.delay[1] + 1, count)
         if self.noise != (0.0, 0.0):
             noise = values["noise"] = rng.uniform(self.noise[0], self.noise[1], count)
-        return EpisodeDraw(physics, delay, noise, values)
+        if not self.paths:
+            return EpisodeDraw(physics, delay, noise, values)
+        shape = values["shape"] = rng.integers(len(self.paths), size=count)  # index into ``paths``
+        speed = values["speed_ms"] = speed_limit(params) * rng.uniform(self.speed[0], self.speed[1], count)
+        paths = np.array([path(params, self.paths[k], v, rng) for k, v in zip(shape, speed)])
+        return EpisodeDraw(physics, delay, noise, values, paths=paths, track_from_s=self.settle_s)
 
     def sample_targets(self, params: CableParams, count: int, rng) -> np.ndarray:
         """``count`` targets uniform over the task's target region of ``params``' workspace,
@@ -113,7 +132,7 @@ class Task:
     @property
     def varies(self) -> bool:
         """True when episodes differ from each other beyond their targets."""
-        return bool(self.ranges) or self.delay != (0, 0) or self.noise != (0.0, 0.0)
+        return bool(self.ranges) or self.delay != (0, 0) or self.noise != (0.0, 0.0) or bool(self.paths)
 
     def camel(self) -> str:
         """The task's name in a Gymnasium id: "reach-random" -> "ReachRandom"."""
@@ -161,6 +180,12 @@ TASKS = {task.name: task for task in (
              "stiffness +-20 % of 95.5 N/m (cable batches and wear); noise and delay span reach and "
              "reach-noisy; targets anywhere in the 0.9 workspace, edge ring included. Log-uniform "
              "because mass and speed act through ratios (frequencies, time constants)."),
+    Task("track", "a moving target: circle, figure-eight or random waypoints, at 20-80 % of the motors' "
+                  "speed limit; tracking error scored after 5 s", paths=("circle", "figure-eight", "waypoints"),
+         speed=(0.2, 0.8), settle_s=5.0,
+         why="the speed limit is the one spool that reels straight in at 12 V against the home tension "
+             "(cable_mj.paths); 80 % of it leaves headroom for the higher tension off centre, and 5 s is "
+             "the time a reach from the centre to the path takes at the shipped controllers' pace"),
 )}
 
 

@@ -1,0 +1,468 @@
+"""IPPO: one Gaussian policy shared by every robot, trained by PPO on the batched twin.
+
+CleanRL's shape (``ppo_continuous_action.py``): read top to bottom, the configuration, the
+network, the training loop (collect a rollout on the vector env, GAE, clipped-surrogate epochs),
+checkpoints, and the deployed controller and its file. Every choice is a field of
+:class:`PPOConfig`, with the reason for its default; every field is a command-line option.
+
+Each robot is an agent that sees only its own four robot-frame inputs (row i of the vector
+env's observation) and sets its own voltage; all agents run the same network (parameter
+sharing: robot-frame inputs are the same for every robot in the same relative situation, which
+is what lets one network serve a whole team, or any team). Independent PPO (de Witt et al.
+2020): each agent's critic sees that agent's inputs only, and estimates that agent's return.
+
+An agent's reward is the team's Eqn 3 progress (how much nearer the target the object came in
+one control period), in cm, less its own effort term (its voltage step since the last period).
+Discounted, Eqn 3 telescopes into minus a discounted average of the distance to the target, so
+maximising it is Eqn 2 (the integral of the distance) over the critic's horizon: arrive fast,
+then stay; the effort term keeps it from staying by chattering. A broken cable ends an episode with a penalty; the
+20 s time limit is not a terminal state (time is not an input), so truncated episodes bootstrap
+from the critic's value of their last observation.
+
+Train with ``python -m cable_mj.ppo --robots 3 --out controllers/ppo3.json`` (``--robots 3 4 5 6 8``
+trains one network on several team sizes: a controller for any team). Evaluate a saved file
+with :func:`policy_from_file` and :func:`cable_mj.rollout.run_episodes`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import io
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+from tqdm import tqdm
+
+from cable_mj.atomic import write_bytes_atomic
+from cable_mj.controller_io import git_commit, load_controller, save_controller
+from cable_mj.envs import CableVectorEnv
+from cable_mj.errors import CableMJError
+from cable_mj.params import CableParams
+from cable_mj.policy import DecentralisedPolicy
+from cable_mj.rollout import run_episodes, summarize
+from cable_mj.scenarios import scenario_set
+from cable_mj.tasks import get_task, standard_rng
+
+KIND = "ppo"
+
+
+def _field(default, why: str):
+    """A config field whose reason is also its ``--help`` text."""
+    kind = "default_factory" if isinstance(default, list) else "default"
+    value = (lambda: list(default)) if kind == "default_factory" else default
+    return dataclasses.field(**{kind: value}, metadata={"help": why})
+
+
+@dataclasses.dataclass
+class PPOConfig:
+    """Every training choice, with the reason for its default (also the ``--help`` text)."""
+
+    robots: list = _field([3], "team sizes trained on, one vector env each; several sizes make one "
+                               "controller for any team (robot-frame inputs do not depend on N)")
+    task: str = _field("reach", "the task (cable_mj.tasks) whose episodes the training draws")
+    seed: int = _field(0, "seeds torch, the env's targets and the task's draws")
+    total_env_steps: int = _field(6_000_000, "team control periods in all (every env of every team size "
+                                             "counts one per step), 6k 20 s episodes: N = 3 holds all 50 "
+                                             "validation targets from ~1.6M on, the rest lowers the Eqn 2 cost")
+    num_envs: int = _field(256, "teams stepped side by side per team size: 256 x 64 steps gives 16k periods "
+                                "per update; more makes each update slower without better gradients here")
+    num_steps: int = _field(64, "rollout length per update (1.3 s of a 20 s episode); episodes are staggered "
+                                "at the start so every rollout sees every phase of an episode")
+    gamma: float = _field(0.99, "discount per 20 ms period: a 2 s horizon, long enough to see an arrival "
+                                "coming, short enough that the critic's targets stay low-variance")
+    gae_lambda: float = _field(0.95, "GAE's bias-variance trade-off (CleanRL's default)")
+    lr: float = _field(3e-4, "Adam step size, annealed linearly to 0 (CleanRL's default)")
+    update_epochs: int = _field(4, "passes over each rollout (CleanRL's default)")
+    minibatch_size: int = _field(4096, "agent-periods per gradient step: ~20-100 steps per epoch at 256 envs")
+    clip_coef: float = _field(0.2, "PPO's ratio clip (CleanRL's default)")
+    vf_coef: float = _field(0.5, "value-loss weight (CleanRL's default)")
+    ent_coef: float = _field(0.0, "entropy bonus: none, the learned std shrinks on its own (CleanRL's default)")
+    max_grad_norm: float = _field(0.5, "gradient clipping (CleanRL's default)")
+    hidden: list = _field([64, 64], "tanh hidden layers of actor and critic: 4.5k weights, enough for a "
+                                    "smooth 4-input law, cheap to run in numpy at deployment")
+    init_log_std: float = _field(-2.0, "initial exploration, std of the command in units of the voltage "
+                                       "limit: e^-2 x 12 V = 1.6 V; larger jumps ring the undamped object")
+    reward_scale: float = _field(100.0, "Eqn 3 progress in cm, so returns are O(1-10) for the critic")
+    effort_coef: float = _field(1.0, "each robot's own effort term: minus this many cm per voltage-limit step "
+                                     "|dV| / V_max between its consecutive commands. Without it the N = 5 network "
+                                     "chattered (mean |dV| 2.0 V, ripple 3.5 V at rest); arriving costs no chatter")
+    break_penalty: float = _field(100.0, "reward of the period a cable breaks (cm): more than any episode's "
+                                         "progress (< 50 cm), so no policy pays for a break")
+    eval_every: int = _field(10, "updates between validation evaluations (the learning curve's points)")
+    val_targets: int = _field(50, "validation targets per team size; the saved network is the best on them "
+                                  "(strict successes, then Eqn 2 cost), not the last")
+    checkpoint_every: int = _field(20, "updates between checkpoints")
+    torch_threads: int = _field(1, "torch CPU threads: one, the machine is shared and the networks are small")
+
+    def __post_init__(self) -> None:
+        self.robots = [int(n) for n in self.robots]
+        if not self.robots or min(self.robots) < 3:
+            raise CableMJError(f"robots must list team sizes >= 3, got {self.robots}")
+        get_task(self.task)
+        for name in ("total_env_steps", "num_envs", "num_steps", "update_epochs", "minibatch_size", "eval_every",
+                     "val_targets", "checkpoint_every", "torch_threads"):
+            if getattr(self, name) < 1:
+                raise CableMJError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not (0 <= self.gamma < 1 and 0 <= self.gae_lambda <= 1 and self.lr > 0 and self.clip_coef > 0):
+            raise CableMJError("need 0 <= gamma < 1, 0 <= gae_lambda <= 1, lr > 0 and clip_coef > 0")
+
+    @property
+    def steps_per_update(self) -> int:
+        return self.num_envs * self.num_steps * len(self.robots)
+
+    @property
+    def num_updates(self) -> int:
+        return max(1, self.total_env_steps // self.steps_per_update)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+# -- the network ---------------------------------------------------------------------------------
+def _mlp(sizes: list[int], out_std: float) -> nn.Sequential:
+    """tanh MLP with orthogonal init (CleanRL's ``layer_init``); a small last layer starts the
+    actor at the hold voltage, i.e. still."""
+    layers: list[nn.Module] = []
+    for k, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+        linear = nn.Linear(a, b)
+        last = k == len(sizes) - 2
+        nn.init.orthogonal_(linear.weight, out_std if last else np.sqrt(2))
+        nn.init.zeros_(linear.bias)
+        layers += [linear] if last else [linear, nn.Tanh()]
+    return nn.Sequential(*layers)
+
+
+class Agent(nn.Module):
+    """One robot's actor (mean command in units of the voltage limit, offset from the hold
+    voltage) and critic, on its own four inputs."""
+
+    def __init__(self, cfg: PPOConfig):
+        super().__init__()
+        self.actor = _mlp([4, *cfg.hidden, 1], 0.01)
+        self.critic = _mlp([4, *cfg.hidden, 1], 1.0)
+        self.log_std = nn.Parameter(torch.full((1,), cfg.init_log_std))
+
+    def value(self, x: torch.Tensor) -> torch.Tensor:
+        return self.critic(x).squeeze(-1)
+
+    def act(self, x: torch.Tensor, action: torch.Tensor | None = None):
+        mean = self.actor(x).squeeze(-1)
+        dist = torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
+        if action is None:
+            action = dist.sample()
+        return action, dist.log_prob(action), dist.entropy(), self.value(x)
+
+
+# -- training ------------------------------------------------------------------------------------
+@dataclasses.dataclass
+class Run:
+    """Where a training run stands: the checkpoint's content besides the network and optimiser."""
+
+    update: int = 0
+    env_steps: int = 0
+    wall_s: float = 0.0
+    cpu_s: float = 0.0
+    curve: list = dataclasses.field(default_factory=list)
+    best: dict | None = None  # {"key": [...], "weights": ..., "update": ..., "validation": {...}}
+
+
+class Team:
+    """One team size's vector env and rollout buffers (SameStep autoreset: the final observation of
+    a finished episode comes in ``info``, the returned one already starts the next)."""
+
+    def __init__(self, cfg: PPOConfig, n_robots: int, seed: int):
+        self.envs = CableVectorEnv(cfg.num_envs, task=cfg.task, n_robots=n_robots, frame="robot",
+                                   autoreset_mode="SameStep")
+        self.params = self.envs.params
+        self.obs = torch.tensor(self.envs.reset(seed=seed)[0], dtype=torch.float32)
+        t, e, n = cfg.num_steps, cfg.num_envs, n_robots
+        self.buf_obs = torch.zeros((t, e, n, 4))
+        self.buf_act, self.buf_logp, self.buf_val, self.buf_rew = (torch.zeros((t, e, n)) for _ in range(4))
+        self.buf_done = torch.zeros((t, e))
+        self.finished: list[tuple[float, bool]] = []  # (return, success) of episodes ended this update
+        self.previous = np.full((e, n), self.params.hold_voltage)  # each robot's last command (effort term)
+
+    def volts(self, action: torch.Tensor) -> np.ndarray:
+        p = self.params
+        return np.clip(p.hold_voltage + p.max_voltage * action.numpy().astype(float), -p.max_voltage, p.max_voltage)
+
+    def effort(self, volts: np.ndarray, done: np.ndarray, cfg: PPOConfig) -> np.ndarray:
+        """(E, N) each robot's effort term for this period; a new episode starts from the hold voltage."""
+        penalty = cfg.effort_coef * np.abs(volts - self.previous) / self.params.max_voltage
+        self.previous = np.where(done[:, None], self.params.hold_voltage, volts)
+        return penalty
+
+    def stagger(self, agent: Agent, cfg: PPOConfig, rng: np.random.Generator) -> int:
+        """Start env b's episode at a different time (uniform over an episode), so rollouts mix
+        every phase; returns the env-steps spent."""
+        k_end = self.params.n_control_steps
+        start = rng.permutation((np.arange(self.envs.num_envs) * k_end) // self.envs.num_envs)
+        for k in range(k_end):
+            if (start == k).any():
+                self.obs = torch.tensor(self.envs.reset(options={"reset_mask": start == k})[0], dtype=torch.float32)
+                self.previous[start == k] = self.params.hold_voltage
+            with torch.no_grad():
+                action = agent.act(self.obs)[0]
+            volts = self.volts(action)
+            obs, _, terminated, truncated, _ = self.envs.step(volts)
+            self.effort(volts, terminated | truncated, cfg)
+            self.obs = torch.tensor(obs, dtype=torch.float32)
+        return k_end * self.envs.num_envs
+
+    def collect(self, agent: Agent, cfg: PPOConfig) -> None:
+        """One rollout of ``num_steps`` periods into the buffers."""
+        for t in range(cfg.num_steps):
+            with torch.no_grad():
+                action, logp, _, value = agent.act(self.obs)
+            volts = self.volts(action)
+            obs, reward, terminated, truncated, info = self.envs.step(volts)
+            reward = reward * cfg.reward_scale - terminated * cfg.break_penalty
+            rew = torch.tensor(reward[:, None] - self.effort(volts, terminated | truncated, cfg), dtype=torch.float32)
+            if truncated.any():  # the time limit: the episode would go on, so bootstrap from its last state
+                with torch.no_grad():
+                    final = agent.value(torch.tensor(info["final_obs"][truncated], dtype=torch.float32))
+                rew[torch.from_numpy(truncated)] += cfg.gamma * final
+            self.buf_obs[t], self.buf_act[t], self.buf_logp[t], self.buf_val[t] = self.obs, action, logp, value
+            self.buf_rew[t], self.buf_done[t] = rew, torch.from_numpy((terminated | truncated).astype(np.float32))
+            if "_episode" in info:
+                ended = info["_episode"]
+                self.finished += list(zip(info["episode"]["r"][ended], info["episode"]["success"][ended]))
+            self.obs = torch.tensor(obs, dtype=torch.float32)
+
+    def advantages(self, agent: Agent, cfg: PPOConfig) -> tuple[torch.Tensor, torch.Tensor]:
+        """GAE(lambda) per agent; an episode end (done after step t) cuts the bootstrap."""
+        with torch.no_grad():
+            next_value = agent.value(self.obs)
+        adv = torch.zeros_like(self.buf_rew)
+        last = torch.zeros_like(next_value)
+        for t in reversed(range(cfg.num_steps)):
+            following = next_value if t == cfg.num_steps - 1 else self.buf_val[t + 1]
+            alive = (1.0 - self.buf_done[t])[:, None]
+            delta = self.buf_rew[t] + cfg.gamma * following * alive - self.buf_val[t]
+            last = delta + cfg.gamma * cfg.gae_lambda * alive * last
+            adv[t] = last
+        return adv, adv + self.buf_val
+
+    def flat(self, agent: Agent, cfg: PPOConfig) -> tuple[torch.Tensor, ...]:
+        adv, ret = self.advantages(agent, cfg)
+        return (self.buf_obs.reshape(-1, 4), self.buf_act.reshape(-1), self.buf_logp.reshape(-1),
+                adv.reshape(-1), ret.reshape(-1), self.buf_val.reshape(-1))
+
+
+def ppo_update(agent: Agent, optimiser: torch.optim.Optimizer, batch: tuple[torch.Tensor, ...],
+               cfg: PPOConfig, generator: torch.Generator) -> dict:
+    """``update_epochs`` passes of the clipped surrogate over the rollout, in minibatches."""
+    obs, act, old_logp, adv, ret, old_val = batch
+    size = len(obs)
+    for _ in range(cfg.update_epochs):
+        order = torch.randperm(size, generator=generator)
+        for start in range(0, size, cfg.minibatch_size):
+            mb = order[start:start + cfg.minibatch_size]
+            _, logp, entropy, value = agent.act(obs[mb], act[mb])
+            ratio = (logp - old_logp[mb]).exp()
+            a = adv[mb]
+            a = (a - a.mean()) / (a.std() + 1e-8)
+            pg_loss = torch.max(-a * ratio, -a * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
+            v_clipped = old_val[mb] + (value - old_val[mb]).clamp(-cfg.clip_coef, cfg.clip_coef)
+            v_loss = 0.5 * torch.max((value - ret[mb]) ** 2, (v_clipped - ret[mb]) ** 2).mean()
+            loss = pg_loss - cfg.ent_coef * entropy.mean() + cfg.vf_coef * v_loss
+            optimiser.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(agent.parameters(), cfg.max_grad_norm)
+            optimiser.step()
+    return {"pg_loss": pg_loss.item(), "v_loss": v_loss.item(), "action_std": agent.log_std.exp().item()}
+
+
+def validate(agent: Agent, cfg: PPOConfig) -> dict:
+    """Strict successes and Eqn 2 cost of the deterministic policy on each team's validation
+    targets (the task's standard validation draws), on the twin."""
+    weights = actor_weights(agent)
+    total, cost, per_team = 0, 0.0, {}
+    task = get_task(cfg.task)
+    for n in cfg.robots:
+        params = task.params(n_robots=n)
+        targets = scenario_set(params, "validation", cfg.val_targets)
+        draw = task.draw(params, len(targets), standard_rng(task, n, "validation"))
+        summary = summarize(run_episodes(params, team_policy(weights, params), targets, **draw.episode_kwargs()))
+        per_team[n] = summary["successes"]
+        total += summary["successes"]
+        cost += summary["mean_cost"] / len(cfg.robots)
+    return {"successes": total, "of": cfg.val_targets * len(cfg.robots), "per_team": per_team, "mean_cost": cost}
+
+
+def train(cfg: PPOConfig, checkpoint: Path | None = None, resume: bool = False, progress: bool = True) -> tuple[Run, Agent]:
+    """Train for ``cfg.num_updates`` updates, checkpointing every ``checkpoint_every``; ``resume``
+    continues a checkpoint's network, optimiser, counters and curve (with fresh episodes: the
+    environments are not checkpointed, so a resumed run is not bit-identical to an
+    uninterrupted one)."""
+    torch.set_num_threads(cfg.torch_threads)
+    torch.manual_seed(cfg.seed)
+    agent = Agent(cfg)
+    optimiser = torch.optim.Adam(agent.parameters(), lr=cfg.lr, eps=1e-5)
+    run = load_checkpoint(checkpoint, cfg, agent, optimiser) if resume else Run()
+    rng = np.random.default_rng([cfg.seed, run.update])
+    generator = torch.Generator().manual_seed(cfg.seed * 1_000_003 + run.update)
+    wall0, cpu0 = time.perf_counter() - run.wall_s, time.process_time() - run.cpu_s
+    teams = [Team(cfg, n, seed=int(rng.integers(2**31))) for n in cfg.robots]
+    for team in teams:
+        run.env_steps += team.stagger(agent, cfg, rng)
+    bar = tqdm(total=cfg.num_updates, initial=run.update, disable=not progress, unit="upd",
+               desc=f"ppo N={','.join(map(str, cfg.robots))} {cfg.task}", file=sys.stderr)
+    while run.update < cfg.num_updates:
+        for group in optimiser.param_groups:
+            group["lr"] = cfg.lr * (1.0 - run.update / cfg.num_updates)
+        for team in teams:
+            team.finished = []
+            team.collect(agent, cfg)
+        parts = [team.flat(agent, cfg) for team in teams]
+        stats = ppo_update(agent, optimiser, tuple(torch.cat(p) for p in zip(*parts)), cfg, generator)
+        run.update += 1
+        run.env_steps += cfg.steps_per_update
+        finished = [f for team in teams for f in team.finished]
+        if run.update % cfg.eval_every == 0 or run.update == cfg.num_updates:
+            val = validate(agent, cfg)
+            run.wall_s, run.cpu_s = time.perf_counter() - wall0, time.process_time() - cpu0
+            point = {"update": run.update, "env_steps": run.env_steps, "wall_s": round(run.wall_s, 2),
+                     "cpu_s": round(run.cpu_s, 2), "val_successes": val["successes"], "val_of": val["of"],
+                     "val_per_team": val["per_team"], "val_mean_cost": val["mean_cost"],
+                     "train_return": float(np.mean([r for r, _ in finished])) if finished else None,
+                     "train_success": float(np.mean([s for _, s in finished])) if finished else None, **stats}
+            run.curve.append(point)
+            key = [val["successes"], -val["mean_cost"]]
+            if run.best is None or key > run.best["key"]:
+                run.best = {"key": key, "weights": actor_weights(agent), "update": run.update,
+                            "env_steps": run.env_steps, "wall_s": point["wall_s"], "validation": val}
+            bar.set_postfix(val=f"{val['successes']}/{val['of']}", cost=f"{val['mean_cost']:.3f}",
+                            std=f"{stats['action_std']:.3f}")
+        run.wall_s, run.cpu_s = time.perf_counter() - wall0, time.process_time() - cpu0
+        if checkpoint is not None and (run.update % cfg.checkpoint_every == 0 or run.update == cfg.num_updates):
+            save_checkpoint(checkpoint, cfg, agent, optimiser, run)
+        bar.update(1)
+    bar.close()
+    for team in teams:
+        team.envs.close()
+    return run, agent
+
+
+# -- checkpoints ---------------------------------------------------------------------------------
+def save_checkpoint(path: Path, cfg: PPOConfig, agent: Agent, optimiser: torch.optim.Optimizer, run: Run) -> None:
+    """Network, optimiser, counters, curve and best-so-far in one file, written atomically."""
+    buf = io.BytesIO()
+    torch.save({"config": cfg.to_dict(), "agent": agent.state_dict(), "optimiser": optimiser.state_dict(),
+                "run": dataclasses.asdict(run)}, buf)
+    write_bytes_atomic(path, buf.getvalue())
+
+
+def load_checkpoint(path: Path | None, cfg: PPOConfig, agent: Agent, optimiser: torch.optim.Optimizer) -> Run:
+    """Restore a run with this exact configuration into ``agent`` / ``optimiser``, or a one-line error."""
+    if path is None or not Path(path).exists():
+        raise CableMJError(f"no checkpoint to resume at {path}")
+    try:
+        doc = torch.load(path, weights_only=False)
+        saved = doc["config"]
+    except Exception as err:  # a torn or foreign file: say so in one line
+        raise CableMJError(f"checkpoint {path} is unreadable ({err})") from None
+    if saved != cfg.to_dict():
+        raise CableMJError(f"checkpoint {path} was written with other settings; rerun without --resume")
+    agent.load_state_dict(doc["agent"])
+    optimiser.load_state_dict(doc["optimiser"])
+    return Run(**doc["run"])
+
+
+# -- the deployed controller ---------------------------------------------------------------------
+def actor_weights(agent: Agent) -> dict:
+    """The actor as JSON-ready lists: ``layers`` of {"w": (in, out), "b": (out,)}."""
+    linears = [m for m in agent.actor if isinstance(m, nn.Linear)]
+    return {"layers": [{"w": m.weight.detach().numpy().T.astype(float).tolist(),
+                        "b": m.bias.detach().numpy().astype(float).tolist()} for m in linears]}
+
+
+class PPOController:
+    """One robot's deployed policy, the actor's mean in numpy:
+    ``V = clip(V_hold + V_max * mlp(inputs), -V_max, V_max)`` (tanh hidden layers)."""
+
+    def __init__(self, weights: dict, params: CableParams):
+        try:
+            self.layers = [(np.asarray(l["w"], dtype=float), np.asarray(l["b"], dtype=float)) for l in weights["layers"]]
+        except (KeyError, TypeError, ValueError) as err:
+            raise CableMJError(f"malformed ppo network ({err!r})") from None
+        sizes = [4] + [b.shape[0] for _, b in self.layers]
+        if sizes[-1] != 1 or any(w.shape != (a, c) for (w, _), a, c in zip(self.layers, sizes[:-1], sizes[1:])):
+            raise CableMJError(f"ppo network layers do not chain 4 -> ... -> 1: {[w.shape for w, _ in self.layers]}")
+        self.hold, self.v_max = params.hold_voltage, params.max_voltage
+
+    def act(self, inputs: np.ndarray) -> np.ndarray:
+        h = inputs
+        for w, b in self.layers[:-1]:
+            h = np.tanh(h @ w + b)
+        w, b = self.layers[-1]
+        return np.clip(self.hold + self.v_max * (h @ w + b)[:, 0], -self.v_max, self.v_max)
+
+
+def team_policy(weights: dict, params: CableParams, name: str = "ppo") -> DecentralisedPolicy:
+    """The one network serving every robot of the team, each on its own robot-frame inputs."""
+    return DecentralisedPolicy([PPOController(weights, params)] * params.n_robots, frame="robot", name=name)
+
+
+def save_run(path: Path, cfg: PPOConfig, run: Run, command: str) -> None:
+    """The best network in the project's controller schema (``n_robots`` null when trained on
+    several team sizes: it serves any team), with the config, curve, budget and command."""
+    n_robots = cfg.robots[0] if len(cfg.robots) == 1 else None
+    meta = {"robots": cfg.robots, "task": cfg.task, "seed": cfg.seed, "hyperparameters": cfg.to_dict(),
+            "picked_update": run.best["update"], "picked_env_steps": run.best["env_steps"],
+            "validation": run.best["validation"], "updates": run.update, "env_steps": run.env_steps,
+            "training_wall_s": round(run.wall_s, 1), "training_cpu_s": round(run.cpu_s, 1),
+            "learning_curve": run.curve, "command": command, "commit": git_commit()}
+    save_controller(path, KIND, n_robots, {"frame": "robot", "network": run.best["weights"]}, meta)
+
+
+def policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
+    """A saved PPO controller for ``params.n_robots`` robots (the method registry's loader)."""
+    doc = load_controller(path, KIND, params.n_robots)
+    return team_policy(doc["controller"].get("network", {}), params, name=Path(path).stem)
+
+
+# -- command line --------------------------------------------------------------------------------
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """One option per :class:`PPOConfig` field (``--total-env-steps``), plus ``--out`` and ``--resume``."""
+    for f in dataclasses.fields(PPOConfig):
+        default = PPOConfig.__dataclass_fields__[f.name]
+        value = default.default_factory() if default.default is dataclasses.MISSING else default.default
+        flag = "--" + f.name.replace("_", "-")
+        if isinstance(value, list):
+            parser.add_argument(flag, type=int, nargs="+", default=value, help=f.metadata["help"])
+        else:
+            parser.add_argument(flag, type=type(value), default=value, help=f.metadata["help"])
+    parser.add_argument("--out", type=Path, required=True, help="controller file to write (checkpoint beside it)")
+    parser.add_argument("--resume", action="store_true", help="continue the checkpoint beside --out")
+
+
+def config_from_args(args: argparse.Namespace) -> PPOConfig:
+    return PPOConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(PPOConfig)})
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m cable_mj.ppo", description=__doc__.split("\n")[0])
+    add_arguments(parser)
+    argv = sys.argv[1:] if argv is None else argv
+    args = parser.parse_args(argv)
+    try:
+        cfg = config_from_args(args)
+        run, _ = train(cfg, checkpoint=args.out.with_suffix(".ckpt.pt"), resume=args.resume)
+        save_run(args.out, cfg, run, "python -m cable_mj.ppo " + shlex.join(argv))
+    except CableMJError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"wrote {args.out}: validation {run.best['validation']['successes']}/{run.best['validation']['of']} "
+          f"at update {run.best['update']}; {run.env_steps} env-steps, {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""IPPO: the deployed controller is the trained actor, the update moves it the right way,
+training checkpoints, resumes and writes a controller file every loop can load."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from cable_mj import ppo
+from cable_mj.errors import CableMJError
+from cable_mj.params import CableParams
+from cable_mj.rollout import run_episodes, summarize
+from cable_mj.scenarios import scenario_set
+
+#: A run that takes a few seconds: 3 updates of 8 envs x 8 periods per team size.
+TINY = dict(num_envs=8, num_steps=8, minibatch_size=64, eval_every=2, val_targets=2, checkpoint_every=1)
+
+
+def tiny(**changes) -> ppo.PPOConfig:
+    cfg = {**TINY, "robots": [3], "total_env_steps": 3 * 64, **changes}
+    return ppo.PPOConfig(**cfg)
+
+
+def test_the_numpy_controller_is_the_actor_mean():
+    torch.manual_seed(0)
+    agent = ppo.Agent(tiny())
+    with torch.no_grad():
+        agent.actor[-1].weight.mul_(300.0)  # large outputs, so clipping is exercised too
+    params = CableParams(n_robots=3)
+    x = np.random.default_rng(0).uniform(-1, 1, (500, 4))
+    with torch.no_grad():
+        mean = agent.actor(torch.tensor(x, dtype=torch.float32)).numpy()[:, 0]
+    expected = np.clip(params.hold_voltage + params.max_voltage * mean, -12, 12)
+    got = ppo.PPOController(ppo.actor_weights(agent), params).act(x)
+    np.testing.assert_allclose(got, expected, atol=1e-4)
+    assert (np.abs(got) == 12).any() and (np.abs(got) < 12).any()
+
+
+def test_each_robot_acts_on_its_own_row_only():
+    torch.manual_seed(1)
+    params = CableParams(n_robots=5)
+    policy = ppo.team_policy(ppo.actor_weights(ppo.Agent(tiny())), params)
+    x = np.random.default_rng(1).uniform(-1, 1, (7, 5, 4))
+    y = x.copy()
+    y[:, 2] = 0.0
+    a, b = policy(x), policy(y)
+    np.testing.assert_array_equal(np.delete(a, 2, axis=1), np.delete(b, 2, axis=1))
+    assert not np.allclose(a[:, 2], b[:, 2])
+
+
+def test_an_update_makes_actions_with_positive_advantage_likelier():
+    torch.manual_seed(2)
+    torch.set_num_threads(1)
+    cfg = tiny(update_epochs=20, minibatch_size=512)
+    agent = ppo.Agent(cfg)
+    obs = torch.rand(512, 4) * 2 - 1
+    with torch.no_grad():
+        act, logp, _, value = agent.act(obs)
+        mean_before = agent.actor(obs).squeeze(-1)
+    adv = torch.sign(act - mean_before)  # reward commands above the current mean
+    optimiser = torch.optim.Adam(agent.parameters(), lr=1e-3)
+    ppo.ppo_update(agent, optimiser, (obs, act, logp, adv, value + adv, value), cfg, torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        assert (agent.actor(obs).squeeze(-1) - mean_before).mean() > 0
+
+
+def test_training_checkpoints_resumes_and_saves_a_controller(tmp_path, monkeypatch):
+    ckpt, out = tmp_path / "run.ckpt.pt", tmp_path / "ppo3.json"
+    cfg = tiny(total_env_steps=5 * 64)
+    save = ppo.save_checkpoint
+
+    def killed_after_three(path, cfg, agent, optimiser, run):
+        save(path, cfg, agent, optimiser, run)
+        if run.update == 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(ppo, "save_checkpoint", killed_after_three)
+    with pytest.raises(KeyboardInterrupt):
+        ppo.train(cfg, checkpoint=ckpt, progress=False)
+    monkeypatch.setattr(ppo, "save_checkpoint", save)
+    with pytest.raises(CableMJError, match="other settings"):
+        ppo.train(tiny(), checkpoint=ckpt, resume=True, progress=False)
+    run, _ = ppo.train(cfg, checkpoint=ckpt, resume=True, progress=False)
+    assert run.update == 5 and [p["update"] for p in run.curve] == [2, 4, 5]
+    stagger = cfg.num_envs * 1000  # the staggered starts, once per (re)start
+    assert run.env_steps == 5 * cfg.steps_per_update + 2 * stagger
+    ppo.save_run(out, cfg, run, "python -m cable_mj.ppo --test")
+    doc = json.loads(out.read_text())
+    assert doc["kind"] == "ppo" and doc["n_robots"] == 3
+    meta = doc["metadata"]
+    assert meta["command"] == "python -m cable_mj.ppo --test" and meta["env_steps"] == run.env_steps
+    assert meta["training_cpu_s"] > 0 and meta["learning_curve"][-1]["env_steps"] == run.env_steps
+    params = CableParams(n_robots=3)
+    episodes = run_episodes(params, ppo.policy_from_file(out, params), scenario_set(params, "test", 2))
+    assert summarize(episodes)["n"] == 2
+    with pytest.raises(CableMJError, match="trained for 3 robots, not 5"):
+        ppo.policy_from_file(out, CableParams(n_robots=5))
+
+
+def test_several_team_sizes_make_a_controller_for_any_team(tmp_path):
+    cfg = tiny(robots=[3, 4], total_env_steps=2 * 128)
+    run, _ = ppo.train(cfg, progress=False)
+    out = tmp_path / "shared.json"
+    ppo.save_run(out, cfg, run, "test")
+    assert json.loads(out.read_text())["n_robots"] is None
+    assert set(run.curve[-1]["val_per_team"]) == {3, 4}
+    policy = ppo.policy_from_file(out, CableParams(n_robots=7))
+    assert policy.n_robots == 7 and policy.frame == "robot"
+
+
+def test_bad_settings_are_one_line_errors(tmp_path, capsys):
+    with pytest.raises(CableMJError, match="robots must list team sizes >= 3"):
+        tiny(robots=[2])
+    with pytest.raises(CableMJError, match="unknown task"):
+        tiny(task="swim")
+    assert ppo.main(["--robots", "2", "--out", str(tmp_path / "x.json")]) == 2
+    assert "robots must list" in capsys.readouterr().err
+    (tmp_path / "bad.json").write_text('{"schema": "cable_mj.controller", "schema_version": 1, "kind": "ppo", '
+                                       '"n_robots": null, "controller": {"network": {"layers": [{"w": [[1]], "b": [0]}]}}}')
+    with pytest.raises(CableMJError, match="do not chain"):
+        ppo.policy_from_file(tmp_path / "bad.json", CableParams())

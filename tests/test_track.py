@@ -1,0 +1,102 @@
+"""Moving targets: the paths, their speed limit, the ``track`` task in every loop, the video."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cable_mj import paths, tracking
+from cable_mj.envs import CableVectorEnv
+from cable_mj.errors import CableMJError
+from cable_mj.params import CableParams, inside_polygon
+from cable_mj.policy import baseline_policy
+from cable_mj.render import simulate
+from cable_mj.rollout import run_episodes
+from cable_mj.tasks import get_task
+
+
+def test_speed_limit_is_one_spool_reeling_in_at_full_voltage_against_the_home_tension():
+    for n in (3, 4, 5, 8):
+        p = CableParams(n_robots=n)
+        tension = p.stiffness * (p.initial_cable_length - p.rest_length)
+        assert paths.speed_limit(p) == pytest.approx(p.noload_speed * (1 - tension / p.stall_force), rel=1e-9)
+    faster = CableParams(noload_speed=0.2)
+    assert paths.speed_limit(faster) == pytest.approx(2 * paths.speed_limit(CableParams()))
+
+
+@pytest.mark.parametrize("shape", paths.SHAPES)
+@pytest.mark.parametrize("n", [3, 5])
+def test_paths_stay_in_the_workspace_at_their_speed(shape, n):
+    p = CableParams(n_robots=n)
+    speed = 0.05
+    path = paths.path(p, shape, speed, np.random.default_rng(3))
+    assert path.shape == (p.n_control_steps + 1, 2)
+    assert inside_polygon(p.workspace, path).all()
+    step_speed = np.linalg.norm(np.diff(path, axis=0), axis=1) / p.control_period
+    if shape == "figure-eight":  # fastest at the crossing
+        assert step_speed.max() == pytest.approx(speed, rel=1e-3) and step_speed.min() < 0.6 * speed
+    else:  # constant speed (waypoint corners cut a little)
+        assert np.median(step_speed) == pytest.approx(speed, rel=1e-4) and step_speed.max() <= speed * (1 + 1e-9)
+    np.testing.assert_array_equal(path, paths.path(p, shape, speed, np.random.default_rng(3)))
+
+
+def test_bad_paths_are_one_line_errors():
+    with pytest.raises(CableMJError, match="unknown path shape 'spiral'"):
+        paths.path(CableParams(), "spiral", 0.05, np.random.default_rng(0))
+    with pytest.raises(CableMJError, match="path speed must be > 0"):
+        paths.path(CableParams(), "circle", 0.0, np.random.default_rng(0))
+
+
+def test_track_draws_recorded_paths_below_the_speed_limit():
+    task, p = get_task("track"), CableParams(n_robots=3)
+    draw = tracking.standard_paths(p, 30)
+    assert draw.paths.shape == (30, p.n_control_steps + 1, 2) and draw.track_from_s == task.settle_s
+    limit = paths.speed_limit(p)
+    assert (draw.values["speed_ms"] >= task.speed[0] * limit).all()
+    assert (draw.values["speed_ms"] <= task.speed[1] * limit).all()
+    assert set(draw.values["shape"]) == {0, 1, 2}
+    assert {"shape", "speed_ms"} <= set(draw.rows()[0])
+    np.testing.assert_array_equal(draw.paths, tracking.standard_paths(p, 30).paths)
+
+
+def test_tracking_scores_a_moving_target_after_the_settle_time():
+    p = CableParams(n_robots=5)
+    result = tracking.evaluate(p, baseline_policy(p), count=6)
+    assert result["n"] == 6 and result["broken"] == 0
+    assert 0 < result["mean_rms_error_m"] < result["mean_max_error_m"] < 0.1
+    assert 0 <= result["mean_inside_fraction"] <= 1
+    assert sum(b["n"] for b in result["by_shape"].values()) == 6
+    # the same paths held still at their first point are tracked better
+    draw = tracking.standard_paths(p, 6)
+    still = run_episodes(p, baseline_policy(p), draw.paths[:, 0], track_from_s=draw.track_from_s)
+    assert np.nanmean(still.rms_error) < result["mean_rms_error_m"]
+
+
+def test_run_episodes_takes_targets_or_paths_not_both():
+    p = CableParams(n_robots=3)
+    draw = tracking.standard_paths(p, 2)
+    with pytest.raises(CableMJError, match="targets or target paths, not both"):
+        run_episodes(p, baseline_policy(p), draw.paths[:, 0], paths=draw.paths)
+
+
+def test_vector_env_on_track_moves_each_target_along_its_drawn_path():
+    envs = CableVectorEnv(num_envs=3, task="track", n_robots=3)
+    envs.reset(seed=0)
+    batch = envs._teams.batch
+    start = batch.targets.copy()
+    np.testing.assert_array_equal(start, batch.paths[:, 0])
+    for _ in range(10):
+        envs.step(np.full((3, 3), 1.9))
+    np.testing.assert_array_equal(batch.targets, batch.paths[:, 10])
+    assert np.linalg.norm(batch.targets - start, axis=1).min() > 0.005
+    with pytest.raises(CableMJError, match="takes no targets"):
+        CableVectorEnv(num_envs=1, task="track", targets=[[0.1, 0.0]])
+
+
+def test_simulate_records_the_moving_target_for_the_video():
+    p = CableParams(n_robots=3, episode_s=0.5)
+    path = paths.path(p, "circle", 0.06, np.random.default_rng(0))
+    traj = simulate(p, baseline_policy(p), None, backend="twin", path=path)
+    # the last sample (t_K, the episode's end) shows the target of the last period
+    np.testing.assert_array_equal(traj["target_path"][:-1], path[:len(traj["time"]) - 1])
+    np.testing.assert_array_equal(traj["target"], path[0])
