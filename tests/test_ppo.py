@@ -62,9 +62,37 @@ def test_an_update_makes_actions_with_positive_advantage_likelier():
         mean_before = agent.actor(obs).squeeze(-1)
     adv = torch.sign(act - mean_before)  # reward commands above the current mean
     optimiser = torch.optim.Adam(agent.parameters(), lr=1e-3)
-    ppo.ppo_update(agent, optimiser, (obs, act, logp, adv, value + adv, value), cfg, torch.Generator().manual_seed(0))
+    batch = (obs, act, logp, adv, value + adv, value, obs, torch.zeros(512))
+    ppo.ppo_update(agent, optimiser, batch, cfg, torch.Generator().manual_seed(0))
     with torch.no_grad():
         assert (agent.actor(obs).squeeze(-1) - mean_before).mean() > 0
+
+
+def test_the_smoothness_loss_damps_the_response_within_an_episode_only():
+    torch.manual_seed(3)
+    torch.set_num_threads(1)
+    cfg = tiny(update_epochs=50, minibatch_size=512)
+    agent = ppo.Agent(cfg)
+    with torch.no_grad():
+        agent.actor[-1].weight.mul_(100.0)  # a jumpy actor to start from
+    obs = torch.rand(512, 4) * 2 - 1
+    following = obs + 0.2 * torch.randn(512, 4)
+    same = (torch.arange(512) % 2 == 0).float()  # odd rows: the next observation starts a new episode
+
+    def jumps():
+        with torch.no_grad():
+            d = (agent.mean(following) - agent.mean(obs)).abs()
+        return d[same == 1].mean().item(), d[same == 0].mean().item()
+
+    before = jumps()
+    with torch.no_grad():
+        act, logp, _, value = agent.act(obs)
+    optimiser = torch.optim.Adam(agent.parameters(), lr=1e-3)
+    batch = (obs, act, logp, torch.zeros(512), value, value, following, same)
+    ppo.ppo_update(agent, optimiser, batch, cfg, torch.Generator().manual_seed(0))
+    after = jumps()
+    assert after[0] < 0.5 * before[0]  # pairs in one episode: damped
+    assert after[1] > after[0]  # pairs across an episode end are not what the loss counts
 
 
 def test_training_checkpoints_resumes_and_saves_a_controller(tmp_path, monkeypatch):

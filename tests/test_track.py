@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -100,3 +102,12 @@ def test_simulate_records_the_moving_target_for_the_video():
     # the last sample (t_K, the episode's end) shows the target of the last period
     np.testing.assert_array_equal(traj["target_path"][:-1], path[:len(traj["time"]) - 1])
     np.testing.assert_array_equal(traj["target"], path[0])
+
+
+def test_the_comparison_command_writes_its_table(tmp_path, capsys):
+    assert tracking.main(["--methods", "baseline", "gfs-shared", "--robots", "3", "--n-test", "3", "--videos", "0",
+                          "--out", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "track.json").read_text())
+    assert [(r["method"], r["n_robots"], r["n"]) for r in doc["rows"]] == [("baseline", 3, 3), ("gfs-shared", 3, 3)]
+    text = (tmp_path / "track.md").read_text()
+    assert "python -m cable_mj.tracking --methods baseline gfs-shared" in text and "| gfs-shared | 3 |" in text

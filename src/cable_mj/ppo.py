@@ -9,13 +9,14 @@ Each robot is an agent that sees only its own four robot-frame inputs (row i of 
 env's observation) and sets its own voltage; all agents run the same network (parameter
 sharing: robot-frame inputs are the same for every robot in the same relative situation, which
 is what lets one network serve a whole team, or any team). Independent PPO (de Witt et al.
-2020): each agent's critic sees that agent's inputs only, and estimates that agent's return.
+2020): each agent's critic sees that agent's inputs only, and estimates the team's return.
 
-An agent's reward is the team's Eqn 3 progress (how much nearer the target the object came in
-one control period), in cm, less its own effort term (its voltage step since the last period).
-Discounted, Eqn 3 telescopes into minus a discounted average of the distance to the target, so
-maximising it is Eqn 2 (the integral of the distance) over the critic's horizon: arrive fast,
-then stay; the effort term keeps it from staying by chattering. A broken cable ends an episode with a penalty; the
+The reward is the team's Eqn 3 progress (how much nearer the target the object came in one
+control period), in cm. Discounted, Eqn 3 telescopes into minus a discounted average of the
+distance to the target, so maximising it is Eqn 2 (the integral of the distance) over the
+critic's horizon: arrive fast, then stay. Besides PPO's losses the actor pays for its own
+chatter (CAPS' temporal smoothness term, Mysore et al. 2021): the mean |change| of its command
+between consecutive periods of an episode. A broken cable ends an episode with a penalty; the
 20 s time limit is not a terminal state (time is not an input), so truncated episodes bootstrap
 from the critic's value of their last observation.
 
@@ -89,9 +90,10 @@ class PPOConfig:
     init_log_std: float = _field(-2.0, "initial exploration, std of the command in units of the voltage "
                                        "limit: e^-2 x 12 V = 1.6 V; larger jumps ring the undamped object")
     reward_scale: float = _field(100.0, "Eqn 3 progress in cm, so returns are O(1-10) for the critic")
-    effort_coef: float = _field(1.0, "each robot's own effort term: minus this many cm per voltage-limit step "
-                                     "|dV| / V_max between its consecutive commands. Without it the N = 5 network "
-                                     "chattered (mean |dV| 2.0 V, ripple 3.5 V at rest); arriving costs no chatter")
+    smooth_coef: float = _field(1.0, "weight of the actor's smoothness loss, the mean |mu(o_t+1) - mu(o_t)| in "
+                                     "units of the voltage limit. Without it the N = 5 network chattered (mean "
+                                     "|dV| 2.0 V, ripple 3.5 V at rest); as a reward term instead (effort per "
+                                     "sampled command) it taxed exploration and the policy froze")
     break_penalty: float = _field(100.0, "reward of the period a cable breaks (cm): more than any episode's "
                                          "progress (< 50 cm), so no policy pays for a break")
     eval_every: int = _field(10, "updates between validation evaluations (the learning curve's points)")
@@ -151,8 +153,11 @@ class Agent(nn.Module):
     def value(self, x: torch.Tensor) -> torch.Tensor:
         return self.critic(x).squeeze(-1)
 
+    def mean(self, x: torch.Tensor) -> torch.Tensor:
+        return self.actor(x).squeeze(-1)
+
     def act(self, x: torch.Tensor, action: torch.Tensor | None = None):
-        mean = self.actor(x).squeeze(-1)
+        mean = self.mean(x)
         dist = torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
         if action is None:
             action = dist.sample()
@@ -186,19 +191,13 @@ class Team:
         self.buf_act, self.buf_logp, self.buf_val, self.buf_rew = (torch.zeros((t, e, n)) for _ in range(4))
         self.buf_done = torch.zeros((t, e))
         self.finished: list[tuple[float, bool]] = []  # (return, success) of episodes ended this update
-        self.previous = np.full((e, n), self.params.hold_voltage)  # each robot's last command (effort term)
 
     def volts(self, action: torch.Tensor) -> np.ndarray:
         p = self.params
         return np.clip(p.hold_voltage + p.max_voltage * action.numpy().astype(float), -p.max_voltage, p.max_voltage)
 
-    def effort(self, volts: np.ndarray, done: np.ndarray, cfg: PPOConfig) -> np.ndarray:
-        """(E, N) each robot's effort term for this period; a new episode starts from the hold voltage."""
-        penalty = cfg.effort_coef * np.abs(volts - self.previous) / self.params.max_voltage
-        self.previous = np.where(done[:, None], self.params.hold_voltage, volts)
-        return penalty
 
-    def stagger(self, agent: Agent, cfg: PPOConfig, rng: np.random.Generator) -> int:
+    def stagger(self, agent: Agent, rng: np.random.Generator) -> int:
         """Start env b's episode at a different time (uniform over an episode), so rollouts mix
         every phase; returns the env-steps spent."""
         k_end = self.params.n_control_steps
@@ -206,13 +205,9 @@ class Team:
         for k in range(k_end):
             if (start == k).any():
                 self.obs = torch.tensor(self.envs.reset(options={"reset_mask": start == k})[0], dtype=torch.float32)
-                self.previous[start == k] = self.params.hold_voltage
             with torch.no_grad():
                 action = agent.act(self.obs)[0]
-            volts = self.volts(action)
-            obs, _, terminated, truncated, _ = self.envs.step(volts)
-            self.effort(volts, terminated | truncated, cfg)
-            self.obs = torch.tensor(obs, dtype=torch.float32)
+            self.obs = torch.tensor(self.envs.step(self.volts(action))[0], dtype=torch.float32)
         return k_end * self.envs.num_envs
 
     def collect(self, agent: Agent, cfg: PPOConfig) -> None:
@@ -220,10 +215,9 @@ class Team:
         for t in range(cfg.num_steps):
             with torch.no_grad():
                 action, logp, _, value = agent.act(self.obs)
-            volts = self.volts(action)
-            obs, reward, terminated, truncated, info = self.envs.step(volts)
+            obs, reward, terminated, truncated, info = self.envs.step(self.volts(action))
             reward = reward * cfg.reward_scale - terminated * cfg.break_penalty
-            rew = torch.tensor(reward[:, None] - self.effort(volts, terminated | truncated, cfg), dtype=torch.float32)
+            rew = torch.tensor(np.repeat(reward[:, None], self.params.n_robots, axis=1), dtype=torch.float32)
             if truncated.any():  # the time limit: the episode would go on, so bootstrap from its last state
                 with torch.no_grad():
                     final = agent.value(torch.tensor(info["final_obs"][truncated], dtype=torch.float32))
@@ -250,15 +244,22 @@ class Team:
         return adv, adv + self.buf_val
 
     def flat(self, agent: Agent, cfg: PPOConfig) -> tuple[torch.Tensor, ...]:
+        """The rollout as one batch of agent-periods: observation, action, log-probability,
+        advantage, return, value, the agent's next observation and whether it is of the same
+        episode (for the smoothness loss)."""
         adv, ret = self.advantages(agent, cfg)
+        following = torch.cat([self.buf_obs[1:], self.obs[None]])
+        same_episode = (1.0 - self.buf_done)[:, :, None].expand_as(self.buf_act)
         return (self.buf_obs.reshape(-1, 4), self.buf_act.reshape(-1), self.buf_logp.reshape(-1),
-                adv.reshape(-1), ret.reshape(-1), self.buf_val.reshape(-1))
+                adv.reshape(-1), ret.reshape(-1), self.buf_val.reshape(-1), following.reshape(-1, 4),
+                same_episode.reshape(-1))
 
 
 def ppo_update(agent: Agent, optimiser: torch.optim.Optimizer, batch: tuple[torch.Tensor, ...],
                cfg: PPOConfig, generator: torch.Generator) -> dict:
-    """``update_epochs`` passes of the clipped surrogate over the rollout, in minibatches."""
-    obs, act, old_logp, adv, ret, old_val = batch
+    """``update_epochs`` passes of the clipped surrogate (and the smoothness loss) over the
+    rollout, in minibatches."""
+    obs, act, old_logp, adv, ret, old_val, following, same_episode = batch
     size = len(obs)
     for _ in range(cfg.update_epochs):
         order = torch.randperm(size, generator=generator)
@@ -271,12 +272,15 @@ def ppo_update(agent: Agent, optimiser: torch.optim.Optimizer, batch: tuple[torc
             pg_loss = torch.max(-a * ratio, -a * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
             v_clipped = old_val[mb] + (value - old_val[mb]).clamp(-cfg.clip_coef, cfg.clip_coef)
             v_loss = 0.5 * torch.max((value - ret[mb]) ** 2, (v_clipped - ret[mb]) ** 2).mean()
-            loss = pg_loss - cfg.ent_coef * entropy.mean() + cfg.vf_coef * v_loss
+            jump = (agent.mean(following[mb]) - agent.mean(obs[mb])).abs() * same_episode[mb]
+            smooth_loss = jump.sum() / same_episode[mb].sum().clamp(min=1.0)
+            loss = pg_loss - cfg.ent_coef * entropy.mean() + cfg.vf_coef * v_loss + cfg.smooth_coef * smooth_loss
             optimiser.zero_grad()
             loss.backward()
             nn.utils.clip_grad_norm_(agent.parameters(), cfg.max_grad_norm)
             optimiser.step()
-    return {"pg_loss": pg_loss.item(), "v_loss": v_loss.item(), "action_std": agent.log_std.exp().item()}
+    return {"pg_loss": pg_loss.item(), "v_loss": v_loss.item(), "smooth_loss": smooth_loss.item(),
+            "action_std": agent.log_std.exp().item()}
 
 
 def validate(agent: Agent, cfg: PPOConfig) -> dict:
@@ -311,7 +315,7 @@ def train(cfg: PPOConfig, checkpoint: Path | None = None, resume: bool = False, 
     wall0, cpu0 = time.perf_counter() - run.wall_s, time.process_time() - run.cpu_s
     teams = [Team(cfg, n, seed=int(rng.integers(2**31))) for n in cfg.robots]
     for team in teams:
-        run.env_steps += team.stagger(agent, cfg, rng)
+        run.env_steps += team.stagger(agent, rng)
     bar = tqdm(total=cfg.num_updates, initial=run.update, disable=not progress, unit="upd",
                desc=f"ppo N={','.join(map(str, cfg.robots))} {cfg.task}", file=sys.stderr)
     while run.update < cfg.num_updates:

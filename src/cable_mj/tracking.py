@@ -5,17 +5,27 @@ Every method meets the same paths: the task's standard draws for a split and tea
 settle time on (:class:`cable_mj.batch.BatchEnv`): the RMS and the largest distance between
 object and target, and the fraction of physics steps the object is within the 2 cm arrival
 radius of the target where it is now.
+
+``python -m cable_mj.tracking --out renders/track`` compares the methods (markdown, JSON, a
+MuJoCo video of each with the target marker moving).
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import sys
 from pathlib import Path
 
 import numpy as np
 
+from cable_mj.atomic import write_text_atomic
 from cable_mj.batch import Episodes
+from cable_mj.controller_io import shipped_path
+from cable_mj.methods import load_policy
 from cable_mj.params import CableParams
-from cable_mj.policy import DecentralisedPolicy
+from cable_mj.paths import speed_limit
+from cable_mj.policy import DecentralisedPolicy, baseline_policy
 from cable_mj.rollout import run_episodes
 from cable_mj.tasks import EpisodeDraw, get_task, standard_rng
 
@@ -60,3 +70,79 @@ def video(params: CableParams, policy: DecentralisedPolicy, out: str | Path, ind
     render_video(params, traj, out, **render_options)
     return traj
 
+
+
+# -- the comparison ------------------------------------------------------------------------------
+def _ppo(name: str):
+    def load(params: CableParams) -> DecentralisedPolicy:
+        from cable_mj.ppo import policy_from_file
+
+        return policy_from_file(shipped_path(name.format(n=params.n_robots)), params)
+    return load
+
+
+#: What the comparison runs: name -> loader(params) of the team policy.
+METHODS = {
+    "baseline": baseline_policy,
+    "gfs-shared": lambda params: load_policy("gfs-shared", params),
+    "qlearn": lambda params: load_policy("qlearn", params),
+    "ppo": _ppo("ppo{n}.json"),
+    "ppo-shared": _ppo("ppo-shared.json"),
+}
+
+
+def table(rows: list[dict]) -> str:
+    """Markdown: one row per method and team, the error in cm, per shape the RMS error."""
+    shapes = get_task("track").paths
+    head = ["method", "N", "RMS error (cm)", "max error (cm)", "time within 2 cm", "broken"] + \
+        [f"RMS {s} (cm)" for s in shapes]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        per = [f"{100 * r['by_shape'][s]['mean_rms_error_m']:.2f}" if s in r["by_shape"] else "—" for s in shapes]
+        lines.append(f"| {r['method']} | {r['n_robots']} | {100 * r['mean_rms_error_m']:.2f} | "
+                     f"{100 * r['mean_max_error_m']:.2f} | {100 * r['mean_inside_fraction']:.0f} % | "
+                     f"{r['broken']}/{r['n']} | " + " | ".join(per) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m cable_mj.tracking", description=__doc__.splitlines()[0])
+    parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
+    parser.add_argument("--robots", type=int, nargs="+", default=[3, 5])
+    parser.add_argument("--n-test", type=int, default=100, help="standard test paths per team")
+    parser.add_argument("--backend", choices=("twin", "mujoco"), default="twin")
+    parser.add_argument("--videos", type=int, default=5, metavar="N", help="film every method at this team "
+                        "size on test path --video-path (0: no videos)")
+    parser.add_argument("--video-path", type=int, default=0, help="which standard test path the videos show")
+    parser.add_argument("--out", type=Path, required=True, help="folder for track.md, track.json and the videos")
+    args = parser.parse_args(argv)
+    rows = []
+    for n in args.robots:
+        params = CableParams(n_robots=n)
+        for method in args.methods:
+            result = evaluate(params, METHODS[method](params), args.n_test, backend=args.backend)
+            rows.append({"method": method, "n_robots": n, "backend": args.backend, **result})
+    command = "python -m cable_mj.tracking " + " ".join(sys.argv[1:] if argv is None else argv)
+    draw = standard_paths(CableParams(n_robots=args.videos or 3), args.video_path + 1)
+    lines = [f"Regenerate with `{command}`. Task `track`: {get_task('track').summary}; {args.n_test} standard test "
+             f"paths per team, backend `{args.backend}`; the motors' speed limit is "
+             f"{speed_limit(CableParams()):.3f} m/s (cable_mj.paths).", "", table(rows), ""]
+    if args.videos:
+        params = CableParams(n_robots=args.videos)
+        shape = get_task("track").paths[int(draw.values["shape"][args.video_path])]
+        lines += [f"Videos (MuJoCo, {args.videos} robots, test path {args.video_path}: a {shape} at "
+                  f"{draw.values['speed_ms'][args.video_path]:.3f} m/s):", ""]
+        for method in args.methods:
+            name = f"track_{method}{args.videos}.mp4"
+            video(params, METHODS[method](params), args.out / name, index=args.video_path, fps=25, width=480,
+                  height=360)
+            lines.append(f"- [{method}]({name})")
+    text = "\n".join(lines) + "\n"
+    write_text_atomic(args.out / "track.md", text)
+    write_text_atomic(args.out / "track.json", json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
