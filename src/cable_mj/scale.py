@@ -12,17 +12,16 @@ Run ``python -m cable_mj.scale --out renders/scale`` (markdown and JSON).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 from tqdm import tqdm
 
-from cable_mj.atomic import write_text_atomic
 from cable_mj.controller_io import shipped_path
 from cable_mj.methods import load_policy
 from cable_mj.params import CableParams
+from cable_mj.parts import command_line, publish
 from cable_mj.rollout import run_episodes, summarize
 from cable_mj.scenarios import irregular_scenarios, scenario_set
 
@@ -86,11 +85,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True, help="folder for scale.md and scale.json")
     args = parser.parse_args(argv)
     rows = run(args.methods, args.regular, args.irregular, args.backend, args.n_test)
-    command = "python -m cable_mj.scale " + " ".join(sys.argv[1:] if argv is None else argv)
+    command = command_line("cable_mj.scale", argv)
     text = f"Regenerate with `{command}`.\n\n{table(rows)}\n"
-    write_text_atomic(args.out / "scale.md", text)
-    write_text_atomic(args.out / "scale.json", json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
-    print(text)
+    publish(args.out, "scale", command, text, rows)
     return 0
 
 

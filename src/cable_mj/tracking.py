@@ -13,17 +13,16 @@ MuJoCo video of each with the target marker moving).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from cable_mj.atomic import write_text_atomic
 from cable_mj.batch import Episodes
 from cable_mj.controller_io import shipped_path
 from cable_mj.methods import load_policy
 from cable_mj.params import CableParams
+from cable_mj.parts import command_line, publish
 from cable_mj.paths import speed_limit
 from cable_mj.policy import DecentralisedPolicy, baseline_policy
 from cable_mj.rollout import run_episodes
@@ -122,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         for method in args.methods:
             result = evaluate(params, METHODS[method](params), args.n_test, backend=args.backend)
             rows.append({"method": method, "n_robots": n, "backend": args.backend, **result})
-    command = "python -m cable_mj.tracking " + " ".join(sys.argv[1:] if argv is None else argv)
+    command = command_line("cable_mj.tracking", argv)
     draw = standard_paths(CableParams(n_robots=args.videos or 3), args.video_path + 1)
     lines = [f"Regenerate with `{command}`. Task `track`: {get_task('track').summary}; {args.n_test} standard test "
              f"paths per team, backend `{args.backend}`; the motors' speed limit is "
@@ -138,9 +137,7 @@ def main(argv: list[str] | None = None) -> int:
                   height=360)
             lines.append(f"- [{method}]({name})")
     text = "\n".join(lines) + "\n"
-    write_text_atomic(args.out / "track.md", text)
-    write_text_atomic(args.out / "track.json", json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
-    print(text)
+    publish(args.out, "track", command, text, rows)
     return 0
 
 

@@ -1,0 +1,21 @@
+"""What every study part run as a command writes: ``<name>.md`` (the text) and ``<name>.json``
+(the rows and the command that made them), atomically, then the text on stdout."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from cable_mj.atomic import write_text_atomic
+
+
+def command_line(module: str, argv: list[str] | None) -> str:
+    """The command that reproduces this run: ``python -m <module> <args>``."""
+    return f"python -m {module} " + " ".join(sys.argv[1:] if argv is None else argv)
+
+
+def publish(out: Path, name: str, command: str, text: str, rows: list[dict]) -> None:
+    write_text_atomic(Path(out) / f"{name}.md", text)
+    write_text_atomic(Path(out) / f"{name}.json", json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
+    print(text)
