@@ -111,3 +111,41 @@ def test_the_comparison_command_writes_its_table(tmp_path, capsys):
     assert [(r["method"], r["n_robots"], r["n"]) for r in doc["rows"]] == [("baseline", 3, 3), ("gfs-shared", 3, 3)]
     text = (tmp_path / "track.md").read_text()
     assert "python -m cable_mj.tracking --methods baseline gfs-shared" in text and "| gfs-shared | 3 |" in text
+
+
+def test_suite_track_moves_the_target_as_the_batched_env_does():
+    from cable_mj import suite
+    from cable_mj.batch import BatchEnv
+
+    env = suite.load("cable3", "track", task_kwargs={"random": 2})
+    p = env.task.params
+    policy = baseline_policy(p)
+    ts, rewards, targets = env.reset(), [], []
+    path = env.task._path
+    while not ts.last():
+        ts = env.step(policy(ts.observation["inputs"][None])[0])
+        rewards.append(ts.reward)
+        targets.append(ts.observation["target"].copy())
+    # what the robots see after period k: the target of period k + 1 (the last: held)
+    np.testing.assert_array_equal(targets[:-1], path[1:len(targets)])
+    batch = BatchEnv(p, 1)
+    inputs, batch_rewards = batch.reset(paths=path[None]), []
+    while batch.running.any():
+        inputs, reward, *_ = batch.step(policy(inputs))
+        batch_rewards.append(reward[0])
+    np.testing.assert_allclose(ts.observation["object_position"], batch.state().obj_pos[0], atol=1e-7)
+    np.testing.assert_allclose(rewards, batch_rewards, atol=1e-7)
+
+
+def test_a_moving_targets_reward_is_the_progress_toward_the_target_of_that_period():
+    from cable_mj.batch import BatchEnv
+
+    p = CableParams(n_robots=3, episode_s=0.5)
+    path = paths.path(p, "circle", 0.06, np.random.default_rng(1))
+    env = BatchEnv(p, 1, record=True)
+    env.reset(paths=path[None])
+    rewards = [env.step(np.full((1, 3), 2.5))[1][0] for _ in range(p.n_control_steps)]
+    pos = env.episodes().trajectories["obj_pos"][0]
+    k = np.arange(p.n_control_steps)
+    gained = np.linalg.norm(pos[k] - path[k], axis=1) - np.linalg.norm(pos[k + 1] - path[k], axis=1)
+    np.testing.assert_allclose(rewards, gained, atol=1e-12)

@@ -255,6 +255,7 @@ class BatchEnv:
         self.backend.advance(self.applied, self.live, self.steps * p.substeps + 1, p.substeps, p.arrival_radius,
                              self.acc)
         self.steps += ran
+        reward = np.where(ran, progress_reward(before, self.acc[kernels.DIST]), 0.0)  # before a moving target moves on
         broken = ran & ~self.live
         time_limit = self.live & (self.steps >= p.n_control_steps)
         self.live &= ~time_limit
@@ -265,7 +266,6 @@ class BatchEnv:
             self.retarget(self.paths[rows, self.steps[rows]], mask=moving)
         if self.recorder and done.any():
             self.recorder.finish(done, self.steps, self.backend.state(), self.rows, self.applied.T)
-        reward = np.where(ran, progress_reward(before, self.acc[kernels.DIST]), 0.0)
         return self.observe(), reward, done, {"broken": broken, "time_limit": time_limit}
 
     # -- what the loops read ---------------------------------------------------------------------

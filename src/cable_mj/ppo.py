@@ -47,8 +47,7 @@ from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy
 from cable_mj.rollout import run_episodes, summarize
-from cable_mj.scenarios import scenario_set
-from cable_mj.tasks import get_task, standard_rng
+from cable_mj.tasks import get_task, standard_episodes
 
 KIND = "ppo"
 
@@ -291,8 +290,9 @@ def validate(agent: Agent, cfg: PPOConfig) -> dict:
     task = get_task(cfg.task)
     for n in cfg.robots:
         params = task.params(n_robots=n)
-        targets = scenario_set(params, "validation", cfg.val_targets)
-        draw = task.draw(params, len(targets), standard_rng(task, n, "validation"))
+        targets, draw = standard_episodes(task, params, "validation", cfg.val_targets)
+        if draw.paths is not None:  # a moving target: the paths replace the targets
+            targets = None
         summary = summarize(run_episodes(params, team_policy(weights, params), targets, **draw.episode_kwargs()))
         per_team[n] = summary["successes"]
         total += summary["successes"]

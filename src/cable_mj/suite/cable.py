@@ -183,6 +183,7 @@ class Reach(base.Task):
         self._queue, self._applied = np.zeros((MAX_DELAY + 1, 1, n)), np.zeros((n, 1))
         self._steps, self._delay = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
         self._hold, self._noise, self._noise_rng = np.zeros(1), 0.0, None
+        self._path = None  # a moving target's position per control period (the track task)
         super().__init__(random=random)
 
     def next_target(self) -> np.ndarray:
@@ -206,13 +207,15 @@ class Reach(base.Task):
             self._delay[:] = 0 if draw.delay is None else draw.delay
             self._noise = 0.0 if draw.noise is None else float(draw.noise[0])
             self._noise_rng = np.random.default_rng(int(self.random.randint(2**31)))
+            self._path = None if draw.paths is None else draw.paths[0]
+            target = target if self._path is None else self._path[0]
         physics.set_params(episode)
         physics.reset(keyframe_id=physics.model.name2id(HOME_KEY, "key"))
         physics.set_target(target)
         physics.forward()
         self._steps[:], self._hold[:] = 0, episode.hold_voltage
         self._applied[:] = episode.hold_voltage
-        self._dist_before = physics.distance_to_target()  # no progress yet: the reward at reset is 0
+        self._dist_before = self._dist_after = physics.distance_to_target()  # no progress yet: the reward at reset is 0
         super().initialize_episode(physics)
 
     def before_step(self, action, physics: Physics) -> None:
@@ -240,13 +243,18 @@ class Reach(base.Task):
         return obs
 
     def get_reward(self, physics: Physics) -> float:
-        """Eqn 3: |r_BT(t)| - |r_BT(t+1)| across the control step just taken."""
-        return float(progress_reward(self._dist_before, physics.distance_to_target()))
+        """Eqn 3: |r_BT(t)| - |r_BT(t+1)| across the control step just taken (to the target held
+        over it: a moving target has already moved on for the next step)."""
+        return float(progress_reward(self._dist_before, self._dist_after))
 
     def after_step(self, physics: Physics) -> None:
         """With ``visualize_reward``, colour the object by how close it is to the target (green
         inside the arrival radius, fading to its own colour 10 cm away). dm_control's default
-        colours a [0, 1] reward; Eqn 3 is a signed distance, so closeness is shown instead."""
+        colours a [0, 1] reward; Eqn 3 is a signed distance, so closeness is shown instead.
+        A moving target then moves to where it is for the next period (what the robots see next)."""
+        self._dist_after = physics.distance_to_target()
+        if self._path is not None:
+            physics.set_target(self._path[min(int(self._steps[0]), len(self._path) - 1)])
         if self.visualize_reward:
             close = rewards.tolerance(physics.distance_to_target(), bounds=(0.0, self.params.arrival_radius),
                                       margin=0.1, sigmoid="linear")
