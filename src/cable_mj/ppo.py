@@ -41,7 +41,7 @@ from torch import nn
 from tqdm import tqdm
 
 from cable_mj.atomic import write_bytes_atomic
-from cable_mj.controller_io import git_commit, load_controller, save_controller
+from cable_mj.controller_io import git_commit, load_controller, save_controller, shipped_path
 from cable_mj.envs import CableVectorEnv
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
@@ -430,6 +430,22 @@ def policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
     """A saved PPO controller for ``params.n_robots`` robots (the method registry's loader)."""
     doc = load_controller(path, KIND, params.n_robots)
     return team_policy(doc["controller"].get("network", {}), params, name=Path(path).stem)
+
+
+#: The shipped PPO controllers: method name -> file in controllers/ (``{n}``: the team size).
+SHIPPED = {"ppo": "ppo{n}.json", "ppo-shared": "ppo-shared.json"}
+
+
+def load_policy(method: str, params: CableParams) -> DecentralisedPolicy:
+    """The team policy of any method: the shipped PPO files by name, else the method registry's."""
+    if method not in SHIPPED:
+        from cable_mj.methods import load_policy as registry_policy
+
+        return registry_policy(method, params)
+    path = shipped_path(SHIPPED[method].format(n=params.n_robots))
+    if not path.exists():
+        raise CableMJError(f"method {method!r} has no shipped controller controllers/{path.name}")
+    return policy_from_file(path, params)
 
 
 # -- command line --------------------------------------------------------------------------------

@@ -19,12 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from cable_mj.batch import Episodes
-from cable_mj.controller_io import shipped_path
-from cable_mj.methods import load_policy
 from cable_mj.params import CableParams
 from cable_mj.parts import command_line, publish
 from cable_mj.paths import speed_limit
-from cable_mj.policy import DecentralisedPolicy, baseline_policy
+from cable_mj.policy import DecentralisedPolicy
+from cable_mj.ppo import load_policy
 from cable_mj.rollout import run_episodes
 from cable_mj.tasks import EpisodeDraw, get_task, standard_rng
 
@@ -72,22 +71,8 @@ def video(params: CableParams, policy: DecentralisedPolicy, out: str | Path, ind
 
 
 # -- the comparison ------------------------------------------------------------------------------
-def _ppo(name: str):
-    def load(params: CableParams) -> DecentralisedPolicy:
-        from cable_mj.ppo import policy_from_file
-
-        return policy_from_file(shipped_path(name.format(n=params.n_robots)), params)
-    return load
-
-
-#: What the comparison runs: name -> loader(params) of the team policy.
-METHODS = {
-    "baseline": baseline_policy,
-    "gfs-shared": lambda params: load_policy("gfs-shared", params),
-    "qlearn": lambda params: load_policy("qlearn", params),
-    "ppo": _ppo("ppo{n}.json"),
-    "ppo-shared": _ppo("ppo-shared.json"),
-}
+#: What the comparison runs by default (:func:`cable_mj.ppo.load_policy` names).
+METHODS = ("baseline", "gfs-shared", "qlearn", "ppo", "ppo-shared")
 
 
 def table(rows: list[dict]) -> str:
@@ -106,7 +91,7 @@ def table(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m cable_mj.tracking", description=__doc__.splitlines()[0])
-    parser.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
+    parser.add_argument("--methods", nargs="+", default=list(METHODS))
     parser.add_argument("--robots", type=int, nargs="+", default=[3, 5])
     parser.add_argument("--n-test", type=int, default=100, help="standard test paths per team")
     parser.add_argument("--backend", choices=("twin", "mujoco"), default="twin")
@@ -119,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.robots:
         params = CableParams(n_robots=n)
         for method in args.methods:
-            result = evaluate(params, METHODS[method](params), args.n_test, backend=args.backend)
+            result = evaluate(params, load_policy(method, params), args.n_test, backend=args.backend)
             rows.append({"method": method, "n_robots": n, "backend": args.backend, **result})
     command = command_line("cable_mj.tracking", argv)
     draw = standard_paths(CableParams(n_robots=args.videos or 3), args.video_path + 1)
@@ -133,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{draw.values['speed_ms'][args.video_path]:.3f} m/s):", ""]
         for method in args.methods:
             name = f"track_{method}{args.videos}.mp4"
-            video(params, METHODS[method](params), args.out / name, index=args.video_path, fps=25, width=480,
+            video(params, load_policy(method, params), args.out / name, index=args.video_path, fps=25, width=480,
                   height=360)
             lines.append(f"- [{method}]({name})")
     text = "\n".join(lines) + "\n"
