@@ -86,7 +86,8 @@ def main() -> None:
     for key, name in (("build_s", "build"), ("mujoco_us", "mujoco_eval"), ("twin_us", "twin_eval"),
                       ("policy_us", "policy")):
         cost = np.array([r[key] for r in rows])
-        print(f"{name}_growth: {large[key] / small[key]:.1f}x, cost ~ N^{exponent(ns, cost):.2f}")
+        print(f"{name}_growth: cost ~ N^{exponent(ns, cost):.2f}, N = {large['n']} vs {small['n']}: "
+              f"{large[key] / small[key]:.1f}x")
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ def _run(*argv: str) -> list[str]:
 @pytest.mark.parametrize("script, args, last", [
     ("benchmarks/bench_rollout.py", ["--quick"], "vector_env_vs_dm_control_loop: "),
     ("benchmarks/bench_fuzzy.py", ["--batch", "2000", "--skfuzzy", "3"], "ratio (shared / skfuzzy)"),
+    ("benchmarks/bench_scale.py", ["--quick"], "policy_growth: "),
 ])
 def test_benchmark_runs(script, args, last):
     lines = _run(script, *args)

@@ -173,6 +173,7 @@ class Run:
     wall_s: float = 0.0
     cpu_s: float = 0.0
     curve: list = dataclasses.field(default_factory=list)
+    commit: str = ""  # the code's commit when the run started (later commits may change ppo.py)
     best: dict | None = None  # {"key": [...], "weights": ..., "update": ..., "validation": {...}}
 
 
@@ -309,7 +310,7 @@ def train(cfg: PPOConfig, checkpoint: Path | None = None, resume: bool = False, 
     torch.manual_seed(cfg.seed)
     agent = Agent(cfg)
     optimiser = torch.optim.Adam(agent.parameters(), lr=cfg.lr, eps=1e-5)
-    run = load_checkpoint(checkpoint, cfg, agent, optimiser) if resume else Run()
+    run = load_checkpoint(checkpoint, cfg, agent, optimiser) if resume else Run(commit=git_commit())
     rng = np.random.default_rng([cfg.seed, run.update])
     generator = torch.Generator().manual_seed(cfg.seed * 1_000_003 + run.update)
     wall0, cpu0 = time.perf_counter() - run.wall_s, time.process_time() - run.cpu_s
@@ -422,7 +423,7 @@ def save_run(path: Path, cfg: PPOConfig, run: Run, command: str) -> None:
             "picked_update": run.best["update"], "picked_env_steps": run.best["env_steps"],
             "validation": run.best["validation"], "updates": run.update, "env_steps": run.env_steps,
             "training_wall_s": round(run.wall_s, 1), "training_cpu_s": round(run.cpu_s, 1),
-            "learning_curve": run.curve, "command": command, "commit": git_commit()}
+            "learning_curve": run.curve, "command": command, "commit": run.commit}
     save_controller(path, KIND, n_robots, {"frame": "robot", "network": run.best["weights"]}, meta)
 
 
