@@ -59,13 +59,15 @@ def evaluate(params: CableParams, policy: DecentralisedPolicy, count: int = 100,
 
 def video(params: CableParams, policy: DecentralisedPolicy, out: str | Path, index: int = 0, split: str = "test",
           task: str = "track", **render_options) -> dict:
-    """Film standard episode ``index`` in MuJoCo (the target marker follows its path); returns
-    the recorded trajectory."""
+    """Film standard episode ``index`` in MuJoCo (the target marker follows its path, the title
+    names the path); returns the recorded trajectory."""
     from cable_mj.render import render_video, simulate
 
     draw = standard_paths(params, index + 1, split, task)
     traj = simulate(params, policy, None, backend="mujoco", path=draw.paths[index])
-    render_video(params, traj, out, **render_options)
+    shape = get_task(task).paths[int(draw.values["shape"][index])]
+    title = f"{policy.name}, N={params.n_robots}, moving target: {shape} at {draw.values['speed_ms'][index]:.3f} m/s"
+    render_video(params, traj, out, title=title, **render_options)
     return traj
 
 
