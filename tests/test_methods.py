@@ -33,8 +33,8 @@ def test_baseline_takes_no_file(tmp_path):
 
 
 def test_unknown_method():
-    with pytest.raises(CableMJError, match="unknown method 'ppo'"):
-        methods.load_policy("ppo", CableParams())
+    with pytest.raises(CableMJError, match="unknown method 'sac'"):
+        methods.load_policy("sac", CableParams())
 
 
 def test_missing_shipped_file_says_how_to_train(fake_fuzzy):

@@ -96,7 +96,7 @@ def test_vector_env_on_track_moves_each_target_along_its_drawn_path():
 
 
 def test_simulate_records_the_moving_target_for_the_video():
-    p = CableParams(n_robots=3, episode_s=0.5)
+    p = CableParams(n_robots=3).with_episode(0.5)
     path = paths.path(p, "circle", 0.06, np.random.default_rng(0))
     traj = simulate(p, baseline_policy(p), None, backend="twin", path=path)
     # the last sample (t_K, the episode's end) shows the target of the last period
@@ -140,7 +140,7 @@ def test_suite_track_moves_the_target_as_the_batched_env_does():
 def test_a_moving_targets_reward_is_the_progress_toward_the_target_of_that_period():
     from cable_mj.batch import BatchEnv
 
-    p = CableParams(n_robots=3, episode_s=0.5)
+    p = CableParams(n_robots=3).with_episode(0.5)
     path = paths.path(p, "circle", 0.06, np.random.default_rng(1))
     env = BatchEnv(p, 1, record=True)
     env.reset(paths=path[None])

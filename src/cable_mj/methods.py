@@ -35,12 +35,22 @@ class LearnedMethod:
         return shipped_path(self.file_pattern.format(n=n_robots))
 
 
+def _ppo_policy(path: Path, params: CableParams) -> DecentralisedPolicy:
+    """PPO's loader, imported when asked for (the module loads torch)."""
+    from cable_mj.ppo import policy_from_file
+
+    return policy_from_file(path, params)
+
+
 LEARNED = {
     "gfs": LearnedMethod(fuzzy.policy_from_file, "gfs{n}.json", "cable-mj train gfs --robots {n}"),
     "gfs-shared": LearnedMethod(fuzzy.shared_policy_from_file, "gfs-shared.json",
                                 "cable-mj train gfs --shared --robots 5 --irregular 5 --generations 50 "
                                 "--out controllers/gfs-shared.json"),
     "qlearn": LearnedMethod(qlearning.policy_from_file, "qlearn{n}.json", "cable-mj train qlearn --robots {n}"),
+    "ppo": LearnedMethod(_ppo_policy, "ppo{n}.json", "cable-mj train ppo --robots {n}"),
+    "ppo-shared": LearnedMethod(_ppo_policy, "ppo-shared.json",
+                                "cable-mj train ppo --robots 3 5 8 --num-envs 128 --out controllers/ppo-shared.json"),
     # The greedy Q-tables the shipped networks were distilled from, so the two can be compared.
     "qlearn-table": LearnedMethod(qlearning.table_policy_from_file, "qlearn{n}.json",
                                   "cable-mj train qlearn --robots {n}"),

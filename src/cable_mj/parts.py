@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from cable_mj.atomic import write_text_atomic
+from cable_mj.outputs import OutputFile
 
 
 def command_line(module: str, argv: list[str] | None) -> str:
@@ -16,6 +16,6 @@ def command_line(module: str, argv: list[str] | None) -> str:
 
 
 def publish(out: Path, name: str, command: str, text: str, rows: list[dict]) -> None:
-    write_text_atomic(Path(out) / f"{name}.md", text)
-    write_text_atomic(Path(out) / f"{name}.json", json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
+    OutputFile(Path(out) / f"{name}.md", "report").write_text(text)
+    OutputFile(Path(out) / f"{name}.json", "report").write_text(json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
     print(text)

@@ -27,10 +27,9 @@ with :func:`policy_from_file` and :func:`cable_mj.rollout.run_episodes`.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import io
-import shlex
+import json
 import sys
 import time
 from pathlib import Path
@@ -40,10 +39,10 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
-from cable_mj.atomic import write_bytes_atomic
-from cable_mj.controller_io import git_commit, load_controller, save_controller, shipped_path
+from cable_mj.controller_io import git_commit, load_controller, save_controller, systems
 from cable_mj.envs import CableVectorEnv
 from cable_mj.errors import CableMJError
+from cable_mj.outputs import OutputFile
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy
 from cable_mj.rollout import run_episodes, summarize
@@ -52,57 +51,74 @@ from cable_mj.tasks import get_task, standard_episodes
 KIND = "ppo"
 
 
-def _field(default, why: str):
-    """A config field whose reason is also its ``--help`` text."""
-    kind = "default_factory" if isinstance(default, list) else "default"
-    value = (lambda: list(default)) if kind == "default_factory" else default
-    return dataclasses.field(**{kind: value}, metadata={"help": why})
-
-
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class PPOConfig:
-    """Every training choice, with the reason for its default (also the ``--help`` text)."""
+    """Every training choice, with the reason for its default (each ``#:`` comment is its
+    ``--help`` text: ``cable-mj train ppo --help``)."""
 
-    robots: list = _field([3], "team sizes trained on, one vector env each; several sizes make one "
-                               "controller for any team (robot-frame inputs do not depend on N)")
-    task: str = _field("reach", "the task (cable_mj.tasks) whose episodes the training draws")
-    seed: int = _field(0, "seeds torch, the env's targets and the task's draws")
-    total_env_steps: int = _field(6_000_000, "team control periods in all (every env of every team size "
-                                             "counts one per step), 6k 20 s episodes: N = 3 holds all 50 "
-                                             "validation targets from ~1.6M on, the rest lowers the Eqn 2 cost")
-    num_envs: int = _field(256, "teams stepped side by side per team size: 256 x 64 steps gives 16k periods "
-                                "per update; more makes each update slower without better gradients here")
-    num_steps: int = _field(64, "rollout length per update (1.3 s of a 20 s episode); episodes are staggered "
-                                "at the start so every rollout sees every phase of an episode")
-    gamma: float = _field(0.99, "discount per 20 ms period: a 2 s horizon, long enough to see an arrival "
-                                "coming, short enough that the critic's targets stay low-variance")
-    gae_lambda: float = _field(0.95, "GAE's bias-variance trade-off (CleanRL's default)")
-    lr: float = _field(3e-4, "Adam step size, annealed linearly to 0 (CleanRL's default)")
-    update_epochs: int = _field(4, "passes over each rollout (CleanRL's default)")
-    minibatch_size: int = _field(4096, "agent-periods per gradient step: ~20-100 steps per epoch at 256 envs")
-    clip_coef: float = _field(0.2, "PPO's ratio clip (CleanRL's default)")
-    vf_coef: float = _field(0.5, "value-loss weight (CleanRL's default)")
-    ent_coef: float = _field(0.0, "entropy bonus: none, the learned std shrinks on its own (CleanRL's default)")
-    max_grad_norm: float = _field(0.5, "gradient clipping (CleanRL's default)")
-    hidden: list = _field([64, 64], "tanh hidden layers of actor and critic: 4.5k weights, enough for a "
-                                    "smooth 4-input law, cheap to run in numpy at deployment")
-    init_log_std: float = _field(-2.0, "initial exploration, std of the command in units of the voltage "
-                                       "limit: e^-2 x 12 V = 1.6 V; larger jumps ring the undamped object")
-    reward_scale: float = _field(100.0, "Eqn 3 progress in cm, so returns are O(1-10) for the critic")
-    smooth_coef: float = _field(1.0, "weight of the actor's smoothness loss, the mean |mu(o_t+1) - mu(o_t)| in "
-                                     "units of the voltage limit. Without it the N = 5 network chattered (mean "
-                                     "|dV| 2.0 V, ripple 3.5 V at rest); as a reward term instead (effort per "
-                                     "sampled command) it taxed exploration and the policy froze")
-    break_penalty: float = _field(100.0, "reward of the period a cable breaks (cm): more than any episode's "
-                                         "progress (< 50 cm), so no policy pays for a break")
-    eval_every: int = _field(10, "updates between validation evaluations (the learning curve's points)")
-    val_targets: int = _field(50, "validation targets per team size; the saved network is the best on them "
-                                  "(strict successes, then Eqn 2 cost), not the last")
-    checkpoint_every: int = _field(20, "updates between checkpoints")
-    torch_threads: int = _field(1, "torch CPU threads: one, the machine is shared and the networks are small")
+    #: team sizes trained on, one vector env each; several sizes make one controller for any team
+    #: (robot-frame inputs do not depend on N)
+    robots: tuple[int, ...] = (3,)
+    #: the task (cable_mj.tasks) whose episodes the training draws
+    task: str = "reach"
+    #: seeds torch, the env's targets and the task's draws
+    seed: int = 0
+    #: team control periods in all (every env of every team size counts one per step), 6k 20 s episodes:
+    #: N = 3 holds all 50 validation targets from ~1.6M on, the rest lowers the Eqn 2 cost
+    total_env_steps: int = 6_000_000
+    #: teams stepped side by side per team size: 256 x 64 steps gives 16k periods per update; more makes
+    #: each update slower without better gradients here
+    num_envs: int = 256
+    #: rollout length per update (1.3 s of a 20 s episode); episodes are staggered at the start so every
+    #: rollout sees every phase of an episode
+    num_steps: int = 64
+    #: discount per 20 ms period: a 2 s horizon, long enough to see an arrival coming, short enough that
+    #: the critic's targets stay low-variance
+    gamma: float = 0.99
+    #: GAE's bias-variance trade-off (CleanRL's default)
+    gae_lambda: float = 0.95
+    #: Adam step size, annealed linearly to 0 (CleanRL's default)
+    lr: float = 3e-4
+    #: passes over each rollout (CleanRL's default)
+    update_epochs: int = 4
+    #: agent-periods per gradient step: ~20-100 steps per epoch at 256 envs
+    minibatch_size: int = 4096
+    #: PPO's ratio clip (CleanRL's default)
+    clip_coef: float = 0.2
+    #: value-loss weight (CleanRL's default)
+    vf_coef: float = 0.5
+    #: entropy bonus: none, the learned std shrinks on its own (CleanRL's default)
+    ent_coef: float = 0.0
+    #: gradient clipping (CleanRL's default)
+    max_grad_norm: float = 0.5
+    #: tanh hidden layers of actor and critic: 4.5k weights, enough for a smooth 4-input law, cheap to
+    #: run in numpy at deployment
+    hidden: tuple[int, ...] = (64, 64)
+    #: initial exploration, std of the command in units of the voltage limit: e^-2 x 12 V = 1.6 V;
+    #: larger jumps ring the undamped object
+    init_log_std: float = -2.0
+    #: Eqn 3 progress in cm, so returns are O(1-10) for the critic
+    reward_scale: float = 100.0
+    #: weight of the actor's smoothness loss, the mean |mu(o_t+1) - mu(o_t)| in units of the voltage
+    #: limit. Without it the N = 5 network chattered (mean |dV| 2.0 V, ripple 3.5 V at rest); as a
+    #: reward term instead (effort per sampled command) it taxed exploration and the policy froze
+    smooth_coef: float = 1.0
+    #: reward of the period a cable breaks (cm): more than any episode's progress (< 50 cm), so no
+    #: policy pays for a break
+    break_penalty: float = 100.0
+    #: updates between validation evaluations (the learning curve's points)
+    eval_every: int = 10
+    #: validation targets per team size; the saved network is the best on them (strict successes, then
+    #: Eqn 2 cost), not the last
+    val_targets: int = 50
+    #: updates between checkpoints
+    checkpoint_every: int = 20
+    #: torch CPU threads: one, the machine is shared and the networks are small
+    torch_threads: int = 1
 
     def __post_init__(self) -> None:
-        self.robots = [int(n) for n in self.robots]
+        object.__setattr__(self, "robots", tuple(int(n) for n in self.robots))
+        object.__setattr__(self, "hidden", tuple(int(n) for n in self.hidden))
         if not self.robots or min(self.robots) < 3:
             raise CableMJError(f"robots must list team sizes >= 3, got {self.robots}")
         get_task(self.task)
@@ -122,7 +138,7 @@ class PPOConfig:
         return max(1, self.total_env_steps // self.steps_per_update)
 
     def to_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        return json.loads(json.dumps(dataclasses.asdict(self)))
 
 
 # -- the network ---------------------------------------------------------------------------------
@@ -361,7 +377,7 @@ def save_checkpoint(path: Path, cfg: PPOConfig, agent: Agent, optimiser: torch.o
     buf = io.BytesIO()
     torch.save({"config": cfg.to_dict(), "agent": agent.state_dict(), "optimiser": optimiser.state_dict(),
                 "run": dataclasses.asdict(run)}, buf)
-    write_bytes_atomic(path, buf.getvalue())
+    OutputFile(path, "checkpoint").write_bytes(buf.getvalue())
 
 
 def load_checkpoint(path: Path | None, cfg: PPOConfig, agent: Agent, optimiser: torch.optim.Optimizer) -> Run:
@@ -424,65 +440,23 @@ def save_run(path: Path, cfg: PPOConfig, run: Run, command: str) -> None:
             "validation": run.best["validation"], "updates": run.update, "env_steps": run.env_steps,
             "training_wall_s": round(run.wall_s, 1), "training_cpu_s": round(run.cpu_s, 1),
             "learning_curve": run.curve, "command": command, "commit": run.commit}
-    save_controller(path, KIND, n_robots, {"frame": "robot", "network": run.best["weights"]}, meta)
+    save_controller(path, KIND, n_robots, {"frame": "robot", "systems": [run.best["weights"]]}, meta)
 
 
 def policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
     """A saved PPO controller for ``params.n_robots`` robots (the method registry's loader)."""
     doc = load_controller(path, KIND, params.n_robots)
-    return team_policy(doc["controller"].get("network", {}), params, name=Path(path).stem)
+    return team_policy(systems(path, doc, 1)[0], params, name=Path(path).stem)
 
-
-#: The shipped PPO controllers: method name -> file in controllers/ (``{n}``: the team size).
-SHIPPED = {"ppo": "ppo{n}.json", "ppo-shared": "ppo-shared.json"}
-
-
-def load_policy(method: str, params: CableParams) -> DecentralisedPolicy:
-    """The team policy of any method: the shipped PPO files by name, else the method registry's."""
-    if method not in SHIPPED:
-        from cable_mj.methods import load_policy as registry_policy
-
-        return registry_policy(method, params)
-    path = shipped_path(SHIPPED[method].format(n=params.n_robots))
-    if not path.exists():
-        raise CableMJError(f"method {method!r} has no shipped controller controllers/{path.name}")
-    return policy_from_file(path, params)
 
 
 # -- command line --------------------------------------------------------------------------------
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """One option per :class:`PPOConfig` field (``--total-env-steps``), plus ``--out`` and ``--resume``."""
-    for f in dataclasses.fields(PPOConfig):
-        default = PPOConfig.__dataclass_fields__[f.name]
-        value = default.default_factory() if default.default is dataclasses.MISSING else default.default
-        flag = "--" + f.name.replace("_", "-")
-        if isinstance(value, list):
-            parser.add_argument(flag, type=int, nargs="+", default=value, help=f.metadata["help"])
-        else:
-            parser.add_argument(flag, type=type(value), default=value, help=f.metadata["help"])
-    parser.add_argument("--out", type=Path, required=True, help="controller file to write (checkpoint beside it)")
-    parser.add_argument("--resume", action="store_true", help="continue the checkpoint beside --out")
-
-
-def config_from_args(args: argparse.Namespace) -> PPOConfig:
-    return PPOConfig(**{f.name: getattr(args, f.name) for f in dataclasses.fields(PPOConfig)})
-
-
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m cable_mj.ppo", description=__doc__.split("\n")[0])
-    add_arguments(parser)
-    argv = sys.argv[1:] if argv is None else argv
-    args = parser.parse_args(argv)
-    try:
-        cfg = config_from_args(args)
-        run, _ = train(cfg, checkpoint=args.out.with_suffix(".ckpt.pt"), resume=args.resume)
-        save_run(args.out, cfg, run, "python -m cable_mj.ppo " + shlex.join(argv))
-    except CableMJError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    print(f"wrote {args.out}: validation {run.best['validation']['successes']}/{run.best['validation']['of']} "
-          f"at update {run.best['update']}; {run.env_steps} env-steps, {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU")
-    return 0
+    """``python -m cable_mj.ppo ARGS`` is ``cable-mj train ppo ARGS`` (the command line is built
+    from :class:`PPOConfig` there, with the project's output checks)."""
+    from cable_mj.cli import main as cli_main
+
+    return cli_main(["train", "ppo", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from cable_mj.params import CableParams
 from cable_mj.parts import command_line, publish
-from cable_mj.ppo import load_policy
+from cable_mj.methods import load_policy
 from cable_mj.rollout import run_episodes, summarize
 from cable_mj.scenarios import irregular_scenarios, scenario_set
 

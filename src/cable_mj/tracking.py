@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from cable_mj.batch import Episodes
+from cable_mj.methods import load_policy
 from cable_mj.params import CableParams
 from cable_mj.parts import command_line, publish
 from cable_mj.paths import speed_limit
 from cable_mj.policy import DecentralisedPolicy
-from cable_mj.ppo import load_policy
 from cable_mj.rollout import run_episodes
 from cable_mj.tasks import EpisodeDraw, get_task, standard_rng
 
@@ -73,7 +73,7 @@ def video(params: CableParams, policy: DecentralisedPolicy, out: str | Path, ind
 
 
 # -- the comparison ------------------------------------------------------------------------------
-#: What the comparison runs by default (:func:`cable_mj.ppo.load_policy` names).
+#: What the comparison runs by default (:data:`cable_mj.methods.METHODS` names).
 METHODS = ("baseline", "gfs-shared", "qlearn", "ppo", "ppo-shared")
 
 

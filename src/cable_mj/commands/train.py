@@ -10,11 +10,12 @@ run gives, and also finishes a run whose controller could not be written at the 
 
 from __future__ import annotations
 
+import shlex
 from pathlib import Path
 
 import numba
 
-from cable_mj import gfs, qlearning
+from cable_mj import gfs, ppo, qlearning
 from cable_mj.commands.options import (add_config_options, add_set_option, check_threads, config_settings,
                                        params_from_args)
 from cable_mj.errors import CableMJError
@@ -36,6 +37,14 @@ def register(sub) -> None:
     add_config_options(q, qlearning.QConfig, qlearning.QConfig.for_team(3))
     _add_run_options(q, "runs/qlearnN.json")
     q.set_defaults(func=run_qlearn)
+    r = methods.add_parser("ppo", help="IPPO: one network shared by every robot, trained by PPO on the batched twin")
+    add_config_options(r, ppo.PPOConfig, ppo.PPOConfig())
+    r.add_argument("--out", type=Path, default=None,
+                   help="controller file (default: runs/ppoN.json, runs/ppo-shared.json for several team sizes)")
+    r.add_argument("--checkpoint", type=Path, default=None, help="checkpoint file (default: OUT with suffix .ckpt.pt)")
+    r.add_argument("--resume", action="store_true", help="continue from the checkpoint (with fresh episodes)")
+    r.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
+    r.set_defaults(func=run_ppo)
 
 
 def _add_run_options(p, default_out: str) -> None:
@@ -93,3 +102,28 @@ def run_qlearn(args) -> int:
               f"dataset sizes {[r['samples'] for r in reports]}")
         _publish(lambda: qlearning.save_run(out, cfg, params, tables, weights, reports), out, checkpoint)
     return 0
+
+
+def run_ppo(args) -> int:
+    settings = config_settings(ppo.PPOConfig, args)
+    cfg = ppo.PPOConfig(**settings)
+    name = f"ppo{cfg.robots[0]}.json" if len(cfg.robots) == 1 else "ppo-shared.json"
+    out = OutputFile(args.out if args.out is not None else Path("runs") / name, "controller file", suffix=".json")
+    checkpoint = OutputFile(args.checkpoint if args.checkpoint is not None else out.path.with_suffix(".ckpt.pt"),
+                            "checkpoint")
+    numba.set_num_threads(check_threads(args.threads))
+    with claim(out, checkpoint):
+        run, _ = ppo.train(cfg, checkpoint=checkpoint.path, resume=args.resume)
+        best = run.best["validation"]
+        print(f"ppo N={','.join(map(str, cfg.robots))}: validation {best['successes']}/{best['of']} at update "
+              f"{run.best['update']}; {run.env_steps} env-steps, {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU")
+        _publish(lambda: ppo.save_run(out, cfg, run, _command(args, settings)), out, checkpoint)
+    return 0
+
+
+def _command(args, settings: dict) -> str:
+    """The command that repeats this run: the options given, the output path."""
+    words = ["cable-mj", "train", "ppo"]
+    for name, value in settings.items():
+        words += [f"--{name.replace('_', '-')}", *map(str, value if isinstance(value, tuple) else (value,))]
+    return shlex.join(words + (["--out", str(args.out)] if args.out is not None else []))
