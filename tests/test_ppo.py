@@ -165,4 +165,4 @@ def test_the_cli_trains_and_evaluates_ppo(tmp_path, capsys):
     report = tmp_path / "eval.json"
     assert cli.main(["evaluate", "--method", "ppo", "--robots", "3", "--controller", str(out), "--backend", "twin",
                      "--json", str(report)]) == 0
-    assert json.loads(report.read_text())["summary"]["n"] == 100
+    assert json.loads(report.read_text())["n"] == 100
