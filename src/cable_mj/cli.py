@@ -10,11 +10,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cable_mj.commands import crosscheck, evaluate, models, render, show, study, train, view
+from cable_mj.commands import crosscheck, evaluate, models, render, show, study, sweep, train, view
 from cable_mj.errors import CableMJError
 
 #: The subcommand modules, in the order ``--help`` lists them.
-COMMANDS = (models, crosscheck, render, evaluate, train, show, study, view)
+COMMANDS = (models, crosscheck, render, evaluate, train, sweep, show, study, view)
 
 
 class Parser(argparse.ArgumentParser):

@@ -1,0 +1,38 @@
+"""``cable-mj sweep`` (every method x N x task x seed trained and scored as a Ray task, on an
+embedded local cluster or, with ``--address``, an existing one; resumable) and
+``cable-mj sweep-report`` (the multi-seed table with Wilson intervals and the learning curves)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from cable_mj import sweep
+
+
+def register(sub) -> None:
+    p = sub.add_parser("sweep", help="train and score every (method, N, task, seed) as Ray tasks (resumable)")
+    p.add_argument("--methods", nargs="+", default=list(sweep.METHODS), help=f"some of {', '.join(sweep.METHODS)}")
+    p.add_argument("--robots", type=int, nargs="+", default=[3, 5], help="team sizes (default: 3 5)")
+    p.add_argument("--tasks", nargs="+", default=["reach"], help="tasks of cable_mj.tasks (default: reach)")
+    p.add_argument("--seeds", type=int, default=5, help="training seeds 0..K-1 per cell (default: 5)")
+    p.add_argument("--budget", choices=sweep.BUDGETS, default="default",
+                   help="each trainer's defaults for the team, or a few seconds per run (tests)")
+    p.add_argument("--address", default=None, help="join this Ray cluster (default: start an embedded local one)")
+    p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the embedded cluster (default: all)")
+    p.add_argument("--out", type=Path, required=True, help="sweep folder: one folder per run, finished runs skipped")
+    p.set_defaults(func=run)
+    r = sub.add_parser("sweep-report", help="the multi-seed table (Wilson 95 %% intervals) and learning curves")
+    r.add_argument("folder", type=Path, help="a sweep's --out folder")
+    r.set_defaults(func=run_report)
+
+
+def run(args) -> int:
+    runs = sweep.specs(args.methods, args.robots, args.tasks, args.seeds)
+    sweep.run_sweep(runs, args.out, args.budget, address=args.address, num_cpus=args.num_cpus)
+    print(sweep.report(args.out)["text"])
+    return 0
+
+
+def run_report(args) -> int:
+    print(sweep.report(args.folder)["text"])
+    return 0
