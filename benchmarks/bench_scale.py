@@ -46,13 +46,13 @@ def fastest(run, repeats: int) -> float:
 
 def measure(n: int, batch: int, horizon: float, repeats: int) -> dict:
     """Per-N costs: build (s), mujoco / twin evaluation and policy (µs per physics env-step)."""
-    params = CableParams(n_robots=n, episode_s=horizon)
+    params = CableParams(n_robots=n).with_episode(horizon)
     targets = scenario_set(params, "test", batch)
     policy = load_policy("gfs-shared", params)
     steps = batch * params.n_physics_steps
     out = {"n": n, "build_s": fastest(lambda: build_model(params), repeats)}
     for backend in ("mujoco", "twin"):
-        run_episodes(params.replace(episode_s=2 * params.control_period), policy, targets, backend=backend)
+        run_episodes(params.with_episode(2 * params.control_period), policy, targets, backend=backend)
         seconds = fastest(lambda: run_episodes(params, policy, targets, backend=backend), repeats)
         out[f"{backend}_us"] = 1e6 * seconds / steps
     inputs = np.random.default_rng(0).uniform(-1, 1, (batch, n, 4))

@@ -163,7 +163,7 @@ def cli_cases() -> list[Case]:
     for robots in ("2", "0", "-1", "101", "100000", "x", "3.5", ""):
         add(Case(f"evaluate --robots {robots!r}", evaluate(robots=robots)))
     for extra in (["--disable-robot", "3"], ["--disable-robot", "-1"], ["--threads", "0"], ["--threads", "99"],
-                  ["--threads", "-3"], ["--backend", "bullet"], ["--method", "ppo"]):
+                  ["--threads", "-3"], ["--backend", "bullet"], ["--method", "sac"]):
         add(Case(f"evaluate {' '.join(extra)}", evaluate(*extra)))
     # targets files
     bad_targets = {"missing": None, "a directory": "DIR", "not UTF-8": b"\xff\xfe[[0,0]]", "empty": b"",
@@ -344,7 +344,7 @@ def cli_cases() -> list[Case]:
                          ("--out a directory", ["--out", "d"]), ("--target outside", ["--target", "0.45", "0.3"]),
                          ("--target nan", ["--target", "nan", "0"]), ("--seconds 0.01", ["--seconds", "0.01"]),
                          ("--seconds -1", ["--seconds", "-1"]), ("--seconds inf", ["--seconds", "inf"]),
-                         ("--method ppo", ["--method", "ppo"])]:
+                         ("--method sac", ["--method", "sac"])]:
         add(Case(f"render {label}", lambda root, extra=extra: ["render", "--target", "0", "0", "--out", "v.mp4",
                                                                  "--seconds", "0.1", *extra]))
     add(Case("render with MUJOCO_GL=bogus", lambda root: ["render", "--target", "0", "0", "--out", "v.mp4",
