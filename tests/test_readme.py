@@ -22,7 +22,7 @@ def test_readme_rows_past_the_paper_come_from_their_commands():
     readme = (ROOT / "README.md").read_text()
     section = readme.split("## Past the paper", 1)[1].split("\n## ", 1)[0]
     written = set()
-    for part in ("reach/scale.md", "track/track.md", "scale/scale.md"):
+    for part in ("reach/scale.md", "track/track.md", "scale/scale.md", "sweep-qlearn3/sweep.md"):
         written |= set((ROOT / "renders" / part).read_text().splitlines())
     rows = [line for line in section.splitlines() if line.startswith("| ") and not line.startswith("| method")
             and not line.startswith("| controller") and not line.startswith("| PPO") and not line.startswith("| GFS")

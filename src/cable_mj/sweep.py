@@ -268,5 +268,6 @@ def _curves(out: Path, groups: dict) -> None:
         ax.set_xlabel(label)
         ax.set_ylabel("validation success (strict)")
         ax.set_ylim(-0.02, 1.02)
-    axes[0].legend(fontsize=7)
+    if axes[0].get_legend_handles_labels()[0]:  # runs that record no curve (Q-learning) draw nothing
+        axes[0].legend(fontsize=7)
     fig.savefig(out / "fig_curves.png", dpi=90)
