@@ -332,7 +332,7 @@ def cli_cases() -> list[Case]:
              train("gfs", "--out", "full.json", "--population", "4", "--scenarios", "1", "--validation", "1",
                    "--generations", "1", "--set", "episode_s=0.2", "--set", "hold_s=0.1"),
              setup=lambda root: (root / "full.json").symlink_to("/dev/full"),
-             check=lambda root, out, err: "train cost" in out and "--resume" in err and (root / "full.ckpt.npz").exists()))
+             check=lambda root, out, err: "validation" in out and "--resume" in err and (root / "full.ckpt.npz").exists()))
     # show, render, study, build-models
     for label, argv in [("a directory", ["show", "d"]), ("missing", ["show", "nope.json"]),
                         ("a Q-learning file", ["show", "qlearn3.json"]), ("not UTF-8", ["show", "c.json"]),

@@ -12,7 +12,6 @@ import pytest
 from cable_mj import cli, gfs, qlearning
 from cable_mj.commands.options import config_settings, field_help, params_from_args
 from cable_mj.errors import CableMJError
-from cable_mj.params import CableParams
 
 
 @pytest.mark.parametrize("method, cls", [("gfs", gfs.GAConfig), ("qlearn", qlearning.QConfig)])

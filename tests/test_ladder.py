@@ -61,6 +61,6 @@ def test_rows_name_the_controller_of_each_cell(monkeypatch, tmp_path):
     text = ladder.markdown(rows)
     assert "| gfs | 0/1‡" in text or "| gfs | 1/1‡" in text
     assert "‡ the one trained on reach" in text
-    for bad in ("ppo", "oracle@reach", "gfs@nowhere"):
+    for bad in ("sac", "oracle@reach", "gfs@nowhere"):
         with pytest.raises(CableMJError):
             ladder.parse_row(bad)

@@ -21,9 +21,8 @@ from cable_mj.batch import BatchEnv
 from cable_mj.methods import load_policy
 from cable_mj.observations import raw_inputs, scaled_inputs
 from cable_mj.params import CableParams
-from cable_mj.policy import DecentralisedPolicy, baseline_policy
+from cable_mj.policy import DecentralisedPolicy
 from cable_mj.scenarios import save_targets, scenario_set
-from cable_mj.twin import Twin
 
 ROOT = Path(__file__).resolve().parents[1]
 

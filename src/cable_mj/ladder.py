@@ -32,7 +32,7 @@ from cable_mj.errors import CableMJError
 from cable_mj.methods import HAND_WRITTEN, LEARNED, controller_for, load_policy
 from cable_mj.outputs import OutputFile, claim
 from cable_mj.rollout import run_episodes, summarize
-from cable_mj.tasks import TASKS, get_task, standard_episodes
+from cable_mj.tasks import LADDER, get_task, standard_episodes
 
 TEAMS = (3, 5)
 
@@ -96,7 +96,7 @@ def measure(row: str, level: str, n_robots: int, backend: str = "twin", count: i
     return cell
 
 
-def ladder(methods=METHODS, levels=tuple(TASKS), teams=TEAMS, backend: str = "twin", count: int | None = None,
+def ladder(methods=METHODS, levels=LADDER, teams=TEAMS, backend: str = "twin", count: int | None = None,
            threads: int | None = None, progress: bool = True) -> list[dict]:
     """Every cell, teams x levels x rows, in that order. Rows that run the same controller on a
     level (``gfs-shared`` and ``gfs-shared@reach-random`` on reach-random) are scored once."""
@@ -189,7 +189,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m cable_mj.ladder", description=__doc__.split("\n\n")[0])
     parser.add_argument("--methods", nargs="+", default=list(METHODS), metavar="ROW",
                         help=f"rows: methods or METHOD@TASK (default: {' '.join(METHODS)})")
-    parser.add_argument("--levels", nargs="+", default=list(TASKS), choices=list(TASKS))
+    parser.add_argument("--levels", nargs="+", default=list(LADDER), choices=list(LADDER))
     parser.add_argument("--robots", nargs="+", type=int, default=list(TEAMS))
     parser.add_argument("--backend", choices=tuple(BACKENDS), default="twin")
     parser.add_argument("--count", type=int, default=None, help="test episodes per cell (default: all 100)")

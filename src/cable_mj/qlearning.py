@@ -8,10 +8,10 @@ training loop (many episodes side by side on the twin), checkpoints, distillatio
 Each robot i keeps its own table ``Q_i[s, a]`` over its own discretised SPEC §3 inputs
 (``scaled_inputs``) and a handful of voltage levels; it never sees another robot's inputs or
 actions. All robots get the same reward: Eqn 3, ``R_t = |r_BT(t)| - |r_BT(t+1)|`` per control
-step, the progress the object made toward the target, minus the share of the period spent
-outside the 2 cm radius times ``outside_weight / K`` (:func:`cable_mj.objective.step_reward`:
-the GA's outside term, spread over the periods, so both learners count reaching the radius and
-staying there; ``outside_weight = 0`` is the paper's reward). A broken cable ends the episode:
+step, the progress the object made toward the target; ``outside_weight > 0`` subtracts the
+share of the period spent outside the 2 cm radius times ``outside_weight / K``
+(:func:`cable_mj.objective.step_reward`: the GA's outside term, spread over the periods). It is
+off by default because it did not pay (see ``QConfig.outside_weight``). A broken cable ends the episode:
 that transition gets ``-break_penalty`` and no bootstrap. The 20 s time limit is not a terminal
 state (time is not an input), so the last transition of an episode still bootstraps.
 
@@ -132,11 +132,11 @@ class QConfig:
     val_fraction: float = 0.2
     #: Checkpoint after this many batches.
     checkpoint_every: int = 5
-    #: Reward weight of the share of the episode outside the 2 cm radius (cable_mj.objective;
-    #: the GA's default weight). Near the target Eqn 3's progress is mm-sized noise of the
-    #: object's ringing, which does not tell a level that holds the object inside from one that
-    #: lets it drift out; this term does.
-    outside_weight: float = 2.0
+    #: Reward weight of the share of the episode outside the 2 cm radius (cable_mj.objective).
+    #: 0 is the paper's reward and the default: with the GA's weight of 2 the shipped recipe
+    #: learns far less (validation 0/20 at N = 3 and 8/20 at N = 5 against 20/20 with 0; see the
+    #: README), because every period away from the target now costs the same however it moves.
+    outside_weight: float = 0.0
     #: Validation episodes (the task's standard validation split), scored by the greedy tables
     #: at every point of the learning curve.
     validation: int = 20

@@ -34,7 +34,7 @@ from cable_mj.outputs import OutputDir, claim
 from cable_mj.params import CableParams
 from cable_mj.rollout import dead_mask, run_episodes, summarize
 from cable_mj.scenarios import irregular_scenarios, scenario_set
-from cable_mj.tasks import TASKS
+from cable_mj.tasks import LADDER
 from cable_mj.training import METADATA_SCHEMA, training_summary
 
 LABELS = {"gfs": "GFS (one per robot)", "qlearn": "Q-learning → ANN", "gfs-shared": "GFS shared (any N)",
@@ -75,7 +75,7 @@ class StudyConfig:
     backend: str = "mujoco"
     #: The ladder's levels past the paper's task (whose column is the comparison, on the main
     #: backend), on the sweep backend.
-    ladder_levels: tuple[str, ...] = tuple(t for t in TASKS if t != "reach")
+    ladder_levels: tuple[str, ...] = tuple(t for t in LADDER if t != "reach")
     #: Also study the one shared controller (``gfs-shared``) in every part below.
     shared: bool = True
     #: Team sizes for the shared controller on regular and on random irregular layouts.

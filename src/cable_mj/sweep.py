@@ -15,8 +15,10 @@ trials; it does not widen for between-seed spread, which the per-seed column sho
 arrival time, training wall / CPU time and env-steps per run (mean over seeds), and the
 learning curves of the seeds (mean, band = min..max over seeds) against env-steps and wall time.
 
-Budgets: ``default`` uses each trainer's defaults for the team, ``tiny`` a few seconds per run
-(the test's).
+Budgets: ``default`` uses each trainer's defaults for the team; ``laptop`` cuts the two slow
+trainers to what a 2-core machine runs in about an hour for 5 seeds at N = 3 and 5 (GA: 20
+generations; PPO: 2 M env-steps, where the shipped runs held validation from 1.7-1.9 M), the
+budget stated in every run's config and the report; ``tiny`` a few seconds per run (the test's).
 """
 
 from __future__ import annotations
@@ -25,7 +27,6 @@ import dataclasses
 import json
 import math
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -33,13 +34,19 @@ import numpy as np
 from cable_mj.errors import CableMJError
 
 METHODS = ("gfs", "qlearn", "ppo")
-BUDGETS = ("default", "tiny")
+BUDGETS = ("default", "laptop", "tiny")
 #: Per-method settings of the tiny budget (and the test episodes it scores).
 TINY = {"ppo": {"total_env_steps": 192, "num_envs": 8, "num_steps": 8, "minibatch_size": 64, "eval_every": 2,
                 "val_targets": 2},
         "qlearn": {"episodes": 20, "batch": 10, "min_visits": 1, "max_epochs": 50},
         "gfs": {"population": 4, "generations": 2, "scenarios": 2, "validation": 2, "elite": 1, "tournament": 2}}
 TINY_TEST = 4
+#: Per-method settings of the laptop budget (Q-learning keeps its defaults: about 1 and 4 minutes).
+LAPTOP = {"ppo": {"total_env_steps": 2_000_000}, "qlearn": {}, "gfs": {"generations": 20}}
+
+
+def _settings(method: str, budget: str) -> dict:
+    return {"tiny": TINY, "laptop": LAPTOP}.get(budget, {}).get(method, {})
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,7 +78,7 @@ def specs(methods, robots, tasks, seeds: int) -> list[RunSpec]:
 def _train_ppo(spec: RunSpec, budget: str, folder: Path, params) -> dict:
     from cable_mj import ppo
 
-    settings = TINY["ppo"] if budget == "tiny" else {}
+    settings = _settings("ppo", budget)
     cfg = ppo.PPOConfig(robots=(spec.n_robots,), task=spec.task, seed=spec.seed, **settings)
     ckpt = folder / "checkpoint.pt"
     run, _ = ppo.train(cfg, checkpoint=ckpt, resume=ckpt.exists(), progress=False)
@@ -85,31 +92,30 @@ def _train_ppo(spec: RunSpec, budget: str, folder: Path, params) -> dict:
 def _train_qlearn(spec: RunSpec, budget: str, folder: Path, params) -> dict:
     from cable_mj import qlearning
 
-    settings = TINY["qlearn"] if budget == "tiny" else {}
-    cfg = qlearning.QConfig.for_team(spec.n_robots, seed=spec.seed, **settings)
+    cfg = qlearning.QConfig.for_team(spec.n_robots, task=spec.task, seed=spec.seed, **_settings("qlearn", budget))
     ckpt = folder / "checkpoint.npz"
-    cpu0 = time.process_time()
     tables = qlearning.train(params, cfg, checkpoint=ckpt, resume=ckpt.exists(), progress=False)
     weights, reports = qlearning.distil(cfg, params, tables)
     qlearning.save_run(folder / "controller.json", cfg, params, tables, weights, reports)
-    steps = tables.episode * params.n_control_steps
-    return {"config": cfg.to_dict(), "env_steps": steps, "wall_s": tables.wall_s,
-            "cpu_s": time.process_time() - cpu0, "curve": [], "commit": _commit()}
+    points = qlearning.curve_points(cfg, tables.episode)
+    curve = [{"env_steps": int(e * params.n_control_steps), "wall_s": None, "success": float(ok) / cfg.validation}
+             for e, ok in zip(points, tables.curve["validation_successes"])]
+    return {"config": cfg.to_dict(), "env_steps": tables.episode * params.n_control_steps, "wall_s": tables.wall_s,
+            "cpu_s": tables.cpu_s, "curve": curve, "commit": _commit()}
 
 
 def _train_gfs(spec: RunSpec, budget: str, folder: Path, params) -> dict:
     from cable_mj import gfs
 
-    settings = TINY["gfs"] if budget == "tiny" else {}
-    cfg = gfs.GAConfig.for_team(spec.n_robots, seed=spec.seed, **settings)
+    cfg = gfs.GAConfig.for_team(spec.n_robots, task=spec.task, seed=spec.seed, **_settings("gfs", budget))
     ckpt = folder / "checkpoint.npz"
     genes, state, meta = gfs.train(cfg, ckpt, resume=ckpt.exists(), progress=False, params=params)
     gfs.save_team(folder / "controller.json", genes, meta, cfg.frame, cfg.kind)
     per_generation = meta["train_scenarios"] * params.n_control_steps
     steps = [cfg.population * per_generation] + [(cfg.population - cfg.elite) * per_generation] * (cfg.generations - 1)
     used = np.cumsum(steps)
-    curve = [{"env_steps": int(used[g]), "wall_s": None, "success": float(state.best_successes[g]) / cfg.validation}
-             for g in range(len(state.best_successes))]
+    curve = [{"env_steps": int(used[g]), "wall_s": None, "success": float(ok) / cfg.validation}
+             for g, ok in enumerate(state.curve["validation_successes"])]
     return {"config": dataclasses.asdict(cfg), "env_steps": int(used[-1]), "wall_s": meta["training_wall_s"],
             "cpu_s": meta["training_cpu_s"], "curve": curve, "commit": meta["commit"]}
 

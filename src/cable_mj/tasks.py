@@ -189,6 +189,10 @@ TASKS = {task.name: task for task in (
 )}
 
 
+#: The difficulty ladder: the fixed-target tasks (``track`` scores tracking, not arrival).
+LADDER = tuple(name for name, task in TASKS.items() if not task.paths)
+
+
 def get_task(name: str) -> Task:
     """The task called ``name``, or a one-line error listing the tasks."""
     if name not in TASKS:

@@ -16,7 +16,7 @@ def register(sub) -> None:
     p.add_argument("--tasks", nargs="+", default=["reach"], help="tasks of cable_mj.tasks (default: reach)")
     p.add_argument("--seeds", type=int, default=5, help="training seeds 0..K-1 per cell (default: 5)")
     p.add_argument("--budget", choices=sweep.BUDGETS, default="default",
-                   help="each trainer's defaults for the team, or a few seconds per run (tests)")
+                   help="default: each trainer's defaults for the team; laptop: GA 20 generations, PPO 2M env-steps; tiny: seconds per run (tests)")
     p.add_argument("--address", default=None, help="join this Ray cluster (default: start an embedded local one)")
     p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the embedded cluster (default: all)")
     p.add_argument("--out", type=Path, required=True, help="sweep folder: one folder per run, finished runs skipped")

@@ -126,13 +126,6 @@ def run_ppo(args) -> int:
         best = run.best["validation"]
         print(f"ppo N={','.join(map(str, cfg.robots))}: validation {best['successes']}/{best['of']} at update "
               f"{run.best['update']}; {run.env_steps} env-steps, {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU")
-        _publish(lambda: ppo.save_run(out, cfg, run, _command(args, settings)), out, checkpoint)
+        _publish(lambda: ppo.save_run(out, cfg, run, _command(args)), out, checkpoint)
     return 0
 
-
-def _command(args, settings: dict) -> str:
-    """The command that repeats this run: the options given, the output path."""
-    words = ["cable-mj", "train", "ppo"]
-    for name, value in settings.items():
-        words += [f"--{name.replace('_', '-')}", *map(str, value if isinstance(value, tuple) else (value,))]
-    return shlex.join(words + (["--out", str(args.out)] if args.out is not None else []))
