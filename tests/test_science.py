@@ -46,7 +46,7 @@ def score_distances(params: CableParams, dist: np.ndarray, longest: np.ndarray |
     return env.episodes()
 
 
-# -- strict success (SPEC §5): within 2 cm for every step of the last 1 s, no break -----------------
+# -- strict success (docs/protocol.md): within 2 cm for every step of the last 1 s, no break -----------------
 
 P = CableParams()
 N_STEPS = P.n_physics_steps  # 20000: t_j = j ms

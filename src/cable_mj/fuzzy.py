@@ -1,4 +1,4 @@
-"""Batched Mamdani fuzzy inference for the genetic fuzzy controllers (SPEC §4).
+"""Batched Mamdani fuzzy inference for the genetic fuzzy controllers.
 
 One FIS maps a robot's four scaled inputs (rho, phi, v1, v2), each in [-1, 1], to a voltage.
 It is fully described by 116 genes:

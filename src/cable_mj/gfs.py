@@ -1,4 +1,4 @@
-"""Genetic fuzzy training (SPEC §4, paper §4.1): a GA tunes one 116-gene FIS per robot, or
+"""Genetic fuzzy training (paper §4.1): a GA tunes one 116-gene FIS per robot, or
 one FIS shared by every robot (*Frontiers*, ``shared=True``).
 
 Read top to bottom: the genome, the knowledge-seeded start, the variation operators, the
@@ -35,7 +35,7 @@ batched fitness, then the generation loop with validation, checkpoints and the f
   rho > 0, let out when rho < 0, hold otherwise" with narrow rho sets around 0 (the 2 cm
   arrival radius is 0.04 in scaled rho). The rest is uniformly random.
 - **Validation and pick**: each generation's best is also scored on the validation set; the
-  shipped team is the generation best with the most strict validation successes (SPEC §5),
+  shipped team is the generation best with the most strict validation successes (docs/protocol.md),
   ties broken by the lowest train + validation objective. With Eqn 2 alone the GA lowered the
   training cost while validation successes fell (a late drift out of the 2 cm radius costs
   Eqn 2 almost nothing); the outside and failure terms make the objective count what success
@@ -162,7 +162,7 @@ class GAConfig:
 
     @property
     def frame(self) -> str:
-        """Input frame: robot frame lets one shared system fit every robot (SPEC §3)."""
+        """Input frame: robot frame lets one shared system fit every robot."""
         return "robot" if self.shared else "world"
 
     @property
@@ -433,7 +433,7 @@ def _start(cfg: GAConfig, params: CableParams, scen) -> tuple[RunState, np.rando
 
 def final_pick(state: RunState) -> int:
     """Generation whose best has the most validation successes, then the lowest train +
-    validation objective (SPEC §4: the final pick uses both sets)."""
+    validation objective (the final pick uses both sets)."""
     c = state.curve
     return int(np.lexsort((c["train_objective"] + c["validation_objective"], -c["validation_successes"]))[0])
 

@@ -8,11 +8,11 @@ only functions defined here; ``tests/test_kernels.py`` checks that no cached ker
 package reaches a jitted function of another module, and that an edit to this file takes
 effect in a fresh process.
 
-**The physics** (SPEC §1, the model MuJoCo integrates), per system, with u_i the unit vector
+**The physics** (docs/physics.md, the model MuJoCo integrates), per system, with u_i the unit vector
 from the object to robot i and ell_i = |r_i - r_B| + p_i::
 
     T_i          = k max(ell_i - l0, 0)                     (cables pull, never push)
-    m  a_B       = sum_i T_i u_i - c v_B                    (Eqn 1 as decoded in SPEC §1)
+    m  a_B       = sum_i T_i u_i - c v_B                    (Eqn 1 as decoded in docs/physics.md)
     m_r a_p,i    = (F_stall / V_max) V_i - (F_stall / v_free) v_p,i - T_i + F_limit,i
 
 and one step is MuJoCo's ``implicitfast`` step for this model: every velocity-linear force
@@ -293,7 +293,7 @@ def command(volts, v_max, dead, delay, queue, steps, live, hold, window_from, ap
 
 @numba.njit(error_model="numpy", cache=True)
 def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, out, cross, dot):
-    """Every robot's inputs (SPEC §3, :mod:`cable_mj.observations`) into ``out`` (B, N, 4), scaled
+    """Every robot's inputs (docs/protocol.md, :mod:`cable_mj.observations`) into ``out`` (B, N, 4), scaled
     and clipped, except the angle: its arguments go to ``cross`` and ``dot`` (B, N), because the
     angle must come from numpy's ``arctan2`` to equal ``observations.raw_inputs`` to the bit (libm's
     differs from numpy's SIMD one in the last bit for ~7% of arguments)."""

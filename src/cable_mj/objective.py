@@ -1,6 +1,6 @@
 """What the learners optimise: the paper's Eqn 2, plus what the study's success test counts.
 
-The study scores a controller by strict success (SPEC §5): the object is within the 2 cm
+The study scores a controller by strict success (docs/protocol.md): the object is within the 2 cm
 arrival radius at every physics step of the last second, and no cable broke. Eqn 2 alone
 (the integral of the distance, plus 50 per second lost to a break) barely sees that: a team
 that arrives in 3 s and drifts to 2.5 cm over the last seconds costs a few mm·s more than one

@@ -1,4 +1,4 @@
-"""What each robot sees (SPEC §3), computed once for the suite, the evaluator and the RL interfaces.
+"""What each robot sees (docs/protocol.md), computed once for the suite, the evaluator and the RL interfaces.
 
 Robot i gets four numbers about the object B and the target T, nothing about other robots:
 

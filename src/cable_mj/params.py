@@ -1,4 +1,4 @@
-"""One source of truth for the physical system (SPEC §1-2): every default lives here.
+"""One source of truth for the physical system (docs/physics.md): every default lives here.
 
 The MJCF generator, the analytic twin, the dm_control suite and the evaluator all read a
 :class:`CableParams`; a committed model file records the parameters it was built from.
@@ -20,7 +20,7 @@ class CableParams:
     """Physical and simulation parameters of an N-robot cable system.
 
     Units are SI. Sources: (paper) the IJAIA 2019 seed, (course) UC AEEM 6117, (Frontiers)
-    Sathyan, Cohen & Ma 2020, (ours) this project's choice; see SPEC.md §1-2.
+    Sathyan, Cohen & Ma 2020, (ours) this project's choice; see docs/physics.md.
     """
 
     n_robots: int = 3
@@ -52,11 +52,11 @@ class CableParams:
     reel_min: float = 0.05
     #: Longest cable length a spool can hold, m (ours; a cable breaks well before this).
     reel_max: float = 2.0
-    #: Optional viscous table resistance on the object, N s/m (SPEC: default 0, frictionless).
+    #: Optional viscous table resistance on the object, N s/m (default 0, frictionless).
     table_damping: float = 0.0
-    #: Physics time step, s (SPEC: at most 1 ms).
+    #: Physics time step, s (at most 1 ms).
     timestep: float = 0.001
-    #: Controller period, s; voltages are held in between (ours, SPEC: 10-50 ms).
+    #: Controller period, s; voltages are held in between (ours, within the 10-50 ms the paper's hardware allows).
     control_period: float = 0.02
     #: Episode length, s (paper).
     episode_s: float = 20.0
@@ -99,7 +99,7 @@ class CableParams:
                 f"initial_cable_length must lie between rest_length and break_length, got "
                 f"{self.initial_cable_length} not in ({self.rest_length}, {self.break_length})")
         if self.timestep > 0.001:
-            raise CableMJError(f"timestep must be at most 1 ms (SPEC §2), got {self.timestep}")
+            raise CableMJError(f"timestep must be at most 1 ms, got {self.timestep}")
         _whole(self.control_period, self.timestep, "control_period", "timesteps")
         _whole(self.episode_s, self.control_period, "episode_s", "control periods")
         if not 0 <= self.hold_s <= self.episode_s:

@@ -1,11 +1,11 @@
-"""Independent tabular Q-learners distilled into one small network per robot (paper §4.2, SPEC §4).
+"""Independent tabular Q-learners distilled into one small network per robot (paper §4.2).
 
 Read top to bottom: hyperparameters, how inputs become table rows, the Eqn 4 update, the
 training loop (many episodes side by side on the twin), checkpoints, distillation into a
 4-30-1 tanh network, the two deployable controllers and the controller file (the CLI is in
 :mod:`cable_mj.commands.train`).
 
-Each robot i keeps its own table ``Q_i[s, a]`` over its own discretised SPEC §3 inputs
+Each robot i keeps its own table ``Q_i[s, a]`` over its own discretised inputs (docs/protocol.md)
 (``scaled_inputs``) and a handful of voltage levels; it never sees another robot's inputs or
 actions. All robots get the same reward: Eqn 3, ``R_t = |r_BT(t)| - |r_BT(t+1)|`` per control
 step, the progress the object made toward the target; ``outside_weight > 0`` subtracts the

@@ -1,4 +1,4 @@
-"""The closed-loop evaluator: a team policy on a batch of episodes, scored (SPEC §5).
+"""The closed-loop evaluator: a team policy on a batch of episodes, scored (docs/protocol.md).
 
 :func:`run_episodes` is a short loop over :class:`cable_mj.batch.BatchEnv` (which holds the
 physics backends, the scoring rule and the recorder; see its docstring for what each metric
@@ -83,7 +83,7 @@ def _stat(values: np.ndarray, fn) -> float | None:
 
 
 def summarize(episodes: Episodes) -> dict:
-    """SPEC §5's per-method figures: counts out of n, arrival times, Eqn 2 cost, steady-state
+    """The per-method figures of docs/protocol.md: counts out of n, arrival times, Eqn 2 cost, steady-state
     error; and the effort: energy, mean |dV| per control period, steady-state ripple."""
     return {
         "n": int(len(episodes.cost)),

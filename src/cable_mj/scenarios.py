@@ -1,4 +1,4 @@
-"""Seeded target sets (SPEC §5): targets uniform in the robot polygon shrunk by 0.8.
+"""Seeded target sets (docs/protocol.md): targets uniform in the robot polygon shrunk by 0.8.
 
 Each split draws from its own fixed seed, mixed with the team size, so the training,
 validation and test sets never depend on how many of another were asked for.

@@ -2,7 +2,7 @@
 
 ``run_study`` scores every method on the 100 test targets per team size (MuJoCo): the
 hand-written baseline, the GA's knowledge seed, the trained controllers and the centralised
-oracle, with the papers' numbers (SPEC §6) beside ours and the effort each spends; then the
+oracle, with the papers' numbers beside ours and the effort each spends; then the
 difficulty ladder (every method on every level of :mod:`cable_mj.tasks`, arrival as a ratio to
 the oracle's), what the training runs learned (their learning curves, the GA against its
 seed), and what the papers claim but do not measure: one shared controller for any team and
@@ -48,7 +48,7 @@ def label(row: str) -> str:
     name = LABELS.get(method, method)
     return f"{name}, trained on {trained_on}" if trained_on else name
 
-#: SPEC §6: what the papers report, as printed, keyed by (method, N).
+#: What the papers report, as printed, keyed by (method, N).
 PAPERS = {
     ("gfs", 3): "100/100 (IJAIA), 100/100 (Robotica)",
     ("gfs", 5): "88/100 (IJAIA), 85/100 (Robotica)",
@@ -120,7 +120,7 @@ def _cell(row: dict) -> dict:
 
 
 def comparison(config: StudyConfig, bar) -> list[dict]:
-    """SPEC §5's table, the ladder's ``reach`` column: every row and team size on the test
+    """The comparison table, the ladder's ``reach`` column: every row and team size on the test
     targets, main backend."""
     rows = []
     for n in config.teams:
@@ -259,7 +259,7 @@ def header_section(config: StudyConfig, results: dict) -> list[str]:
         "# cable_mj study",
         "",
         f"Regenerate with `{config.command}` from the shipped controllers. "
-        f"Success is strict (SPEC §5): no cable broke and the object stayed within 2 cm of the target for the "
+        f"Success is strict (docs/protocol.md): no cable broke and the object stayed within 2 cm of the target for the "
         f"whole last 1 s of the 20 s episode; the papers counted arrival. Main table: {config.n_test} test targets "
         f"per team size, backend `{config.backend}`; the sweeps below run on `{config.sweep_backend}` "
         f"(the analytic twin, tested equal to MuJoCo).",

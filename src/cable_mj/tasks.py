@@ -141,7 +141,7 @@ class Task:
 
 #: Every task, by name: ``reach`` is the paper's operating point, then the ladder.
 TASKS = {task.name: task for task in (
-    Task("reach", "the paper's operating point: the 20 s reach of SPEC §1-5"),
+    Task("reach", "the paper's operating point: the 20 s reach of docs/protocol.md"),
     Task("reach-fast", "fast motors: 2.5 m/s no-load cable speed (25x the paper's), same 300 N stall force",
          overrides=(("noload_speed", 2.5),),
          why="The paper's motor is a 195 rpm gear motor on a 12.5 mm spool (0.1 m/s). A 12 V motor "

@@ -1,4 +1,4 @@
-"""The analytic twin: SPEC §1's physics in plain equations, batched and JIT-compiled.
+"""The analytic twin: the physics of docs/physics.md in plain equations, batched and JIT-compiled.
 
 The equations and the step (MuJoCo's exact ``implicitfast`` step, reel travel stop included)
 are written out in :mod:`cable_mj.kernels`; this module is their Python face: the constants a

@@ -1,4 +1,4 @@
-"""``cable-mj evaluate``: score a method's controller on a task's test episodes (SPEC §5 test protocol).
+"""``cable-mj evaluate``: score a method's controller on a task's test episodes (the test protocol of docs/protocol.md).
 
 ``--task T`` runs the task's standard test episodes (:func:`cable_mj.tasks.standard_episodes`:
 its targets and its seeded per-episode draws of physics, delay and noise, the same every
@@ -25,7 +25,7 @@ from cable_mj.training import params_record
 
 
 def register(sub) -> None:
-    p = sub.add_parser("evaluate", help="run a controller closed-loop on the test targets and report SPEC §5 figures")
+    p = sub.add_parser("evaluate", help="run a controller closed-loop on the test targets and report success, arrival, cost and effort")
     p.add_argument("--method", choices=METHODS, required=True)
     p.add_argument("--robots", type=int, required=True, metavar="N", help="team size (>= 3)")
     add_task_option(p, "the task whose test episodes to run")

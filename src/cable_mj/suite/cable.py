@@ -1,4 +1,4 @@
-"""Cable domains: N robots reel elastic cables to bring one object to a target (SPEC §1-3).
+"""Cable domains: N robots reel elastic cables to bring one object to a target (docs/physics.md, docs/protocol.md).
 
 Three domains share the tasks of :data:`cable_mj.tasks.TASKS` (``reach``, the paper's, and the
 difficulty ladder ``reach-fast``, ``reach-heavy``, ``reach-edge``, ``reach-noisy``,
@@ -13,7 +13,7 @@ default ``params.episode_s``), ``random``, ``environment_kwargs`` (passed to
 ``control.Environment``) and any other :class:`CableParams` field as a keyword
 (e.g. ``table_damping=0.1``). The control step is ``params.control_period`` (20 physics steps).
 
-The episode loop is the evaluator's (CONTRACT.md): start at ``home``; each control step the
+The episode loop is the evaluator's (docs/protocol.md): start at ``home``; each control step the
 action (volts, clipped to the motor range) is held for ``substeps`` physics steps; a cable
 longer than ``break_length`` after any physics step ends the episode there (discount 0).
 A task's per-episode draws act as in :class:`cable_mj.batch.BatchEnv`, through the same code:
@@ -130,7 +130,7 @@ class Physics(mujoco.Physics):
         return self._robots.copy()
 
     def cable_lengths(self) -> np.ndarray:
-        """ell_i = |r_i - r_B| + p_i (SPEC §1), from qpos, so it is current after every step."""
+        """ell_i = |r_i - r_B| + p_i (docs/physics.md), from qpos, so it is current after every step."""
         qpos = self.data.qpos
         return np.linalg.norm(self._robots - qpos[self._obj_adr], axis=1) + qpos[self._reel_adr]
 
