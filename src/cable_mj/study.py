@@ -39,7 +39,8 @@ from cable_mj.training import METADATA_SCHEMA, training_summary
 
 LABELS = {"gfs": "GFS (one per robot)", "qlearn": "Q-learning → ANN", "gfs-shared": "GFS shared (any N)",
           "baseline": "baseline (hand-written)", "seed": "knowledge seed (GA generation 0)",
-          "oracle": "oracle (centralised)", "qlearn-table": "Q-tables (greedy)"}
+          "oracle": "oracle (centralised)", "qlearn-table": "Q-tables (greedy)",
+          "ppo": "PPO (IPPO, one net per N)", "ppo-shared": "PPO shared (any N)"}
 
 
 def label(row: str) -> str:

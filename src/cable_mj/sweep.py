@@ -206,12 +206,13 @@ def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def report(out: str | Path) -> dict:
+def report(out: str | Path, to: str | Path | None = None) -> dict:
     """The multi-seed table (``sweep.md``, ``sweep.json``) and the learning curves
-    (``fig_curves.png``) of every finished run under ``out``."""
+    (``fig_curves.png``) of every finished run under ``out``, written to ``to`` (default ``out``)."""
     from cable_mj.outputs import OutputFile
 
     out = Path(out)
+    to = out if to is None else Path(to)
     done = sorted(out.glob("*/n*/*/seed*/metrics.json"))
     if not done:
         raise CableMJError(f"no finished runs under {out} (no */n*/*/seed*/metrics.json)")
@@ -247,9 +248,10 @@ def report(out: str | Path) -> dict:
                      f"{' '.join(map(str, r['per_seed']))} | {arrival} | {r['wall_s']:.0f} | {cpu} | "
                      f"{r['env_steps'] / 1e6:.2f} M |")
     text = "\n".join(lines) + "\n"
-    OutputFile(out / "sweep.md", "report").write_text(text)
-    OutputFile(out / "sweep.json", "report").write_text(json.dumps({"rows": rows}, indent=1) + "\n")
-    _curves(out, groups)
+    to.mkdir(parents=True, exist_ok=True)
+    OutputFile(to / "sweep.md", "report").write_text(text)
+    OutputFile(to / "sweep.json", "report").write_text(json.dumps({"rows": rows}, indent=1) + "\n")
+    _curves(to, groups)
     return {"rows": rows, "text": text}
 
 
@@ -274,6 +276,9 @@ def _curves(out: Path, groups: dict) -> None:
         ax.set_xlabel(label)
         ax.set_ylabel("validation success (strict)")
         ax.set_ylim(-0.02, 1.02)
-    if axes[0].get_legend_handles_labels()[0]:  # runs that record no curve (Q-learning) draw nothing
+    if axes[0].get_legend_handles_labels()[0]:  # finished runs without curves draw nothing
         axes[0].legend(fontsize=7)
-    fig.savefig(out / "fig_curves.png", dpi=90)
+    from cable_mj.outputs import OutputFile
+
+    with OutputFile(out / "fig_curves.png", "figure").staged() as path:
+        fig.savefig(path, dpi=90)

@@ -23,6 +23,7 @@ def register(sub) -> None:
     p.set_defaults(func=run)
     r = sub.add_parser("sweep-report", help="the multi-seed table (Wilson 95 %% intervals) and learning curves")
     r.add_argument("folder", type=Path, help="a sweep's --out folder")
+    r.add_argument("--out", type=Path, default=None, help="write sweep.md, sweep.json, fig_curves.png here (default: FOLDER)")
     r.set_defaults(func=run_report)
 
 
@@ -34,5 +35,5 @@ def run(args) -> int:
 
 
 def run_report(args) -> int:
-    print(sweep.report(args.folder)["text"])
+    print(sweep.report(args.folder, args.out)["text"])
     return 0
