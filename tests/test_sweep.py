@@ -50,5 +50,13 @@ def test_a_tiny_sweep_runs_on_the_embedded_cluster_and_resumes(tmp_path, capsys)
     before = stamp.stat().st_mtime_ns
     assert cli.main(argv) == 0
     assert lost.exists() and stamp.stat().st_mtime_ns == before
-    assert cli.main(["sweep-report", str(tmp_path)]) == 0
+    assert cli.main(["sweep-report", str(tmp_path), "--out", str(tmp_path / "study" / "sweep")]) == 0
     assert "| ppo | 3 | reach | 2 |" in capsys.readouterr().out
+    # the report names the command that makes its runs, and a study directory that holds it shows it
+    report = json.loads((tmp_path / "study" / "sweep" / "sweep.json").read_text())
+    assert report["command"] == "cable-mj sweep --methods gfs ppo qlearn --robots 3 --tasks reach --seeds 2 --budget tiny"
+    from cable_mj.study import _sweep_report, sweep_section, StudyConfig
+
+    shown = _sweep_report(tmp_path / "study")
+    assert "| qlearn | 3 | reach | 2 |" in "\n".join(sweep_section(StudyConfig(), {"sweep": shown}))
+    assert _sweep_report(tmp_path / "nowhere") is None

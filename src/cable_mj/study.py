@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from cable_mj import ladder
+from cable_mj import ladder, tracking
 from cable_mj.controller_io import SHIPPED_DIR, read_controller
 from cable_mj.errors import CableMJError
 from cable_mj.gl import check_rendering
@@ -79,9 +79,16 @@ class StudyConfig:
     ladder_levels: tuple[str, ...] = tuple(t for t in LADDER if t != "reach")
     #: Also study the one shared controller (``gfs-shared``) in every part below.
     shared: bool = True
-    #: Team sizes for the shared controller on regular and on random irregular layouts.
+    #: The controllers that serve any team size, studied on every team below.
+    shared_methods: tuple[str, ...] = ("gfs-shared", "ppo-shared")
+    #: Team sizes for the shared controllers: regular (main backend), regular past that (sweep
+    #: backend: a 100-robot MuJoCo evaluation takes 1.5 min per method, ``python -m
+    #: cable_mj.scale`` runs it), random irregular layouts (sweep backend).
     shared_teams: tuple[int, ...] = (3, 5, 10, 25)
+    large_teams: tuple[int, ...] = (50, 100)
     irregular_teams: tuple[int, ...] = (3, 5, 8)
+    #: Moving targets (task ``track``, sweep backend): these methods on the standard test paths.
+    track_methods: tuple[str, ...] = tracking.METHODS
     #: Fault tolerance: team sizes where each robot in turn gets a dead motor (0 V).
     fault_teams: tuple[int, ...] = (5, 10)
     #: Sensor noise: standard deviation of Gaussian noise on each scaled input (range [-1, 1]).
@@ -96,12 +103,14 @@ class StudyConfig:
     command: str = "cable-mj study   # or: make demo"
 
 
-QUICK = StudyConfig(n_test=8, shared_teams=(3, 5), irregular_teams=(4,), fault_teams=(5,), noise_levels=(0.0, 0.05),
+QUICK = StudyConfig(n_test=8, shared_teams=(3, 5), large_teams=(10,), irregular_teams=(4,), fault_teams=(5,),
+                    noise_levels=(0.0, 0.05), track_methods=("baseline", "gfs-shared"),
                     model_errors=(("stiffness", 1.2),), backend="twin", videos=False,
                     ladder_levels=("reach-heavy",), command="cable-mj study --quick")
 
 
 def _extra_methods(config: StudyConfig) -> list[str]:
+    """The shared controller of the robustness parts (the GFS, whose paper studied it)."""
     return ["gfs-shared"] if config.shared else []
 
 
@@ -169,23 +178,36 @@ def training_part(config: StudyConfig, bar) -> list[dict]:
 
 
 def shared_controller(config: StudyConfig, bar) -> list[dict]:
-    """The one shared GFS on regular teams of any size (main backend), then on random irregular
-    layouts (sweep backend: one model per layout)."""
+    """The controllers that serve any team on regular teams of every size (main backend, the
+    largest on the sweep backend), then on random irregular layouts (sweep backend)."""
+    cases = [("regular", n, config.backend) for n in config.shared_teams]
+    cases += [("regular", n, config.sweep_backend) for n in config.large_teams]
+    cases += [("irregular", n, config.sweep_backend) for n in config.irregular_teams]
     rows = []
-    for n in config.shared_teams:
+    for layout, n, backend in cases:
+        if layout == "regular":
+            params, layouts = CableParams(n_robots=n), None
+            targets = scenario_set(params, "test", config.n_test)
+        else:
+            layouts, targets = irregular_scenarios(n, config.n_test, config.seed)
+            params = CableParams(robot_positions=tuple(map(tuple, layouts[0])))
+        for method in config.shared_methods:
+            rows.append({"method": method, "layout": layout, "n_robots": n, "backend": backend,
+                         **_score(params, load_policy(method, params), targets, backend, layouts=layouts)})
+            bar.update()
+    return rows
+
+
+def track_part(config: StudyConfig, bar) -> list[dict]:
+    """Moving targets: every track method on the standard test paths (sweep backend)."""
+    rows = []
+    for n in config.teams:
         params = CableParams(n_robots=n)
-        row = {"layout": "regular", "n_robots": n, "backend": config.backend}
-        row.update(_score(params, load_policy("gfs-shared", params), scenario_set(params, "test", config.n_test),
-                          config.backend))
-        rows.append(row)
-        bar.update()
-    for n in config.irregular_teams:
-        layouts, targets = irregular_scenarios(n, config.n_test, config.seed)
-        params = CableParams(robot_positions=tuple(map(tuple, layouts[0])))
-        row = {"layout": "irregular", "n_robots": n, "backend": config.sweep_backend}
-        row.update(_score(params, load_policy("gfs-shared", params), targets, config.sweep_backend, layouts=layouts))
-        rows.append(row)
-        bar.update()
+        for method in config.track_methods:
+            rows.append({"method": method, "n_robots": n, "backend": config.sweep_backend,
+                         **tracking.evaluate(params, load_policy(method, params), config.n_test,
+                                             backend=config.sweep_backend)})
+            bar.update()
     return rows
 
 
@@ -330,8 +352,8 @@ def training_section(config: StudyConfig, results: dict) -> list[str]:
              "validation episodes, training wall / CPU time, the 15-minute load average at the end (two cores, "
              "shared), and the command that trained it. The GA minimises Eqn 2 plus the share of the episode "
              "outside the 2 cm radius (x 2), a failed strict success (1) and the mean |ΔV| per period (x 0.05 "
-             "per V); Q-learning's reward is Eqn 3 minus the same outside term per control period "
-             "(`src/cable_mj/objective.py`). Files without a learning curve predate it.", "",
+             "per V; `src/cable_mj/objective.py`); Q-learning's reward is Eqn 3 (the same outside term per period is "
+             "an option, off by default: it made Q-learning learn less). Files without a learning curve predate it.", "",
              _table(["file", "task", "validation (arrival)", "knowledge seed (arrival)", "picked generation",
                      "train wall / CPU (s)", "load", "command"], [_training_row(r) for r in rows]), ""]
     if curves:
@@ -342,14 +364,39 @@ def training_section(config: StudyConfig, results: dict) -> list[str]:
 def shared_section(config: StudyConfig, results: dict) -> list[str]:
     rows = results["shared"]
     return ["## One shared controller for any team (Frontiers)", "",
-            _table(["layout", "N", "backend", "success", "arrive", "arrival mean / max (s)", "SSE max (cm)", "paper"],
-                   [[r["layout"], str(r["n_robots"]), r["backend"], f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
-                     f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}",
-                     _fmt(r["max_sse_m"], 2, 100),
-                     PAPERS.get(("gfs-shared", r["n_robots"]), "—") if r["layout"] == "regular" else "—"]
+            "The controllers that serve any team size, on the test targets of regular teams up to 100 robots and "
+            "on random irregular layouts. Effort columns as in the comparison.", "",
+            _table(["method", "layout", "N", "backend", "success", "arrive", "arrival mean / max (s)", "SSE max (cm)",
+                    "mean abs dV (V)", "paper"],
+                   [[label(r["method"]), r["layout"], str(r["n_robots"]), r["backend"], f"{r['successes']}/{r['n']}",
+                     f"{r['arrivals']}/{r['n']}", f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}",
+                     _fmt(r["max_sse_m"], 2, 100), _fmt(r["mean_abs_dv_v"], 3),
+                     PAPERS.get((r["method"], r["n_robots"]), "—") if r["layout"] == "regular" else "—"]
                     for r in rows]),
             "", "Irregular layouts: robots at random bearings and 0.4-0.6 m from the origin, one layout and "
-            "one target per episode.", ""]
+            "one target per episode. The largest teams in MuJoCo: `python -m cable_mj.scale`.", ""]
+
+
+def track_section(config: StudyConfig, results: dict) -> list[str]:
+    rows = [{**r, "method": label(r["method"])} for r in results["track"]]
+    return ["## Moving targets (task `track`)", "",
+            f"The target runs along a circle, a figure-eight or random waypoints at 20-80 % of the motors' speed "
+            f"limit; the robots see only the object and where the target is now. Tracking error after a 5 s "
+            f"settle, {config.n_test} standard test paths per team, backend `{config.sweep_backend}`; every "
+            "controller here was trained on still targets. Videos: `python -m cable_mj.tracking`.", "",
+            tracking.table(rows), ""]
+
+
+def sweep_section(config: StudyConfig, results: dict) -> list[str]:
+    """The multi-seed table of the sweep whose report sits in the study's ``sweep/`` folder
+    (``cable-mj sweep-report RUNS --out renders/sweep``), when there is one."""
+    report = results.get("sweep")
+    if not report:
+        return []
+    return ["## Seeds and intervals", "",
+            f"Every learned method retrained from several seeds (`{report['command']}`, then "
+            "`cable-mj sweep-report`): [sweep/sweep.md](sweep/sweep.md), learning curves in "
+            "[sweep/fig_curves.png](sweep/fig_curves.png).", "", report["text"], ""]
 
 
 def faults_section(config: StudyConfig, results: dict) -> list[str]:
@@ -391,11 +438,12 @@ def videos_section(config: StudyConfig, results: dict) -> list[str]:
 
 #: The parts of a study, in order: name -> ``part(config, bar)`` (its results under that name).
 PARTS = {"comparison": comparison, "ladder": ladder_part, "training": training_part, "shared": shared_controller,
-         "faults": fault_tolerance, "robustness": robustness}
+         "track": track_part, "faults": fault_tolerance, "robustness": robustness}
 #: The sections of study.md, in order: (the part whose results it needs, ``section(config, results)``).
 SECTIONS = (("comparison", header_section), ("comparison", comparison_section), ("ladder", ladder_section),
-            ("training", training_section), ("shared", shared_section), ("faults", faults_section),
-            ("robustness", robustness_section), ("comparison", videos_section))
+            ("training", training_section), ("sweep", sweep_section), ("shared", shared_section),
+            ("track", track_section), ("faults", faults_section), ("robustness", robustness_section),
+            ("comparison", videos_section))
 
 
 def write_report(out: Path, config: StudyConfig, results: dict) -> str:
@@ -477,9 +525,22 @@ def _part_sizes(config: StudyConfig) -> dict[str, int]:
     """How many progress steps each part reports."""
     extra = len(_extra_methods(config))
     return {"comparison": len(config.teams) * len(config.ladder_methods), "ladder": len(config.teams),
-            "training": 1, "shared": extra * (len(config.shared_teams) + len(config.irregular_teams)),
+            "training": 1, "track": len(config.teams) * len(config.track_methods),
+            "shared": len(config.shared_methods) * (len(config.shared_teams) + len(config.large_teams) +
+                                                    len(config.irregular_teams)),
             "faults": sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams),
             "robustness": len(config.teams) * (len(config.methods) + extra)}
+
+
+def _sweep_report(directory: Path) -> dict | None:
+    """The sweep report a study directory carries (``sweep/sweep.md`` and ``sweep.json``, written
+    by ``cable-mj sweep-report RUNS --out DIR/sweep``), or None."""
+    try:
+        text = (directory / "sweep" / "sweep.md").read_text()
+        command = json.loads((directory / "sweep" / "sweep.json").read_text())["command"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return {"text": text.strip(), "command": command}
 
 
 def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True) -> dict:
@@ -506,6 +567,9 @@ def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True) ->
                 start = time.perf_counter()
                 results[name] = part(config, bar)
                 timing[name] = round(time.perf_counter() - start, 2)
+        sweep_report = _sweep_report(out.real)
+        if sweep_report:
+            results["sweep"] = sweep_report
         with out.staged(keep) as stage:
             if figures:
                 start = time.perf_counter()

@@ -236,8 +236,10 @@ def report(out: str | Path, to: str | Path | None = None) -> dict:
                      "wall_s": float(np.mean([r["wall_s"] for r in runs])),
                      "cpu_s": float(np.mean(cpu)) if cpu else None,
                      "env_steps": float(np.mean([r["env_steps"] for r in runs]))})
-    lines = ["Strict success pooled over seeds x test episodes; 95 % Wilson score interval on the pooled "
-             "count (per-seed successes beside it). Training cost per run, mean over seeds.", "",
+    command = sweep_command(done)
+    lines = [f"Finished runs of `{command}`. Strict success pooled over seeds x test episodes; 95 % Wilson "
+             "score interval on the pooled count (per-seed successes beside it). Training cost per run, mean "
+             "over seeds.", "",
              "| method | N | task | seeds | success | 95 % interval | per seed | arrival mean (s) | train wall (s) | "
              "train CPU (s) | env-steps |", "|" + "---|" * 11]
     for r in rows:
@@ -250,9 +252,22 @@ def report(out: str | Path, to: str | Path | None = None) -> dict:
     text = "\n".join(lines) + "\n"
     to.mkdir(parents=True, exist_ok=True)
     OutputFile(to / "sweep.md", "report").write_text(text)
-    OutputFile(to / "sweep.json", "report").write_text(json.dumps({"rows": rows}, indent=1) + "\n")
+    OutputFile(to / "sweep.json", "report").write_text(json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
     _curves(to, groups)
     return {"rows": rows, "text": text}
+
+
+def sweep_command(done: list[Path]) -> str:
+    """The ``cable-mj sweep`` command that makes the finished runs ``done`` (their metrics files):
+    every method, team, task and seed count they cover, and their budget."""
+    configs = [json.loads((path.parent / "config.json").read_text()) for path in done]
+    runs = [c["spec"] for c in configs]
+
+    def values(key):
+        return " ".join(map(str, sorted({r[key] for r in runs})))
+    budget = "/".join(sorted({c["budget"] for c in configs}))
+    return (f"cable-mj sweep --methods {values('method')} --robots {values('n_robots')} --tasks {values('task')} "
+            f"--seeds {max(r['seed'] for r in runs) + 1} --budget {budget}")
 
 
 def _curves(out: Path, groups: dict) -> None:
