@@ -2,8 +2,8 @@
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
-# Optional extras to install as well: `make test EXTRAS=dev,mjx,warp` (what CI runs) adds MJX and
-# MuJoCo Warp, whose tests otherwise skip.
+# Optional extras to install as well: `make test EXTRAS=dev,mjx,warp,sweep` (what CI runs) adds MJX,
+# MuJoCo Warp and Ray, whose tests otherwise skip.
 EXTRAS ?= dev
 comma  := ,
 STAMP  := $(VENV)/.installed-$(subst $(comma),-,$(EXTRAS))
