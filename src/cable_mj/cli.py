@@ -1,20 +1,24 @@
 """``cable-mj``: MuJoCo models, controllers and the study of N robots steering one object by cables.
 
 Each subcommand lives in its own module under :mod:`cable_mj.commands`, listed in ``COMMANDS``,
-and exposes ``register(subparsers)``. Bad input (an option, a value, a path) exits with status
-2 and one line that names the problem; so does a usage error.
+and exposes ``register(subparsers)``. Only the module of the command given is imported (``train``
+loads torch, ``render`` matplotlib), so a command starts, and a bad path fails, without the
+others' imports; ``--help`` alone imports them all. Bad input (an option, a value, a path)
+exits with status 2 and one line that names the problem; so does a usage error.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 
-from cable_mj.commands import crosscheck, evaluate, models, render, show, study, sweep, train, view
 from cable_mj.errors import CableMJError
 
-#: The subcommand modules, in the order ``--help`` lists them.
-COMMANDS = (models, crosscheck, render, evaluate, train, sweep, show, study, view)
+#: Command name -> the module under cable_mj.commands that registers it, in ``--help`` order.
+COMMANDS = {"build-models": "models", "crosscheck": "crosscheck", "render": "render", "evaluate": "evaluate",
+            "train": "train", "sweep": "sweep", "sweep-report": "sweep", "show": "show", "study": "study",
+            "view": "view"}
 
 
 class Parser(argparse.ArgumentParser):
@@ -24,18 +28,20 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser of ``command`` alone (a name of ``COMMANDS``), or of every command."""
     parser = Parser(prog="cable-mj", description=__doc__.split("\n\n")[0].strip("`: ").split(": ", 1)[1])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for command in COMMANDS:
-        command.register(sub)
+    modules = [COMMANDS[command]] if command in COMMANDS else dict.fromkeys(COMMANDS.values())
+    for module in modules:
+        importlib.import_module(f"cable_mj.commands.{module}").register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    args.argv = list(sys.argv[1:] if argv is None else argv)  # recorded by commands that write results
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser(argv[0] if argv else None).parse_args(argv)
+    args.argv = argv  # recorded by commands that write results
     try:
         return int(args.func(args) or 0)
     except CableMJError as err:
