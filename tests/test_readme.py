@@ -18,16 +18,16 @@ def test_readme_result_rows_come_from_the_study():
 
 
 def test_readme_rows_past_the_paper_come_from_their_commands():
-    """The PPO, tracking and scale tables are copies of the tables their commands wrote."""
+    """The tracking, scale and multi-seed tables are copies of the tables their commands wrote."""
     readme = (ROOT / "README.md").read_text()
     section = readme.split("## Past the paper", 1)[1].split("\n## ", 1)[0]
     written = set()
-    for part in ("reach/scale.md", "track/track.md", "scale/scale.md", "sweep-qlearn3/sweep.md"):
+    for part in ("track/track.md", "scale/scale.md", "sweep/sweep.md"):
         written |= set((ROOT / "renders" / part).read_text().splitlines())
     rows = [line for line in section.splitlines() if line.startswith("| ") and not line.startswith("| method")
             and not line.startswith("| controller") and not line.startswith("| PPO") and not line.startswith("| GFS")
             and not line.startswith("| Q-learning")]
-    assert len(rows) >= 40
+    assert len(rows) >= 30
     missing = [row for row in rows if row not in written]
     assert not missing, f"README rows not in renders/*/ (rerun the commands and copy): {missing}"
 

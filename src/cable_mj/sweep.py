@@ -276,7 +276,8 @@ def _curves(out: Path, groups: dict) -> None:
 
     fig = Figure(figsize=(11, 4), layout="constrained")
     axes = fig.subplots(1, 2)
-    for (method, n, task), runs in sorted(groups.items()):
+    for k, ((method, n, task), runs) in enumerate(sorted(groups.items())):
+        color = f"C{k % 10}"  # one colour per cell on both panels
         for ax, key in zip(axes, ("env_steps", "wall_s")):
             curves = [[(p[key], p["success"]) for p in r["curve"] if p[key] is not None] for r in runs]
             curves = [c for c in curves if c]
@@ -285,14 +286,15 @@ def _curves(out: Path, groups: dict) -> None:
             length = min(len(c) for c in curves)
             x = np.mean([[p[0] for p in c[:length]] for c in curves], axis=0)
             y = np.array([[p[1] for p in c[:length]] for c in curves])
-            line = ax.plot(x, y.mean(axis=0), label=f"{method} N={n} {task}")[0]
-            ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=line.get_color(), alpha=0.2)
+            ax.plot(x, y.mean(axis=0), color=color, label=f"{method} N={n} {task}")
+            ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=color, alpha=0.2)
     for ax, label in zip(axes, ("env-steps", "wall time (s)")):
         ax.set_xlabel(label)
         ax.set_ylabel("validation success (strict)")
         ax.set_ylim(-0.02, 1.02)
-    if axes[0].get_legend_handles_labels()[0]:  # finished runs without curves draw nothing
-        axes[0].legend(fontsize=7)
+    for ax in axes:
+        if ax.get_legend_handles_labels()[0]:  # runs without curves (or wall times) draw nothing
+            ax.legend(fontsize=7)
     from cable_mj.outputs import OutputFile
 
     with OutputFile(out / "fig_curves.png", "figure").staged() as path:
