@@ -93,7 +93,7 @@ def test_sigkill_during_a_checkpoint_write_keeps_the_last_checkpoint_and_resume_
 
 
 TINY_STUDY = {"teams": [3], "methods": ["gfs"], "n_test": 2, "backend": "twin", "shared": False,
-              "fault_teams": [], "noise_levels": [0.0], "model_errors": [["stiffness", 1.2]], "videos": False}
+              "fault_teams": [], "noise_levels": [0.0], "model_errors": [["stiffness", 1.2]], "video_teams": []}
 
 
 def test_sigkill_during_a_study_leaves_the_previous_study_and_a_rerun_completes(tmp_path):

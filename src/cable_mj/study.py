@@ -81,31 +81,32 @@ class StudyConfig:
     shared: bool = True
     #: The controllers that serve any team size, studied on every team below.
     shared_methods: tuple[str, ...] = ("gfs-shared", "ppo-shared")
-    #: Team sizes for the shared controllers: regular (main backend), regular past that (sweep
-    #: backend: a 100-robot MuJoCo evaluation takes 1.5 min per method, ``python -m
-    #: cable_mj.scale`` runs it), random irregular layouts (sweep backend).
-    shared_teams: tuple[int, ...] = (3, 5, 10, 25)
-    large_teams: tuple[int, ...] = (50, 100)
+    #: Team sizes for the shared controllers past ``teams`` (whose rows are the comparison's, on the
+    #: main backend), on the sweep backend: regular teams (a 100-robot MuJoCo evaluation takes
+    #: 1.5 min per method; ``python -m cable_mj.scale`` runs them in MuJoCo), then random
+    #: irregular layouts.
+    shared_teams: tuple[int, ...] = (10, 25, 100)
     irregular_teams: tuple[int, ...] = (3, 5, 8)
     #: Moving targets (task ``track``, sweep backend): these methods on the standard test paths.
     track_methods: tuple[str, ...] = tracking.METHODS
     #: Fault tolerance: team sizes where each robot in turn gets a dead motor (0 V).
-    fault_teams: tuple[int, ...] = (5, 10)
+    fault_teams: tuple[int, ...] = (5,)
     #: Sensor noise: standard deviation of Gaussian noise on each scaled input (range [-1, 1]).
-    noise_levels: tuple[float, ...] = (0.0, 0.01, 0.02, 0.05, 0.1)
+    noise_levels: tuple[float, ...] = (0.0, 0.02, 0.05, 0.1)
     #: Model error: (parameter, factor) pairs the controllers never saw in training.
     model_errors: tuple[tuple[str, float], ...] = (("stiffness", 0.8), ("stiffness", 1.2), ("mass", 0.8), ("mass", 1.2))
     #: Backend of the extra sweeps (thousands of episodes): the twin, proven equal to MuJoCo.
     sweep_backend: str = "twin"
-    videos: bool = True
+    #: Team sizes filmed (every method of ``methods``, one test episode each).
+    video_teams: tuple[int, ...] = (5,)
     seed: int = 0
     #: The command that regenerates this study (printed in ``study.md``).
     command: str = "cable-mj study   # or: make demo"
 
 
-QUICK = StudyConfig(n_test=8, shared_teams=(3, 5), large_teams=(10,), irregular_teams=(4,), fault_teams=(5,),
+QUICK = StudyConfig(n_test=8, shared_teams=(10,), irregular_teams=(4,), fault_teams=(5,),
                     noise_levels=(0.0, 0.05), track_methods=("baseline", "gfs-shared"),
-                    model_errors=(("stiffness", 1.2),), backend="twin", videos=False,
+                    model_errors=(("stiffness", 1.2),), backend="twin", video_teams=(),
                     ladder_levels=("reach-heavy",), command="cable-mj study --quick")
 
 
@@ -159,9 +160,13 @@ def shipped_training() -> list[dict]:
     for path in sorted(SHIPPED_DIR.glob("*.json")):
         doc = read_controller(path)
         meta = doc.get("metadata", {})
-        if meta.get("schema") != METADATA_SCHEMA:
-            rows.append({"file": path.name, "kind": doc["kind"], "n_robots": doc.get("n_robots"), "task": "reach",
-                         "command": None, "learning_curve": None, "result": {}, **training_summary(meta)})
+        if meta.get("schema") != METADATA_SCHEMA:  # older GA / Q-learning files and PPO's own metadata
+            best = meta.get("validation") if isinstance(meta.get("validation"), dict) else {}
+            result = ({"validation_successes": f"{best['successes']}/{best['of']}",
+                       "picked_generation": f"update {meta.get('picked_update')}"} if "successes" in best else {})
+            rows.append({"file": path.name, "kind": doc["kind"], "n_robots": doc.get("n_robots"),
+                         "task": meta.get("task", "reach"), "command": meta.get("command"), "learning_curve": None,
+                         "result": result, **training_summary(meta)})
             continue
         rows.append({"file": path.name, "kind": doc["kind"], "n_robots": doc.get("n_robots"),
                      "task": meta.get("task", "reach"), "command": meta.get("command"),
@@ -178,13 +183,12 @@ def training_part(config: StudyConfig, bar) -> list[dict]:
 
 
 def shared_controller(config: StudyConfig, bar) -> list[dict]:
-    """The controllers that serve any team on regular teams of every size (main backend, the
-    largest on the sweep backend), then on random irregular layouts (sweep backend)."""
-    cases = [("regular", n, config.backend) for n in config.shared_teams]
-    cases += [("regular", n, config.sweep_backend) for n in config.large_teams]
-    cases += [("irregular", n, config.sweep_backend) for n in config.irregular_teams]
+    """The controllers that serve any team on regular teams past the comparison's, then on
+    random irregular layouts (sweep backend)."""
+    cases = [("regular", n) for n in config.shared_teams] + [("irregular", n) for n in config.irregular_teams]
+    backend = config.sweep_backend
     rows = []
-    for layout, n, backend in cases:
+    for layout, n in cases:
         if layout == "regular":
             params, layouts = CableParams(n_robots=n), None
             targets = scenario_set(params, "test", config.n_test)
@@ -362,7 +366,9 @@ def training_section(config: StudyConfig, results: dict) -> list[str]:
 
 
 def shared_section(config: StudyConfig, results: dict) -> list[str]:
-    rows = results["shared"]
+    compared = [{**r, "layout": "regular", "backend": config.backend} for r in results["comparison"]
+                if r["method"] in config.shared_methods]
+    rows = sorted(compared, key=lambda r: r["n_robots"]) + results["shared"]
     return ["## One shared controller for any team (Frontiers)", "",
             "The controllers that serve any team size, on the test targets of regular teams up to 100 robots and "
             "on random irregular layouts. Effort columns as in the comparison.", "",
@@ -430,9 +436,9 @@ def robustness_section(config: StudyConfig, results: dict) -> list[str]:
 
 
 def videos_section(config: StudyConfig, results: dict) -> list[str]:
-    if not config.videos:
+    if not config.video_teams:
         return []
-    return ["## Videos", ""] + [f"- [{label(m)}, {n} robots]({m}{n}.mp4)" for n in config.teams
+    return ["## Videos", ""] + [f"- [{label(m)}, {n} robots]({m}{n}.mp4)" for n in config.video_teams
                                 for m in config.methods] + [""]
 
 
@@ -473,7 +479,7 @@ def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
         trajs = [simulate(params, load_policy(m, params), target) for m in config.methods]
         fig = episode_figure(trajs, [label(m) for m in config.methods], params)
         fig.savefig(out / f"fig_episode_n{n}.png", dpi=90)
-        if config.videos:
+        if n in config.video_teams:
             for m, traj in zip(config.methods, trajs):
                 still = out / f"still_{m}{n}.png"
                 render_video(params, traj, out / f"{m}{n}.mp4", fps=25, width=480, height=360, still=still,
@@ -526,8 +532,7 @@ def _part_sizes(config: StudyConfig) -> dict[str, int]:
     extra = len(_extra_methods(config))
     return {"comparison": len(config.teams) * len(config.ladder_methods), "ladder": len(config.teams),
             "training": 1, "track": len(config.teams) * len(config.track_methods),
-            "shared": len(config.shared_methods) * (len(config.shared_teams) + len(config.large_teams) +
-                                                    len(config.irregular_teams)),
+            "shared": len(config.shared_methods) * (len(config.shared_teams) + len(config.irregular_teams)),
             "faults": sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams),
             "robustness": len(config.teams) * (len(config.methods) + extra)}
 
@@ -554,7 +559,7 @@ def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True) ->
             raise CableMJError(f"unknown method {method!r} in the study")
     for row in config.ladder_methods:
         ladder.parse_row(row)
-    if figures and config.videos:
+    if figures and config.video_teams:
         check_rendering()
     parts = {name: part for name, part in PARTS.items() if config.shared or name != "shared"}
     sizes = _part_sizes(config)
