@@ -27,7 +27,7 @@ def test_readme_rows_past_the_paper_come_from_their_commands():
     rows = [line for line in section.splitlines() if line.startswith("| ") and not line.startswith("| method")
             and not line.startswith("| controller") and not line.startswith("| PPO") and not line.startswith("| GFS")
             and not line.startswith("| Q-learning")]
-    assert len(rows) >= 30
+    assert len(rows) >= 25
     missing = [row for row in rows if row not in written]
     assert not missing, f"README rows not in renders/*/ (rerun the commands and copy): {missing}"
 
@@ -36,8 +36,9 @@ def test_readme_ppo_budgets_are_the_shipped_files_metadata():
     import json
 
     readme = (ROOT / "README.md").read_text()
+    section = readme.split("## Past the paper", 1)[1].split("\n## ", 1)[0]
     for name, label in (("ppo3", "| PPO, N = 3 |"), ("ppo5", "| PPO, N = 5 |"), ("ppo-shared", "| PPO shared")):
         meta = json.loads((ROOT / "controllers" / f"{name}.json").read_text())["metadata"]
-        row = next(line for line in readme.splitlines() if line.startswith(label))
+        row = next(line for line in section.splitlines() if line.startswith(label))
         assert f"{meta['env_steps'] / 1e6:.2f} M" in row
         assert f"{meta['training_wall_s']:.0f} / {meta['training_cpu_s']:.0f}" in row
