@@ -12,7 +12,7 @@ from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
 from cable_mj.policy import DecentralisedPolicy, baseline_policy
 from cable_mj.batch import BREAK_PENALTY
-from cable_mj.rollout import run_episodes, summarize
+from cable_mj.rollout import _check_shape, dead_mask, run_episodes, summarize
 from cable_mj.package_data import controllers_dir
 from cable_mj.scenarios import save_targets, scenario_set
 from cable_mj.tasks import TASKS
@@ -195,3 +195,22 @@ def test_summary_counts():
     s = summarize(ep)
     assert s["n"] == 2 and s["broken"] == 2 and s["successes"] == s["arrivals"] == 0
     assert s["mean_arrival_s"] is None and s["mean_cost"] > BREAK_PENALTY
+
+
+@pytest.mark.parametrize("robot", [-1, 5, 2.0, True, "1"])
+def test_dead_mask_refuses_indices_outside_the_team(robot):
+    with pytest.raises(CableMJError, match=r"disabled robot .*: robot index must be in 0\.\.4"):
+        dead_mask(5, [robot], 3)
+    mask = dead_mask(5, [0, 4], 3)
+    assert mask.shape == (3, 5) and mask[:, [0, 4]].all() and not mask[:, 1:4].any()
+
+
+@pytest.mark.parametrize("targets, message", [
+    ([[0.1, 0.0, 0.0]], "got shape"), ([[0.1], [0.2]], "got shape"), ([0.1, 0.0], "got shape"),
+    (np.zeros((1, 2, 2)), "got shape"),
+    (np.zeros((0, 2)), "got shape"), ([["a", "b"]], "array of \\[x, y\\] numbers"),
+    ([[0.1], [0.1, 0.2]], "array of \\[x, y\\] numbers")])
+def test_targets_must_be_a_non_empty_b_by_2_array(targets, message):
+    with pytest.raises(CableMJError, match=message):
+        _check_shape(targets)
+    assert _check_shape([[0.1, -0.2]]).shape == (1, 2)
