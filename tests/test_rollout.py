@@ -197,10 +197,12 @@ def test_summary_counts():
     assert s["mean_arrival_s"] is None and s["mean_cost"] > BREAK_PENALTY
 
 
-@pytest.mark.parametrize("robot", [-1, 5, 2.0, True, "1"])
+@pytest.mark.parametrize("robot", [-1, 5, 6, 2.0, True, "1"])
 def test_dead_mask_refuses_indices_outside_the_team(robot):
     with pytest.raises(CableMJError, match=r"disabled robot .*: robot index must be in 0\.\.4"):
         dead_mask(5, [robot], 3)
+    with pytest.raises(CableMJError, match=r"must be in 0\.\.3"):
+        dead_mask(4, [robot if robot != 5 else 4], 3)
     mask = dead_mask(5, [0, 4], 3)
     assert mask.shape == (3, 5) and mask[:, [0, 4]].all() and not mask[:, 1:4].any()
 
