@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from cable_mj.errors import CableMJError
+from cable_mj.outputs import OutputFile
 
 METHODS = ("gfs", "qlearn", "ppo")
 BUDGETS = ("default", "laptop", "tiny")
@@ -133,7 +134,6 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     """Train ``spec`` (resuming its checkpoint), score it on the task's test episodes, write its
     files; ``metrics.json`` last. Returns the metrics."""
     from cable_mj.methods import load_policy
-    from cable_mj.outputs import OutputFile
     from cable_mj.rollout import run_episodes, summarize
     from cable_mj.tasks import get_task, standard_episodes
 
@@ -209,8 +209,6 @@ def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
 def report(out: str | Path, to: str | Path | None = None) -> dict:
     """The multi-seed table (``sweep.md``, ``sweep.json``) and the learning curves
     (``fig_curves.png``) of every finished run under ``out``, written to ``to`` (default ``out``)."""
-    from cable_mj.outputs import OutputFile
-
     out = Path(out)
     to = out if to is None else Path(to)
     done = sorted(out.glob("*/n*/*/seed*/metrics.json"))
@@ -250,7 +248,6 @@ def report(out: str | Path, to: str | Path | None = None) -> dict:
                      f"{' '.join(map(str, r['per_seed']))} | {arrival} | {r['wall_s']:.0f} | {cpu} | "
                      f"{r['env_steps'] / 1e6:.2f} M |")
     text = "\n".join(lines) + "\n"
-    to.mkdir(parents=True, exist_ok=True)
     OutputFile(to / "sweep.md", "report").write_text(text)
     OutputFile(to / "sweep.json", "report").write_text(json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
     _curves(to, groups)
@@ -295,7 +292,5 @@ def _curves(out: Path, groups: dict) -> None:
     for ax in axes:
         if ax.get_legend_handles_labels()[0]:  # runs without curves (or wall times) draw nothing
             ax.legend(fontsize=7)
-    from cable_mj.outputs import OutputFile
-
     with OutputFile(out / "fig_curves.png", "figure").staged() as path:
         fig.savefig(path, dpi=90)
