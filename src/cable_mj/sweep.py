@@ -134,7 +134,7 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     """Train ``spec`` (resuming its checkpoint), score it on the task's test episodes, write its
     files; ``metrics.json`` last. Returns the metrics."""
     from cable_mj.methods import load_policy
-    from cable_mj.rollout import run_episodes, summarize
+    from cable_mj.rollout import episode_rows, run_episodes, summarize
     from cable_mj.tasks import get_task, standard_episodes
 
     folder = spec.folder(Path(out))
@@ -143,10 +143,11 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     params = task.params(n_robots=spec.n_robots)
     trained = TRAINERS[spec.method](spec, budget, folder, params)
     targets, draw = standard_episodes(task, params, "test", TINY_TEST if budget == "tiny" else None)
-    if draw.paths is not None:
-        targets = None
     policy = load_policy(spec.method, params, folder / "controller.json")
-    summary = summarize(run_episodes(params, policy, targets, **draw.episode_kwargs()))
+    episodes = run_episodes(params, policy, None if draw.paths is not None else targets, **draw.episode_kwargs())
+    summary = summarize(episodes)
+    rows = episode_rows(episodes, targets if draw.paths is None else draw.paths[:, 0])
+    OutputFile(folder / "episodes.json", "test episodes").write_text(json.dumps(rows, indent=1) + "\n")
     OutputFile(folder / "curve.json", "learning curve").write_text(json.dumps(trained["curve"], indent=1) + "\n")
     OutputFile(folder / "config.json", "run config").write_text(json.dumps(
         {"spec": dataclasses.asdict(spec), "budget": budget, "config": trained["config"], "commit": trained["commit"]},
