@@ -1,40 +1,83 @@
 # One-command entry points for a fresh machine (Python 3.11, no GPU, no display).
+#
+# Installs come from the lock files in requirements/ (every version and its hashes): demo.txt
+# holds what the package needs, test.txt adds every extra the test suite exercises (dev, MJX,
+# MuJoCo Warp, Ray and rliable) at the same versions. `make lock` regenerates both from the
+# pyproject ranges, which stay for people who `pip install cable_mj` into an environment of
+# their own; `make test-fresh` runs the fast tests against the newest releases those ranges admit.
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
-# Optional extras to install as well: `make test EXTRAS=dev,mjx,warp,sweep` (what CI runs) adds MJX,
-# MuJoCo Warp and Ray, whose tests otherwise skip.
-EXTRAS ?= dev
-comma  := ,
-STAMP  := $(VENV)/.installed-$(subst $(comma),-,$(EXTRAS))
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test install models bench mutation clean
+.PHONY: demo test test-fresh install lock models bench mutation clean
 
-$(STAMP): pyproject.toml
+# uv (itself locked, requirements/tools.txt) installs the lock: on a fresh machine it is several
+# times faster than pip (1 min against 7 for the demo set, both measured under the same load).
+# It takes pip's find-links, where this machine keeps its CPU build of torch. The package goes
+# in without its dependencies (the lock has them) and without build isolation (the lock's
+# setuptools builds it), so nothing unlocked is fetched.
+UV         := $(BIN)/uv
+FIND_LINKS := $(shell $(PYTHON) -m pip config get global.find-links 2>/dev/null)
+UV_INSTALL  = $(UV) pip install --python $(BIN)/python --quiet $(if $(FIND_LINKS),--find-links $(FIND_LINKS))
+define install_lock
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[$(EXTRAS)]'
-	touch $(STAMP)
+	$(BIN)/pip install --quiet --require-hashes -r requirements/tools.txt
+	$(UV_INSTALL) --require-hashes --no-deps -r $(1)
+	$(UV_INSTALL) --no-deps --no-build-isolation -e .
+endef
 
-install: $(STAMP)
+$(VENV)/.installed-demo: requirements/demo.txt requirements/tools.txt pyproject.toml
+	$(call install_lock,requirements/demo.txt)
+	touch $@
 
-demo: $(STAMP)
-	$(BIN)/cable-mj study --out renders
+$(VENV)/.installed-test: requirements/test.txt requirements/tools.txt pyproject.toml
+	$(call install_lock,requirements/test.txt)
+	touch $@ $(VENV)/.installed-demo
 
-test: $(STAMP)
+install: $(VENV)/.installed-demo
+
+# The study on the shipped controllers; afterwards it lists every number that moved against the
+# committed study (git's copy, read before the new one replaces it).
+demo: $(VENV)/.installed-demo
+	@if git show HEAD:renders/study.json > $(VENV)/study-committed.json 2>/dev/null; then \
+	  set -x; $(BIN)/cable-mj study --out renders --compare $(VENV)/study-committed.json; \
+	else set -x; $(BIN)/cable-mj study --out renders; fi
+
+test: $(VENV)/.installed-test
 	$(BIN)/python -m pytest -q
 
-models: $(STAMP)
+# The newest releases the pyproject ranges admit, in a venv of their own: the fast tests (no
+# wheel build, no MJX or Warp), so a release that breaks us is seen the day it appears.
+FRESH := .venv-fresh
+test-fresh:
+	rm -rf $(FRESH)
+	$(PYTHON) -m venv $(FRESH)
+	$(FRESH)/bin/pip install --quiet --require-hashes -r requirements/tools.txt
+	$(FRESH)/bin/uv pip install --python $(FRESH)/bin/python --quiet $(if $(FIND_LINKS),--find-links $(FIND_LINKS)) \
+		-e '.[dev,sweep]'
+	$(FRESH)/bin/uv pip freeze --python $(FRESH)/bin/python --exclude-editable > $(FRESH)/resolved.txt
+	$(FRESH)/bin/python -m pytest -q -m "not slow" -p no:cacheprovider
+
+PIP_COMPILE := $(BIN)/pip-compile --quiet --upgrade --generate-hashes --strip-extras --allow-unsafe --no-emit-index-url \
+	--no-emit-find-links
+lock:
+	$(BIN)/pip install --quiet pip-tools
+	$(PIP_COMPILE) -o requirements/tools.txt requirements/tools.in
+	$(PIP_COMPILE) -o requirements/demo.txt pyproject.toml
+	$(PIP_COMPILE) --extra dev --extra mjx --extra warp --extra sweep -c requirements/demo.txt \
+		-o requirements/test.txt pyproject.toml
+
+models: $(VENV)/.installed-demo
 	$(BIN)/cable-mj build-models
 
-bench: $(STAMP)
+bench: $(VENV)/.installed-demo
 	$(BIN)/python benchmarks/bench_rollout.py
 
 # Mutation testing of physics, observations, metrics and learners (long: minutes per target).
-mutation: $(STAMP)
+mutation: $(VENV)/.installed-test
 	$(BIN)/python tools/mutation.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) $(FRESH) .pytest_cache
