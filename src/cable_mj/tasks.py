@@ -53,6 +53,15 @@ class EpisodeDraw:
             kwargs.update(paths=self.paths, track_from_s=self.track_from_s)
         return kwargs if self.seed is None else {**kwargs, "seed": self.seed}
 
+    def head(self, count: int | None) -> EpisodeDraw:
+        """The first ``count`` episodes' draws (all when None): the same values those episodes
+        have in the full draw."""
+        if count is None:
+            return self
+        cut = (lambda a: None if a is None else a[:count])
+        return dataclasses.replace(self, physics=cut(self.physics), delay=cut(self.delay), noise=cut(self.noise),
+                                   values={k: v[:count] for k, v in self.values.items()}, paths=cut(self.paths))
+
     def rows(self) -> list[dict]:
         """Episode k's drawn values, JSON-ready (empty dicts when nothing is drawn)."""
         count = len(next(iter(self.values.values()))) if self.values else 0
@@ -219,10 +228,22 @@ def standard_targets(task: Task, params: CableParams, split: str, count: int | N
     return task.sample_targets(params, count, standard_rng(task, params.n_robots, split, stream=1))
 
 
+def episode_draw(task: Task, params: CableParams, count: int, split: str = "test", seed: int | None = None
+                 ) -> EpisodeDraw:
+    """A task's per-episode draws (physics, delay, sensor noise, paths) for ``count`` episodes,
+    every one a function of a stated seed: ``seed`` None gives the split's standard draws (what
+    every method of a study meets, the noise seeded by the split), an int draws of its own, the
+    physics and the noise both from that seed (mixed with the team size and the task)."""
+    if seed is None:
+        rng, noise_seed = standard_rng(task, params.n_robots, split), SPLIT_SEEDS[split]
+    else:
+        rng, noise_seed = np.random.default_rng([seed, params.n_robots, zlib.crc32(task.name.encode())]), seed
+    draw = task.draw(params, count, rng)
+    return dataclasses.replace(draw, seed=noise_seed if draw.noise is not None else None)
+
+
 def standard_episodes(task: Task, params: CableParams, split: str, count: int | None = None
                       ) -> tuple[np.ndarray, EpisodeDraw]:
-    """The targets and draws every method of a study meets on a task's split (sensor noise
-    seeded by the split too)."""
+    """The targets and draws every method of a study meets on a task's split."""
     targets = standard_targets(task, params, split, count)
-    draw = task.draw(params, len(targets), standard_rng(task, params.n_robots, split))
-    return targets, dataclasses.replace(draw, seed=SPLIT_SEEDS[split] if draw.noise is not None else None)
+    return targets, episode_draw(task, params, len(targets), split)

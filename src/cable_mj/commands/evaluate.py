@@ -5,7 +5,10 @@ its targets and its seeded per-episode draws of physics, delay and noise, the sa
 method meets) with the shipped controller for the method, team and task
 (:func:`cable_mj.methods.controller_for`: trained on T, else on reach-random, else on reach;
 the file used is printed and recorded); ``--controller`` overrides it. Each episode's drawn
-values are in its ``--json`` row (``draw``)."""
+values are in its ``--json`` row (``draw``). ``--targets`` or ``--seed`` replace the episodes'
+targets or draws; every draw comes from a stated seed (recorded as ``seed`` and ``noise_seed``),
+so the same command gives the same numbers. On ``track`` (a moving target) the tracking figures
+of :mod:`cable_mj.tracking` are reported beside the summary."""
 
 from __future__ import annotations
 
@@ -14,13 +17,15 @@ import sys
 import time
 from pathlib import Path
 
+from cable_mj.errors import CableMJError
 from cable_mj.commands.options import add_set_option, add_task_option, check_threads, params_from_args
 from cable_mj.methods import LEARNED, METHODS, controller_for, load_policy
 from cable_mj.backends import BACKENDS
 from cable_mj.outputs import OutputFile, claim
 from cable_mj.rollout import dead_mask, episode_rows, run_episodes, summarize
 from cable_mj.scenarios import load_targets
-from cable_mj.tasks import get_task, standard_episodes, standard_rng
+from cable_mj.tasks import episode_draw, get_task, standard_targets
+from cable_mj.tracking import summarize_tracking
 from cable_mj.training import params_record
 
 
@@ -33,6 +38,12 @@ def register(sub) -> None:
                                                    "task; else trained on reach-random, else on reach)")
     p.add_argument("--targets", type=Path, help="JSON list of [x, y] (default: the task's 100 test targets for N; "
                                                 "the task's physics are still drawn per episode)")
+    p.add_argument("--episodes", type=int, default=None, metavar="K",
+                   help="only the first K test episodes (default: all 100): their targets and physics; sensor "
+                        "noise is drawn for the batch run, so a noisy task's K episodes meet other noise")
+    p.add_argument("--seed", type=int, default=None, metavar="S",
+                   help="draw the episodes' physics, delays and sensor noise from this seed (default: the "
+                        "task's standard test draws, the same for every method)")
     p.add_argument("--backend", choices=tuple(BACKENDS), default="mujoco", help="physics (default: mujoco)")
     p.add_argument("--disable-robot", type=int, nargs="+", action="extend", default=[], metavar="I",
                    help="hold these robots' motors at 0 V all episode")
@@ -47,11 +58,17 @@ def run(args) -> int:
     threads = check_threads(args.threads)
     params = params_from_args(args.robots, args.set, args.task)
     task = get_task(args.task)
-    if args.targets:
-        targets = load_targets(args.targets, params)
-        draw = task.draw(params, len(targets), standard_rng(task, params.n_robots, "test"))
-    else:
-        targets, draw = standard_episodes(task, params, "test")
+    if args.seed is not None and args.seed < 0:
+        raise CableMJError(f"--seed must be >= 0, got {args.seed}")
+    if args.episodes is not None and not 1 <= args.episodes <= 100_000:
+        raise CableMJError(f"--episodes must lie in 1..100000, got {args.episodes}")
+    if args.targets and task.paths:
+        raise CableMJError(f"task {task.name!r} has moving targets (its own paths): --targets does not apply")
+    targets = load_targets(args.targets, params) if args.targets else standard_targets(task, params, "test")
+    draw = episode_draw(task, params, len(targets), "test", args.seed).head(args.episodes)
+    targets = targets[:args.episodes]  # the first K of the episodes the full run meets
+    if draw.paths is not None:
+        targets = draw.paths[:, 0]  # where each moving target starts (the rows' ``target``)
     dead = dead_mask(params.n_robots, args.disable_robot, len(targets))
     controller, trained_on = args.controller, None
     if controller is None and args.method in LEARNED:
@@ -62,15 +79,22 @@ def run(args) -> int:
     policy = load_policy(args.method, params, controller)
     with claim(out):
         start = time.perf_counter()
-        episodes = run_episodes(params, policy, targets, backend=args.backend, dead=dead, progress=True,
-                                threads=threads, **draw.episode_kwargs())
+        episodes = run_episodes(params, policy, None if draw.paths is not None else targets, backend=args.backend,
+                                dead=dead, progress=True, threads=threads, **draw.episode_kwargs())
         rows = [{**row, "draw": values} for row, values in
                 zip(episode_rows(episodes, targets), draw.rows() or [{}] * len(targets))]
+        tracking = None
+        if draw.paths is not None:
+            tracking = summarize_tracking(episodes, draw, task.name)
+            for b, row in enumerate(rows):
+                row.update(rms_error_m=float(episodes.rms_error[b]), max_error_m=float(episodes.max_error[b]),
+                           inside_fraction=float(episodes.inside_fraction[b]))
         report = {"method": args.method, "n_robots": params.n_robots, "task": args.task, "backend": args.backend,
                   "controller": str(controller) if controller else None, "trained_on": trained_on,
-                  "targets": str(args.targets) if args.targets else "test", "params": params_record(params),
+                  "targets": str(args.targets) if args.targets else "test", "seed": args.seed,
+                  "noise_seed": draw.seed, "params": params_record(params),
                   "disabled_robots": sorted(set(args.disable_robot)), **summarize(episodes),
-                  "wall_s": time.perf_counter() - start, "episodes": rows}
+                  "tracking": tracking, "wall_s": time.perf_counter() - start, "episodes": rows}
         print(summary_line(report))  # first: a result that cannot be written is still shown
         if out is not None:
             out.write_text(json.dumps(report, indent=1) + "\n")
@@ -87,4 +111,13 @@ def summary_line(report: dict) -> str:
             f"arrival mean/max {fmt(report['mean_arrival_s'])}/{fmt(report['max_arrival_s'], ' s')}, "
             f"cost {fmt(report['mean_cost'], digits=3)}, "
             f"SSE mean/max {fmt(report['mean_sse_m'], scale=100)}/{fmt(report['max_sse_m'], ' cm', 100)}, "
-            f"{report['broken']} broken, |dV| {fmt(report['mean_abs_dv_v'], ' V')}, {report['wall_s']:.1f} s")
+            f"{report['broken']} broken, |dV| {fmt(report['mean_abs_dv_v'], ' V')}, {report['wall_s']:.1f} s"
+            + tracking_line(report.get("tracking")))
+
+
+def tracking_line(tracking: dict | None) -> str:
+    """The moving-target figures, when the task has them."""
+    if tracking is None:
+        return ""
+    return (f"; tracking: RMS error {100 * tracking['mean_rms_error_m']:.2f} cm, max {100 * tracking['mean_max_error_m']:.2f}"
+            f" cm, {100 * tracking['mean_inside_fraction']:.0f} % of the time within 2 cm")
