@@ -1,5 +1,7 @@
 """The study is one command, and the same seed gives the same study.md."""
 
+import json
+
 import numpy as np
 
 from cable_mj import cli
@@ -10,10 +12,13 @@ from cable_mj.scenarios import irregular_layouts, scenario_set
 
 
 def test_quick_study_is_reproducible(tmp_path, capsys):
-    for run in ("a", "b"):
-        assert cli.main(["study", "--quick", "--no-figures", "--out", str(tmp_path / run)]) == 0
+    """The same study twice, once in one process and once with the comparison in a worker."""
+    for run, workers in (("a", "1"), ("b", "2")):
+        assert cli.main(["study", "--quick", "--no-figures", "--workers", workers, "--out", str(tmp_path / run)]) == 0
     first, second = ((tmp_path / run / "study.md").read_text() for run in ("a", "b"))
     assert first == second
+    results = [json.loads((tmp_path / run / "study.json").read_text())["results"] for run in ("a", "b")]
+    assert results[0] == results[1]
     for section in ("The paper's comparison", "The difficulty ladder", "What the training runs learned",
                     "One shared controller", "A robot fails", "Sensor noise", "Model error"):
         assert section in first

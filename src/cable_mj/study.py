@@ -16,6 +16,7 @@ file.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import fnmatch
 import json
@@ -459,19 +460,11 @@ def write_report(out: Path, config: StudyConfig, results: dict) -> str:
     return text
 
 
-def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
-    """The paper's Fig. 8/9 (test scenario 0, both methods side by side), the distributions, the
-    learning curves of the shipped controllers, the videos."""
-    from matplotlib.figure import Figure
-
-    from cable_mj.plots import episode_figure, learning_curve_figure
+def write_media(out: Path, config: StudyConfig) -> None:
+    """The paper's Fig. 8/9 (test scenario 0, both methods side by side) and the videos: they
+    need the controllers only, not the other parts' results."""
+    from cable_mj.plots import episode_figure
     from cable_mj.render import render_video, simulate
-
-    comparison_rows = results["comparison"]
-    curves = [(f"{r['file']} ({r['task']})", r["learning_curve"]) for r in results.get("training", [])
-              if r.get("learning_curve")]
-    if curves:
-        learning_curve_figure(curves).savefig(out / "fig_learning_curves.png", dpi=80)
 
     for n in config.teams:
         params = CableParams(n_robots=n)
@@ -484,6 +477,20 @@ def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
                 still = out / f"still_{m}{n}.png"
                 render_video(params, traj, out / f"{m}{n}.mp4", fps=25, width=480, height=360, still=still,
                              still_time=2.0)
+
+
+def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
+    """The figures of the results: the outcome and arrival distributions, the learning curves of
+    the shipped controllers."""
+    from matplotlib.figure import Figure
+
+    from cable_mj.plots import learning_curve_figure
+
+    comparison_rows = results["comparison"]
+    curves = [(f"{r['file']} ({r['task']})", r["learning_curve"]) for r in results.get("training", [])
+              if r.get("learning_curve")]
+    if curves:
+        learning_curve_figure(curves).savefig(out / "fig_learning_curves.png", dpi=80)
     fig = Figure(figsize=(10, 4), layout="constrained")
     ax_bar, ax_hist = fig.subplots(1, 2)
     names = [f"{r['method']}\nN={r['n_robots']}" for r in comparison_rows]
@@ -548,11 +555,28 @@ def _sweep_report(directory: Path) -> dict | None:
     return {"text": text.strip(), "command": command}
 
 
-def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True) -> dict:
+#: The parts that run in a worker process beside the others (the MuJoCo comparison is the
+#: longest; the rest share the main process), so a 2-core machine runs the study on both cores.
+WORKER_PARTS = ("comparison",)
+
+
+def _run_part(name: str, config: StudyConfig):
+    """One part in a worker process (its progress is reported when it ends)."""
+    return PARTS[name](config, _NoBar())
+
+
+class _NoBar:
+    def update(self, n: int = 1) -> None:
+        pass
+
+
+def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True, workers: int = 1) -> dict:
     """Run every part, write ``study.md`` / ``study.json`` (and figures, videos) into ``out``
     (a path or an :class:`~cable_mj.outputs.OutputDir`). The directory is built beside ``out``
     and swapped in when complete, so a killed study leaves the previous one as it was; files
-    in ``out`` that no study writes are carried over."""
+    in ``out`` that no study writes are carried over. With ``workers`` > 1 the parts of
+    :data:`WORKER_PARTS` and the videos run in worker processes beside the other parts (each
+    part's results are the same wherever it runs)."""
     out = out if isinstance(out, OutputDir) else OutputDir(out, "study directory", marker="study.json")
     for method in config.methods:
         if method not in METHODS:
@@ -563,25 +587,52 @@ def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True) ->
         check_rendering()
     parts = {name: part for name, part in PARTS.items() if config.shared or name != "shared"}
     sizes = _part_sizes(config)
-    total = sum(sizes[name] for name in parts)
     results, timing = {}, {}
     with claim(out):
         keep = _keep(_old_manifest(out.real))
-        with tqdm(total=total, desc="study", unit="part") as bar:
+        with out.staged(keep) as stage, _pool(workers) as pool, \
+                tqdm(total=sum(sizes[name] for name in parts), desc="study", unit="part") as bar:
+            start = time.perf_counter()
+            remote = {name: pool.submit(_run_part, name, config) for name in parts if pool and name in WORKER_PARTS}
+            media = pool.submit(write_media, stage, config) if pool and figures else None
             for name, part in parts.items():
-                start = time.perf_counter()
-                results[name] = part(config, bar)
+                if name not in remote:
+                    began = time.perf_counter()
+                    results[name] = part(config, bar)
+                    timing[name] = round(time.perf_counter() - began, 2)
+            for name, future in remote.items():  # timed from the start: they ran beside the others
+                results[name] = future.result()
                 timing[name] = round(time.perf_counter() - start, 2)
-        sweep_report = _sweep_report(out.real)
-        if sweep_report:
-            results["sweep"] = sweep_report
-        with out.staged(keep) as stage:
+                bar.update(sizes[name])
+            results = {name: results[name] for name in parts}  # the parts' order, wherever they ran
+            sweep_report = _sweep_report(out.real)
+            if sweep_report:
+                results["sweep"] = sweep_report
             if figures:
-                start = time.perf_counter()
+                if media is None:
+                    write_media(stage, config)
+                else:
+                    media.result()
                 write_figures(stage, config, results)
-                timing["figures"] = round(time.perf_counter() - start, 2)
+                timing["figures"] = round(time.perf_counter() - start, 2)  # from the start, like the workers' parts
             write_report(stage, config, results)
             files = sorted({p.name for p in stage.iterdir()} | {"study.json"})
             (stage / "study.json").write_text(json.dumps({"config": dataclasses.asdict(config), "results": results,
                                                           "wall_s": timing, "files": files}, indent=1) + "\n")
     return results
+
+
+@contextlib.contextmanager
+def _pool(workers: int):
+    """Worker processes (spawned: the parent's numba and OpenMP threads are not forked), or None."""
+    if workers <= 1:
+        yield None
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(max_workers=workers - 1, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        yield pool
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from cable_mj import compare
+from cable_mj.errors import CableMJError
 from cable_mj.outputs import OutputDir, show
 from cable_mj.study import QUICK, StudyConfig, run_study
 
@@ -14,14 +16,25 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, default=Path("renders"), help="output directory (default renders/)")
     p.add_argument("--quick", action="store_true", help="a reduced study (8 targets, twin backend, no videos)")
     p.add_argument("--no-figures", action="store_true", help="tables only: skip plots and videos")
+    p.add_argument("--workers", type=int, default=2, metavar="K",
+                   help="processes: with 2 (the default) the MuJoCo comparison and the videos run beside the other "
+                        "parts; 1 runs everything in this process")
+    p.add_argument("--compare", type=Path, metavar="OLD/study.json",
+                   help="afterwards, list every number that moved against this earlier study (e.g. the committed "
+                        "renders/study.json, read before the new one replaces it)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    if args.workers < 1:
+        raise CableMJError(f"--workers must be >= 1, got {args.workers}")
     out = OutputDir(args.out, "--out directory", marker="study.json")
+    old = compare.load_results(args.compare) if args.compare else None
     start = time.perf_counter()
     config = QUICK if args.quick else StudyConfig()
-    results = run_study(out, config, figures=not args.no_figures)
+    results = run_study(out, config, figures=not args.no_figures, workers=args.workers)
     best = ", ".join(f"{r['method']} N={r['n_robots']}: {r['successes']}/{r['n']}" for r in results["comparison"])
     print(f"wrote {show(out.path / 'study.md')} in {time.perf_counter() - start:.0f} s; success {best}")
+    if old is not None:
+        print(compare.report(compare.compare(old, results)))
     return 0
