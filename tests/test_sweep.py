@@ -5,18 +5,35 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
-from cable_mj import sweep
+from cable_mj import intervals, sweep, sweep_report
 from cable_mj.errors import CableMJError
 
 ray = pytest.importorskip("ray")
 
 
 def test_wilson_interval():
-    low, high = sweep.wilson(95, 100)
+    low, high = sweep_report.wilson(95, 100)
     assert low == pytest.approx(0.888, abs=1e-3) and high == pytest.approx(0.978, abs=1e-3)
-    assert sweep.wilson(0, 10)[0] == 0.0 and sweep.wilson(10, 10)[1] == pytest.approx(1.0)
+    assert sweep_report.wilson(0, 10)[0] == 0.0 and sweep_report.wilson(10, 10)[1] == pytest.approx(1.0)
+
+
+def test_seeds_are_the_unit_of_the_intervals():
+    """The laptop sweep's Q-learning N = 3 seeds (100 93 100 50 66 of 100): the interval over
+    seeds is far wider than the pooled Wilson one, holds the IQM, and repeats exactly."""
+    pytest.importorskip("rliable")
+    rates = [1.0, 0.93, 1.0, 0.5, 0.66]
+    est = intervals.iqm(rates)
+    assert est == intervals.iqm(rates)  # seeded bootstrap
+    assert est["iqm"] == pytest.approx(np.mean([0.66, 0.93, 1.0]))  # the middle of 5 after trimming one each end
+    assert est["low"] <= est["iqm"] <= est["high"]
+    low, high = sweep_report.wilson(409, 500)
+    assert est["high"] - est["low"] > 3 * (high - low)
+    better = intervals.improvement([1.0] * 5, [0.5] * 5)
+    assert better["probability"] == 1.0 and intervals.improvement([0.5] * 5, [1.0] * 5)["probability"] == 0.0
+    assert intervals.improvement(rates, rates)["probability"] == 0.5
 
 
 def test_bad_sweeps_are_one_line_errors():
@@ -39,10 +56,27 @@ def test_a_tiny_sweep_runs_on_the_embedded_cluster_and_resumes(tmp_path, capsys)
         config = json.loads((folder / "config.json").read_text())
         assert config["budget"] == "tiny" and config["commit"] and config["spec"]["seed"] == spec.seed
         assert json.loads((folder / "metrics.json").read_text())["test"]["n"] == sweep.TINY_TEST
-    rows = json.loads((tmp_path / "sweep.json").read_text())["rows"]
-    assert [(r["method"], r["seeds"], r["n"]) for r in rows] == [("gfs", 2, 8), ("ppo", 2, 8), ("qlearn", 2, 8)]
+    report = json.loads((tmp_path / "sweep.json").read_text())
+    rows = report["rows"]
+    assert [(r["method"], r["seeds"], r["n"], r["seed_ids"]) for r in rows] == \
+        [("gfs", 2, 8, [0, 1]), ("ppo", 2, 8, [0, 1]), ("qlearn", 2, 8, [0, 1])]
     assert all(0 <= r["wilson_low"] <= r["success_rate"] <= r["wilson_high"] <= 1 for r in rows)
+    assert all(0 <= r["iqm"]["low"] <= r["iqm"]["iqm"] <= r["iqm"]["high"] <= 1 for r in rows)
+    # the shipped N = 3 reach controllers are scored on the same 4 episodes and ranked among the seeds
+    assert all(r["shipped"]["n"] == sweep.TINY_TEST and 1 <= r["shipped"]["rank"] <= 3 for r in rows)
+    assert {(p["x"], p["y"]) for p in report["improvement"]} == {("gfs", "ppo"), ("gfs", "qlearn"), ("ppo", "qlearn")}
     assert (tmp_path / "fig_curves.png").stat().st_size > 0
+    # the tidy tables: one row per test episode, per run and per curve point
+    import csv
+
+    episodes = list(csv.DictReader((tmp_path / "episodes.csv").open()))
+    assert len(episodes) == 6 * sweep.TINY_TEST and set(episodes[0]) == set(sweep_report.EPISODE_FIELDS)
+    seeds = list(csv.DictReader((tmp_path / "seeds.csv").open()))
+    assert sorted((r["method"], r["seed"]) for r in seeds) == sorted((m, str(k)) for m in ("gfs", "ppo", "qlearn")
+                                                                     for k in (0, 1))
+    assert sum(int(r["successes"]) for r in seeds) == sum(e["success"] == "True" for e in episodes)
+    assert len(list(csv.DictReader((tmp_path / "curves.csv").open()))) == sum(
+        len(json.loads((s.folder(tmp_path) / "curve.json").read_text())) for s in runs)
     # a restart: the done runs are skipped (no Ray needed), one lost run is redone
     lost = runs[0].folder(tmp_path) / "metrics.json"
     lost.unlink()
@@ -52,6 +86,8 @@ def test_a_tiny_sweep_runs_on_the_embedded_cluster_and_resumes(tmp_path, capsys)
     assert lost.exists() and stamp.stat().st_mtime_ns == before
     assert cli.main(["sweep-report", str(tmp_path), "--out", str(tmp_path / "study" / "sweep")]) == 0
     assert "| ppo | 3 | reach | 2 |" in capsys.readouterr().out
+    assert cli.main(["sweep-report", str(tmp_path), "--out", str(tmp_path / "again"), "--no-shipped"]) == 0
+    assert all(r["shipped"] is None for r in json.loads((tmp_path / "again" / "sweep.json").read_text())["rows"])
     # the report names the command that makes its runs, and a study directory that holds it shows it
     report = json.loads((tmp_path / "study" / "sweep" / "sweep.json").read_text())
     assert report["command"] == "cable-mj sweep --methods gfs ppo qlearn --robots 3 --tasks reach --seeds 2 --budget tiny"

@@ -1,5 +1,4 @@
-"""Seeds with confidence intervals: every (method, N, task, seed) training and its evaluation as
-a Ray task, and the multi-seed report.
+"""Many seeds: every (method, N, task, seed) training and its evaluation as a Ray task.
 
 ``run_sweep`` starts an embedded local Ray cluster (``ray.init()``) or joins one (``address``),
 so the same call runs on a laptop or a cluster. Each run lives in its own folder under ``out``
@@ -9,11 +8,8 @@ config, the budget, the code commit) and ``metrics.json`` last (the test summary
 training cost), which marks the run done: a restarted sweep skips done runs and resumes the
 others from their checkpoints.
 
-``report`` pools each (method, N, task) over its seeds: strict successes over every seed's test
-episodes with a **Wilson** 95 % score interval on the pooled count (seeds x targets Bernoulli
-trials; it does not widen for between-seed spread, which the per-seed column shows), mean
-arrival time, training wall / CPU time and env-steps per run (mean over seeds), and the
-learning curves of the seeds (mean, band = min..max over seeds) against env-steps and wall time.
+Every run also writes ``episodes.json`` (its test episodes, one row each); the report over the
+runs, with the statistics over seeds, is :mod:`cable_mj.sweep_report`.
 
 Budgets: ``default`` uses each trainer's defaults for the team; ``laptop`` cuts the two slow
 trainers to what a 2-core machine runs in about an hour for 5 seeds at N = 3 and 5 (GA: 20
@@ -25,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -194,104 +189,3 @@ def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", add
             if started:
                 ray.shutdown()
     return [json.loads((s.folder(out) / "metrics.json").read_text()) for s in runs]
-
-
-# -- the report --------------------------------------------------------------------------------
-def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score 95 % interval of a binomial proportion."""
-    if n == 0:
-        return math.nan, math.nan
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def report(out: str | Path, to: str | Path | None = None) -> dict:
-    """The multi-seed table (``sweep.md``, ``sweep.json``) and the learning curves
-    (``fig_curves.png``) of every finished run under ``out``, written to ``to`` (default ``out``)."""
-    out = Path(out)
-    to = out if to is None else Path(to)
-    done = sorted(out.glob("*/n*/*/seed*/metrics.json"))
-    if not done:
-        raise CableMJError(f"no finished runs under {out} (no */n*/*/seed*/metrics.json)")
-    groups: dict[tuple, list] = {}
-    for path in done:
-        m = json.loads(path.read_text())
-        m["curve"] = json.loads((path.parent / "curve.json").read_text())
-        s = m["spec"]
-        groups.setdefault((s["method"], s["n_robots"], s["task"]), []).append(m)
-    rows = []
-    for (method, n, task), runs in sorted(groups.items()):
-        k = sum(r["test"]["successes"] for r in runs)
-        total = sum(r["test"]["n"] for r in runs)
-        low, high = wilson(k, total)
-        arrivals = [r["test"]["mean_arrival_s"] for r in runs if r["test"]["mean_arrival_s"] is not None]
-        cpu = [r["cpu_s"] for r in runs if r["cpu_s"] is not None]
-        rows.append({"method": method, "n_robots": n, "task": task, "seeds": len(runs), "successes": k, "n": total,
-                     "success_rate": k / total, "wilson_low": low, "wilson_high": high,
-                     "per_seed": [r["test"]["successes"] for r in runs],
-                     "mean_arrival_s": float(np.mean(arrivals)) if arrivals else None,
-                     "wall_s": float(np.mean([r["wall_s"] for r in runs])),
-                     "cpu_s": float(np.mean(cpu)) if cpu else None,
-                     "env_steps": float(np.mean([r["env_steps"] for r in runs]))})
-    command = sweep_command(done)
-    lines = [f"Finished runs of `{command}`. Strict success pooled over seeds x test episodes; 95 % Wilson "
-             "score interval on the pooled count (per-seed successes beside it). Training cost per run, mean "
-             "over seeds.", "",
-             "| method | N | task | seeds | success | 95 % interval | per seed | arrival mean (s) | train wall (s) | "
-             "train CPU (s) | env-steps |", "|" + "---|" * 11]
-    for r in rows:
-        cpu = "—" if r["cpu_s"] is None else f"{r['cpu_s']:.0f}"
-        arrival = "—" if r["mean_arrival_s"] is None else f"{r['mean_arrival_s']:.2f}"
-        lines.append(f"| {r['method']} | {r['n_robots']} | {r['task']} | {r['seeds']} | {r['successes']}/{r['n']} "
-                     f"({100 * r['success_rate']:.1f} %) | {100 * r['wilson_low']:.1f}-{100 * r['wilson_high']:.1f} % | "
-                     f"{' '.join(map(str, r['per_seed']))} | {arrival} | {r['wall_s']:.0f} | {cpu} | "
-                     f"{r['env_steps'] / 1e6:.2f} M |")
-    text = "\n".join(lines) + "\n"
-    OutputFile(to / "sweep.md", "report").write_text(text)
-    OutputFile(to / "sweep.json", "report").write_text(json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
-    _curves(to, groups)
-    return {"rows": rows, "text": text}
-
-
-def sweep_command(done: list[Path]) -> str:
-    """The ``cable-mj sweep`` command that makes the finished runs ``done`` (their metrics files):
-    every method, team, task and seed count they cover, and their budget."""
-    configs = [json.loads((path.parent / "config.json").read_text()) for path in done]
-    runs = [c["spec"] for c in configs]
-
-    def values(key):
-        return " ".join(map(str, sorted({r[key] for r in runs})))
-    budget = "/".join(sorted({c["budget"] for c in configs}))
-    return (f"cable-mj sweep --methods {values('method')} --robots {values('n_robots')} --tasks {values('task')} "
-            f"--seeds {max(r['seed'] for r in runs) + 1} --budget {budget}")
-
-
-def _curves(out: Path, groups: dict) -> None:
-    """Validation success vs env-steps and vs wall time: mean over seeds, band min..max."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(11, 4), layout="constrained")
-    axes = fig.subplots(1, 2)
-    for k, ((method, n, task), runs) in enumerate(sorted(groups.items())):
-        color = f"C{k % 10}"  # one colour per cell on both panels
-        for ax, key in zip(axes, ("env_steps", "wall_s")):
-            curves = [[(p[key], p["success"]) for p in r["curve"] if p[key] is not None] for r in runs]
-            curves = [c for c in curves if c]
-            if not curves:
-                continue
-            length = min(len(c) for c in curves)
-            x = np.mean([[p[0] for p in c[:length]] for c in curves], axis=0)
-            y = np.array([[p[1] for p in c[:length]] for c in curves])
-            ax.plot(x, y.mean(axis=0), color=color, label=f"{method} N={n} {task}")
-            ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=color, alpha=0.2)
-    for ax, label in zip(axes, ("env-steps", "wall time (s)")):
-        ax.set_xlabel(label)
-        ax.set_ylabel("validation success (strict)")
-        ax.set_ylim(-0.02, 1.02)
-    for ax in axes:
-        if ax.get_legend_handles_labels()[0]:  # runs without curves (or wall times) draw nothing
-            ax.legend(fontsize=7)
-    with OutputFile(out / "fig_curves.png", "figure").staged() as path:
-        fig.savefig(path, dpi=90)

@@ -1,12 +1,14 @@
 """``cable-mj sweep`` (every method x N x task x seed trained and scored as a Ray task, on an
 embedded local cluster or, with ``--address``, an existing one; resumable) and
-``cable-mj sweep-report`` (the multi-seed table with Wilson intervals and the learning curves)."""
+``cable-mj sweep-report`` (statistics over seeds: IQM with bootstrap intervals, probability of
+improvement, performance profiles; the learning curves; tidy per-episode, per-seed and per-curve-point
+tables)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from cable_mj import sweep
+from cable_mj import sweep, sweep_report
 
 
 def register(sub) -> None:
@@ -21,19 +23,22 @@ def register(sub) -> None:
     p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the embedded cluster (default: all)")
     p.add_argument("--out", type=Path, required=True, help="sweep folder: one folder per run, finished runs skipped")
     p.set_defaults(func=run)
-    r = sub.add_parser("sweep-report", help="the multi-seed table (Wilson 95 %% intervals) and learning curves")
+    r = sub.add_parser("sweep-report", help="statistics over seeds (IQM, bootstrap intervals, probability of "
+                                            "improvement), learning curves and tidy CSV tables of a sweep")
     r.add_argument("folder", type=Path, help="a sweep's --out folder")
-    r.add_argument("--out", type=Path, default=None, help="write sweep.md, sweep.json, fig_curves.png here (default: FOLDER)")
+    r.add_argument("--out", type=Path, default=None, help="write sweep.md, sweep.json, the figures and the CSV "
+                                                         "tables here (default: FOLDER)")
+    r.add_argument("--no-shipped", action="store_true", help="do not score the shipped controllers beside the seeds")
     r.set_defaults(func=run_report)
 
 
 def run(args) -> int:
     runs = sweep.specs(args.methods, args.robots, args.tasks, args.seeds)
     sweep.run_sweep(runs, args.out, args.budget, address=args.address, num_cpus=args.num_cpus)
-    print(sweep.report(args.out)["text"])
+    print(sweep_report.report(args.out)["text"])
     return 0
 
 
 def run_report(args) -> int:
-    print(sweep.report(args.folder, args.out)["text"])
+    print(sweep_report.report(args.folder, args.out, shipped=not args.no_shipped)["text"])
     return 0
