@@ -269,16 +269,29 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines)
 
 
-def comparison_table(rows: list[dict]) -> str:
+def _over_seeds(seeds: dict, method: str, n: int) -> str:
+    """The recipe's success over training seeds, from the study's sweep report, or a dash."""
+    r = seeds.get((method, n))
+    if r is None:
+        return "—"
+    return f"{100 * r['iqm']['iqm']:.1f} % ({100 * r['iqm']['low']:.1f}-{100 * r['iqm']['high']:.1f}), {r['seeds']} seeds"
+
+
+def comparison_table(rows: list[dict], sweep: dict | None = None) -> str:
+    """The comparison; with the study's sweep report, each learned recipe's IQM success over its
+    training seeds (95 % bootstrap interval) beside the shipped file's."""
+    seeds = {(r["method"], r["n_robots"]): r for r in (sweep or {}).get("rows", [])
+             if r.get("task") == "reach" and "iqm" in r}
     header = ["method", "N", "success", "arrive", "arrival mean / max (s)", "mean cost (Eqn 2)",
               "SSE mean / max (cm)", "energy (J)", "mean abs dV (V)", "ripple (V)", "train scenarios",
-              "train wall / CPU (s)", "papers (success)"]
+              "train wall / CPU (s)", "papers (success)"] + (["recipe over seeds (IQM, 95 % CI)"] if seeds else [])
     body = [[label(r["method"]), str(r["n_robots"]), f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
              f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}", _fmt(r["mean_cost"]),
              f"{_fmt(r['mean_sse_m'], 2, 100)} / {_fmt(r['max_sse_m'], 2, 100)}", _fmt(r["mean_energy_j"], 0),
              _fmt(r["mean_abs_dv_v"], 3), _fmt(r["mean_ripple_v"], 3),
              str(r.get("train_scenarios") or "—"), f"{_fmt(r.get('train_wall_s'), 0)} / {_fmt(r.get('train_cpu_s'), 0)}",
-             PAPERS.get((r["method"], r["n_robots"]), "—")] for r in rows]
+             PAPERS.get((r["method"], r["n_robots"]), "—")] + ([_over_seeds(seeds, r["method"], r["n_robots"])]
+                                                                if seeds else []) for r in rows]
     return _table(header, body)
 
 
@@ -304,7 +317,7 @@ def comparison_section(config: StudyConfig, results: dict) -> list[str]:
         "oracle (full state and the model; the one controller that is not decentralised). Effort: electrical "
         "energy over the episode, mean |ΔV| per control period, and the RMS voltage ripple over the last second.",
         "",
-        comparison_table(results["comparison"]),
+        comparison_table(results["comparison"], results.get("sweep")),
         "",
         "![GFS vs Q-learning, 3 robots](fig_episode_n3.png) ![GFS vs Q-learning, 5 robots](fig_episode_n5.png)",
         "",
@@ -549,10 +562,11 @@ def _sweep_report(directory: Path) -> dict | None:
     by ``cable-mj sweep-report RUNS --out DIR/sweep``), or None."""
     try:
         text = (directory / "sweep" / "sweep.md").read_text()
-        command = json.loads((directory / "sweep" / "sweep.json").read_text())["command"]
-    except (OSError, ValueError, KeyError, TypeError):
+        report = json.loads((directory / "sweep" / "sweep.json").read_text())
+        command, rows = report["command"], report.get("rows", [])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
         return None
-    return {"text": text.strip(), "command": command}
+    return {"text": text.strip(), "command": command, "rows": rows}
 
 
 #: The parts that run in a worker process beside the others (the MuJoCo comparison is the
