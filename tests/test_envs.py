@@ -122,3 +122,54 @@ def test_bad_options_are_one_line_errors():
     with pytest.raises(CableMJError, match="autoreset_mode"):
         gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point",
                            autoreset_mode="sometimes")
+
+
+def test_unknown_keyword_is_also_the_type_error_python_raises():
+    """Wrappers that probe for an optional keyword (TorchRL's GymEnv passes ``frameskip``) retry on
+    a TypeError; ours is one, and still a one-line CableMJError."""
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'") as caught:
+        gymnasium.make("cable_mj/Reach3-v0", frameskip=1)
+    assert isinstance(caught.value, CableMJError)
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP])
+def test_episode_info_has_the_shape_of_record_episode_statistics_over_sync_vector_env(mode):
+    """Stock scripts read what Gymnasium's RecordEpisodeStatistics + SyncVectorEnv give: the same
+    keys, masks and nesting (``final_info`` in same-step mode), the same returns and lengths."""
+    from gymnasium.vector import SyncVectorEnv
+    from gymnasium.wrappers import RecordEpisodeStatistics
+
+    ours = gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                              autoreset_mode=mode, **SHORT)
+    reference = SyncVectorEnv([lambda: RecordEpisodeStatistics(gymnasium.make("cable_mj/Reach3-v0", **SHORT))] * 2,
+                              autoreset_mode=mode)
+    ours.reset(seed=3)
+    reference.reset(seed=3)
+    for _ in range(20):
+        volts = np.full((2, 3), 2.5)
+        info, ref = ours.step(volts)[-1], reference.step(volts)[-1]
+    if mode == AutoresetMode.SAME_STEP:
+        assert info["_final_info"].all() and ref["_final_info"].all()
+        info, ref = info["final_info"], ref["final_info"]
+    assert set(ref["episode"]) <= set(info["episode"])
+    for key in ("_r", "_l", "_t"):
+        np.testing.assert_array_equal(info["episode"][key], ref["episode"][key])
+    np.testing.assert_array_equal(info["_episode"], ref["_episode"])
+    np.testing.assert_array_equal(info["episode"]["l"], ref["episode"]["l"])
+    np.testing.assert_allclose(info["episode"]["r"], ref["episode"]["r"], rtol=0, atol=1e-12)
+
+
+def test_reward_scale_multiplies_rewards_and_returns():
+    plain, scaled = (gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                                        reward_scale=scale, **SHORT) for scale in (1.0, 500.0))
+    plain.reset(seed=1)
+    scaled.reset(seed=1)
+    for _ in range(20):
+        _, r1, *_, info1 = plain.step(np.full((2, 3), 3.0))
+        _, r500, *_, info500 = scaled.step(np.full((2, 3), 3.0))
+        np.testing.assert_allclose(r500, 500.0 * r1, rtol=1e-12)
+    np.testing.assert_allclose(info500["episode"]["r"], 500.0 * info1["episode"]["r"], rtol=1e-12)
+    np.testing.assert_array_equal(info500["episode"]["cost"], info1["episode"]["cost"])  # scores unchanged
+    for bad in (0.0, -1.0, float("nan"), True, "big"):
+        with pytest.raises(CableMJError, match="reward_scale"):
+            gymnasium.make("cable_mj/Reach3-v0", reward_scale=bad)

@@ -10,8 +10,10 @@ Ids (:mod:`cable_mj.registration`): one per task and team, ``cable_mj/Reach3-v0`
 :data:`cable_mj.tasks.TASKS`, whose draws (physics, delay, noise) each episode gets. Every
 constructor takes ``task``, ``frame`` ("world": the paper's inputs, "robot": robot-frame velocities),
 ``backend`` ("twin" or "mujoco"), ``targets`` (a list of [x, y] cycled per episode; default:
-drawn uniformly from the task's target region, seeded by ``reset(seed=...)``) and any
-:class:`~cable_mj.params.CableParams` field (``stiffness=80.0``).
+drawn uniformly from the task's target region, seeded by ``reset(seed=...)``), ``reward_scale``
+(the reward's multiplier, default 1; :func:`unit_reward_scale` gives rewards of order 1) and any
+:class:`~cable_mj.params.CableParams` field (``stiffness=80.0``); an unknown keyword raises
+:class:`~cable_mj.errors.CableMJOptionError`, a ``TypeError`` as Python's own.
 
 Observations are every robot's four scaled inputs, (N, 4) per team (row i is robot i's own),
 actions the N voltages, reward the team's Eqn 3 progress per control step. A broken cable
@@ -23,10 +25,14 @@ task has it, comes from one generator for the whole batch, seeded by ``seed``: r
 but not the numbers of single envs). At each episode end
 ``info["episode"]`` holds its return "r", length "l" and the scores (success, arrived, cost,
 arrival_s, and rms_error: the tracking error after the task's settle time), with
-``info["_episode"]`` marking the envs that ended.
+``info["_episode"]`` marking the envs that ended: the shape Gymnasium's ``RecordEpisodeStatistics``
+over a ``SyncVectorEnv`` gives (each key with its "_key" mask, and wall time "t"); in same-step
+mode also as ``info["final_info"]`` (with ``info["_final_info"]``), where that pair puts it.
 """
 
 from __future__ import annotations
+
+import time
 
 import gymnasium
 import numpy as np
@@ -34,7 +40,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from cable_mj.batch import BatchEnv
-from cable_mj.errors import CableMJError
+from cable_mj.errors import CableMJError, CableMJOptionError
 from cable_mj.params import CableParams
 from cable_mj.scenarios import check_targets
 from cable_mj.tasks import Task, get_task
@@ -45,15 +51,32 @@ def team_params(task: Task, n_robots: int = 3, robot_positions=None, **param_fie
     try:
         return task.params(n_robots=n_robots, robot_positions=robot_positions, **param_fields)
     except TypeError as err:
-        raise CableMJError(f"bad cable environment option: {err}") from None
+        raise CableMJOptionError(f"bad cable environment option: {err}") from None
+
+
+def check_reward_scale(scale) -> float:
+    """``reward_scale`` as a float: a positive finite number (a one-line error otherwise)."""
+    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(scale) or scale <= 0:
+        raise CableMJError(f"reward_scale must be a positive finite number, got {scale!r}")
+    return float(scale)
+
+
+def unit_reward_scale(params: CableParams) -> float:
+    """The ``reward_scale`` that makes a step's reward the object's progress as a fraction of the
+    cable length a motor reels in one control period at full speed: of order 1 (500 for the
+    paper's motors), what RL libraries' default learning rates and value heads expect."""
+    return 1.0 / (params.noload_speed * params.control_period)
 
 
 class _Teams:
     """B teams on a :class:`BatchEnv`, each with its own episode counter and generator (targets
     and the task's draws of env i come from generator i)."""
 
-    def __init__(self, num_envs: int, frame: str, backend: str, targets, params: CableParams, task: Task):
+    def __init__(self, num_envs: int, frame: str, backend: str, targets, params: CableParams, task: Task,
+                 reward_scale: float = 1.0):
         self.params, self.task = params, task
+        self.reward_scale = check_reward_scale(reward_scale)
         if task.paths and targets is not None:
             raise CableMJError(f"task {task.name!r} moves its targets along drawn paths; it takes no targets")
         self.batch = BatchEnv(params, num_envs, backend=backend, frame=frame, track_from_s=task.settle_s)
@@ -61,6 +84,7 @@ class _Teams:
         self.rngs = [seeding.np_random()[0] for _ in range(num_envs)]
         self.episode = np.zeros(num_envs, dtype=np.int64)
         self.returns = np.zeros(num_envs)
+        self.started = np.zeros(num_envs)  # perf_counter at each env's reset, for the episode's "t"
 
     def reset(self, rows: np.ndarray, seed: int | None) -> np.ndarray:
         if seed is not None:
@@ -74,6 +98,7 @@ class _Teams:
             new = np.array([self.task.sample_targets(self.params, 1, self.rngs[i])[0] for i in rows]).reshape(-1, 2)
         self.episode[rows] += 1
         self.returns[rows] = 0.0
+        self.started[rows] = time.perf_counter()
         mask = np.zeros(self.batch.batch, dtype=bool)
         mask[rows] = True
         if not self.task.varies:
@@ -87,17 +112,22 @@ class _Teams:
 
     def step(self, volts) -> tuple:
         obs, reward, done, info = self.batch.step(volts)
+        reward *= self.reward_scale
         self.returns += reward
         return obs, reward, info["broken"], info["time_limit"], done
 
     def episode_info(self, done: np.ndarray) -> dict:
-        """Gymnasium's vector ``info["episode"]`` for the envs that just ended."""
+        """``info["episode"]`` for the envs that just ended, shaped as Gymnasium's
+        ``RecordEpisodeStatistics`` over a ``SyncVectorEnv`` gives it: return "r", length "l",
+        wall time "t", and our scores, each key with its "_key" mask."""
         ep = self.batch.episodes()
-        steps = self.batch.steps
-        stats = {"r": self.returns.copy(), "l": steps.copy(), "success": ep.success, "arrived": ep.arrived,
-                 "cost": ep.cost, "arrival_s": ep.arrival_time, "rms_error": ep.rms_error}
-        return {"episode": {k: np.where(done, v, np.zeros_like(v)) for k, v in stats.items()},
-                "_episode": done.copy()}
+        stats = {"r": self.returns.copy(), "l": self.batch.steps.copy(),
+                 "t": np.round(time.perf_counter() - self.started, 6), "success": ep.success,
+                 "arrived": ep.arrived, "cost": ep.cost, "arrival_s": ep.arrival_time, "rms_error": ep.rms_error}
+        episode = {}
+        for key, values in stats.items():
+            episode[key], episode[f"_{key}"] = np.where(done, values, np.zeros_like(values)), done.copy()
+        return {"episode": episode, "_episode": done.copy()}
 
 
 class CableEnv(gymnasium.Env):
@@ -108,12 +138,12 @@ class CableEnv(gymnasium.Env):
 
     def __init__(self, task: str = "reach", n_robots: int = 3, robot_positions=None, frame: str = "world",
                  backend: str = "twin", targets=None, render_mode: str | None = None, width: int = 480,
-                 height: int = 360, camera: str = "top", **param_fields):
+                 height: int = 360, camera: str = "top", reward_scale: float = 1.0, **param_fields):
         if render_mode not in (None, "rgb_array"):
             raise CableMJError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
         self.task = get_task(task)
         self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
-        self._teams = _Teams(1, frame, backend, targets, self.params, self.task)
+        self._teams = _Teams(1, frame, backend, targets, self.params, self.task, reward_scale)
         n, v = self.params.n_robots, self.params.max_voltage
         self.observation_space = gymnasium.spaces.Box(-1.0, 1.0, (n, 4), dtype=np.float64)
         self.action_space = gymnasium.spaces.Box(-v, v, (n,), dtype=np.float64)
@@ -127,7 +157,8 @@ class CableEnv(gymnasium.Env):
 
     def step(self, action):
         obs, reward, terminated, truncated, done = self._teams.step(np.asarray(action, dtype=float)[None])
-        info = {k: v[0] for k, v in self._teams.episode_info(done)["episode"].items()} if done[0] else {}
+        info = {k: v[0] for k, v in self._teams.episode_info(done)["episode"].items()
+                if not k.startswith("_")} if done[0] else {}
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self):
@@ -165,11 +196,12 @@ class CableVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, task: str = "reach", n_robots: int = 3, robot_positions=None,
                  frame: str = "world", backend: str = "twin", targets=None,
-                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **param_fields):
+                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, reward_scale: float = 1.0,
+                 **param_fields):
         self.task = get_task(task)
         self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
         self.num_envs = int(num_envs)
-        self._teams = _Teams(self.num_envs, frame, backend, targets, self.params, self.task)
+        self._teams = _Teams(self.num_envs, frame, backend, targets, self.params, self.task, reward_scale)
         try:
             self.autoreset_mode = AutoresetMode(autoreset_mode)
         except ValueError:
@@ -205,6 +237,8 @@ class CableVectorEnv(VectorEnv):
             reward[rows], terminated[rows], truncated[rows] = 0.0, False, False
         elif self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             info["final_obs"], info["_final_obs"] = obs.copy(), done.copy()
+            info["final_info"] = {"episode": info["episode"], "_episode": info["_episode"]}
+            info["_final_info"] = done.copy()
             obs = self._teams.reset(np.flatnonzero(done), None)
         self._pending = done if self.autoreset_mode == AutoresetMode.NEXT_STEP else self._pending
         return obs, reward, terminated, truncated, info

@@ -7,3 +7,9 @@ class CableMJError(ValueError):
     The CLI prints ``str(error)`` as a single line and exits with status 2, so the message
     must name the offending value and what was expected.
     """
+
+
+class CableMJOptionError(CableMJError, TypeError):
+    """An unknown keyword argument: also the ``TypeError`` Python raises for one, so that a
+    wrapper probing for an optional keyword (TorchRL's ``GymEnv`` passes ``frameskip``) retries
+    without it, as it does for any other environment."""
