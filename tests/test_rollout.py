@@ -10,7 +10,7 @@ import pytest
 from cable_mj import cli, controller_io
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
-from cable_mj.policy import DecentralisedPolicy, baseline_policy
+from cable_mj.policy import DecentralisedPolicy, TeamPolicy, baseline_policy
 from cable_mj.batch import BREAK_PENALTY
 from cable_mj.rollout import _check_shape, dead_mask, run_episodes, summarize
 from cable_mj.package_data import controllers_dir
@@ -216,3 +216,22 @@ def test_targets_must_be_a_non_empty_b_by_2_array(targets, message):
     with pytest.raises(CableMJError, match=message):
         _check_shape(targets)
     assert _check_shape([[0.1, -0.2]]).shape == (1, 2)
+
+
+def test_a_policy_without_the_evaluators_attributes_is_named_in_one_line():
+    params = CableParams(n_robots=3).with_episode(0.2)
+    with pytest.raises(CableMJError, match="has no attribute 'frame'"):
+        run_episodes(params, lambda inputs: np.zeros(inputs.shape[:2]), [[0.05, 0.0]])
+    with pytest.raises(CableMJError, match="not callable"):
+        run_episodes(params, object(), [[0.05, 0.0]])
+
+
+def test_team_policy_reads_the_whole_team_and_is_labelled_centralised():
+    params = CableParams(n_robots=3).with_episode(0.2)
+    seen = []
+    policy = TeamPolicy(lambda inputs: seen.append(inputs.shape) or np.full(inputs.shape[:2], params.hold_voltage),
+                        params.n_robots)
+    episodes = run_episodes(params, policy, [[0.05, 0.0], [0.0, 0.05]])
+    assert policy.label == "centralised" and seen[0] == (2, 3, 4) and len(episodes.cost) == 2
+    with pytest.raises(CableMJError, match="returned voltages of shape"):
+        run_episodes(params, TeamPolicy(lambda inputs: np.zeros(3), 3), [[0.05, 0.0]])

@@ -45,6 +45,39 @@ class DecentralisedPolicy:
         return out
 
 
+class TeamPolicy:
+    """A team-level policy: ``act`` maps the whole team's inputs (B, N, 4) to voltages (B, N),
+    so each robot's voltage may depend on every robot's inputs. What SB3 and TorchRL learn by
+    default; it is **centralised** (``label``), to be marked so in every table, and it is scored
+    by :func:`cable_mj.rollout.run_episodes` like any policy."""
+
+    label = "centralised"
+
+    def __init__(self, act, n_robots: int, frame: str = "world", name: str = "team"):
+        check_frame(frame)
+        self.act, self.n_robots, self.frame, self.name = act, n_robots, frame, name
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != 4:
+            raise CableMJError(f"team policy for {self.n_robots} robots got inputs of shape {inputs.shape}")
+        volts = np.asarray(self.act(inputs), dtype=float)
+        if volts.shape != inputs.shape[:2]:
+            raise CableMJError(f"team policy {self.name!r} returned voltages of shape {volts.shape}, "
+                               f"expected {inputs.shape[:2]}")
+        return volts
+
+
+def check_policy(policy) -> None:
+    """What the evaluator needs of a policy, or a one-line error naming what is missing: a
+    callable with a ``frame`` ("world" or "robot": which velocity inputs it reads)."""
+    if not callable(policy):
+        raise CableMJError(f"policy {policy!r} is not callable; a team policy maps inputs (B, N, 4) to volts (B, N)")
+    if not hasattr(policy, "frame"):
+        raise CableMJError(f"policy {type(policy).__name__} has no attribute 'frame' (\"world\" or \"robot\"), "
+                           "which the evaluator needs; wrap it in cable_mj.policy.TeamPolicy or DecentralisedPolicy")
+    check_frame(policy.frame)
+
+
 class BaselineController:
     """Hand-written baseline (not a learned method): reel in when the object is farther than the
     target, proportionally, on top of the voltage that holds the home tension.

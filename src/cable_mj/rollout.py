@@ -16,6 +16,7 @@ from cable_mj.batch import BatchEnv, Episodes
 from cable_mj.backends import BACKENDS
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
+from cable_mj.policy import check_policy
 
 
 def dead_mask(n_robots: int, robots, batch: int) -> np.ndarray:
@@ -55,6 +56,7 @@ def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin",
     decentralisation) is called with the environment itself instead."""
     if backend not in BACKENDS:
         raise CableMJError(f"unknown backend {backend!r}; expected one of {tuple(BACKENDS)}")
+    check_policy(policy)
     if paths is not None and targets is not None:
         raise CableMJError("give targets or target paths, not both")
     goal = {"paths": paths} if paths is not None else {"targets": _check_shape(targets)}
