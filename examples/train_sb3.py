@@ -1,0 +1,50 @@
+"""Stable-Baselines3's PPO, as it is, on Reach3 over the batched twin, scored by the project's
+evaluator on the 100 test targets.
+
+    python examples/train_sb3.py [--timesteps 1500000] [--num-envs 256] [--seed 0] [--backend mujoco]
+
+Trains on :class:`cable_mj.integrations.sb3.CableSB3VecEnv` (the twin, rewards scaled to order 1
+by :func:`cable_mj.envs.unit_reward_scale`), then runs the trained network's deterministic action
+closed-loop with :func:`cable_mj.rollout.run_episodes` (MuJoCo by default) and prints the strict
+successes as ``S/100`` on its last line. SB3's network reads all three robots' inputs: it is a
+**centralised** team policy, not a decentralised one (docs/own-controller.md). Needs
+``pip install 'cable_mj[sb3]'``.
+"""
+
+import argparse
+import sys
+import time
+
+parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+parser.add_argument("--timesteps", type=int, default=1_500_000, help="env steps to train (default: 1.5 M)")
+parser.add_argument("--num-envs", type=int, default=256, help="teams stepped as one batch (default: 256)")
+parser.add_argument("--seed", type=int, default=0, help="seed of the env draws and the network (default: 0)")
+parser.add_argument("--backend", choices=("mujoco", "twin"), default="mujoco", help="scoring physics (default: mujoco)")
+args = parser.parse_args()
+if args.timesteps < 1 or args.num_envs < 1 or args.seed < 0:
+    parser.exit(2, "train_sb3.py: --timesteps and --num-envs must be positive, --seed >= 0\n")
+
+from stable_baselines3 import PPO  # noqa: E402  (after the argument checks: torch is slow to import)
+
+from cable_mj.envs import unit_reward_scale  # noqa: E402
+from cable_mj.integrations.sb3 import CableSB3VecEnv, team_policy  # noqa: E402
+from cable_mj.params import CableParams  # noqa: E402
+from cable_mj.rollout import run_episodes, summarize  # noqa: E402
+from cable_mj.scenarios import scenario_set  # noqa: E402
+
+params = CableParams(n_robots=3)
+env = CableSB3VecEnv(args.num_envs, n_robots=3, reward_scale=unit_reward_scale(params))
+env.seed(args.seed)
+model = PPO("MlpPolicy", env, n_steps=32, batch_size=2048, n_epochs=5, learning_rate=3e-4, gamma=0.99,
+            seed=args.seed, device="cpu", verbose=0)
+start = time.perf_counter()
+model.learn(args.timesteps)
+train_s = time.perf_counter() - start
+env.close()
+print(f"trained {model.num_timesteps} env steps in {train_s:.0f} s ({model.num_timesteps / train_s:.0f} steps/s)",
+      file=sys.stderr)
+
+policy = team_policy(model, params.n_robots, name="sb3-ppo (centralised)")
+summary = summarize(run_episodes(params, policy, scenario_set(params, "test"), backend=args.backend))
+print(f"{policy.name} on {args.backend}: {summary['arrivals']}/100 arrive, mean cost {summary['mean_cost']:.3f}")
+print(f"{summary['successes']}/{summary['n']}")
