@@ -20,11 +20,13 @@ parser.add_argument("--timesteps", type=int, default=1_500_000, help="env steps 
 parser.add_argument("--num-envs", type=int, default=256, help="teams stepped as one batch (default: 256)")
 parser.add_argument("--seed", type=int, default=0, help="seed of the env draws and the network (default: 0)")
 parser.add_argument("--backend", choices=("mujoco", "twin"), default="mujoco", help="scoring physics (default: mujoco)")
+parser.add_argument("--verbose", type=int, choices=(0, 1), default=0, help="1: SB3's training log on stdout")
 args = parser.parse_args()
 if args.timesteps < 1 or args.num_envs < 1 or args.seed < 0:
     parser.exit(2, "train_sb3.py: --timesteps and --num-envs must be positive, --seed >= 0\n")
 
-from stable_baselines3 import PPO  # noqa: E402  (after the argument checks: torch is slow to import)
+import torch  # noqa: E402  (after the argument checks: torch is slow to import)
+from stable_baselines3 import PPO  # noqa: E402
 
 from cable_mj.envs import unit_reward_scale  # noqa: E402
 from cable_mj.integrations.sb3 import CableSB3VecEnv, team_policy  # noqa: E402
@@ -32,17 +34,19 @@ from cable_mj.params import CableParams  # noqa: E402
 from cable_mj.rollout import run_episodes, summarize  # noqa: E402
 from cable_mj.scenarios import scenario_set  # noqa: E402
 
+torch.set_num_threads(1)  # a 64-unit network gains nothing from more, and a shared machine loses
 params = CableParams(n_robots=3)
 env = CableSB3VecEnv(args.num_envs, n_robots=3, reward_scale=unit_reward_scale(params))
 env.seed(args.seed)
-model = PPO("MlpPolicy", env, n_steps=32, batch_size=2048, n_epochs=5, learning_rate=3e-4, gamma=0.99,
-            seed=args.seed, device="cpu", verbose=0)
-start = time.perf_counter()
-model.learn(args.timesteps)
-train_s = time.perf_counter() - start
+# ReLU, not SB3's default tanh: torch's CPU tanh costs some 25 times a ReLU, and dominated the run.
+model = PPO("MlpPolicy", env, n_steps=64, batch_size=4096, n_epochs=4, learning_rate=3e-4, gamma=0.99,
+            policy_kwargs={"activation_fn": torch.nn.ReLU}, seed=args.seed, device="cpu", verbose=args.verbose)
+start, cpu_start = time.perf_counter(), time.process_time()
+model.learn(args.timesteps, progress_bar=False)
+train_s, cpu_s = time.perf_counter() - start, time.process_time() - cpu_start
 env.close()
-print(f"trained {model.num_timesteps} env steps in {train_s:.0f} s ({model.num_timesteps / train_s:.0f} steps/s)",
-      file=sys.stderr)
+print(f"trained {model.num_timesteps} env steps in {train_s:.0f} s wall, {cpu_s:.0f} s CPU "
+      f"({model.num_timesteps / train_s:.0f} steps/s)", file=sys.stderr)
 
 policy = team_policy(model, params.n_robots, name="sb3-ppo (centralised)")
 summary = summarize(run_episodes(params, policy, scenario_set(params, "test"), backend=args.backend))

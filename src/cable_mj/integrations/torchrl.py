@@ -56,6 +56,11 @@ class CableTorchRLEnv(EnvBase):
     def n_agents(self) -> int:
         return self.envs.params.n_robots
 
+    @property
+    def agent_names(self) -> list[str]:
+        """``robot_0`` ...: the agents of the ``"agents"`` group, as PettingZoo's view names them."""
+        return [f"robot_{i}" for i in range(self.n_agents)]
+
     def _make_specs(self) -> None:
         b, n, v = self.envs.num_envs, self.n_agents, self.envs.params.max_voltage
         agents, team, flag = (b, n), (b,), (b, 1)
