@@ -84,3 +84,14 @@ def test_per_env_methods_are_refused_in_one_line():
     with pytest.raises(CableMJError, match="autoreset_mode"):
         CableSB3VecEnv(2, autoreset_mode="NextStep")
     assert env.get_attr("num_envs") == [2, 2] and env.env_is_wrapped(object) == [False, False]
+
+
+def test_stagger_starts_the_teams_at_drawn_times_of_an_episode():
+    env = CableSB3VecEnv(64, stagger=True, **SHORT)
+    env.seed(0)
+    env.reset()
+    elapsed = env.envs._teams.batch.steps.copy()
+    assert elapsed.min() >= 0 and elapsed.max() < 10 and len(set(elapsed.tolist())) > 5
+    env.seed(0)
+    env.reset()
+    np.testing.assert_array_equal(env.envs._teams.batch.steps, elapsed)  # drawn from the seed

@@ -33,9 +33,14 @@ from cable_mj.policy import TeamPolicy
 
 class CableSB3VecEnv(VecEnv):
     """``num_envs`` teams of :class:`cable_mj.envs.CableVectorEnv` (its keywords: task, n_robots,
-    frame, targets, reward_scale, any CableParams field) as one SB3 ``VecEnv``."""
+    frame, targets, reward_scale, any CableParams field) as one SB3 ``VecEnv``.
 
-    def __init__(self, num_envs: int = 1, **env_kwargs):
+    ``stagger=True`` starts the teams' first episodes at different times (see :meth:`reset`): with
+    every team in step, each rollout sees one phase of an episode only (the first second, then the
+    next...), and PPO's updates chase it."""
+
+    def __init__(self, num_envs: int = 1, *, stagger: bool = False, **env_kwargs):
+        self.stagger = bool(stagger)
         if "autoreset_mode" in env_kwargs:
             raise CableMJError("autoreset_mode is fixed for SB3 (same-step: SB3 resets an ended env at once)")
         self.envs = CableVectorEnv(num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
@@ -43,9 +48,26 @@ class CableSB3VecEnv(VecEnv):
         self._actions = None
 
     def reset(self) -> np.ndarray:
-        obs, _ = self.envs.reset(seed=self._batch_seed())
+        """Reset every team; with ``stagger``, team i's episode then starts ``k_i`` control periods
+        in (uniform over the episode, drawn from the seed), the object held at home meanwhile."""
+        seed = self._batch_seed()
+        obs, _ = self.envs.reset(seed=seed)
+        if self.stagger:
+            obs = self._hold_until_staggered(np.random.default_rng(seed))
         self._reset_seeds()
         self._reset_options()
+        return obs
+
+    def _hold_until_staggered(self, rng: np.random.Generator) -> np.ndarray:
+        """Step one episode at the hold voltage, restarting team i when ``k_i`` periods remain."""
+        p = self.envs.params
+        periods = p.n_control_steps
+        restart_at = periods - rng.integers(0, periods, self.num_envs)  # k_i = 0: the time limit restarts it
+        hold = np.full((self.num_envs, p.n_robots), p.hold_voltage)
+        for t in range(1, periods + 1):
+            obs, *_ = self.envs.step(hold)
+            if t < periods and (restart_at == t).any():
+                obs, _ = self.envs.reset(options={"reset_mask": restart_at == t})
         return obs
 
     def _batch_seed(self) -> int | None:

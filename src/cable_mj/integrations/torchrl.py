@@ -114,10 +114,9 @@ class CableTorchRLEnv(EnvBase):
         obs, reward, terminated, truncated, info = self.envs.step(volts)
         team_reward = self._tensor(reward).reshape(b, 1, 1).expand(b, n, 1).clone()
         term, trunc = self._tensor(terminated, torch.bool).reshape(b, 1), self._tensor(truncated, torch.bool).reshape(b, 1)
-        return TensorDict({**self._observation(obs, info.get("episode")),
-                           "agents": TensorDict({"observation": self._tensor(obs), "reward": team_reward},
-                                                batch_size=(b, n), device=self.device),
-                           "done": term | trunc, "terminated": term, "truncated": trunc},
+        out = self._observation(obs, info.get("episode"))
+        out["agents"].set("reward", team_reward)
+        return TensorDict({**out, "done": term | trunc, "terminated": term, "truncated": trunc},
                           batch_size=self.batch_size, device=self.device)
 
     def _set_seed(self, seed: int | None) -> None:
