@@ -36,11 +36,13 @@ from cable_mj.scenarios import scenario_set  # noqa: E402
 
 torch.set_num_threads(1)  # a 64-unit network gains nothing from more, and a shared machine loses
 params = CableParams(n_robots=3)
-env = CableSB3VecEnv(args.num_envs, n_robots=3, reward_scale=unit_reward_scale(params))
+# Staggered starts: every rollout sees every phase of an episode, not all teams the same one.
+env = CableSB3VecEnv(args.num_envs, n_robots=3, reward_scale=unit_reward_scale(params), stagger=True)
 env.seed(args.seed)
 # ReLU, not SB3's default tanh: torch's CPU tanh costs some 25 times a ReLU, and dominated the run.
+# Exploration std e^-1 = 0.37 V, not 1 V: larger jumps ring the undamped object.
 model = PPO("MlpPolicy", env, n_steps=64, batch_size=4096, n_epochs=4, learning_rate=3e-4, gamma=0.99,
-            policy_kwargs={"activation_fn": torch.nn.ReLU}, seed=args.seed, device="cpu", verbose=args.verbose)
+            policy_kwargs={"activation_fn": torch.nn.ReLU, "log_std_init": -1.0}, seed=args.seed, device="cpu", verbose=args.verbose)
 start, cpu_start = time.perf_counter(), time.process_time()
 model.learn(args.timesteps, progress_bar=False)
 train_s, cpu_s = time.perf_counter() - start, time.process_time() - cpu_start
