@@ -32,3 +32,10 @@ def test_notebook_executes_and_shows_a_frame_and_a_video(tmp_path):
             for out in cell.outputs]
     assert any("<img" in h for h in html) and any("<video" in h for h in html)
     assert "'successes': 100" in str(notebook.cells[-1].outputs)
+
+
+def test_train_sb3_checks_its_arguments_before_importing_torch(tmp_path):
+    out = subprocess.run([sys.executable, str(EXAMPLES / "train_sb3.py"), "--timesteps", "0"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "--timesteps" in out.stderr and "Traceback" not in out.stderr
+
