@@ -1,7 +1,7 @@
 """Stable-Baselines3's PPO, as it is, on Reach3 over the batched twin, scored by the project's
 evaluator on the 100 test targets.
 
-    python examples/train_sb3.py [--timesteps 1500000] [--num-envs 256] [--seed 0] [--backend mujoco]
+    python examples/train_sb3.py [--timesteps 3000000] [--num-envs 256] [--seed 0] [--backend mujoco]
 
 Trains on :class:`cable_mj.integrations.sb3.CableSB3VecEnv` (the twin, rewards scaled to order 1
 by :func:`cable_mj.envs.unit_reward_scale`), then runs the trained network's deterministic action
@@ -9,6 +9,10 @@ closed-loop with :func:`cable_mj.rollout.run_episodes` (MuJoCo by default) and p
 successes as ``S/100`` on its last line. SB3's network reads all three robots' inputs: it is a
 **centralised** team policy, not a decentralised one (docs/own-controller.md). Needs
 ``pip install 'cable_mj[sb3]'``.
+
+Measured (``nice -n 10 python examples/train_sb3.py``, seed 0, 2 cores shared with other jobs at
+load 6-8.5): 99/100 strict (99/100 arrive) on MuJoCo after 3.0 M env steps, 1060 s wall, 670 s
+CPU; with 1.5 M steps, 38/100. Not the 5 minutes asked for on that machine.
 """
 
 import argparse
@@ -16,7 +20,7 @@ import sys
 import time
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-parser.add_argument("--timesteps", type=int, default=1_500_000, help="env steps to train (default: 1.5 M)")
+parser.add_argument("--timesteps", type=int, default=3_000_000, help="env steps to train (default: 3 M)")
 parser.add_argument("--num-envs", type=int, default=256, help="teams stepped as one batch (default: 256)")
 parser.add_argument("--seed", type=int, default=0, help="seed of the env draws and the network (default: 0)")
 parser.add_argument("--backend", choices=("mujoco", "twin"), default="mujoco", help="scoring physics (default: mujoco)")
