@@ -2,7 +2,7 @@
 #
 # Installs come from the lock files in requirements/ (every version and its hashes): demo.txt
 # holds what the package needs, test.txt adds every extra the test suite exercises (dev, MJX,
-# MuJoCo Warp, Ray and rliable) at the same versions. `make lock` regenerates both from the
+# MuJoCo Warp, Ray and rliable, SB3, TorchRL, BenchMARL) at the same versions. `make lock` regenerates both from the
 # pyproject ranges, which stay for people who `pip install cable_mj` into an environment of
 # their own; `make test-fresh` runs the fast tests against the newest releases those ranges admit.
 PYTHON ?= python3
@@ -56,7 +56,7 @@ test-fresh:
 	$(PYTHON) -m venv $(FRESH)
 	$(FRESH)/bin/pip install --quiet --require-hashes -r requirements/tools.txt
 	$(FRESH)/bin/uv pip install --python $(FRESH)/bin/python --quiet $(if $(FIND_LINKS),--find-links $(FIND_LINKS)) \
-		-e '.[dev,sweep]'
+		-e '.[dev,sweep,sb3,torchrl]'
 	$(FRESH)/bin/uv pip freeze --python $(FRESH)/bin/python --exclude-editable > $(FRESH)/resolved.txt
 	$(FRESH)/bin/python -m pytest -q -m "not slow" -p no:cacheprovider
 
@@ -66,7 +66,8 @@ lock:
 	$(BIN)/pip install --quiet pip-tools
 	$(PIP_COMPILE) -o requirements/tools.txt requirements/tools.in
 	$(PIP_COMPILE) -o requirements/demo.txt pyproject.toml
-	$(PIP_COMPILE) --extra dev --extra mjx --extra warp --extra sweep -c requirements/demo.txt \
+	$(PIP_COMPILE) --extra dev --extra mjx --extra warp --extra sweep --extra sb3 --extra torchrl --extra benchmarl \
+		-c requirements/demo.txt \
 		-o requirements/test.txt pyproject.toml
 
 models: $(VENV)/.installed-demo
