@@ -96,7 +96,7 @@ def test_the_smoothness_loss_damps_the_response_within_an_episode_only():
 
 
 def test_training_checkpoints_resumes_and_saves_a_controller(tmp_path, monkeypatch):
-    ckpt, out = tmp_path / "run.ckpt.pt", tmp_path / "ppo3.json"
+    ckpt, out = tmp_path / "run.ckpt.npz", tmp_path / "ppo3.json"
     cfg = tiny(total_env_steps=5 * 64)
     save = ppo.save_checkpoint
 
@@ -109,7 +109,7 @@ def test_training_checkpoints_resumes_and_saves_a_controller(tmp_path, monkeypat
     with pytest.raises(KeyboardInterrupt):
         ppo.train(cfg, checkpoint=ckpt, progress=False)
     monkeypatch.setattr(ppo, "save_checkpoint", save)
-    with pytest.raises(CableMJError, match="other settings"):
+    with pytest.raises(CableMJError, match="different settings"):
         ppo.train(tiny(), checkpoint=ckpt, resume=True, progress=False)
     run, _ = ppo.train(cfg, checkpoint=ckpt, resume=True, progress=False)
     assert run.update == 5 and [p["update"] for p in run.curve] == [2, 4, 5]
@@ -161,7 +161,7 @@ def test_the_cli_trains_and_evaluates_ppo(tmp_path, capsys):
     assert cli.main(argv) == 0
     meta = json.loads(out.read_text())["metadata"]
     assert meta["command"] == "cable-mj " + " ".join(argv[:-2]) + f" --out {out}"
-    assert (tmp_path / "ppo3.ckpt.pt").exists()
+    assert (tmp_path / "ppo3.ckpt.npz").exists()
     report = tmp_path / "eval.json"
     assert cli.main(["evaluate", "--method", "ppo", "--robots", "3", "--controller", str(out), "--backend", "twin",
                      "--json", str(report)]) == 0

@@ -46,6 +46,9 @@ from cable_mj.twin import TwinState, cable_lengths, check_volts, pack_constants
 BREAK_PENALTY = 50.0
 #: Longest control delay a row may have, in control periods.
 MAX_DELAY = 10
+#: Largest memory a batch may take (its state, command queue, accumulators and, when recording,
+#: the trajectories): a typo in a batch size is an error, not an exhausted machine.
+MAX_BATCH_BYTES = 4 * 2**30
 #: What a row's physics may not change: the team and the time base every row shares.
 SHARED_FIELDS = ("n_robots", "timestep", "control_period", "episode_s", "arrival_radius", "hold_s", "rho_scale",
                  "phi_scale", "velocity_scale")
@@ -93,8 +96,14 @@ class BatchEnv:
             raise CableMJError(f"batch must be a positive integer, got {batch!r}")
         if threads is not None and (not isinstance(threads, (int, np.integer)) or threads < 1):
             raise CableMJError(f"threads must be a positive integer, got {threads!r}")
+        needed = batch_bytes(params, int(batch), record)
+        if needed > MAX_BATCH_BYTES:
+            raise CableMJError(f"a batch of {batch} episodes of {params.n_robots} robots{' recorded' if record else ''} "
+                               f"needs ~{needed / 2**30:.1f} GiB; at most {MAX_BATCH_BYTES / 2**30:.0f} GiB")
         self.params, self.batch, self.frame = params, int(batch), frame
         n, b = params.n_robots, self.batch
+        self.started = False  # every row has been reset at least once (stepping before that is an error)
+        self._reset_once = np.zeros(b, dtype=bool)
         self.rows = Rows.empty(params, b)
         self._set_params(np.arange(b), [params] * b)
         self.rows.track_from[:] = int(round(track_from_s / params.timestep))
@@ -216,6 +225,9 @@ class BatchEnv:
         acc[kernels.ARRIVE, rows] = acc[kernels.SETTLE, rows] = np.where(inside, 0.0, -1.0)
         acc[kernels.DIST, rows] = start
         self.live[rows], self.steps[rows] = True, 0
+        if not self.started:
+            self._reset_once[rows] = True
+            self.started = bool(self._reset_once.all())
         self.applied[:, rows] = self.rows.hold[rows]
         self.abs_dv[rows] = 0.0
         self.ripple_sum[rows] = self.ripple_sq[rows] = 0.0
@@ -230,9 +242,15 @@ class BatchEnv:
         return mask
 
     def retarget(self, targets, mask=None) -> None:
-        """Move the targets of running rows (a moving target: it holds for the next control period)."""
+        """Move the targets of running rows (a moving target: it holds for the next control
+        period); each must lie in its row's workspace."""
         rows = np.arange(self.batch) if mask is None else np.flatnonzero(self._mask(mask))
         targets = self._rows_arg("targets", targets, rows, (2,), float)
+        _check_workspace([self.rows.params[b] for b in rows], targets, rows)
+        self._retarget(targets, rows)
+
+    def _retarget(self, targets: np.ndarray, rows: np.ndarray) -> None:
+        """Move the targets of ``rows`` (checked already: a moving target's path, at reset)."""
         self.rows.tx[rows], self.rows.ty[rows] = targets[:, 0], targets[:, 1]
         state = self.backend.state()
         self.acc[kernels.DIST, rows] = np.linalg.norm(state.obj_pos[rows] - targets, axis=1)
@@ -245,6 +263,8 @@ class BatchEnv:
         physics steps within the arrival radius (counted from ``track_from_s``; a step after a
         break is outside)."""
         p = self.params
+        if not self.started:
+            raise CableMJError("step before reset: reset every episode of the batch first")
         command = check_volts(volts, (self.batch, p.n_robots))
         ran = self.live.copy()
         window_from = p.n_control_steps - round(p.hold_s / p.control_period)
@@ -265,7 +285,7 @@ class BatchEnv:
         moving = self.moving & self.live
         if moving.any():
             rows = np.flatnonzero(moving)
-            self.retarget(self.paths[rows, self.steps[rows]], mask=moving)
+            self._retarget(self.paths[rows, self.steps[rows]], rows)
         if self.recorder and done.any():
             self.recorder.finish(done, self.steps, self.backend.state(), self.rows, self.applied.T)
         inside = (self.acc[kernels.IN_AFTER] - inside_before) / p.substeps
@@ -329,6 +349,8 @@ class BatchEnv:
 
     def episodes(self) -> Episodes:
         """The metrics of each row's current (or last) episode; see the module docstring."""
+        if not self.started:
+            raise CableMJError("no episodes yet: reset every episode of the batch first")
         p, acc = self.params, self.acc
         h, n_steps = p.timestep, p.n_physics_steps
         hold_steps = int(round(p.hold_s / h))
@@ -363,6 +385,17 @@ class BatchEnv:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def batch_bytes(params: CableParams, batch: int, record: bool) -> int:
+    """About the memory a :class:`BatchEnv` of ``batch`` rows holds (float64 throughout): per
+    row, the command queue and motor state, the constants and accumulators, the inputs, and
+    the control-rate trajectory when recording."""
+    n = params.n_robots
+    per_row = (MAX_DELAY + 1 + 16) * n + kernels.N_CONSTANTS + kernels.N_ACCUMULATORS + 32
+    if record:
+        per_row += (params.n_control_steps + 1) * (3 * n + 7)
+    return 8 * batch * per_row
 
 
 def _check_workspace(row_params: list, targets: np.ndarray, rows: np.ndarray) -> None:

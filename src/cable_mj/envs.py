@@ -39,6 +39,12 @@ from cable_mj.params import CableParams
 from cable_mj.scenarios import check_targets
 from cable_mj.tasks import Task, get_task
 
+def check_seed(seed) -> None:
+    """``reset(seed=...)``: None or a whole number >= 0 (what Gymnasium's seeding accepts)."""
+    if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0):
+        raise CableMJError(f"seed must be None or a whole number >= 0, got {seed!r}")
+
+
 def team_params(task: Task, n_robots: int = 3, robot_positions=None, **param_fields) -> CableParams:
     """The team's nominal :class:`CableParams` for ``task`` from the constructors' keywords (a
     one-line error for a bad one)."""
@@ -46,6 +52,10 @@ def team_params(task: Task, n_robots: int = 3, robot_positions=None, **param_fie
         return task.params(n_robots=n_robots, robot_positions=robot_positions, **param_fields)
     except TypeError as err:
         raise CableMJError(f"bad cable environment option: {err}") from None
+
+
+#: Largest rendered frame side (MuJoCo's offscreen buffers grow to it).
+MAX_PIXELS = 8192
 
 
 class _Teams:
@@ -111,6 +121,9 @@ class CableEnv(gymnasium.Env):
                  height: int = 360, camera: str = "top", **param_fields):
         if render_mode not in (None, "rgb_array"):
             raise CableMJError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
+        for name, size in (("width", width), ("height", height)):
+            if not isinstance(size, (int, np.integer)) or isinstance(size, bool) or not 1 <= size <= MAX_PIXELS:
+                raise CableMJError(f"{name} must be a whole number of pixels in 1..{MAX_PIXELS}, got {size!r}")
         self.task = get_task(task)
         self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
         self._teams = _Teams(1, frame, backend, targets, self.params, self.task)
@@ -119,14 +132,22 @@ class CableEnv(gymnasium.Env):
         self.action_space = gymnasium.spaces.Box(-v, v, (n,), dtype=np.float64)
         self.render_mode, self._size, self._camera = render_mode, (height, width), camera
         self._renderer = None
+        self._ended: bool | None = None  # None before the first reset
 
     def reset(self, *, seed=None, options=None):
+        check_seed(seed)
         super().reset(seed=seed)
         obs = self._teams.reset(np.array([0]), seed)
+        self._ended = False
         return obs[0], {}
 
     def step(self, action):
-        obs, reward, terminated, truncated, done = self._teams.step(np.asarray(action, dtype=float)[None])
+        if self._ended is None:
+            raise CableMJError("step before reset: call reset() first")
+        if self._ended:
+            raise CableMJError("step after the episode ended (terminated or truncated): call reset() first")
+        obs, reward, terminated, truncated, done = self._teams.step(np.asarray(action)[None])
+        self._ended = bool(done[0])
         info = {k: v[0] for k, v in self._teams.episode_info(done)["episode"].items()} if done[0] else {}
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
@@ -168,6 +189,8 @@ class CableVectorEnv(VectorEnv):
                  autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **param_fields):
         self.task = get_task(task)
         self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
+            raise CableMJError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
         self.num_envs = int(num_envs)
         self._teams = _Teams(self.num_envs, frame, backend, targets, self.params, self.task)
         try:
@@ -190,6 +213,7 @@ class CableVectorEnv(VectorEnv):
         mask = np.asarray(mask)
         if mask.shape != (self.num_envs,) or mask.dtype != bool:
             raise CableMJError(f"reset_mask must be a boolean array of shape ({self.num_envs},)")
+        check_seed(seed)
         if seed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(seed)
         obs = self._teams.reset(np.flatnonzero(mask), seed)
@@ -197,6 +221,9 @@ class CableVectorEnv(VectorEnv):
         return obs, {}
 
     def step(self, actions):
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._pending.any():
+            raise CableMJError(f"envs {np.flatnonzero(self._pending).tolist()[:8]} ended; with autoreset_mode "
+                               "Disabled, reset them (options={'reset_mask': ...}) before the next step")
         obs, reward, terminated, truncated, done = self._teams.step(actions)
         info = self._teams.episode_info(done) if done.any() else {}
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._pending.any():
@@ -206,7 +233,7 @@ class CableVectorEnv(VectorEnv):
         elif self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             info["final_obs"], info["_final_obs"] = obs.copy(), done.copy()
             obs = self._teams.reset(np.flatnonzero(done), None)
-        self._pending = done if self.autoreset_mode == AutoresetMode.NEXT_STEP else self._pending
+        self._pending = done if self.autoreset_mode != AutoresetMode.SAME_STEP else self._pending
         return obs, reward, terminated, truncated, info
 
     def state(self) -> np.ndarray:

@@ -81,10 +81,21 @@ class CableParallelEnv(ParallelEnv):
         return {a: row.copy() for a, row in zip(self.agents, obs)}, {a: {} for a in self.agents}
 
     def step(self, actions):
-        missing = set(self.agents) - set(actions)
+        if not self.agents:
+            raise CableMJError("no live agents (before reset, or after the episode ended): call reset() first")
+        if not isinstance(actions, dict):
+            raise CableMJError(f"actions must be a dict of agent -> voltage, got {type(actions).__name__}")
+        missing, unknown = set(self.agents) - set(actions), set(actions) - set(self.agents)
         if missing:
             raise CableMJError(f"no action for {sorted(missing)}; every live robot must act each step")
-        volts = np.array([np.asarray(actions[a], dtype=float).reshape(-1)[0] for a in self.possible_agents])
+        if unknown:
+            raise CableMJError(f"actions for unknown agents {sorted(map(str, unknown))[:8]}; the agents are "
+                               f"{self.agents[0]}..{self.agents[-1]}")
+        volts = [np.asarray(actions[a]) for a in self.possible_agents]
+        for agent, volt in zip(self.possible_agents, volts):
+            if volt.size != 1 or volt.ndim > 1:
+                raise CableMJError(f"the action of {agent} must be one voltage (shape (1,)), got shape {volt.shape}")
+        volts = np.array([v.reshape(-1)[0] for v in volts])
         obs, reward, terminated, truncated, info = self.team.step(volts)
         agents = self.agents
         self.agents = [] if terminated or truncated else agents

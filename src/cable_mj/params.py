@@ -92,6 +92,10 @@ class CableParams:
         for name in positive:
             if getattr(self, name) <= 0:
                 raise CableMJError(f"{name} must be a positive finite number, got {getattr(self, name)!r}")
+        for name in positive + ("initial_cable_length", "table_damping"):
+            value = getattr(self, name)
+            if value > MAGNITUDE[1] or 0 < value < MAGNITUDE[0]:
+                raise CableMJError(f"{name} must lie in [{MAGNITUDE[0]:g}, {MAGNITUDE[1]:g}] (SI units), got {value!r}")
         if self.table_damping < 0:
             raise CableMJError(f"table_damping must be >= 0, got {self.table_damping!r}")
         if not self.rest_length < self.initial_cable_length < self.break_length:
@@ -197,6 +201,9 @@ class CableParams:
 #: Largest team: a regular polygon of 0.5 m with more robots puts them closer than ~3 cm, and
 #: a MuJoCo model of that many actuators takes seconds to compile.
 MAX_ROBOTS = 100
+#: Range of every physical magnitude (SI units): twelve decades around the system's sizes, so
+#: an overflow or underflow in the physics cannot come from a typo in ``--set``.
+MAGNITUDE = (1e-6, 1e6)
 #: Degenerate layouts (the stated criterion): robots closer than MIN_ROBOT_SPACING to each other,
 #: or a start point closer than MIN_CLEARANCE to a robot or to an edge of the robots' convex hull
 #: (the object could then barely move toward that side before its cables line up).

@@ -28,8 +28,6 @@ with :func:`policy_from_file` and :func:`cable_mj.rollout.run_episodes`.
 from __future__ import annotations
 
 import dataclasses
-import io
-import json
 import sys
 import time
 from pathlib import Path
@@ -39,106 +37,20 @@ import torch
 from torch import nn
 from tqdm import tqdm
 
+from cable_mj import training
 from cable_mj.controller_io import git_commit, load_controller, save_controller, systems
 from cable_mj.envs import CableVectorEnv
 from cable_mj.errors import CableMJError
-from cable_mj.outputs import OutputFile
+from cable_mj.outputs import show
 from cable_mj.params import CableParams
+from cable_mj.ppo_config import PPOConfig
 from cable_mj.policy import DecentralisedPolicy
 from cable_mj.rollout import run_episodes, summarize
 from cable_mj.tasks import get_task, standard_episodes
 
+__all__ = ["PPOConfig"]  # re-exported: the config lives torch-free in cable_mj.ppo_config
+
 KIND = "ppo"
-
-
-@dataclasses.dataclass(frozen=True)
-class PPOConfig:
-    """Every training choice, with the reason for its default (each ``#:`` comment is its
-    ``--help`` text: ``cable-mj train ppo --help``)."""
-
-    #: team sizes trained on, one vector env each; several sizes make one controller for any team
-    #: (robot-frame inputs do not depend on N)
-    robots: tuple[int, ...] = (3,)
-    #: the task (cable_mj.tasks) whose episodes the training draws
-    task: str = "reach"
-    #: seeds torch, the env's targets and the task's draws
-    seed: int = 0
-    #: team control periods in all (every env of every team size counts one per step), 6k 20 s episodes:
-    #: N = 3 holds all 50 validation targets from ~1.6M on, the rest lowers the Eqn 2 cost
-    total_env_steps: int = 6_000_000
-    #: teams stepped side by side per team size: 256 x 64 steps gives 16k periods per update; more makes
-    #: each update slower without better gradients here
-    num_envs: int = 256
-    #: rollout length per update (1.3 s of a 20 s episode); episodes are staggered at the start so every
-    #: rollout sees every phase of an episode
-    num_steps: int = 64
-    #: discount per 20 ms period: a 2 s horizon, long enough to see an arrival coming, short enough that
-    #: the critic's targets stay low-variance
-    gamma: float = 0.99
-    #: GAE's bias-variance trade-off (CleanRL's default)
-    gae_lambda: float = 0.95
-    #: Adam step size, annealed linearly to 0 (CleanRL's default)
-    lr: float = 3e-4
-    #: passes over each rollout (CleanRL's default)
-    update_epochs: int = 4
-    #: agent-periods per gradient step: ~20-100 steps per epoch at 256 envs
-    minibatch_size: int = 4096
-    #: PPO's ratio clip (CleanRL's default)
-    clip_coef: float = 0.2
-    #: value-loss weight (CleanRL's default)
-    vf_coef: float = 0.5
-    #: entropy bonus: none, the learned std shrinks on its own (CleanRL's default)
-    ent_coef: float = 0.0
-    #: gradient clipping (CleanRL's default)
-    max_grad_norm: float = 0.5
-    #: tanh hidden layers of actor and critic: 4.5k weights, enough for a smooth 4-input law, cheap to
-    #: run in numpy at deployment
-    hidden: tuple[int, ...] = (64, 64)
-    #: initial exploration, std of the command in units of the voltage limit: e^-2 x 12 V = 1.6 V;
-    #: larger jumps ring the undamped object
-    init_log_std: float = -2.0
-    #: Eqn 3 progress in cm, so returns are O(1-10) for the critic
-    reward_scale: float = 100.0
-    #: weight of the actor's smoothness loss, the mean |mu(o_t+1) - mu(o_t)| in units of the voltage
-    #: limit. Without it the N = 5 network chattered (mean |dV| 2.0 V, ripple 3.5 V at rest); as a
-    #: reward term instead (effort per sampled command) it taxed exploration and the policy froze
-    smooth_coef: float = 1.0
-    #: reward of the period a cable breaks (cm): more than any episode's progress (< 50 cm), so no
-    #: policy pays for a break
-    break_penalty: float = 100.0
-    #: updates between validation evaluations (the learning curve's points)
-    eval_every: int = 10
-    #: validation targets per team size; the saved network is the best on them (strict successes, then
-    #: Eqn 2 cost), not the last
-    val_targets: int = 50
-    #: updates between checkpoints
-    checkpoint_every: int = 20
-    #: torch CPU threads: one, the machine is shared and the networks are small
-    torch_threads: int = 1
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "robots", tuple(int(n) for n in self.robots))
-        object.__setattr__(self, "hidden", tuple(int(n) for n in self.hidden))
-        if not self.robots or min(self.robots) < 3:
-            raise CableMJError(f"robots must list team sizes >= 3, got {self.robots}")
-        get_task(self.task)
-        for name in ("total_env_steps", "num_envs", "num_steps", "update_epochs", "minibatch_size", "eval_every",
-                     "val_targets", "checkpoint_every", "torch_threads"):
-            if getattr(self, name) < 1:
-                raise CableMJError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if not (0 <= self.gamma < 1 and 0 <= self.gae_lambda <= 1 and self.lr > 0 and self.clip_coef > 0):
-            raise CableMJError("need 0 <= gamma < 1, 0 <= gae_lambda <= 1, lr > 0 and clip_coef > 0")
-
-    @property
-    def steps_per_update(self) -> int:
-        return self.num_envs * self.num_steps * len(self.robots)
-
-    @property
-    def num_updates(self) -> int:
-        return max(1, self.total_env_steps // self.steps_per_update)
-
-    def to_dict(self) -> dict:
-        return json.loads(json.dumps(dataclasses.asdict(self)))
 
 
 # -- the network ---------------------------------------------------------------------------------
@@ -199,7 +111,7 @@ class Team:
 
     def __init__(self, cfg: PPOConfig, n_robots: int, seed: int):
         self.envs = CableVectorEnv(cfg.num_envs, task=cfg.task, n_robots=n_robots, frame="robot",
-                                   autoreset_mode="SameStep")
+                                   autoreset_mode="SameStep", **dict(cfg.physics))
         self.params = self.envs.params
         self.obs = torch.tensor(self.envs.reset(seed=seed)[0], dtype=torch.float32)
         t, e, n = cfg.num_steps, cfg.num_envs, n_robots
@@ -306,7 +218,7 @@ def validate(agent: Agent, cfg: PPOConfig) -> dict:
     total, cost, per_team = 0, 0.0, {}
     task = get_task(cfg.task)
     for n in cfg.robots:
-        params = task.params(n_robots=n)
+        params = cfg.params(n)
         targets, draw = standard_episodes(task, params, "validation", cfg.val_targets)
         if draw.paths is not None:  # a moving target: the paths replace the targets
             targets = None
@@ -372,28 +284,54 @@ def train(cfg: PPOConfig, checkpoint: Path | None = None, resume: bool = False, 
 
 
 # -- checkpoints ---------------------------------------------------------------------------------
+#: Adam's per-parameter state, each a tensor.
+ADAM_STATE = ("step", "exp_avg", "exp_avg_sq")
+
+
+def _checkpoint_arrays(agent: Agent, optimiser: torch.optim.Optimizer | None = None) -> dict[str, np.ndarray]:
+    """The network's tensors (``agent.NAME``) and Adam's (``adam.I.KEY``, I the parameter's index),
+    as numpy arrays; with no optimiser, zeros of the same shapes (what a checkpoint must hold)."""
+    arrays = {f"agent.{k}": v.detach().numpy().copy() for k, v in agent.state_dict().items()}
+    for i, p in enumerate(agent.parameters()):
+        state = optimiser.state[p] if optimiser is not None else {}
+        for key in ADAM_STATE:
+            value = state.get(key)
+            arrays[f"adam.{i}.{key}"] = (np.zeros((), np.float32) if key == "step" else np.zeros(tuple(p.shape), np.float32)) \
+                if value is None else value.detach().numpy().copy()
+    return arrays
+
+
 def save_checkpoint(path: Path, cfg: PPOConfig, agent: Agent, optimiser: torch.optim.Optimizer, run: Run) -> None:
-    """Network, optimiser, counters, curve and best-so-far in one file, written atomically."""
-    buf = io.BytesIO()
-    torch.save({"config": cfg.to_dict(), "agent": agent.state_dict(), "optimiser": optimiser.state_dict(),
-                "run": dataclasses.asdict(run)}, buf)
-    OutputFile(path, "checkpoint").write_bytes(buf.getvalue())
+    """Network, optimiser, counters, curve and best-so-far, atomically, as data: the tensors in an
+    ``.npz``, the rest one JSON record (:func:`cable_mj.training.save_checkpoint`); no pickle, so
+    loading a checkpoint can never run code."""
+    groups = [{k: v for k, v in g.items() if k != "params"} for g in optimiser.param_groups]
+    training.save_checkpoint(path, cfg.to_dict(), _checkpoint_arrays(agent, optimiser),
+                             {"run": dataclasses.asdict(run), "param_groups": groups})
 
 
 def load_checkpoint(path: Path | None, cfg: PPOConfig, agent: Agent, optimiser: torch.optim.Optimizer) -> Run:
-    """Restore a run with this exact configuration into ``agent`` / ``optimiser``, or a one-line error."""
-    if path is None or not Path(path).exists():
-        raise CableMJError(f"no checkpoint to resume at {path}")
+    """Restore a run with this exact configuration into ``agent`` / ``optimiser``, or a one-line
+    error naming the file (missing, not an npz, other settings, tensors of the wrong shape or
+    not finite, a damaged run record)."""
+    expected = _checkpoint_arrays(agent)
+    arrays, progress = training.load_checkpoint(path, cfg.to_dict(), tuple(expected))
+    for name, like in expected.items():
+        training.check_array(path, name, arrays[name], like.shape)
+    tensors = {k: torch.from_numpy(v.astype(np.float32)) for k, v in arrays.items()}
     try:
-        doc = torch.load(path, weights_only=False)
-        saved = doc["config"]
-    except Exception as err:  # a torn or foreign file: say so in one line
-        raise CableMJError(f"checkpoint {path} is unreadable ({err})") from None
-    if saved != cfg.to_dict():
-        raise CableMJError(f"checkpoint {path} was written with other settings; rerun without --resume")
-    agent.load_state_dict(doc["agent"])
-    optimiser.load_state_dict(doc["optimiser"])
-    return Run(**doc["run"])
+        run = Run(**progress["run"])
+        groups = [{**g, "params": [], "betas": tuple(g["betas"])} for g in progress["param_groups"]]
+        if len(groups) != 1 or not isinstance(run.update, int) or not 0 <= run.update <= cfg.num_updates:
+            raise ValueError("counters out of range")
+    except (KeyError, TypeError, ValueError) as err:
+        raise CableMJError(f"checkpoint {show(path)} has a damaged run record ({err})") from None
+    agent.load_state_dict({k[len("agent."):]: t for k, t in tensors.items() if k.startswith("agent.")})
+    params = list(agent.parameters())
+    groups[0]["params"] = list(range(len(params)))
+    state = {i: {key: tensors[f"adam.{i}.{key}"] for key in ADAM_STATE} for i in range(len(params))}
+    optimiser.load_state_dict({"state": state, "param_groups": groups})
+    return run
 
 
 # -- the deployed controller ---------------------------------------------------------------------
@@ -413,6 +351,8 @@ class PPOController:
             self.layers = [(np.asarray(l["w"], dtype=float), np.asarray(l["b"], dtype=float)) for l in weights["layers"]]
         except (KeyError, TypeError, ValueError) as err:
             raise CableMJError(f"malformed ppo network ({err!r})") from None
+        if not all(np.all(np.isfinite(w)) and np.all(np.isfinite(b)) for w, b in self.layers):
+            raise CableMJError("ppo network holds NaN or infinite weights")
         sizes = [4] + [b.shape[0] for _, b in self.layers]
         if sizes[-1] != 1 or any(w.shape != (a, c) for (w, _), a, c in zip(self.layers, sizes[:-1], sizes[1:])):
             raise CableMJError(f"ppo network layers do not chain 4 -> ... -> 1: {[w.shape for w, _ in self.layers]}")
@@ -446,7 +386,10 @@ def save_run(path: Path, cfg: PPOConfig, run: Run, command: str) -> None:
 def policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
     """A saved PPO controller for ``params.n_robots`` robots (the method registry's loader)."""
     doc = load_controller(path, KIND, params.n_robots)
-    return team_policy(systems(path, doc, 1)[0], params, name=Path(path).stem)
+    try:
+        return team_policy(systems(path, doc, 1)[0], params, name=Path(path).stem)
+    except CableMJError as err:
+        raise CableMJError(f"ppo controller {show(path)}: {err}") from None
 
 
 

@@ -23,16 +23,21 @@ budget stated in every run's config and the report; ``tiny`` a few seconds per r
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
+import re
+import signal
+import socket
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from cable_mj.errors import CableMJError
-from cable_mj.outputs import OutputFile
+from cable_mj.outputs import OutputFile, claim, show
+from cable_mj.sweep_files import MAX_SEED, DamagedRun, RunSpec, load_run, safe_text, write_metrics
 
 METHODS = ("gfs", "qlearn", "ppo")
 BUDGETS = ("default", "laptop", "tiny")
@@ -50,19 +55,9 @@ def _settings(method: str, budget: str) -> dict:
     return {"tiny": TINY, "laptop": LAPTOP}.get(budget, {}).get(method, {})
 
 
-@dataclasses.dataclass(frozen=True)
-class RunSpec:
-    method: str
-    n_robots: int
-    task: str
-    seed: int
-
-    def folder(self, out: Path) -> Path:
-        return Path(out) / self.method / f"n{self.n_robots}" / self.task / f"seed{self.seed}"
-
-
 def specs(methods, robots, tasks, seeds: int) -> list[RunSpec]:
     """Every run of the sweep, after checking the names (one-line errors)."""
+    from cable_mj.params import MAX_ROBOTS
     from cable_mj.tasks import get_task
 
     for m in methods:
@@ -70,8 +65,10 @@ def specs(methods, robots, tasks, seeds: int) -> list[RunSpec]:
             raise CableMJError(f"unknown sweep method {m!r}; expected some of {METHODS}")
     for t in tasks:
         get_task(t)
-    if seeds < 1 or any(n < 3 for n in robots):
-        raise CableMJError("need --seeds >= 1 and team sizes >= 3")
+    if not 1 <= seeds <= MAX_SEED + 1:
+        raise CableMJError(f"--seeds must lie in 1..{MAX_SEED + 1}, got {seeds}")
+    if not all(3 <= n <= MAX_ROBOTS for n in robots):
+        raise CableMJError(f"--robots must be team sizes in 3..{MAX_ROBOTS}, got {' '.join(map(str, robots))}")
     return [RunSpec(m, n, t, s) for m in methods for n in robots for t in tasks for s in range(seeds)]
 
 
@@ -81,7 +78,7 @@ def _train_ppo(spec: RunSpec, budget: str, folder: Path, params) -> dict:
 
     settings = _settings("ppo", budget)
     cfg = ppo.PPOConfig(robots=(spec.n_robots,), task=spec.task, seed=spec.seed, **settings)
-    ckpt = folder / "checkpoint.pt"
+    ckpt = folder / "checkpoint.npz"
     run, _ = ppo.train(cfg, checkpoint=ckpt, resume=ckpt.exists(), progress=False)
     ppo.save_run(folder / "controller.json", cfg, run, f"sweep {spec}")
     curve = [{"env_steps": p["env_steps"], "wall_s": p["wall_s"], "success": p["val_successes"] / p["val_of"]}
@@ -151,47 +148,123 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     OutputFile(folder / "config.json", "run config").write_text(json.dumps(
         {"spec": dataclasses.asdict(spec), "budget": budget, "config": trained["config"], "commit": trained["commit"]},
         indent=1) + "\n")
-    metrics = {"spec": dataclasses.asdict(spec), "test": summary, "env_steps": trained["env_steps"],
-               "wall_s": trained["wall_s"], "cpu_s": trained["cpu_s"]}
-    OutputFile(folder / "metrics.json", "run metrics").write_text(json.dumps(metrics, indent=1) + "\n")
-    return metrics
+    return write_metrics(folder, {"spec": dataclasses.asdict(spec), "test": summary, "env_steps": trained["env_steps"],
+                                  "wall_s": trained["wall_s"], "cpu_s": trained["cpu_s"]})
 
 
 # -- the sweep ---------------------------------------------------------------------------------
+#: Seconds to wait for a cluster's address to answer before saying it does not.
+CONNECT_TIMEOUT_S = 5.0
+#: Largest embedded cluster: more CPUs than any machine it runs on.
+MAX_CPUS = 4096
+
+
+def check_address(address: str | None) -> tuple[str, int] | None:
+    """(host, port) of ``--address`` (``HOST:PORT`` or ``ray://HOST:PORT``), None for the embedded
+    cluster or ``auto``; a one-line error for anything else."""
+    if address is None or address == "auto":
+        return None
+    match = re.fullmatch(r"(?:ray://)?([A-Za-z0-9.-]+|\[[0-9A-Fa-f:.]+\]):([0-9]{1,5})", address)
+    if match is None or not 1 <= int(match.group(2)) <= 65535:
+        raise CableMJError(f"--address {show(address)} is not HOST:PORT, ray://HOST:PORT or auto")
+    return match.group(1).strip("[]"), int(match.group(2))
+
+
+def check_reachable(address: str, host_port: tuple[str, int], timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """One TCP connection to the cluster's port, so an unreachable cluster is an error in
+    ``timeout`` seconds (Ray itself retries for minutes)."""
+    try:
+        socket.create_connection(host_port, timeout=timeout).close()
+    except OSError as err:
+        reason = "no answer" if isinstance(err, TimeoutError) else (err.strerror or str(err))
+        raise CableMJError(f"cannot reach the Ray cluster at {show(address)} ({reason} within {timeout:g} s)") from None
+
+
+def check_sweep(out, budget: str, address: str | None, num_cpus: int | None) -> OutputFile:
+    """Every sweep argument checked before Ray starts; returns the sweep folder's lock."""
+    if budget not in BUDGETS:
+        raise CableMJError(f"unknown budget {budget!r}; expected one of {BUDGETS}")
+    if num_cpus is not None and address is not None:
+        raise CableMJError("--num-cpus sizes the embedded cluster; a cluster given by --address has its own")
+    if num_cpus is not None and not 1 <= num_cpus <= MAX_CPUS:
+        raise CableMJError(f"--num-cpus must lie in 1..{MAX_CPUS}, got {num_cpus}")
+    lock = OutputFile(Path(out) / ".sweep", "--out sweep folder")  # checks --out is a directory we can write in
+    host_port = check_address(address)
+    if host_port is not None:
+        check_reachable(address, host_port)
+    return lock
+
+
+def _failure(spec: RunSpec, err: Exception) -> CableMJError:
+    """A run's error, as the one line it carries, with the run it belongs to."""
+    cause = getattr(err, "cause", None) or err
+    if isinstance(cause, CableMJError):
+        return CableMJError(f"run {spec.label}: {cause}")
+    text = " ".join(str(cause).split())[:200]
+    return CableMJError(f"run {spec.label} failed ({type(cause).__name__}: {text})")
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM ends the sweep as Ctrl-C does, so the embedded cluster is shut down with it."""
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", address: str | None = None,
               num_cpus: int | None = None, progress: bool = True) -> list[dict]:
-    """Every unfinished run as a Ray task (one CPU each); one progress bar; the metrics of all."""
+    """Every unfinished run as a Ray task (one CPU each); one progress bar; the metrics of all.
+    Arguments are checked before Ray starts; one sweep at a time holds ``out``."""
+    lock = check_sweep(out, budget, address, num_cpus)
     try:
         import ray
     except ModuleNotFoundError:
         raise CableMJError("the sweep runs on Ray: pip install 'cable_mj[sweep]'") from None
     from tqdm import tqdm
 
-    if budget not in BUDGETS:
-        raise CableMJError(f"unknown budget {budget!r}; expected one of {BUDGETS}")
     out = Path(out)
-    todo = [s for s in runs if not (s.folder(out) / "metrics.json").exists()]
-    if todo:
-        started = not ray.is_initialized()
-        if started:
-            ray.init(address=address, num_cpus=None if address else num_cpus, include_dashboard=False,
-                     log_to_driver=False, configure_logging=False)
-        remote = ray.remote(num_cpus=1)(run_one)
-        pending = {remote.remote(s, str(out.resolve()), budget): s for s in todo}
-        bar = tqdm(total=len(runs), initial=len(runs) - len(todo), disable=not progress, unit="run", desc="sweep",
-                   file=sys.stderr)
-        try:
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                for ref in ready:
-                    spec = pending.pop(ref)
-                    ray.get(ref)
-                    bar.update()
-                    bar.set_postfix_str(f"{spec.method} N={spec.n_robots} {spec.task} seed {spec.seed}")
-        finally:
-            bar.close()
+    with claim(lock), _terminate_as_interrupt():
+        todo = [s for s in runs if not (s.folder(out) / "metrics.json").exists()]
+        if todo:
+            started = not ray.is_initialized()
             if started:
-                ray.shutdown()
+                try:
+                    ray.init(address=address, num_cpus=None if address else num_cpus, include_dashboard=False,
+                             log_to_driver=False, configure_logging=False)
+                except ConnectionError as err:
+                    raise CableMJError(f"cannot join the Ray cluster at {show(address)} "
+                                       f"({' '.join(str(err).split())[:200]})") from None
+            remote = ray.remote(num_cpus=1)(run_one)
+            pending = {remote.remote(s, str(out.resolve()), budget): s for s in todo}
+            bar = tqdm(total=len(runs), initial=len(runs) - len(todo), disable=not progress, unit="run",
+                       desc="sweep", file=sys.stderr)
+            try:
+                while pending:
+                    ready, _ = ray.wait(list(pending), num_returns=1)
+                    for ref in ready:
+                        spec = pending.pop(ref)
+                        try:
+                            ray.get(ref)
+                        except ray.exceptions.RayError as err:
+                            raise _failure(spec, err) from None
+                        bar.update()
+                        bar.set_postfix_str(spec.label)
+            finally:
+                bar.close()
+                for ref in pending:  # on a joined cluster the others would train on for nobody
+                    with contextlib.suppress(Exception):
+                        ray.cancel(ref, force=True)
+                if started:
+                    ray.shutdown()
     return [json.loads((s.folder(out) / "metrics.json").read_text()) for s in runs]
 
 
@@ -206,18 +279,33 @@ def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
+def verified_runs(out: Path) -> tuple[list[dict], list[tuple[str, str]]]:
+    """The finished runs under ``out`` that pass :func:`cable_mj.sweep_files.load_run`, and
+    (folder, reason) for every one that does not (both in path order)."""
+    runs, left_out = [], []
+    for path in sorted(out.glob("*/n*/*/seed*/metrics.json")):
+        try:
+            runs.append(load_run(path.parent, out, METHODS, BUDGETS))
+        except DamagedRun as err:
+            left_out.append((safe_text(path.parent.relative_to(out)), safe_text(err)))
+    return runs, left_out
+
+
 def report(out: str | Path, to: str | Path | None = None) -> dict:
     """The multi-seed table (``sweep.md``, ``sweep.json``) and the learning curves
-    (``fig_curves.png``) of every finished run under ``out``, written to ``to`` (default ``out``)."""
+    (``fig_curves.png``) of every finished run under ``out`` that checks out, written to ``to``
+    (default ``out``); runs that do not are left out and listed with the reason."""
     out = Path(out)
     to = out if to is None else Path(to)
-    done = sorted(out.glob("*/n*/*/seed*/metrics.json"))
+    outputs = [OutputFile(to / name, "report") for name in ("sweep.md", "sweep.json", "fig_curves.png")]
+    if not out.is_dir():
+        raise CableMJError(f"sweep folder {show(out)} is not a directory")
+    done, left_out = verified_runs(out)
     if not done:
-        raise CableMJError(f"no finished runs under {out} (no */n*/*/seed*/metrics.json)")
+        why = f"; {len(left_out)} left out, e.g. {left_out[0][0]}: {left_out[0][1]}" if left_out else ""
+        raise CableMJError(f"no finished runs under {show(out)} (no */n*/*/seed*/metrics.json that checks out){why}")
     groups: dict[tuple, list] = {}
-    for path in done:
-        m = json.loads(path.read_text())
-        m["curve"] = json.loads((path.parent / "curve.json").read_text())
+    for m in done:
         s = m["spec"]
         groups.setdefault((s["method"], s["n_robots"], s["task"]), []).append(m)
     rows = []
@@ -247,27 +335,32 @@ def report(out: str | Path, to: str | Path | None = None) -> dict:
                      f"({100 * r['success_rate']:.1f} %) | {100 * r['wilson_low']:.1f}-{100 * r['wilson_high']:.1f} % | "
                      f"{' '.join(map(str, r['per_seed']))} | {arrival} | {r['wall_s']:.0f} | {cpu} | "
                      f"{r['env_steps'] / 1e6:.2f} M |")
+    if left_out:
+        lines += ["", f"Left out ({len(left_out)} run folders that do not check out):", ""]
+        lines += [f"- {folder}: {why}" for folder, why in left_out]
     text = "\n".join(lines) + "\n"
-    OutputFile(to / "sweep.md", "report").write_text(text)
-    OutputFile(to / "sweep.json", "report").write_text(json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
-    _curves(to, groups)
-    return {"rows": rows, "text": text}
+    md, js, png = outputs
+    with claim(*outputs):
+        md.write_text(text)
+        js.write_text(json.dumps({"command": command, "rows": rows,
+                                  "left_out": [{"folder": f, "reason": w} for f, w in left_out]}, indent=1) + "\n")
+        _curves(png, groups)
+    return {"rows": rows, "text": text, "left_out": left_out}
 
 
-def sweep_command(done: list[Path]) -> str:
-    """The ``cable-mj sweep`` command that makes the finished runs ``done`` (their metrics files):
-    every method, team, task and seed count they cover, and their budget."""
-    configs = [json.loads((path.parent / "config.json").read_text()) for path in done]
-    runs = [c["spec"] for c in configs]
+def sweep_command(runs: list[dict]) -> str:
+    """The ``cable-mj sweep`` command that makes the verified runs ``runs``: every method, team,
+    task and seed count they cover, and their budget (all checked against the registry)."""
+    specs = [r["spec"] for r in runs]
 
     def values(key):
-        return " ".join(map(str, sorted({r[key] for r in runs})))
-    budget = "/".join(sorted({c["budget"] for c in configs}))
+        return " ".join(map(str, sorted({s[key] for s in specs})))
+    budget = "/".join(sorted({r["budget"] for r in runs}))
     return (f"cable-mj sweep --methods {values('method')} --robots {values('n_robots')} --tasks {values('task')} "
-            f"--seeds {max(r['seed'] for r in runs) + 1} --budget {budget}")
+            f"--seeds {max(s['seed'] for s in specs) + 1} --budget {budget}")
 
 
-def _curves(out: Path, groups: dict) -> None:
+def _curves(png: OutputFile, groups: dict) -> None:
     """Validation success vs env-steps and vs wall time: mean over seeds, band min..max."""
     from matplotlib.figure import Figure
 
@@ -292,5 +385,5 @@ def _curves(out: Path, groups: dict) -> None:
     for ax in axes:
         if ax.get_legend_handles_labels()[0]:  # runs without curves (or wall times) draw nothing
             ax.legend(fontsize=7)
-    with OutputFile(out / "fig_curves.png", "figure").staged() as path:
+    with png.staged() as path:
         fig.savefig(path, dpi=90)

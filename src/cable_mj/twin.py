@@ -85,16 +85,16 @@ class TwinState:
 
 
 def check_volts(volts: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-    """Voltages as float64 of the expected shape, or a one-line error for NaN/inf/wrong shape."""
-    volts = np.asarray(volts, dtype=np.float64)
-    if volts.shape != shape:
-        try:
-            volts = np.broadcast_to(volts, shape)
-        except ValueError:
-            raise CableMJError(f"voltages must have shape {shape}, got {volts.shape}") from None
-    if not np.all(np.isfinite(volts)):
+    """Voltages as float64 of exactly ``shape`` (no broadcasting: one value for a whole team is
+    a mistake, not a command), numbers only, finite; else a one-line error."""
+    array = np.asarray(volts)
+    if array.dtype.kind not in "iuf":
+        raise CableMJError(f"voltages must be numbers, got an array of {array.dtype}")
+    if array.shape != shape:
+        raise CableMJError(f"voltages must have shape {shape}, got {array.shape}")
+    if not np.all(np.isfinite(array)):
         raise CableMJError("voltage command contains NaN or infinity")
-    return np.ascontiguousarray(volts)
+    return np.ascontiguousarray(array, dtype=np.float64)
 
 
 def cable_lengths(robots: np.ndarray, obj_pos: np.ndarray, reel_pos: np.ndarray) -> np.ndarray:

@@ -37,10 +37,9 @@ def _parse_value(key: str, text: str, kind) -> object:
         raise CableMJError(f"--set {key}: {text!r} is not a JSON list of [x, y] pairs") from None
 
 
-def params_from_args(n_robots: int, settings: list[str], task: str = "reach") -> CableParams:
-    """``CableParams`` for ``n_robots`` robots: the task's nominal system with each ``KEY=VALUE``
-    applied over it (validated by ``CableParams`` itself, so an override can never build an
-    invalid system)."""
+def parse_settings(settings: list[str]) -> dict:
+    """``KEY=VALUE`` items as {field: value} (names and number syntax checked; the values are
+    validated by ``CableParams`` itself)."""
     hints = typing.get_type_hints(CableParams)
     fields = {f.name for f in dataclasses.fields(CableParams)}
     changes = {}
@@ -54,7 +53,14 @@ def params_from_args(n_robots: int, settings: list[str], task: str = "reach") ->
         if key not in fields:
             raise CableMJError(f"--set: unknown parameter {key!r}; see --help for the list")
         changes[key] = _parse_value(key, text.strip(), float if hints[key] is float else object)
-    params = CableParams(n_robots=n_robots, **{**dict(get_task(task).overrides), **changes})
+    return changes
+
+
+def params_from_args(n_robots: int, settings: list[str], task: str = "reach") -> CableParams:
+    """``CableParams`` for ``n_robots`` robots: the task's nominal system with each ``KEY=VALUE``
+    applied over it (validated by ``CableParams`` itself, so an override can never build an
+    invalid system)."""
+    params = CableParams(n_robots=n_robots, **{**dict(get_task(task).overrides), **parse_settings(settings)})
     if params.n_robots != n_robots:
         raise CableMJError(f"--set robot_positions gives {params.n_robots} robots, but --robots is {n_robots}")
     return params

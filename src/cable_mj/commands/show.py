@@ -17,7 +17,8 @@ from cable_mj.outputs import OutputFile, claim, show
 def register(sub) -> None:
     p = sub.add_parser("show", help="plot a trained GFS (membership functions, rule table) or export .fis")
     p.add_argument("name", help="shipped controller name (gfs3, gfs5, gfs-shared) or a path to a controller file")
-    p.add_argument("--out", type=Path, default=None, help="PNG to write (default: renders/NAME_fis.png)")
+    p.add_argument("--out", type=Path, default=None, help="PNG to write (default: runs/NAME_fis.png; "
+                   "never a tracked file unless named here)")
     p.add_argument("--fis", type=Path, default=None, metavar="OUT_DIR", help="write one MATLAB .fis per robot here")
     p.set_defaults(func=run)
 
@@ -31,7 +32,7 @@ def resolve(name: str) -> Path:
 def run(args) -> int:
     path = resolve(args.name)
     if args.fis is None:
-        png = OutputFile(args.out or Path("renders") / f"{path.stem}_fis.png", "--out figure", suffix=".png")
+        png = OutputFile(args.out or Path("runs") / f"{path.stem}_fis.png", "--out figure", suffix=".png")
     kind = read_controller(path)["kind"]
     if kind not in fuzzy.KINDS:
         raise CableMJError(f"{show(path)} holds a {kind!r} controller; show draws fuzzy ones ({', '.join(fuzzy.KINDS)})")

@@ -15,12 +15,13 @@ from pathlib import Path
 
 import numba
 
-from cable_mj import gfs, ppo, qlearning
+from cable_mj import gfs, qlearning
 from cable_mj.commands.options import (add_config_options, add_set_option, check_threads, config_settings,
-                                       params_from_args)
+                                       params_from_args, parse_settings)
 from cable_mj.controller_io import task_file_name
 from cable_mj.errors import CableMJError
 from cable_mj.outputs import OutputFile, claim, show
+from cable_mj.ppo_config import PPOConfig
 
 THREADS_HELP = ("numba threads (default 1: a rollout is ~10^4 short parallel regions, and on a shared machine each "
                 "waits for a descheduled thread, 10-20x slower; run trainings side by side)")
@@ -39,12 +40,13 @@ def register(sub) -> None:
     _add_run_options(q, "runs/qlearnN.json; runs/qlearnN-TASK.json for another task")
     q.set_defaults(func=run_qlearn)
     r = methods.add_parser("ppo", help="IPPO: one network shared by every robot, trained by PPO on the batched twin")
-    add_config_options(r, ppo.PPOConfig, ppo.PPOConfig())
+    add_config_options(r, PPOConfig, PPOConfig(), skip=("physics",))
     r.add_argument("--out", type=Path, default=None,
                    help="controller file (default: runs/ppoN.json, runs/ppo-shared.json for several team sizes)")
-    r.add_argument("--checkpoint", type=Path, default=None, help="checkpoint file (default: OUT with suffix .ckpt.pt)")
+    r.add_argument("--checkpoint", type=Path, default=None, help="checkpoint file (default: OUT with suffix .ckpt.npz)")
     r.add_argument("--resume", action="store_true", help="continue from the checkpoint (with fresh episodes)")
     r.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
+    add_set_option(r)
     r.set_defaults(func=run_ppo)
 
 
@@ -114,13 +116,16 @@ def run_qlearn(args) -> int:
 
 
 def run_ppo(args) -> int:
-    settings = config_settings(ppo.PPOConfig, args)
-    cfg = ppo.PPOConfig(**settings)
+    """Settings and paths are checked before torch is imported (a bad one fails in well under a second)."""
+    settings = config_settings(PPOConfig, args)
+    cfg = PPOConfig(**settings, physics=tuple(parse_settings(args.set).items()))
     name = f"ppo{cfg.robots[0]}.json" if len(cfg.robots) == 1 else "ppo-shared.json"
     out = OutputFile(args.out if args.out is not None else Path("runs") / name, "controller file", suffix=".json")
-    checkpoint = OutputFile(args.checkpoint if args.checkpoint is not None else out.path.with_suffix(".ckpt.pt"),
+    checkpoint = OutputFile(args.checkpoint if args.checkpoint is not None else out.path.with_suffix(".ckpt.npz"),
                             "checkpoint")
     numba.set_num_threads(check_threads(args.threads))
+    from cable_mj import ppo
+
     with claim(out, checkpoint):
         run, _ = ppo.train(cfg, checkpoint=checkpoint.path, resume=args.resume)
         best = run.best["validation"]
@@ -128,4 +133,3 @@ def run_ppo(args) -> int:
               f"{run.best['update']}; {run.env_steps} env-steps, {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU")
         _publish(lambda: ppo.save_run(out, cfg, run, _command(args)), out, checkpoint)
     return 0
-
