@@ -60,7 +60,7 @@ def _sandbox(root: Path) -> None:
     (root / "existing.json").write_text("a result someone kept\n")
     (root / "d").mkdir()
     (root / "f").write_text("a file")
-    for name in ("gfs3.json", "qlearn3.json", "qlearn3.table.npz", "gfs-shared.json"):
+    for name in ("gfs3.json", "qlearn3.json", "qlearn3.table.npz", "gfs-shared.json", "ppo3.json"):
         shutil.copy(SHIPPED / name, root / name)
 
 
@@ -154,6 +154,41 @@ def _set(path, value):
 
 def _truncate(source: str, name: str, fraction: float):
     return write(name, lambda root: (root / source).read_bytes()[:int(len((root / source).read_bytes()) * fraction)])
+
+
+# -- files that would run code if unpickled: the marker must never appear -----------------------------
+
+MARKER = "pwned"
+
+
+class _Plant:
+    """Unpickled, this creates the file ``MARKER`` in the working directory (the sandbox)."""
+
+    def __reduce__(self):
+        return open, (MARKER, "w")
+
+
+def pickled_file(kind: str) -> Callable[[Path], bytes]:
+    """A file whose loading by any unpickler leaves the marker: a raw pickle, a torch checkpoint
+    (a zip holding a pickle), or an ``.npz`` holding an object array."""
+    def make(root):
+        buf = io.BytesIO()
+        if kind == "pickle":
+            import pickle
+
+            pickle.dump({"config": {}, "agent": _Plant()}, buf)
+        elif kind == "torch":
+            import torch
+
+            torch.save({"config": {}, "agent": _Plant()}, buf)
+        else:
+            np.savez(buf, record=np.array([_Plant()], dtype=object), **{"agent.log_std": np.array([_Plant()], dtype=object)})
+        return buf.getvalue()
+    return make
+
+
+def no_marker(root: Path, out: str, err: str) -> bool:
+    return not (root / MARKER).exists()
 
 
 def cli_cases() -> list[Case]:
@@ -360,6 +395,180 @@ def cli_cases() -> list[Case]:
     add(Case("build-models --out a file", lambda root: ["build-models", "--out", "f"]))
     add(Case("train nothing", lambda root: ["train"]))
     add(Case("no command", lambda root: []))
+    c += ppo_cli_cases() + sweep_cases() + newer_cli_cases()
+    return c
+
+
+#: A PPO run of a few seconds (the sweep's tiny budget).
+TINY_PPO = ["--total-env-steps", "64", "--num-envs", "8", "--num-steps", "8", "--minibatch-size", "64",
+            "--eval-every", "1", "--val-targets", "1"]
+
+
+def ppo_cli_cases() -> list[Case]:
+    c: list[Case] = []
+    add = c.append
+
+    def ppo(*extra):
+        return lambda root: ["train", "ppo", "--robots", "3", *extra]
+    for extra in (["--max-grad-norm", "-1"], ["--smooth-coef", "-5"], ["--hidden", "-3"], ["--hidden", "0"],
+                  ["--vf-coef", "nan"], ["--ent-coef", "inf"], ["--lr", "0"], ["--lr", "nan"], ["--gamma", "1"],
+                  ["--gae-lambda", "1.5"], ["--clip-coef", "0"], ["--init-log-std", "nan"], ["--reward-scale", "0"],
+                  ["--break-penalty", "-1"], ["--num-envs", "100000000"], ["--num-envs", "0"], ["--num-steps", "-1"],
+                  ["--minibatch-size", "0"], ["--total-env-steps", "0"], ["--seed", "-1"], ["--torch-threads", "0"],
+                  ["--robots", "2"], ["--robots", "101"], ["--robots", "3.5"], ["--task", "swim"],
+                  ["--hidden", *["64"] * 17], ["--hidden", "100000"],
+                  ["--out", "d"], ["--out", "x.txt"], ["--out", "f/x.json"], ["--out", "/dev/full/x.json"],
+                  ["--out", "/proc/version.json"], ["--checkpoint", "d"], ["--threads", "0"],
+                  ["--set", "mass=-1"], ["--set", "max_voltage=1e300"], ["--set", "rho_scale=1e-300"],
+                  ["--set", "colour=red"], ["--set", "robot_positions=[[0,0.5],[-0.4,-0.3],[0.4,-0.3]]"],
+                  ["--resume", "--out", "r.json"]):
+        add(Case(f"train ppo {' '.join(extra[:3])}", ppo(*extra)))
+    for label, content in [("empty", b""), ("truncated", b"PK\x03\x04" + b"\0" * 30), ("not a zip", b"hello"),
+                           ("a directory", None), ("a pickle that plants a file", pickled_file("pickle")),
+                           ("a torch checkpoint that plants a file", pickled_file("torch")),
+                           ("an npz of objects that plants a file", pickled_file("npz"))]:
+        def setup(root, content=content):
+            if content is None:
+                (root / "r.ckpt.npz").mkdir()
+            else:
+                (root / "r.ckpt.npz").write_bytes(content(root) if callable(content) else content)
+        add(Case(f"train ppo --resume from a checkpoint: {label}", ppo("--resume", "--out", "r.json", *TINY_PPO),
+                 setup=setup, check=no_marker))
+    add(Case("train ppo --resume --checkpoint a torch file that plants a file",
+             ppo("--resume", "--out", "r.json", "--checkpoint", "r.ckpt.pt", *TINY_PPO),
+             setup=write("r.ckpt.pt", pickled_file("torch")), check=no_marker))
+    add(Case("train ppo --resume from a checkpoint of other settings",
+             ppo("--resume", "--out", "r.json", *TINY_PPO, "--seed", "1"),
+             setup=lambda root: cli.main(["train", "ppo", "--robots", "3", "--out", str(root / "r.json"), *TINY_PPO])
+             and None))
+    add(Case("train ppo --set a physical parameter", ppo("--out", "p.json", *TINY_PPO, "--set", "stiffness=80"),
+             expect="ok", check=lambda root, out, err: json.loads((root / "p.json").read_text())["metadata"]
+             ["hyperparameters"]["physics"] == [["stiffness", 80.0]]))
+    for label, path, value in [("NaN bias", ["controller", "systems", 0, "layers", 0, "b", 0], float("nan")),
+                               ("inf weight", ["controller", "systems", 0, "layers", 1, "w", 0, 0], float("inf")),
+                               ("string weight", ["controller", "systems", 0, "layers", 0, "w", 0, 0], "x"),
+                               ("no layers", ["controller", "systems", 0, "layers"], [])]:
+        add(Case(f"ppo controller: {label}", lambda root: ["evaluate", "--method", "ppo", "--robots", "3", "--backend",
+                                                           "twin", "--targets", root / "t.json", "--controller",
+                                                           root / "c.json", *SHORT],
+                 setup=edit_json("ppo3.json", "c.json", _set(path, value)),
+                 check=lambda root, out, err: "c.json" in err))
+    return c
+
+
+def sweep_cases() -> list[Case]:
+    """Each fails before Ray starts (a sweep that reached Ray would take seconds, not milliseconds)."""
+    c: list[Case] = []
+    add = c.append
+
+    def sweep(*extra, out="sw"):
+        return lambda root: ["sweep", "--methods", "ppo", "--robots", "3", "--seeds", "1", "--budget", "tiny",
+                             "--out", out, *extra]
+    for label, argv in [("--out a file", sweep(out="f")), ("--out under a file", sweep(out="f/sw")),
+                        ("--out /dev/full", sweep(out="/dev/full")), ("--out /proc", sweep(out="/proc/sw")),
+                        ("--out empty", sweep(out="")), ("--out a NUL byte", sweep(out="a\x00b")),
+                        ("--robots 101", sweep("--robots", "101")), ("--robots 2", sweep("--robots", "2")),
+                        ("--seeds 0", sweep("--seeds", "0")), ("--seeds 100000", sweep("--seeds", "100000")),
+                        ("--num-cpus 0", sweep("--num-cpus", "0")), ("--num-cpus -2", sweep("--num-cpus", "-2")),
+                        ("--num-cpus with --address", sweep("--num-cpus", "2", "--address", "127.0.0.1:1")),
+                        ("--address malformed", sweep("--address", "not an address")),
+                        ("--address port 0", sweep("--address", "localhost:0")),
+                        ("--address port 70000", sweep("--address", "localhost:70000")),
+                        ("--address with a path", sweep("--address", "http://x:1/y")),
+                        ("--address unreachable", sweep("--address", "127.0.0.1:1")),
+                        ("--address ray:// unreachable", sweep("--address", "ray://127.0.0.1:1")),
+                        ("--methods sac", sweep("--methods", "sac")), ("--tasks swim", sweep("--tasks", "swim")),
+                        ("--budget huge", sweep("--budget", "huge"))]:
+        add(Case(f"sweep {label}", argv))
+
+    # sweep-report on damaged run folders: each is left out with its reason, never a traceback
+    for label, damage in SWEEP_DAMAGE.items():
+        add(Case(f"sweep-report: a run whose {label}", lambda root: ["sweep-report", "sw"], expect="ok",
+                 setup=lambda root, damage=damage: _sweep_folder(root, damage),
+                 check=lambda root, out, err: "Left out (1 run" in out and "| gfs | 3 | reach | 1 |" in out
+                 and "<" not in (root / "sw" / "sweep.md").read_text()))
+    add(Case("sweep-report: every run damaged", lambda root: ["sweep-report", "sw"],
+             setup=lambda root: _sweep_folder(root, SWEEP_DAMAGE["metrics.json is not JSON"], good=False)))
+    add(Case("sweep-report: no such folder", lambda root: ["sweep-report", "nowhere"]))
+    add(Case("sweep-report: a file", lambda root: ["sweep-report", "f"]))
+    add(Case("sweep-report --out a file", lambda root: ["sweep-report", "sw", "--out", "f"],
+             setup=lambda root: _sweep_folder(root, None)))
+    return c
+
+
+def _run_files(folder: Path, spec: dict, successes: int = 1, budget: str = "tiny") -> None:
+    from cable_mj.sweep_files import write_metrics
+
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "controller.json").write_text("{}")
+    (folder / "curve.json").write_text(json.dumps([{"env_steps": 10, "wall_s": None, "success": 0.5}]))
+    (folder / "config.json").write_text(json.dumps({"spec": spec, "budget": budget, "config": {}, "commit": "x"}))
+    write_metrics(folder, {"spec": spec, "test": {"n": 4, "successes": successes, "mean_arrival_s": 1.5},
+                           "env_steps": 10, "wall_s": 1.0, "cpu_s": 1.0})
+
+
+def _sweep_folder(root: Path, damage, good: bool = True) -> None:
+    """A sweep folder with one sound gfs run (when ``good``) and one damaged ppo run."""
+    spec = {"method": "gfs", "n_robots": 3, "task": "reach", "seed": 0}
+    if good:
+        _run_files(root / "sw/gfs/n3/reach/seed0", spec)
+    if damage is not None:
+        bad = {**spec, "method": "ppo"}
+        _run_files(root / "sw/ppo/n3/reach/seed0", bad)
+        damage(root / "sw/ppo/n3/reach/seed0", bad)
+
+
+def _rewrite(name: str, change: Callable[[dict], object]):
+    def damage(folder, spec):
+        doc = json.loads((folder / name).read_text())
+        doc = change(doc) or doc
+        (folder / name).write_text(json.dumps(doc))
+    return damage
+
+
+def _replant(change: Callable[[dict], None]):
+    """Metrics edited and the digest recomputed (a consistent plant): the content checks must catch it."""
+    def damage(folder, spec):
+        from cable_mj.sweep_files import write_metrics
+
+        doc = json.loads((folder / "metrics.json").read_text())
+        doc.pop("files"), doc.pop("digest")
+        change(doc)
+        write_metrics(folder, doc)
+    return damage
+
+
+SWEEP_DAMAGE = {
+    "metrics.json is not JSON": lambda folder, spec: (folder / "metrics.json").write_text("{"),
+    "metrics.json is a list": lambda folder, spec: (folder / "metrics.json").write_text("[]"),
+    "metrics.json is planted without a digest": _rewrite("metrics.json", lambda d: {k: v for k, v in d.items()
+                                                                                    if k not in ("files", "digest")}),
+    "successes are edited": _rewrite("metrics.json", lambda d: d["test"].update(successes=4)),
+    "curve.json is missing": lambda folder, spec: (folder / "curve.json").unlink(),
+    "curve.json is replaced": lambda folder, spec: (folder / "curve.json").write_text("[]"),
+    "config.json is a directory": lambda folder, spec: ((folder / "config.json").unlink(),
+                                                        (folder / "config.json").mkdir()),
+    "spec names another folder": _replant(lambda d: d["spec"].update(seed=3)),
+    "spec names an unknown method": _replant(lambda d: d["spec"].update(method="<script>x</script>")),
+    "test has zero episodes": _replant(lambda d: d["test"].update(n=0, successes=0)),
+    "successes exceed episodes": _replant(lambda d: d["test"].update(successes=9)),
+    "arrival time is NaN": _replant(lambda d: d["test"].update(mean_arrival_s=float("nan"))),
+    "wall time is a string": _replant(lambda d: d.update(wall_s="fast")),
+    "spec lacks the seed": _replant(lambda d: d["spec"].pop("seed")),
+    "folder is named with markup": lambda folder, spec: (folder.parents[2]).rename(folder.parents[3] / "<i>x|y`"),
+}
+
+
+def newer_cli_cases() -> list[Case]:
+    c: list[Case] = []
+    add = c.append
+    add(Case("show gfs5 writes no tracked file by default", lambda root: ["show", "gfs5"], expect="ok",
+             check=lambda root, out, err: (root / "runs" / "gfs5_fis.png").exists()))
+    add(Case("view with an unreachable display", lambda root: ["view", "--robots", "3"], env={"DISPLAY": ":99"}))
+    add(Case("view --robots 2", lambda root: ["view", "--robots", "2"], env={"DISPLAY": ":99"}))
+    for label, extra in [("a directory", ["--out", "d"]), ("under a file", ["--out", "f/x.json"]),
+                         ("/dev/full", ["--out", "/dev/full/x.json"])]:
+        add(Case(f"train qlearn --out {label}", lambda root, extra=extra: ["train", "qlearn", "--robots", "3", *extra]))
     return c
 
 
@@ -409,8 +618,192 @@ def api_cases() -> list[Case]:
     return c
 
 
+def _short_env(kind: str, **kwargs):
+    """A Gymnasium / PettingZoo / batched env of 0.2 s episodes (10 control periods)."""
+    from cable_mj.batch import BatchEnv
+    from cable_mj.envs import CableEnv, CableVectorEnv
+    from cable_mj.marl import parallel_env
+    from cable_mj.params import CableParams
+
+    short = {"episode_s": 0.2, "hold_s": 0.1}
+    if kind == "batch":
+        return BatchEnv(CableParams(n_robots=3, **short), kwargs.pop("batch", 2), **kwargs)
+    maker = {"env": CableEnv, "vector": CableVectorEnv, "parallel": parallel_env}[kind]
+    return maker(**short, **kwargs)
+
+
+def _ran_out(env, action) -> None:
+    """Step a single env to the end of its episode, then once more."""
+    env.reset(seed=0)
+    done = False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(action)
+        done = terminated or truncated
+    env.step(action)
+
+
+def _pz_after_end(actions) -> None:
+    par = _short_env("parallel")
+    par.reset(seed=0)
+    while par.agents:
+        par.step({a: [1.9] for a in par.agents})
+    par.step(actions)
+
+
+def _pz_step(actions) -> None:
+    par = _short_env("parallel")
+    par.reset(seed=0)
+    par.step(actions)
+
+
+def rl_api_cases() -> list[Case]:
+    """The RL-facing APIs (BatchEnv, Gymnasium, PettingZoo, PPO) on what they cannot mean."""
+    from cable_mj import ppo
+    from cable_mj.marl import MultiAgentVectorEnv
+
+    def batch_step(volts, reset=True, batch=2):
+        def run(root):
+            env = _short_env("batch", batch=batch)
+            if reset:
+                env.reset([[0.05, 0.0]] * batch)
+            env.step(volts)
+        return run
+
+    def vector_step(actions, num_envs=4, **kwargs):
+        def run(root):
+            envs = _short_env("vector", num_envs=num_envs, **kwargs)
+            envs.reset(seed=0)
+            envs.step(actions)
+        return run
+
+    def env_step(action):
+        def run(root):
+            env = _short_env("env")
+            env.reset(seed=0)
+            env.step(action)
+        return run
+
+    three = [1.9, 1.9, 1.9]
+    cases = [
+        ("BatchEnv step before reset", batch_step(np.zeros((2, 3)), reset=False)),
+        ("BatchEnv episodes before reset", lambda root: _short_env("batch").episodes()),
+        ("BatchEnv step shape (1,) for 3 robots", batch_step(np.zeros(1))),
+        ("BatchEnv step shape (3,) for 2 envs", batch_step(np.zeros(3))),
+        ("BatchEnv step a scalar", batch_step(1.9)),
+        ("BatchEnv step strings", batch_step(np.full((2, 3), "1.9"))),
+        ("BatchEnv step booleans", batch_step(np.ones((2, 3), bool))),
+        ("BatchEnv step objects", batch_step(np.full((2, 3), None))),
+        ("BatchEnv step NaN", batch_step(np.full((2, 3), np.nan))),
+        ("BatchEnv step transposed", batch_step(np.zeros((3, 2)))),
+        ("BatchEnv batch 10^8", lambda root: _short_env("batch", batch=10**8)),
+        ("BatchEnv batch 2.9", lambda root: _short_env("batch", batch=2.9)),
+        ("BatchEnv recording 10^7 episodes", lambda root: _short_env("batch", batch=10**7, record=True)),
+        ("BatchEnv retarget NaN", lambda root: _retarget([[np.nan, 0.0]] * 2)),
+        ("BatchEnv retarget far away", lambda root: _retarget([[5.0, 5.0]] * 2)),
+        ("BatchEnv retarget wrong shape", lambda root: _retarget([0.0, 0.0, 0.0])),
+        ("CableEnv step before reset", lambda root: _short_env("env").step(three)),
+        ("CableEnv step after truncation", lambda root: _ran_out(_short_env("env"), three)),
+        ("CableEnv step shape (1,)", env_step([1.9])),
+        ("CableEnv step shape (4,)", env_step([1.9] * 4)),
+        ("CableEnv step strings", env_step(["1", "2", "3"])),
+        ("CableEnv step NaN", env_step([np.nan] * 3)),
+        ("CableEnv reset seed -1", lambda root: _short_env("env").reset(seed=-1)),
+        ("CableEnv reset seed 1.5", lambda root: _short_env("env").reset(seed=1.5)),
+        ("CableEnv reset seed True", lambda root: _short_env("env").reset(seed=True)),
+        ("CableEnv reset seed '3'", lambda root: _short_env("env").reset(seed="3")),
+        ("CableEnv render width 0", lambda root: _short_env("env", render_mode="rgb_array", width=0)),
+        ("CableEnv render height -5", lambda root: _short_env("env", render_mode="rgb_array", height=-5)),
+        ("CableEnv render width 1.5", lambda root: _short_env("env", render_mode="rgb_array", width=1.5)),
+        ("CableEnv render width 10^6", lambda root: _short_env("env", render_mode="rgb_array", width=10**6)),
+        ("CableEnv max_voltage=1e300", lambda root: _short_env("env", max_voltage=1e300)),
+        ("CableEnv rho_scale=1e-300", lambda root: _short_env("env", rho_scale=1e-300)),
+        ("CableEnv an unknown option", lambda root: _short_env("env", colour="red")),
+        ("CableVectorEnv num_envs 2.9", lambda root: _short_env("vector", num_envs=2.9)),
+        ("CableVectorEnv num_envs '4'", lambda root: _short_env("vector", num_envs="4")),
+        ("CableVectorEnv num_envs 0", lambda root: _short_env("vector", num_envs=0)),
+        ("CableVectorEnv num_envs True", lambda root: _short_env("vector", num_envs=True)),
+        ("CableVectorEnv num_envs 10^9", lambda root: _short_env("vector", num_envs=10**9)),
+        ("CableVectorEnv step shape (3,) for 4 envs", vector_step(np.zeros(3))),
+        ("CableVectorEnv step shape (1, 3) for 4 envs", vector_step(np.zeros((1, 3)))),
+        ("CableVectorEnv step strings", vector_step(np.full((4, 3), "2"))),
+        ("CableVectorEnv step before reset", lambda root: _short_env("vector", num_envs=2).step(np.zeros((2, 3)))),
+        ("CableVectorEnv reset seed -1", lambda root: _short_env("vector", num_envs=2).reset(seed=-1)),
+        ("CableVectorEnv reset_mask of ints", lambda root: _short_env("vector", num_envs=2).reset(
+            options={"reset_mask": np.ones(2, int)})),
+        ("CableVectorEnv step after the end (autoreset Disabled)", lambda root: _vector_ran_out()),
+        ("MultiAgentVectorEnv step shape (4,) for 3 agents x 2 envs",
+         lambda root: _marl_step(np.zeros(4))),
+        ("PettingZoo step before reset", lambda root: _short_env("parallel").step({f"robot_{i}": [0.0] for i in range(3)})),
+        ("PettingZoo {} after the end", lambda root: _pz_after_end({})),
+        ("PettingZoo actions after the end", lambda root: _pz_after_end({f"robot_{i}": [0.0] for i in range(3)})),
+        ("PettingZoo empty arrays", lambda root: _pz_step({f"robot_{i}": np.zeros(0) for i in range(3)})),
+        ("PettingZoo two values per agent", lambda root: _pz_step({f"robot_{i}": [0.0, 1.0] for i in range(3)})),
+        ("PettingZoo an unknown agent", lambda root: _pz_step({**{f"robot_{i}": [0.0] for i in range(3)},
+                                                               "robot_9": [0.0]})),
+        ("PettingZoo a list, not a dict", lambda root: _pz_step([[0.0]] * 3)),
+        ("PettingZoo a string action", lambda root: _pz_step({f"robot_{i}": "1" for i in range(3)})),
+        ("PettingZoo a NaN action", lambda root: _pz_step({f"robot_{i}": [np.nan] for i in range(3)})),
+    ]
+    for label, kwargs in [("max_grad_norm -1", {"max_grad_norm": -1.0}), ("smooth_coef -5", {"smooth_coef": -5.0}),
+                          ("hidden (-3,)", {"hidden": (-3,)}), ("hidden 64", {"hidden": 64}),
+                          ("hidden (2.5,)", {"hidden": (2.5,)}), ("vf_coef NaN", {"vf_coef": math.nan}),
+                          ("lr NaN", {"lr": math.nan}), ("gamma NaN", {"gamma": math.nan}),
+                          ("num_envs 2.9", {"num_envs": 2.9}), ("num_envs '4'", {"num_envs": "4"}),
+                          ("num_envs True", {"num_envs": True}), ("robots (2.9,)", {"robots": (3.9,)}),
+                          ("robots 3", {"robots": 3}), ("robots '3'", {"robots": "3"}), ("seed 1.5", {"seed": 1.5}),
+                          ("physics unknown", {"physics": (("colour", 1.0),)}),
+                          ("physics not pairs", {"physics": (1, 2)}),
+                          ("physics stiffness NaN", {"physics": (("stiffness", math.nan),)}),
+                          ("physics fixed by the task", {"task": "reach-fast", "physics": (("noload_speed", 1.0),)}),
+                          ("init_log_std 50", {"init_log_std": 50.0}), ("break_penalty inf", {"break_penalty": math.inf})]:
+        cases.append((f"PPOConfig {label}", lambda root, k=kwargs: ppo.PPOConfig(**k)))
+    cases.append(("PPO load_checkpoint of a pickle that plants a file", lambda root: _load_planted(root)))
+    cases.append(("PPOController NaN bias", lambda root: ppo.PPOController(
+        {"layers": [{"w": [[0.0]] * 4, "b": [math.nan]}]}, __import__("cable_mj.params").params.CableParams())))
+    _ = MultiAgentVectorEnv
+    return [Case(name, run, api=True, check=no_marker) for name, run in cases]
+
+
+def _retarget(targets) -> None:
+    env = _short_env("batch")
+    env.reset([[0.05, 0.0]] * 2)
+    env.retarget(targets)
+
+
+def _vector_ran_out() -> None:
+    envs = _short_env("vector", num_envs=2, autoreset_mode="Disabled")
+    envs.reset(seed=0)
+    for _ in range(11):
+        envs.step(np.full((2, 3), 1.9))
+
+
+def _marl_step(actions) -> None:
+    from cable_mj.marl import MultiAgentVectorEnv
+
+    env = MultiAgentVectorEnv(num_envs=2, n_robots=3, episode_s=0.2, hold_s=0.1)
+    env.reset(seed=0)
+    env.step(actions)
+
+
+def _load_planted(root: Path) -> None:
+    """``ppo.load_checkpoint`` on a raw pickle, a torch file and an npz of objects: each must be refused."""
+    from cable_mj import ppo
+
+    cfg = ppo.PPOConfig(num_envs=8, num_steps=8, minibatch_size=64, val_targets=1)
+    agent = ppo.Agent(cfg)
+    optimiser = __import__("torch").optim.Adam(agent.parameters())
+    for kind in ("pickle", "torch", "npz"):
+        (root / f"{kind}.ckpt").write_bytes(pickled_file(kind)(root))
+        try:
+            ppo.load_checkpoint(root / f"{kind}.ckpt", cfg, agent, optimiser)
+        except CableMJError:
+            continue
+        return  # loaded: counted as silent
+    raise CableMJError("every planted checkpoint refused")
+
+
 def all_cases() -> list[Case]:
-    return cli_cases() + api_cases()
+    return cli_cases() + api_cases() + rl_api_cases()
 
 
 def run_all(cases: list[Case] | None = None) -> list[tuple[Case, str, str]]:

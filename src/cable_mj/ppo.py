@@ -303,7 +303,7 @@ def _checkpoint_arrays(agent: Agent, optimiser: torch.optim.Optimizer | None = N
 
 def save_checkpoint(path: Path, cfg: PPOConfig, agent: Agent, optimiser: torch.optim.Optimizer, run: Run) -> None:
     """Network, optimiser, counters, curve and best-so-far, atomically, as data: the tensors in an
-    ``.npz``, the rest one JSON record (:func:`cable_mj.training.save_checkpoint`); no pickle, so
+    ``.npz``, the rest one JSON record (:func:`cable_mj.training.save_checkpoint`); nothing is unpickled, so
     loading a checkpoint can never run code."""
     groups = [{k: v for k, v in g.items() if k != "params"} for g in optimiser.param_groups]
     training.save_checkpoint(path, cfg.to_dict(), _checkpoint_arrays(agent, optimiser),

@@ -184,6 +184,8 @@ def check_sweep(out, budget: str, address: str | None, num_cpus: int | None) -> 
     """Every sweep argument checked before Ray starts; returns the sweep folder's lock."""
     if budget not in BUDGETS:
         raise CableMJError(f"unknown budget {budget!r}; expected one of {BUDGETS}")
+    if str(out) == "":
+        raise CableMJError("--out: the sweep folder's path is empty")
     if num_cpus is not None and address is not None:
         raise CableMJError("--num-cpus sizes the embedded cluster; a cluster given by --address has its own")
     if num_cpus is not None and not 1 <= num_cpus <= MAX_CPUS:

@@ -19,7 +19,7 @@ def register(sub) -> None:
                    help="default: each trainer's defaults for the team; laptop: GA 20 generations, PPO 2M env-steps; tiny: seconds per run (tests)")
     p.add_argument("--address", default=None, help="join this Ray cluster (default: start an embedded local one)")
     p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the embedded cluster (default: all)")
-    p.add_argument("--out", type=Path, required=True, help="sweep folder: one folder per run, finished runs skipped")
+    p.add_argument("--out", required=True, help="sweep folder: one folder per run, finished runs skipped")
     p.set_defaults(func=run)
     r = sub.add_parser("sweep-report", help="the multi-seed table (Wilson 95 %% intervals) and learning curves")
     r.add_argument("folder", type=Path, help="a sweep's --out folder")
