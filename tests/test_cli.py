@@ -90,3 +90,21 @@ def test_a_gl_backend_that_cannot_render_is_one_line(tmp_path, backend, words):
                           "--out", str(tmp_path / "v.mp4")], env=env, capture_output=True, text=True, timeout=120)
     assert run.returncode == 2 and run.stderr.count("\n") == 1 and words in run.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_train_and_evaluate_check_their_arguments_before_the_heavy_imports():
+    """Building the parser and refusing a bad --out imports neither numba, torch nor Ray, so a bad
+    path is reported at once (benchmarks time it; here: what is imported)."""
+    code = ("import sys; from cable_mj import cli; "
+            "codes = [cli.main(['train', 'ppo', '--out', '/dev/full/x.json']), cli.main(['train', 'gfs', '--out', 'x.txt']), "
+            "cli.main(['evaluate', '--method', 'gfs', '--robots', '3', '--json', '/dev/full/x.json'])]; "
+            "print(codes, sorted(m for m in ('torch', 'numba', 'ray') if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split("\n")[0] == "[2, 2, 2] []"
+
+
+def test_the_evaluate_backend_names_are_the_backends():
+    from cable_mj.backends import BACKENDS
+    from cable_mj.commands.options import BACKEND_NAMES
+
+    assert BACKEND_NAMES == tuple(BACKENDS)

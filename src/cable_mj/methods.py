@@ -18,10 +18,10 @@ missing file is a one-line error that says how to train one. A learned method re
 from __future__ import annotations
 
 import dataclasses
+import importlib
 from pathlib import Path
 from typing import Callable
 
-from cable_mj import fuzzy, qlearning
 from cable_mj.controller_io import shipped_path, task_file_name
 from cable_mj.errors import CableMJError
 from cable_mj.outputs import show
@@ -52,24 +52,25 @@ class LearnedMethod:
         return self.train_hint.format(n=n_robots) + ("" if task == "reach" else f" --task {task}")
 
 
-def _ppo_policy(path: Path, params: CableParams) -> DecentralisedPolicy:
-    """PPO's loader, imported when asked for (the module loads torch)."""
-    from cable_mj.ppo import policy_from_file
-
-    return policy_from_file(path, params)
+def _loader(module: str, name: str) -> Callable[[Path, CableParams], DecentralisedPolicy]:
+    """A method's file loader, its module imported when a file is loaded (fuzzy and Q-learning
+    compile numba kernels on import, PPO loads torch): naming the methods stays instant."""
+    def load(path: Path, params: CableParams) -> DecentralisedPolicy:
+        return getattr(importlib.import_module(f"cable_mj.{module}"), name)(path, params)
+    return load
 
 
 LEARNED = {
-    "gfs": LearnedMethod(fuzzy.policy_from_file, "gfs{n}", "cable-mj train gfs --robots {n}"),
-    "gfs-shared": LearnedMethod(fuzzy.shared_policy_from_file, "gfs-shared",
+    "gfs": LearnedMethod(_loader("fuzzy", "policy_from_file"), "gfs{n}", "cable-mj train gfs --robots {n}"),
+    "gfs-shared": LearnedMethod(_loader("fuzzy", "shared_policy_from_file"), "gfs-shared",
                                 "cable-mj train gfs --shared --robots 5 --irregular 5 --generations 50 "
                                 "--out controllers/gfs-shared.json"),
-    "qlearn": LearnedMethod(qlearning.policy_from_file, "qlearn{n}", "cable-mj train qlearn --robots {n}"),
-    "ppo": LearnedMethod(_ppo_policy, "ppo{n}", "cable-mj train ppo --robots {n}"),
-    "ppo-shared": LearnedMethod(_ppo_policy, "ppo-shared",
+    "qlearn": LearnedMethod(_loader("qlearning", "policy_from_file"), "qlearn{n}", "cable-mj train qlearn --robots {n}"),
+    "ppo": LearnedMethod(_loader("ppo", "policy_from_file"), "ppo{n}", "cable-mj train ppo --robots {n}"),
+    "ppo-shared": LearnedMethod(_loader("ppo", "policy_from_file"), "ppo-shared",
                                 "cable-mj train ppo --robots 3 5 8 --num-envs 128 --out controllers/ppo-shared.json"),
     # The greedy Q-tables the shipped networks were distilled from, so the two can be compared.
-    "qlearn-table": LearnedMethod(qlearning.table_policy_from_file, "qlearn{n}", "cable-mj train qlearn --robots {n}",
+    "qlearn-table": LearnedMethod(_loader("qlearning", "table_policy_from_file"), "qlearn{n}", "cable-mj train qlearn --robots {n}",
                                   ladder=False),
 }
 #: Methods without a controller file.
@@ -123,6 +124,7 @@ def _built_in(method: str, params: CableParams):
     if method == "baseline":
         return baseline_policy(params)
     if method == "seed":
+        from cable_mj import fuzzy
         from cable_mj.gfs import knowledge_seed
 
         return fuzzy.team_policy(knowledge_seed(params)[None], params, "world", name="seed")

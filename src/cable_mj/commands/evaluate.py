@@ -14,11 +14,10 @@ import sys
 import time
 from pathlib import Path
 
-from cable_mj.commands.options import add_set_option, add_task_option, check_threads, params_from_args
+from cable_mj.commands.options import (BACKEND_NAMES, add_set_option, add_task_option, check_threads,
+                                       params_from_args)
 from cable_mj.methods import LEARNED, METHODS, controller_for, load_policy
-from cable_mj.backends import BACKENDS
 from cable_mj.outputs import OutputFile, claim
-from cable_mj.rollout import dead_mask, episode_rows, run_episodes, summarize
 from cable_mj.scenarios import load_targets
 from cable_mj.tasks import get_task, standard_episodes, standard_rng
 from cable_mj.training import params_record
@@ -33,7 +32,7 @@ def register(sub) -> None:
                                                    "task; else trained on reach-random, else on reach)")
     p.add_argument("--targets", type=Path, help="JSON list of [x, y] (default: the task's 100 test targets for N; "
                                                 "the task's physics are still drawn per episode)")
-    p.add_argument("--backend", choices=tuple(BACKENDS), default="mujoco", help="physics (default: mujoco)")
+    p.add_argument("--backend", choices=BACKEND_NAMES, default="mujoco", help="physics (default: mujoco)")
     p.add_argument("--disable-robot", type=int, nargs="+", action="extend", default=[], metavar="I",
                    help="hold these robots' motors at 0 V all episode")
     p.add_argument("--threads", type=int, default=None, help="worker threads (default: every core)")
@@ -44,6 +43,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     out = OutputFile(args.json, "--json output") if args.json is not None else None
+    from cable_mj.rollout import dead_mask, episode_rows, run_episodes, summarize  # numba: after the path checks
+
     threads = check_threads(args.threads)
     params = params_from_args(args.robots, args.set, args.task)
     task = get_task(args.task)

@@ -17,6 +17,10 @@ from cable_mj.params import CableParams
 from cable_mj.tasks import TASKS, get_task
 
 
+#: The physics backends' names (:data:`cable_mj.backends.BACKENDS`, which imports them all).
+BACKEND_NAMES = ("twin", "mujoco", "warp")
+
+
 # -- --set key=value -------------------------------------------------------------------------------
 
 def add_set_option(parser: argparse.ArgumentParser) -> None:

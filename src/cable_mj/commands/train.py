@@ -1,5 +1,5 @@
 """``cable-mj train gfs|qlearn``: every setting of a run is an option, generated from the
-method's config dataclass (:class:`~cable_mj.gfs.GAConfig`, :class:`~cable_mj.qlearning.QConfig`),
+method's config dataclass (:class:`~cable_mj.gfs_config.GAConfig`, :class:`~cable_mj.qlearning_config.QConfig`),
 with the team's defaults from its ``for_team``.
 
 Outputs are checked and locked before the run starts: by default they go under ``runs/``, so
@@ -13,15 +13,14 @@ from __future__ import annotations
 import shlex
 from pathlib import Path
 
-import numba
-
-from cable_mj import gfs, qlearning
 from cable_mj.commands.options import (add_config_options, add_set_option, check_threads, config_settings,
                                        params_from_args, parse_settings)
 from cable_mj.controller_io import task_file_name
 from cable_mj.errors import CableMJError
+from cable_mj.gfs_config import GAConfig
 from cable_mj.outputs import OutputFile, claim, show
 from cable_mj.ppo_config import PPOConfig
+from cable_mj.qlearning_config import QConfig
 
 THREADS_HELP = ("numba threads (default 1: a rollout is ~10^4 short parallel regions, and on a shared machine each "
                 "waits for a descheduled thread, 10-20x slower; run trainings side by side)")
@@ -31,12 +30,12 @@ def register(sub) -> None:
     p = sub.add_parser("train", help="train a learned controller")
     methods = p.add_subparsers(dest="method", required=True, metavar="METHOD")
     g = methods.add_parser("gfs", help="train one genetic fuzzy system per robot, or one shared by all (GA on the twin)")
-    add_config_options(g, gfs.GAConfig, gfs.GAConfig())
+    add_config_options(g, GAConfig, GAConfig())
     _add_run_options(g, "runs/gfsN.json, runs/gfs-shared.json with --shared; runs/gfsN-TASK.json for another task")
     g.set_defaults(func=run_gfs)
     q = methods.add_parser("qlearn", help="independent Q-learners distilled into networks (paper §4.2)")
     q.add_argument("--robots", type=int, default=3, help="team size N (default: 3)")
-    add_config_options(q, qlearning.QConfig, qlearning.QConfig.for_team(3))
+    add_config_options(q, QConfig, QConfig.for_team(3))
     _add_run_options(q, "runs/qlearnN.json; runs/qlearnN-TASK.json for another task")
     q.set_defaults(func=run_qlearn)
     r = methods.add_parser("ppo", help="IPPO: one network shared by every robot, trained by PPO on the batched twin")
@@ -83,11 +82,20 @@ def _publish(save, out: OutputFile, checkpoint: OutputFile) -> None:
     print(f"wrote {show(out.path)}")
 
 
+def _set_threads(threads: int) -> None:
+    """numba's threads, once the settings and paths are checked (numba takes a second to import)."""
+    import numba
+
+    numba.set_num_threads(check_threads(threads))
+
+
 def run_gfs(args) -> int:
-    cfg = gfs.GAConfig.for_team(**{"robots": 3, **config_settings(gfs.GAConfig, args)})
+    cfg = GAConfig.for_team(**{"robots": 3, **config_settings(GAConfig, args)})
     params = params_from_args(cfg.robots, args.set, cfg.task)
     out, checkpoint = _outputs(args, "gfs-shared" if cfg.shared else f"gfs{cfg.robots}", cfg.task)
-    numba.set_num_threads(check_threads(args.threads))
+    _set_threads(args.threads)
+    from cable_mj import gfs
+
     with claim(out, checkpoint):
         genes, _, meta = gfs.train(cfg, checkpoint, args.resume, params=params)
         meta["command"] = _command(args)
@@ -101,10 +109,12 @@ def run_gfs(args) -> int:
 
 
 def run_qlearn(args) -> int:
-    cfg = qlearning.QConfig.for_team(args.robots, **config_settings(qlearning.QConfig, args))
+    cfg = QConfig.for_team(args.robots, **config_settings(QConfig, args))
     params = params_from_args(args.robots, args.set, cfg.task)
     out, checkpoint = _outputs(args, f"qlearn{params.n_robots}", cfg.task)
-    numba.set_num_threads(check_threads(args.threads))
+    _set_threads(args.threads)
+    from cable_mj import qlearning
+
     with claim(out, checkpoint):
         tables = qlearning.train(params, cfg, checkpoint=checkpoint, resume=args.resume)
         weights, reports = qlearning.distil(cfg, params, tables)
@@ -123,7 +133,7 @@ def run_ppo(args) -> int:
     out = OutputFile(args.out if args.out is not None else Path("runs") / name, "controller file", suffix=".json")
     checkpoint = OutputFile(args.checkpoint if args.checkpoint is not None else out.path.with_suffix(".ckpt.npz"),
                             "checkpoint")
-    numba.set_num_threads(check_threads(args.threads))
+    _set_threads(args.threads)
     from cable_mj import ppo
 
     with claim(out, checkpoint):
