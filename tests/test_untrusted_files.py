@@ -191,3 +191,20 @@ def test_a_sound_run_loads_and_any_change_is_caught(tmp_path):
 def test_text_from_a_run_folder_cannot_write_markup():
     assert safe_text("<img src=x onerror=alert(1)>|`x`\n") == "?img src=x onerror=alert(1)???x??"
     assert safe_text("ppo/n3/reach/seed0: curve.json is missing") == "ppo/n3/reach/seed0: curve.json is missing"
+
+
+def test_a_port_that_is_not_a_ray_cluster_is_refused():
+    """Something answers TCP (as a proxy might) but no GCS: refused before ray.init would retry."""
+    import socket
+
+    pytest.importorskip("ray")
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    address = f"127.0.0.1:{server.getsockname()[1]}"
+    try:
+        sweep.check_reachable(address, ("127.0.0.1", server.getsockname()[1]))
+        with pytest.raises(CableMJError, match=f"Ray cluster at {address}|Ray cluster answers at {address}"):
+            sweep.check_gcs(address)
+    finally:
+        server.close()

@@ -183,6 +183,7 @@ class BatchEnv:
         number: the standard deviation of Gaussian sensor noise on each scaled input, drawn
         independently per robot and period. ``seed`` reseeds the noise."""
         rows = np.arange(self.batch) if mask is None else np.flatnonzero(self._mask(mask))
+        check_seed(seed)
         if seed is not None:
             self.rng = np.random.default_rng(seed)
         if len(rows) == 0:
@@ -385,6 +386,12 @@ class BatchEnv:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def check_seed(seed) -> None:
+    """A ``reset(seed=...)``: None or a whole number >= 0 (what Gymnasium's seeding accepts)."""
+    if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0):
+        raise CableMJError(f"seed must be None or a whole number >= 0, got {seed!r}")
 
 
 def batch_bytes(params: CableParams, batch: int, record: bool) -> int:

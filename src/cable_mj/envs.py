@@ -33,17 +33,11 @@ import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from cable_mj.batch import BatchEnv
+from cable_mj.batch import BatchEnv, check_seed
 from cable_mj.errors import CableMJError
 from cable_mj.params import CableParams
 from cable_mj.scenarios import check_targets
 from cable_mj.tasks import Task, get_task
-
-def check_seed(seed) -> None:
-    """``reset(seed=...)``: None or a whole number >= 0 (what Gymnasium's seeding accepts)."""
-    if seed is not None and (not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0):
-        raise CableMJError(f"seed must be None or a whole number >= 0, got {seed!r}")
-
 
 def team_params(task: Task, n_robots: int = 3, robot_positions=None, **param_fields) -> CableParams:
     """The team's nominal :class:`CableParams` for ``task`` from the constructors' keywords (a

@@ -30,6 +30,7 @@ import math
 import re
 import signal
 import socket
+import subprocess
 import sys
 from pathlib import Path
 
@@ -153,10 +154,25 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
 
 
 # -- the sweep ---------------------------------------------------------------------------------
-#: Seconds to wait for a cluster's address to answer before saying it does not.
-CONNECT_TIMEOUT_S = 5.0
+#: Seconds for a cluster's port to accept a connection, then for its GCS to answer (together
+#: under 10 s; Ray itself retries for a minute).
+CONNECT_TIMEOUT_S, GCS_TIMEOUT_S = 3.0, 6.0
 #: Largest embedded cluster: more CPUs than any machine it runs on.
 MAX_CPUS = 4096
+#: Asks a cluster's GCS for its id with Ray's own client; exit 3 (and the reason) if it cannot,
+#: 4 if this Ray has no such client (then the probe is skipped).
+_GCS_PROBE = """
+import sys
+try:
+    from ray._raylet import GcsClient
+except ImportError:
+    sys.exit(4)
+try:
+    GcsClient(address=sys.argv[1]).cluster_id
+except Exception as err:
+    print(type(err).__name__, err, file=sys.stderr)
+    sys.exit(3)
+"""
 
 
 def check_address(address: str | None) -> tuple[str, int] | None:
@@ -171,13 +187,27 @@ def check_address(address: str | None) -> tuple[str, int] | None:
 
 
 def check_reachable(address: str, host_port: tuple[str, int], timeout: float = CONNECT_TIMEOUT_S) -> None:
-    """One TCP connection to the cluster's port, so an unreachable cluster is an error in
-    ``timeout`` seconds (Ray itself retries for minutes)."""
+    """One TCP connection to the cluster's port, so an unreachable host is an error in
+    ``timeout`` seconds."""
     try:
         socket.create_connection(host_port, timeout=timeout).close()
     except OSError as err:
         reason = "no answer" if isinstance(err, TimeoutError) else (err.strerror or str(err))
         raise CableMJError(f"cannot reach the Ray cluster at {show(address)} ({reason} within {timeout:g} s)") from None
+
+
+def check_gcs(address: str, timeout: float = GCS_TIMEOUT_S) -> None:
+    """A Ray cluster answers at ``address`` (HOST:PORT of its GCS): asked in a child process
+    with a deadline, since Ray's connection retries cannot be cut short in this one."""
+    try:
+        done = subprocess.run([sys.executable, "-c", _GCS_PROBE, address], capture_output=True, text=True,
+                              timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise CableMJError(f"the Ray cluster at {show(address)} does not answer (no reply within {timeout:g} s)") \
+            from None
+    if done.returncode == 3:
+        reason = (done.stderr.strip().splitlines() or ["no reason given"])[-1][:200]
+        raise CableMJError(f"no Ray cluster answers at {show(address)} ({reason})")
 
 
 def check_sweep(out, budget: str, address: str | None, num_cpus: int | None) -> OutputFile:
@@ -194,6 +224,8 @@ def check_sweep(out, budget: str, address: str | None, num_cpus: int | None) -> 
     host_port = check_address(address)
     if host_port is not None:
         check_reachable(address, host_port)
+        if not address.startswith("ray://"):  # a Ray Client server speaks another protocol than the GCS
+            check_gcs(address)
     return lock
 
 
@@ -235,7 +267,7 @@ def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", add
 
     out = Path(out)
     with claim(lock), _terminate_as_interrupt():
-        todo = [s for s in runs if not (s.folder(out) / "metrics.json").exists()]
+        todo = [s for s in runs if _verified(s, out) is None]  # missing, damaged or planted: (re)train
         if todo:
             started = not ray.is_initialized()
             if started:
@@ -267,7 +299,18 @@ def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", add
                         ray.cancel(ref, force=True)
                 if started:
                     ray.shutdown()
-    return [json.loads((s.folder(out) / "metrics.json").read_text()) for s in runs]
+    done = [_verified(s, out) for s in runs]
+    if None in done:
+        raise CableMJError(f"run {runs[done.index(None)].label} wrote files that do not check out; rerun the sweep")
+    return done
+
+
+def _verified(spec: RunSpec, out: Path) -> dict | None:
+    """The run's verified metrics, or None when its folder holds no finished run that checks out."""
+    try:
+        return load_run(spec.folder(out), out, METHODS, BUDGETS)
+    except DamagedRun:
+        return None
 
 
 # -- the report --------------------------------------------------------------------------------
