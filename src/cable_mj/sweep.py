@@ -254,6 +254,21 @@ def _terminate_as_interrupt():
         signal.signal(signal.SIGTERM, previous)
 
 
+def _wait_all(ray, pending: dict, bar) -> None:
+    """Collect the runs as they finish (``pending``: ref -> spec, emptied); the first failed run
+    ends the sweep with its one-line error."""
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        for ref in ready:
+            spec = pending.pop(ref)
+            try:
+                ray.get(ref)
+            except ray.exceptions.RayError as err:
+                raise _failure(spec, err) from None
+            bar.update()
+            bar.set_postfix_str(spec.label)
+
+
 def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", address: str | None = None,
               num_cpus: int | None = None, progress: bool = True) -> list[dict]:
     """Every unfinished run as a Ray task (one CPU each); one progress bar; the metrics of all.
@@ -266,7 +281,7 @@ def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", add
     from tqdm import tqdm
 
     out = Path(out)
-    with claim(lock), _terminate_as_interrupt():
+    with claim(lock):
         todo = [s for s in runs if _verified(s, out) is None]  # missing, damaged or planted: (re)train
         if todo:
             started = not ray.is_initialized()
@@ -282,16 +297,8 @@ def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", add
             bar = tqdm(total=len(runs), initial=len(runs) - len(todo), disable=not progress, unit="run",
                        desc="sweep", file=sys.stderr)
             try:
-                while pending:
-                    ready, _ = ray.wait(list(pending), num_returns=1)
-                    for ref in ready:
-                        spec = pending.pop(ref)
-                        try:
-                            ray.get(ref)
-                        except ray.exceptions.RayError as err:
-                            raise _failure(spec, err) from None
-                        bar.update()
-                        bar.set_postfix_str(spec.label)
+                with _terminate_as_interrupt():  # after ray.init, which installs its own SIGTERM handler
+                    _wait_all(ray, pending, bar)
             finally:
                 bar.close()
                 for ref in pending:  # on a joined cluster the others would train on for nobody
