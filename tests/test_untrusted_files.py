@@ -40,7 +40,9 @@ def planted(tmp_path, monkeypatch):
 
 
 def test_no_source_file_can_unpickle_or_evaluate():
-    risky = re.compile(r"\bpickle\b|torch\.load|allow_pickle\s*=\s*True|\beval\(|\bexec\(|yaml\.load|marshal|shelve")
+    risky = re.compile(r"import (c?pickle|marshal|shelve|dill|joblib)|from (c?pickle|marshal|shelve) import|"
+                       r"pickle\.loads?\(|torch\.load\(|weights_only\s*=\s*False|allow_pickle\s*=\s*True|"
+                       r"\beval\(|\bexec\(|yaml\.(unsafe_)?load\(|__reduce__")
     found = [f"{p.relative_to(SRC)}:{n}" for p in SRC.rglob("*.py")
              for n, line in enumerate(p.read_text().splitlines(), 1) if risky.search(line)]
     assert found == []
