@@ -13,7 +13,6 @@ from cable_mj.errors import CableMJError
 from cable_mj.gl import check_rendering
 from cable_mj.methods import METHODS, load_policy
 from cable_mj.outputs import OutputFile, claim, show
-from cable_mj.render import CAMERAS, render_video, simulate
 from cable_mj.scenarios import check_targets
 from cable_mj.training import params_record
 
@@ -28,7 +27,7 @@ def register(sub) -> None:
                    help="target, m")
     p.add_argument("--out", type=Path, required=True, default=argparse.SUPPRESS,
                    help="video path, .mp4 (the PNG goes next to it)")
-    p.add_argument("--camera", choices=CAMERAS, default="top", help="camera of the model")
+    p.add_argument("--camera", default="top", help="camera of the model: top or perspective")
     p.add_argument("--fps", type=int, default=30, help="video frames per second")
     p.add_argument("--width", type=int, default=640, help="video width, pixels")
     p.add_argument("--height", type=int, default=480, help="video height, pixels")
@@ -49,10 +48,13 @@ def check_video_args(args) -> None:
 
 
 def run(args) -> int:
-    from cable_mj.plots import episode_figure  # matplotlib: imported when a figure is drawn, not at startup
-
     video = OutputFile(args.out, "--out video", suffix=".mp4")
     png = OutputFile(video.path.with_suffix(".png"), "figure")
+    from cable_mj.plots import episode_figure  # matplotlib, MuJoCo and numba: after the path checks
+    from cable_mj.render import CAMERAS, render_video, simulate
+
+    if args.camera not in CAMERAS:
+        raise CableMJError(f"--camera must be one of {', '.join(CAMERAS)}, got {args.camera!r}")
     check_video_args(args)
     params = params_from_args(args.robots, args.set)
     params = params if args.seconds is None else params.with_episode(args.seconds)

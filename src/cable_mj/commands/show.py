@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 
-from cable_mj import fuzzy
 from cable_mj.controller_io import read_controller, shipped_path
 from cable_mj.errors import CableMJError
 from cable_mj.outputs import OutputFile, claim, show
@@ -33,6 +32,8 @@ def run(args) -> int:
     path = resolve(args.name)
     if args.fis is None:
         png = OutputFile(args.out or Path("runs") / f"{path.stem}_fis.png", "--out figure", suffix=".png")
+    from cable_mj import fuzzy  # compiles numba kernels on import: after the path checks
+
     kind = read_controller(path)["kind"]
     if kind not in fuzzy.KINDS:
         raise CableMJError(f"{show(path)} holds a {kind!r} controller; show draws fuzzy ones ({', '.join(fuzzy.KINDS)})")
@@ -65,6 +66,8 @@ def _mf_lines(names, triangles) -> list[str]:
 
 def to_matlab_fis(genes: np.ndarray, name: str, frame: str = "world") -> str:
     """One FIS in MATLAB's text format (Version 2.0, mamdani, min/max/min/max/centroid)."""
+    from cable_mj import fuzzy
+
     lines = ["[System]", f"Name='{name}'", "Type='mamdani'", "Version=2.0", f"NumInputs={fuzzy.N_INPUTS}",
              "NumOutputs=1", f"NumRules={fuzzy.N_RULES}", "AndMethod='min'", "OrMethod='max'", "ImpMethod='min'",
              "AggMethod='max'", "DefuzzMethod='centroid'", ""]
@@ -84,6 +87,8 @@ def to_matlab_fis(genes: np.ndarray, name: str, frame: str = "world") -> str:
 
 def plot_team(genes: np.ndarray, frame: str, title: str) -> bytes:
     """One row per robot: the four inputs' sets, the output sets, the 9 x 9 rule table (PNG bytes)."""
+    from cable_mj import fuzzy
+
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -106,6 +111,8 @@ def plot_team(genes: np.ndarray, frame: str, title: str) -> bytes:
 
 
 def _plot_sets(ax, x, triangles, labels, title) -> None:
+    from cable_mj import fuzzy
+
     for tri, label in zip(triangles, labels):
         ax.plot(x, fuzzy.sample_triangles(np.asarray(tri), x), label=label)
     ax.set_title(title, fontsize=9)
