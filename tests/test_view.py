@@ -18,11 +18,20 @@ def test_no_display_is_a_one_line_error(monkeypatch, capsys):
     assert err.count("\n") == 1 and "no display" in err
 
 
+def test_an_unreachable_display_is_a_one_line_error(monkeypatch, capsys):
+    monkeypatch.setenv("DISPLAY", ":99")  # nothing listens there
+    monkeypatch.setattr(view.sys, "platform", "linux")
+    assert cli.main(["view", "--robots", "3"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot open a window on :99" in err and "cable-mj render" in err
+
+
 def test_viewer_opens_at_the_home_keyframe(monkeypatch):
     import mujoco.viewer
 
     opened = []
     monkeypatch.setattr(view, "has_display", lambda: True)
+    monkeypatch.setattr(view, "check_window_system", lambda: None)
     monkeypatch.setattr(mujoco.viewer, "launch", lambda model, data: opened.append((model, data)))
     assert cli.main(["view", "--robots", "4"]) == 0
     (model, data), = opened
