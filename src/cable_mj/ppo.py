@@ -296,8 +296,9 @@ def _checkpoint_arrays(agent: Agent, optimiser: torch.optim.Optimizer | None = N
         state = optimiser.state[p] if optimiser is not None else {}
         for key in ADAM_STATE:
             value = state.get(key)
-            arrays[f"adam.{i}.{key}"] = (np.zeros((), np.float32) if key == "step" else np.zeros(tuple(p.shape), np.float32)) \
-                if value is None else value.detach().numpy().copy()
+            if value is None:  # a parameter Adam has not stepped yet: its state is zero
+                value = torch.zeros(() if key == "step" else tuple(p.shape))
+            arrays[f"adam.{i}.{key}"] = value.detach().numpy().copy()
     return arrays
 
 
@@ -322,7 +323,11 @@ def load_checkpoint(path: Path | None, cfg: PPOConfig, agent: Agent, optimiser: 
     try:
         run = Run(**progress["run"])
         groups = [{**g, "params": [], "betas": tuple(g["betas"])} for g in progress["param_groups"]]
-        if len(groups) != 1 or not isinstance(run.update, int) or not 0 <= run.update <= cfg.num_updates:
+        current = optimiser.param_groups[0]
+        if len(groups) != 1 or set(groups[0]) != set(current) or \
+                any(type(groups[0][k]) is not type(v) for k, v in current.items() if k != "params"):
+            raise ValueError("the optimiser's settings are not Adam's")
+        if not isinstance(run.update, int) or not 0 <= run.update <= cfg.num_updates:
             raise ValueError("counters out of range")
     except (KeyError, TypeError, ValueError) as err:
         raise CableMJError(f"checkpoint {show(path)} has a damaged run record ({err})") from None
