@@ -483,7 +483,7 @@ def sweep_cases() -> list[Case]:
 
     # sweep-report on damaged run folders: each is left out with its reason, never a traceback
     for label, damage in SWEEP_DAMAGE.items():
-        add(Case(f"sweep-report: a run whose {label}", lambda root: ["sweep-report", "sw"], expect="ok",
+        add(Case(f"sweep-report: a run whose {label}", lambda root: ["sweep-report", "sw", "--no-shipped"], expect="ok",
                  setup=lambda root, damage=damage: _sweep_folder(root, damage),
                  check=lambda root, out, err: "Left out (1 run" in out and "| gfs | 3 | reach | 1 |" in out
                  and "<" not in (root / "sw" / "sweep.md").read_text()))
@@ -501,9 +501,12 @@ def _run_files(folder: Path, spec: dict, successes: int = 1, budget: str = "tiny
 
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "controller.json").write_text("{}")
+    row = {"target": [0.05, 0.0], "success": False, "arrived": True, "arrival_s": 1.5, "cost": 1.0, "sse_m": 0.01,
+           "broken": False, "t_end": 20.0, "settling_s": None, "energy_j": 1.0, "mean_abs_dv_v": 0.1, "ripple_v": 0.1}
+    (folder / "episodes.json").write_text(json.dumps([{**row, "success": k < successes} for k in range(4)]))
     (folder / "curve.json").write_text(json.dumps([{"env_steps": 10, "wall_s": None, "success": 0.5}]))
-    (folder / "config.json").write_text(json.dumps({"spec": spec, "budget": budget, "config": {}, "commit": "x"}))
-    write_metrics(folder, {"spec": spec, "test": {"n": 4, "successes": successes, "mean_arrival_s": 1.5},
+    (folder / "config.json").write_text(json.dumps({"spec": spec, "budget": budget, "config": {}, "commit": "abc1234"}))
+    write_metrics(folder, {"spec": spec, "test": {"n": 4, "successes": successes, "mean_arrival_s": 1.5, "mean_cost": 1.0},
                            "env_steps": 10, "wall_s": 1.0, "cpu_s": 1.0})
 
 
@@ -538,6 +541,18 @@ def _replant(change: Callable[[dict], None]):
     return damage
 
 
+def _replant_file(name: str, change: Callable):
+    """A run file changed and the digests recomputed (a consistent plant): the content checks must catch it."""
+    def damage(folder, spec):
+        from cable_mj.sweep_files import write_metrics
+
+        (folder / name).write_text(json.dumps(change(json.loads((folder / name).read_text()))))
+        doc = json.loads((folder / "metrics.json").read_text())
+        doc.pop("files"), doc.pop("digest")
+        write_metrics(folder, doc)
+    return damage
+
+
 SWEEP_DAMAGE = {
     "metrics.json is not JSON": lambda folder, spec: (folder / "metrics.json").write_text("{"),
     "metrics.json is a list": lambda folder, spec: (folder / "metrics.json").write_text("[]"),
@@ -555,6 +570,13 @@ SWEEP_DAMAGE = {
     "arrival time is NaN": _replant(lambda d: d["test"].update(mean_arrival_s=float("nan"))),
     "wall time is a string": _replant(lambda d: d.update(wall_s="fast")),
     "spec lacks the seed": _replant(lambda d: d["spec"].pop("seed")),
+    "episodes.json is edited": lambda folder, spec: (folder / "episodes.json").write_text("[]"),
+    "episodes.json is replanted with rows that lack fields": _replant_file(
+        "episodes.json", lambda rows: [{"target": r["target"]} for r in rows]),
+    "episodes.json is replanted with other successes": _replant_file(
+        "episodes.json", lambda rows: [{**r, "success": True} for r in rows]),
+    "config.json is replanted with markup as its commit": _replant_file(
+        "config.json", lambda doc: {**doc, "commit": "<b>x</b>"}),
     "folder is named with markup": lambda folder, spec: (folder.parents[2]).rename(folder.parents[3] / "<i>x|y`"),
 }
 

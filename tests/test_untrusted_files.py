@@ -176,8 +176,9 @@ def test_a_sound_run_loads_and_any_change_is_caught(tmp_path):
     folder = tmp_path / "gfs/n3/reach/seed0"
     hostile._run_files(folder, spec)
     run = load_run(folder, tmp_path, sweep.METHODS, sweep.BUDGETS)
-    assert run["test"]["successes"] == 1 and run["budget"] == "tiny" and run["curve"][0]["success"] == 0.5
-    for name in ("controller.json", "curve.json", "config.json"):
+    assert run["test"]["successes"] == 1 and run["config"]["budget"] == "tiny" and run["curve"][0]["success"] == 0.5
+    assert len(run["episodes"]) == 4
+    for name in ("controller.json", "episodes.json", "curve.json", "config.json"):
         original = (folder / name).read_bytes()
         (folder / name).write_bytes(original + b" ")
         with pytest.raises(DamagedRun, match=f"{name} does not match the digest"):

@@ -1,19 +1,16 @@
-"""Seeds with confidence intervals: every (method, N, task, seed) training and its evaluation as
-a Ray task, and the multi-seed report.
+"""Many seeds: every (method, N, task, seed) training and its evaluation as a Ray task.
 
 ``run_sweep`` starts an embedded local Ray cluster (``ray.init()``) or joins one (``address``),
 so the same call runs on a laptop or a cluster. Each run lives in its own folder under ``out``
 (``<method>/n<N>/<task>/seed<k>/``): ``controller.json``, its checkpoint while it trains,
 ``curve.json`` (validation success vs env-steps and wall time), ``config.json`` (the method's
 config, the budget, the code commit) and ``metrics.json`` last (the test summary and the
-training cost), which marks the run done: a restarted sweep skips done runs and resumes the
-others from their checkpoints.
+training cost) and the digests of the others, which marks the run done: a restarted sweep
+skips done runs whose files check out (:mod:`cable_mj.sweep_files`) and resumes the others from
+their checkpoints.
 
-``report`` pools each (method, N, task) over its seeds: strict successes over every seed's test
-episodes with a **Wilson** 95 % score interval on the pooled count (seeds x targets Bernoulli
-trials; it does not widen for between-seed spread, which the per-seed column shows), mean
-arrival time, training wall / CPU time and env-steps per run (mean over seeds), and the
-learning curves of the seeds (mean, band = min..max over seeds) against env-steps and wall time.
+Every run also writes ``episodes.json`` (its test episodes, one row each); the report over the
+runs, with the statistics over seeds, is :mod:`cable_mj.sweep_report`.
 
 Budgets: ``default`` uses each trainer's defaults for the team; ``laptop`` cuts the two slow
 trainers to what a 2-core machine runs in about an hour for 5 seeds at N = 3 and 5 (GA: 20
@@ -26,7 +23,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-import math
 import re
 import signal
 import socket
@@ -38,7 +34,7 @@ import numpy as np
 
 from cable_mj.errors import CableMJError
 from cable_mj.outputs import OutputFile, claim, show
-from cable_mj.sweep_files import MAX_SEED, DamagedRun, RunSpec, load_run, safe_text, write_metrics
+from cable_mj.sweep_files import MAX_SEED, DamagedRun, RunSpec, load_run, write_metrics
 
 METHODS = ("gfs", "qlearn", "ppo")
 BUDGETS = ("default", "laptop", "tiny")
@@ -132,7 +128,7 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     """Train ``spec`` (resuming its checkpoint), score it on the task's test episodes, write its
     files; ``metrics.json`` last. Returns the metrics."""
     from cable_mj.methods import load_policy
-    from cable_mj.rollout import run_episodes, summarize
+    from cable_mj.rollout import episode_rows, run_episodes, summarize
     from cable_mj.tasks import get_task, standard_episodes
 
     folder = spec.folder(Path(out))
@@ -141,10 +137,11 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     params = task.params(n_robots=spec.n_robots)
     trained = TRAINERS[spec.method](spec, budget, folder, params)
     targets, draw = standard_episodes(task, params, "test", TINY_TEST if budget == "tiny" else None)
-    if draw.paths is not None:
-        targets = None
     policy = load_policy(spec.method, params, folder / "controller.json")
-    summary = summarize(run_episodes(params, policy, targets, **draw.episode_kwargs()))
+    episodes = run_episodes(params, policy, None if draw.paths is not None else targets, **draw.episode_kwargs())
+    summary = summarize(episodes)
+    rows = episode_rows(episodes, targets if draw.paths is None else draw.paths[:, 0])
+    OutputFile(folder / "episodes.json", "test episodes").write_text(json.dumps(rows, indent=1) + "\n")
     OutputFile(folder / "curve.json", "learning curve").write_text(json.dumps(trained["curve"], indent=1) + "\n")
     OutputFile(folder / "config.json", "run config").write_text(json.dumps(
         {"spec": dataclasses.asdict(spec), "budget": budget, "config": trained["config"], "commit": trained["commit"]},
@@ -318,124 +315,3 @@ def _verified(spec: RunSpec, out: Path) -> dict | None:
         return load_run(spec.folder(out), out, METHODS, BUDGETS)
     except DamagedRun:
         return None
-
-
-# -- the report --------------------------------------------------------------------------------
-def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score 95 % interval of a binomial proportion."""
-    if n == 0:
-        return math.nan, math.nan
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def verified_runs(out: Path) -> tuple[list[dict], list[tuple[str, str]]]:
-    """The finished runs under ``out`` that pass :func:`cable_mj.sweep_files.load_run`, and
-    (folder, reason) for every one that does not (both in path order)."""
-    runs, left_out = [], []
-    for path in sorted(out.glob("*/n*/*/seed*/metrics.json")):
-        try:
-            runs.append(load_run(path.parent, out, METHODS, BUDGETS))
-        except DamagedRun as err:
-            left_out.append((safe_text(path.parent.relative_to(out)), safe_text(err)))
-    return runs, left_out
-
-
-def report(out: str | Path, to: str | Path | None = None) -> dict:
-    """The multi-seed table (``sweep.md``, ``sweep.json``) and the learning curves
-    (``fig_curves.png``) of every finished run under ``out`` that checks out, written to ``to``
-    (default ``out``); runs that do not are left out and listed with the reason."""
-    out = Path(out)
-    to = out if to is None else Path(to)
-    outputs = [OutputFile(to / name, "report") for name in ("sweep.md", "sweep.json", "fig_curves.png")]
-    if not out.is_dir():
-        raise CableMJError(f"sweep folder {show(out)} is not a directory")
-    done, left_out = verified_runs(out)
-    if not done:
-        why = f"; {len(left_out)} left out, e.g. {left_out[0][0]}: {left_out[0][1]}" if left_out else ""
-        raise CableMJError(f"no finished runs under {show(out)} (no */n*/*/seed*/metrics.json that checks out){why}")
-    groups: dict[tuple, list] = {}
-    for m in done:
-        s = m["spec"]
-        groups.setdefault((s["method"], s["n_robots"], s["task"]), []).append(m)
-    rows = []
-    for (method, n, task), runs in sorted(groups.items()):
-        k = sum(r["test"]["successes"] for r in runs)
-        total = sum(r["test"]["n"] for r in runs)
-        low, high = wilson(k, total)
-        arrivals = [r["test"]["mean_arrival_s"] for r in runs if r["test"]["mean_arrival_s"] is not None]
-        cpu = [r["cpu_s"] for r in runs if r["cpu_s"] is not None]
-        rows.append({"method": method, "n_robots": n, "task": task, "seeds": len(runs), "successes": k, "n": total,
-                     "success_rate": k / total, "wilson_low": low, "wilson_high": high,
-                     "per_seed": [r["test"]["successes"] for r in runs],
-                     "mean_arrival_s": float(np.mean(arrivals)) if arrivals else None,
-                     "wall_s": float(np.mean([r["wall_s"] for r in runs])),
-                     "cpu_s": float(np.mean(cpu)) if cpu else None,
-                     "env_steps": float(np.mean([r["env_steps"] for r in runs]))})
-    command = sweep_command(done)
-    lines = [f"Finished runs of `{command}`. Strict success pooled over seeds x test episodes; 95 % Wilson "
-             "score interval on the pooled count (per-seed successes beside it). Training cost per run, mean "
-             "over seeds.", "",
-             "| method | N | task | seeds | success | 95 % interval | per seed | arrival mean (s) | train wall (s) | "
-             "train CPU (s) | env-steps |", "|" + "---|" * 11]
-    for r in rows:
-        cpu = "—" if r["cpu_s"] is None else f"{r['cpu_s']:.0f}"
-        arrival = "—" if r["mean_arrival_s"] is None else f"{r['mean_arrival_s']:.2f}"
-        lines.append(f"| {r['method']} | {r['n_robots']} | {r['task']} | {r['seeds']} | {r['successes']}/{r['n']} "
-                     f"({100 * r['success_rate']:.1f} %) | {100 * r['wilson_low']:.1f}-{100 * r['wilson_high']:.1f} % | "
-                     f"{' '.join(map(str, r['per_seed']))} | {arrival} | {r['wall_s']:.0f} | {cpu} | "
-                     f"{r['env_steps'] / 1e6:.2f} M |")
-    if left_out:
-        lines += ["", f"Left out ({len(left_out)} run folders that do not check out):", ""]
-        lines += [f"- {folder}: {why}" for folder, why in left_out]
-    text = "\n".join(lines) + "\n"
-    md, js, png = outputs
-    with claim(*outputs):
-        md.write_text(text)
-        js.write_text(json.dumps({"command": command, "rows": rows,
-                                  "left_out": [{"folder": f, "reason": w} for f, w in left_out]}, indent=1) + "\n")
-        _curves(png, groups)
-    return {"rows": rows, "text": text, "left_out": left_out}
-
-
-def sweep_command(runs: list[dict]) -> str:
-    """The ``cable-mj sweep`` command that makes the verified runs ``runs``: every method, team,
-    task and seed count they cover, and their budget (all checked against the registry)."""
-    specs = [r["spec"] for r in runs]
-
-    def values(key):
-        return " ".join(map(str, sorted({s[key] for s in specs})))
-    budget = "/".join(sorted({r["budget"] for r in runs}))
-    return (f"cable-mj sweep --methods {values('method')} --robots {values('n_robots')} --tasks {values('task')} "
-            f"--seeds {max(s['seed'] for s in specs) + 1} --budget {budget}")
-
-
-def _curves(png: OutputFile, groups: dict) -> None:
-    """Validation success vs env-steps and vs wall time: mean over seeds, band min..max."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(11, 4), layout="constrained")
-    axes = fig.subplots(1, 2)
-    for k, ((method, n, task), runs) in enumerate(sorted(groups.items())):
-        color = f"C{k % 10}"  # one colour per cell on both panels
-        for ax, key in zip(axes, ("env_steps", "wall_s")):
-            curves = [[(p[key], p["success"]) for p in r["curve"] if p[key] is not None] for r in runs]
-            curves = [c for c in curves if c]
-            if not curves:
-                continue
-            length = min(len(c) for c in curves)
-            x = np.mean([[p[0] for p in c[:length]] for c in curves], axis=0)
-            y = np.array([[p[1] for p in c[:length]] for c in curves])
-            ax.plot(x, y.mean(axis=0), color=color, label=f"{method} N={n} {task}")
-            ax.fill_between(x, y.min(axis=0), y.max(axis=0), color=color, alpha=0.2)
-    for ax, label in zip(axes, ("env-steps", "wall time (s)")):
-        ax.set_xlabel(label)
-        ax.set_ylabel("validation success (strict)")
-        ax.set_ylim(-0.02, 1.02)
-    for ax in axes:
-        if ax.get_legend_handles_labels()[0]:  # runs without curves (or wall times) draw nothing
-            ax.legend(fontsize=7)
-    with png.staged() as path:
-        fig.savefig(path, dpi=90)

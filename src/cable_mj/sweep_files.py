@@ -1,8 +1,8 @@
 """A sweep run's folder as data the report can trust: what each run writes, and how the report
 reads it back without believing what it has not checked.
 
-A run writes ``controller.json``, ``curve.json`` and ``config.json``, then ``metrics.json``
-last, which carries the SHA-256 of the other three and of its own content, and names the run
+A run writes ``controller.json``, ``episodes.json``, ``curve.json`` and ``config.json``, then
+``metrics.json`` last, which carries the SHA-256 of the other four and of its own content, and names the run
 (its spec). The report takes a run only when every file parses, the spec is one the sweep can
 make (a method, task, team size and seed of the registry) and matches both the folder it sits
 in and ``config.json``, every number is of its kind and range, and the digests match. A run
@@ -27,7 +27,11 @@ from cable_mj.inputs import read_json
 from cable_mj.outputs import OutputFile
 
 #: The files a finished run's metrics vouch for, written before ``metrics.json``.
-RUN_FILES = ("controller.json", "curve.json", "config.json")
+RUN_FILES = ("controller.json", "episodes.json", "curve.json", "config.json")
+#: What every test episode row holds besides its target (:func:`cable_mj.rollout.episode_rows`):
+#: flags, and numbers that may be None (NaN in the run).
+EPISODE_FLAGS = ("success", "arrived", "broken")
+EPISODE_NUMBERS = ("arrival_s", "cost", "sse_m", "settling_s", "energy_j", "mean_abs_dv_v", "ripple_v")
 #: Highest seed a sweep runs (``--seeds`` at most this + 1).
 MAX_SEED = 9999
 
@@ -110,9 +114,15 @@ def _read(folder: Path, name: str):
         raise DamagedRun(str(err).replace(str(folder / name), name)) from None
 
 
+def _episode_row(row) -> bool:
+    return isinstance(row, dict) and isinstance(row.get("target"), list) and len(row["target"]) == 2 \
+        and all(_real(v, -math.inf) for v in row["target"]) and all(isinstance(row.get(f), bool) for f in EPISODE_FLAGS) \
+        and all(_real(row.get(f, math.nan), -math.inf, optional=True) for f in EPISODE_NUMBERS)
+
+
 def load_run(folder: Path, out: Path, methods: tuple[str, ...], budgets: tuple[str, ...]) -> dict:
-    """The verified metrics of the run in ``folder`` (with its ``curve`` and ``budget``), or
-    :class:`DamagedRun` saying what is wrong."""
+    """The verified metrics of the run in ``folder``, with its ``config``, ``curve`` and test
+    ``episodes``, or :class:`DamagedRun` saying what is wrong."""
     metrics = _read(folder, "metrics.json")
     _require(isinstance(metrics, dict), "metrics.json is not an object")
     spec = check_spec(metrics.get("spec"), methods)
@@ -126,17 +136,23 @@ def load_run(folder: Path, out: Path, methods: tuple[str, ...], budgets: tuple[s
         except OSError as err:
             raise DamagedRun(f"{name} cannot be read ({err.strerror or err})") from None
         _require(metrics["files"].get(name) == _sha256(data), f"{name} does not match the digest in metrics.json")
-    config, curve = _read(folder, "config.json"), _read(folder, "curve.json")
+    config, curve, episodes = _read(folder, "config.json"), _read(folder, "curve.json"), _read(folder, "episodes.json")
     _require(isinstance(config, dict) and config.get("spec") == metrics["spec"], "config.json names another run")
     _require(config.get("budget") in budgets, "config.json names an unknown budget")
+    _require(isinstance(config.get("commit"), str) and re.fullmatch(r"[0-9a-f]{4,40}|unknown", config["commit"]),
+             "config.json names no commit")
     test = metrics.get("test")
     _require(isinstance(test, dict) and _whole(test.get("n"), 1) and _whole(test.get("successes"), 0, test["n"]),
              "its test counts are missing or impossible")
-    _require(_real(test.get("mean_arrival_s"), optional=True), "its mean arrival time is not a time")
+    _require(_real(test.get("mean_arrival_s"), optional=True) and _real(test.get("mean_cost"), optional=True),
+             "its mean arrival time or cost is not a number")
+    _require(isinstance(episodes, list) and len(episodes) == test["n"] and all(map(_episode_row, episodes))
+             and sum(row["success"] for row in episodes) == test["successes"],
+             "episodes.json does not hold the test episodes its metrics count")
     _require(_real(metrics.get("env_steps")) and _real(metrics.get("wall_s"))
              and _real(metrics.get("cpu_s"), optional=True), "its training cost is missing or not a number")
     _require(isinstance(curve, list) and all(isinstance(p, dict) and _real(p.get("env_steps"))
                                              and _real(p.get("wall_s"), optional=True)
                                              and _real(p.get("success"), 0.0, 1.0) for p in curve),
              "curve.json is not a learning curve")
-    return {**metrics, "curve": curve, "budget": config["budget"]}
+    return {**metrics, "config": config, "curve": curve, "episodes": episodes}
