@@ -69,8 +69,8 @@ def read_npz(path, what: str, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
         if "pickle" not in str(err):
             raise CableMJError(f"{what} {show(path)} is truncated or corrupt ({' '.join(str(err).split())[:160]})") \
                 from None
-        raise CableMJError(f"{what} {show(path)} holds pickled objects, which cable_mj never loads (a file that "
-                           "unpickles can run code); not a cable_mj file") from None
+        raise CableMJError(f"{what} {show(path)} is truncated or corrupt (not an npz archive of arrays; cable_mj "
+                           "never unpickles a file, which could run code)") from None
     except Exception as err:  # noqa: BLE001 - numpy reports damaged bytes in a dozen ways (BadZipFile,
         # EOFError, zlib.error, SyntaxError and tokenize.TokenError from the header, ...): all mean "corrupt"
         raise CableMJError(f"{what} {show(path)} is truncated or corrupt ({type(err).__name__}: "
