@@ -39,7 +39,7 @@ import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from cable_mj.batch import BatchEnv
+from cable_mj.batch import BatchEnv, check_seed
 from cable_mj.errors import CableMJError, CableMJOptionError
 from cable_mj.params import CableParams
 from cable_mj.scenarios import check_targets
@@ -67,6 +67,10 @@ def unit_reward_scale(params: CableParams) -> float:
     cable length a motor reels in one control period at full speed: of order 1 (500 for the
     paper's motors), what RL libraries' default learning rates and value heads expect."""
     return 1.0 / (params.noload_speed * params.control_period)
+
+
+#: Largest rendered frame side (MuJoCo's offscreen buffers grow to it).
+MAX_PIXELS = 8192
 
 
 class _Teams:
@@ -141,6 +145,9 @@ class CableEnv(gymnasium.Env):
                  height: int = 360, camera: str = "top", reward_scale: float = 1.0, **param_fields):
         if render_mode not in (None, "rgb_array"):
             raise CableMJError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
+        for name, size in (("width", width), ("height", height)):
+            if not isinstance(size, (int, np.integer)) or isinstance(size, bool) or not 1 <= size <= MAX_PIXELS:
+                raise CableMJError(f"{name} must be a whole number of pixels in 1..{MAX_PIXELS}, got {size!r}")
         self.task = get_task(task)
         self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
         self._teams = _Teams(1, frame, backend, targets, self.params, self.task, reward_scale)
@@ -149,14 +156,22 @@ class CableEnv(gymnasium.Env):
         self.action_space = gymnasium.spaces.Box(-v, v, (n,), dtype=np.float64)
         self.render_mode, self._size, self._camera = render_mode, (height, width), camera
         self._renderer = None
+        self._ended: bool | None = None  # None before the first reset
 
     def reset(self, *, seed=None, options=None):
+        check_seed(seed)
         super().reset(seed=seed)
         obs = self._teams.reset(np.array([0]), seed)
+        self._ended = False
         return obs[0], {}
 
     def step(self, action):
-        obs, reward, terminated, truncated, done = self._teams.step(np.asarray(action, dtype=float)[None])
+        if self._ended is None:
+            raise CableMJError("step before reset: call reset() first")
+        if self._ended:
+            raise CableMJError("step after the episode ended (terminated or truncated): call reset() first")
+        obs, reward, terminated, truncated, done = self._teams.step(np.asarray(action)[None])
+        self._ended = bool(done[0])
         info = {k: v[0] for k, v in self._teams.episode_info(done)["episode"].items()
                 if not k.startswith("_")} if done[0] else {}
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
@@ -200,6 +215,8 @@ class CableVectorEnv(VectorEnv):
                  **param_fields):
         self.task = get_task(task)
         self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
+        if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
+            raise CableMJError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
         self.num_envs = int(num_envs)
         self._teams = _Teams(self.num_envs, frame, backend, targets, self.params, self.task, reward_scale)
         try:
@@ -222,6 +239,7 @@ class CableVectorEnv(VectorEnv):
         mask = np.asarray(mask)
         if mask.shape != (self.num_envs,) or mask.dtype != bool:
             raise CableMJError(f"reset_mask must be a boolean array of shape ({self.num_envs},)")
+        check_seed(seed)
         if seed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(seed)
         obs = self._teams.reset(np.flatnonzero(mask), seed)
@@ -229,6 +247,9 @@ class CableVectorEnv(VectorEnv):
         return obs, {}
 
     def step(self, actions):
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._pending.any():
+            raise CableMJError(f"envs {np.flatnonzero(self._pending).tolist()[:8]} ended; with autoreset_mode "
+                               "Disabled, reset them (options={'reset_mask': ...}) before the next step")
         obs, reward, terminated, truncated, done = self._teams.step(actions)
         info = self._teams.episode_info(done) if done.any() else {}
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._pending.any():
@@ -240,7 +261,7 @@ class CableVectorEnv(VectorEnv):
             info["final_info"] = {"episode": info["episode"], "_episode": info["_episode"]}
             info["_final_info"] = done.copy()
             obs = self._teams.reset(np.flatnonzero(done), None)
-        self._pending = done if self.autoreset_mode == AutoresetMode.NEXT_STEP else self._pending
+        self._pending = done if self.autoreset_mode != AutoresetMode.SAME_STEP else self._pending
         return obs, reward, terminated, truncated, info
 
     def state(self) -> np.ndarray:

@@ -5,8 +5,9 @@ so the same call runs on a laptop or a cluster. Each run lives in its own folder
 (``<method>/n<N>/<task>/seed<k>/``): ``controller.json``, its checkpoint while it trains,
 ``curve.json`` (validation success vs env-steps and wall time), ``config.json`` (the method's
 config, the budget, the code commit) and ``metrics.json`` last (the test summary and the
-training cost), which marks the run done: a restarted sweep skips done runs and resumes the
-others from their checkpoints.
+training cost) and the digests of the others, which marks the run done: a restarted sweep
+skips done runs whose files check out (:mod:`cable_mj.sweep_files`) and resumes the others from
+their checkpoints.
 
 Every run also writes ``episodes.json`` (its test episodes, one row each); the report over the
 runs, with the statistics over seeds, is :mod:`cable_mj.sweep_report`.
@@ -19,15 +20,21 @@ budget stated in every run's config and the report; ``tiny`` a few seconds per r
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
+import re
+import signal
+import socket
+import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from cable_mj.errors import CableMJError
-from cable_mj.outputs import OutputFile
+from cable_mj.outputs import OutputFile, claim, show
+from cable_mj.sweep_files import MAX_SEED, DamagedRun, RunSpec, load_run, write_metrics
 
 METHODS = ("gfs", "qlearn", "ppo")
 BUDGETS = ("default", "laptop", "tiny")
@@ -45,19 +52,9 @@ def _settings(method: str, budget: str) -> dict:
     return {"tiny": TINY, "laptop": LAPTOP}.get(budget, {}).get(method, {})
 
 
-@dataclasses.dataclass(frozen=True)
-class RunSpec:
-    method: str
-    n_robots: int
-    task: str
-    seed: int
-
-    def folder(self, out: Path) -> Path:
-        return Path(out) / self.method / f"n{self.n_robots}" / self.task / f"seed{self.seed}"
-
-
 def specs(methods, robots, tasks, seeds: int) -> list[RunSpec]:
     """Every run of the sweep, after checking the names (one-line errors)."""
+    from cable_mj.params import MAX_ROBOTS
     from cable_mj.tasks import get_task
 
     for m in methods:
@@ -65,8 +62,10 @@ def specs(methods, robots, tasks, seeds: int) -> list[RunSpec]:
             raise CableMJError(f"unknown sweep method {m!r}; expected some of {METHODS}")
     for t in tasks:
         get_task(t)
-    if seeds < 1 or any(n < 3 for n in robots):
-        raise CableMJError("need --seeds >= 1 and team sizes >= 3")
+    if not 1 <= seeds <= MAX_SEED + 1:
+        raise CableMJError(f"--seeds must lie in 1..{MAX_SEED + 1}, got {seeds}")
+    if not all(3 <= n <= MAX_ROBOTS for n in robots):
+        raise CableMJError(f"--robots must be team sizes in 3..{MAX_ROBOTS}, got {' '.join(map(str, robots))}")
     return [RunSpec(m, n, t, s) for m in methods for n in robots for t in tasks for s in range(seeds)]
 
 
@@ -76,7 +75,7 @@ def _train_ppo(spec: RunSpec, budget: str, folder: Path, params) -> dict:
 
     settings = _settings("ppo", budget)
     cfg = ppo.PPOConfig(robots=(spec.n_robots,), task=spec.task, seed=spec.seed, **settings)
-    ckpt = folder / "checkpoint.pt"
+    ckpt = folder / "checkpoint.npz"
     run, _ = ppo.train(cfg, checkpoint=ckpt, resume=ckpt.exists(), progress=False)
     ppo.save_run(folder / "controller.json", cfg, run, f"sweep {spec}")
     curve = [{"env_steps": p["env_steps"], "wall_s": p["wall_s"], "success": p["val_successes"] / p["val_of"]}
@@ -147,45 +146,172 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     OutputFile(folder / "config.json", "run config").write_text(json.dumps(
         {"spec": dataclasses.asdict(spec), "budget": budget, "config": trained["config"], "commit": trained["commit"]},
         indent=1) + "\n")
-    metrics = {"spec": dataclasses.asdict(spec), "test": summary, "env_steps": trained["env_steps"],
-               "wall_s": trained["wall_s"], "cpu_s": trained["cpu_s"]}
-    OutputFile(folder / "metrics.json", "run metrics").write_text(json.dumps(metrics, indent=1) + "\n")
-    return metrics
+    return write_metrics(folder, {"spec": dataclasses.asdict(spec), "test": summary, "env_steps": trained["env_steps"],
+                                  "wall_s": trained["wall_s"], "cpu_s": trained["cpu_s"]})
 
 
 # -- the sweep ---------------------------------------------------------------------------------
+#: Seconds for a cluster's port to accept a connection, then for its GCS to answer (together
+#: under 10 s; Ray itself retries for a minute).
+CONNECT_TIMEOUT_S, GCS_TIMEOUT_S = 3.0, 6.0
+#: Largest embedded cluster: more CPUs than any machine it runs on.
+MAX_CPUS = 4096
+#: Asks a cluster's GCS for its id with Ray's own client; exit 3 (and the reason) if it cannot,
+#: 4 if this Ray has no such client (then the probe is skipped).
+_GCS_PROBE = """
+import sys
+try:
+    from ray._raylet import GcsClient
+except ImportError:
+    sys.exit(4)
+try:
+    GcsClient(address=sys.argv[1]).cluster_id
+except Exception as err:
+    print(type(err).__name__, err, file=sys.stderr)
+    sys.exit(3)
+"""
+
+
+def check_address(address: str | None) -> tuple[str, int] | None:
+    """(host, port) of ``--address`` (``HOST:PORT`` or ``ray://HOST:PORT``), None for the embedded
+    cluster or ``auto``; a one-line error for anything else."""
+    if address is None or address == "auto":
+        return None
+    match = re.fullmatch(r"(?:ray://)?([A-Za-z0-9.-]+|\[[0-9A-Fa-f:.]+\]):([0-9]{1,5})", address)
+    if match is None or not 1 <= int(match.group(2)) <= 65535:
+        raise CableMJError(f"--address {show(address)} is not HOST:PORT, ray://HOST:PORT or auto")
+    return match.group(1).strip("[]"), int(match.group(2))
+
+
+def check_reachable(address: str, host_port: tuple[str, int], timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """One TCP connection to the cluster's port, so an unreachable host is an error in
+    ``timeout`` seconds."""
+    try:
+        socket.create_connection(host_port, timeout=timeout).close()
+    except OSError as err:
+        reason = "no answer" if isinstance(err, TimeoutError) else (err.strerror or str(err))
+        raise CableMJError(f"cannot reach the Ray cluster at {show(address)} ({reason} within {timeout:g} s)") from None
+
+
+def check_gcs(address: str, timeout: float = GCS_TIMEOUT_S) -> None:
+    """A Ray cluster answers at ``address`` (HOST:PORT of its GCS): asked in a child process
+    with a deadline, since Ray's connection retries cannot be cut short in this one."""
+    try:
+        done = subprocess.run([sys.executable, "-c", _GCS_PROBE, address], capture_output=True, text=True,
+                              timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise CableMJError(f"the Ray cluster at {show(address)} does not answer (no reply within {timeout:g} s)") \
+            from None
+    if done.returncode == 3:
+        reason = (done.stderr.strip().splitlines() or ["no reason given"])[-1][:200]
+        raise CableMJError(f"no Ray cluster answers at {show(address)} ({reason})")
+
+
+def check_sweep(out, budget: str, address: str | None, num_cpus: int | None) -> OutputFile:
+    """Every sweep argument checked before Ray starts; returns the sweep folder's lock."""
+    if budget not in BUDGETS:
+        raise CableMJError(f"unknown budget {budget!r}; expected one of {BUDGETS}")
+    if str(out) == "":
+        raise CableMJError("--out: the sweep folder's path is empty")
+    if num_cpus is not None and address is not None:
+        raise CableMJError("--num-cpus sizes the embedded cluster; a cluster given by --address has its own")
+    if num_cpus is not None and not 1 <= num_cpus <= MAX_CPUS:
+        raise CableMJError(f"--num-cpus must lie in 1..{MAX_CPUS}, got {num_cpus}")
+    lock = OutputFile(Path(out) / ".sweep", "--out sweep folder")  # checks --out is a directory we can write in
+    host_port = check_address(address)
+    if host_port is not None:
+        check_reachable(address, host_port)
+        if not address.startswith("ray://"):  # a Ray Client server speaks another protocol than the GCS
+            check_gcs(address)
+    return lock
+
+
+def _failure(spec: RunSpec, err: Exception) -> CableMJError:
+    """A run's error, as the one line it carries, with the run it belongs to."""
+    cause = getattr(err, "cause", None) or err
+    if isinstance(cause, CableMJError):
+        return CableMJError(f"run {spec.label}: {cause}")
+    text = " ".join(str(cause).split())[:200]
+    return CableMJError(f"run {spec.label} failed ({type(cause).__name__}: {text})")
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM ends the sweep as Ctrl-C does, so the embedded cluster is shut down with it."""
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+    try:
+        previous = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _wait_all(ray, pending: dict, bar) -> None:
+    """Collect the runs as they finish (``pending``: ref -> spec, emptied); the first failed run
+    ends the sweep with its one-line error."""
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1)
+        for ref in ready:
+            spec = pending.pop(ref)
+            try:
+                ray.get(ref)
+            except ray.exceptions.RayError as err:
+                raise _failure(spec, err) from None
+            bar.update()
+            bar.set_postfix_str(spec.label)
+
+
 def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", address: str | None = None,
               num_cpus: int | None = None, progress: bool = True) -> list[dict]:
-    """Every unfinished run as a Ray task (one CPU each); one progress bar; the metrics of all."""
+    """Every unfinished run as a Ray task (one CPU each); one progress bar; the metrics of all.
+    Arguments are checked before Ray starts; one sweep at a time holds ``out``."""
+    lock = check_sweep(out, budget, address, num_cpus)
     try:
         import ray
     except ModuleNotFoundError:
         raise CableMJError("the sweep runs on Ray: pip install 'cable_mj[sweep]'") from None
     from tqdm import tqdm
 
-    if budget not in BUDGETS:
-        raise CableMJError(f"unknown budget {budget!r}; expected one of {BUDGETS}")
     out = Path(out)
-    todo = [s for s in runs if not (s.folder(out) / "metrics.json").exists()]
-    if todo:
-        started = not ray.is_initialized()
-        if started:
-            ray.init(address=address, num_cpus=None if address else num_cpus, include_dashboard=False,
-                     log_to_driver=False, configure_logging=False)
-        remote = ray.remote(num_cpus=1)(run_one)
-        pending = {remote.remote(s, str(out.resolve()), budget): s for s in todo}
-        bar = tqdm(total=len(runs), initial=len(runs) - len(todo), disable=not progress, unit="run", desc="sweep",
-                   file=sys.stderr)
-        try:
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                for ref in ready:
-                    spec = pending.pop(ref)
-                    ray.get(ref)
-                    bar.update()
-                    bar.set_postfix_str(f"{spec.method} N={spec.n_robots} {spec.task} seed {spec.seed}")
-        finally:
-            bar.close()
+    with claim(lock):
+        todo = [s for s in runs if _verified(s, out) is None]  # missing, damaged or planted: (re)train
+        if todo:
+            started = not ray.is_initialized()
             if started:
-                ray.shutdown()
-    return [json.loads((s.folder(out) / "metrics.json").read_text()) for s in runs]
+                try:
+                    ray.init(address=address, num_cpus=None if address else num_cpus, include_dashboard=False,
+                             log_to_driver=False, configure_logging=False)
+                except ConnectionError as err:
+                    raise CableMJError(f"cannot join the Ray cluster at {show(address)} "
+                                       f"({' '.join(str(err).split())[:200]})") from None
+            remote = ray.remote(num_cpus=1)(run_one)
+            pending = {remote.remote(s, str(out.resolve()), budget): s for s in todo}
+            bar = tqdm(total=len(runs), initial=len(runs) - len(todo), disable=not progress, unit="run",
+                       desc="sweep", file=sys.stderr)
+            try:
+                with _terminate_as_interrupt():  # after ray.init, which installs its own SIGTERM handler
+                    _wait_all(ray, pending, bar)
+            finally:
+                bar.close()
+                for ref in pending:  # on a joined cluster the others would train on for nobody
+                    with contextlib.suppress(Exception):
+                        ray.cancel(ref, force=True)
+                if started:
+                    ray.shutdown()
+    done = [_verified(s, out) for s in runs]
+    if None in done:
+        raise CableMJError(f"run {runs[done.index(None)].label} wrote files that do not check out; rerun the sweep")
+    return done
+
+
+def _verified(spec: RunSpec, out: Path) -> dict | None:
+    """The run's verified metrics, or None when its folder holds no finished run that checks out."""
+    try:
+        return load_run(spec.folder(out), out, METHODS, BUDGETS)
+    except DamagedRun:
+        return None

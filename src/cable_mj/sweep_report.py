@@ -30,12 +30,15 @@ import numpy as np
 
 from cable_mj import intervals
 from cable_mj.errors import CableMJError
-from cable_mj.outputs import OutputFile
+from cable_mj.outputs import OutputFile, claim, show
+from cable_mj.sweep_files import DamagedRun, load_run, safe_text
 
 EPISODE_FIELDS = ("method", "n_robots", "task", "seed", "episode", "target_x", "target_y", "success", "arrived",
                   "arrival_s", "cost", "sse_m", "broken", "settling_s", "energy_j", "mean_abs_dv_v", "ripple_v")
 SEED_FIELDS = ("method", "n_robots", "task", "seed", "successes", "n", "success_rate", "mean_arrival_s",
                "mean_cost", "env_steps", "train_wall_s", "train_cpu_s", "commit", "budget")
+#: Every file the report writes.
+REPORT_FILES = ("sweep.md", "sweep.json", "episodes.csv", "seeds.csv", "curves.csv", "fig_curves.png", "fig_profiles.png")
 CURVE_FIELDS = ("method", "n_robots", "task", "seed", "point", "env_steps", "wall_s", "validation_success")
 
 
@@ -49,22 +52,28 @@ def wilson(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-def load_runs(out: Path) -> dict[tuple, list[dict]]:
-    """Every finished run under ``out`` (its metrics, config, curve, episodes when saved),
-    grouped by (method, N, task), each group in seed order."""
-    done = sorted(out.glob("*/n*/*/seed*/metrics.json"))
-    if not done:
-        raise CableMJError(f"no finished runs under {out} (no */n*/*/seed*/metrics.json)")
+def load_runs(out: Path) -> tuple[dict[tuple, list[dict]], list[tuple[str, str]]]:
+    """Every finished run under ``out`` whose files check out (:func:`cable_mj.sweep_files.load_run`:
+    its metrics, config, curve and episodes), grouped by (method, N, task), each group in seed
+    order; and (folder, reason) for every run folder left out (in path order)."""
+    from cable_mj.sweep import BUDGETS, METHODS
+
+    if not out.is_dir():
+        raise CableMJError(f"sweep folder {show(out)} is not a directory")
     groups: dict[tuple, list] = {}
-    for path in done:
-        run = json.loads(path.read_text())
-        run["config"] = json.loads((path.parent / "config.json").read_text())
-        run["curve"] = json.loads((path.parent / "curve.json").read_text())
-        episodes = path.parent / "episodes.json"
-        run["episodes"] = json.loads(episodes.read_text()) if episodes.exists() else None
+    left_out = []
+    for path in sorted(out.glob("*/n*/*/seed*/metrics.json")):
+        try:
+            run = load_run(path.parent, out, METHODS, BUDGETS)
+        except DamagedRun as err:
+            left_out.append((safe_text(path.parent.relative_to(out)), safe_text(err)))
+            continue
         s = run["spec"]
         groups.setdefault((s["method"], s["n_robots"], s["task"]), []).append(run)
-    return {key: sorted(runs, key=lambda r: r["spec"]["seed"]) for key, runs in groups.items()}
+    if not groups:
+        why = f"; {len(left_out)} left out, e.g. {left_out[0][0]}: {left_out[0][1]}" if left_out else ""
+        raise CableMJError(f"no finished runs under {show(out)} (no */n*/*/seed*/metrics.json that checks out){why}")
+    return {key: sorted(runs, key=lambda r: r["spec"]["seed"]) for key, runs in groups.items()}, left_out
 
 
 def _rate(run: dict) -> float:
@@ -162,7 +171,7 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f}"
 
 
-def markdown(command: str, rows: list[dict], pairs: list[dict]) -> str:
+def markdown(command: str, rows: list[dict], pairs: list[dict], left_out: list[tuple[str, str]] = ()) -> str:
     lines = [f"Finished runs of `{command}`. A training run (seed) is one sample: IQM of the per-seed strict "
              f"success rates with a stratified-bootstrap 95 % interval over seeds (rliable, {intervals.REPS} "
              f"resamples, seed {intervals.BOOTSTRAP_SEED}); per-seed successes beside it, then the count pooled "
@@ -186,6 +195,9 @@ def markdown(command: str, rows: list[dict], pairs: list[dict]) -> str:
                   "| N | task | X | Y | P(X > Y) (95 % CI) |", "|---|---|---|---|---|"]
         lines += [f"| {p['n_robots']} | {p['task']} | {p['x']} | {p['y']} | {p['probability']:.2f} "
                   f"({p['low']:.2f}-{p['high']:.2f}) |" for p in pairs]
+    if left_out:
+        lines += ["", f"Left out ({len(left_out)} run folders that do not check out):", ""]
+        lines += [f"- {folder}: {why}" for folder, why in left_out]
     return "\n".join(lines) + "\n"
 
 
@@ -223,23 +235,26 @@ def report(out: str | Path, to: str | Path | None = None, shipped: bool = True) 
     (default ``out``); ``shipped`` False skips scoring the shipped controllers."""
     out = Path(out)
     to = out if to is None else Path(to)
-    groups = load_runs(out)
+    outputs = {name: OutputFile(to / name, "report") for name in REPORT_FILES}  # checked before any work
+    groups, left_out = load_runs(out)
     rows, pairs, profile_rows = summary_rows(groups, shipped), improvements(groups), profiles(groups)
     command = sweep_command(groups)
-    text = markdown(command, rows, pairs)
-    OutputFile(to / "sweep.md", "report").write_text(text)
-    OutputFile(to / "sweep.json", "report").write_text(json.dumps(
-        {"command": command, "rows": rows, "improvement": pairs, "profiles": profile_rows,
-         "bootstrap": {"reps": intervals.REPS, "seed": intervals.BOOTSTRAP_SEED}}, indent=1) + "\n")
-    for name, table in tidy(groups).items():
-        OutputFile(to / name, "tidy table").write_text(table)
-    _curves(to, groups)
-    if profile_rows:
-        _profiles_figure(to, profile_rows)
-    return {"rows": rows, "improvement": pairs, "profiles": profile_rows, "text": text}
+    text = markdown(command, rows, pairs, left_out)
+    with claim(*outputs.values()):
+        outputs["sweep.md"].write_text(text)
+        outputs["sweep.json"].write_text(json.dumps(
+            {"command": command, "rows": rows, "improvement": pairs, "profiles": profile_rows,
+             "bootstrap": {"reps": intervals.REPS, "seed": intervals.BOOTSTRAP_SEED},
+             "left_out": [{"folder": f, "reason": w} for f, w in left_out]}, indent=1) + "\n")
+        for name, table in tidy(groups).items():
+            outputs[name].write_text(table)
+        _curves(outputs["fig_curves.png"], groups)
+        if profile_rows:
+            _profiles_figure(outputs["fig_profiles.png"], profile_rows)
+    return {"rows": rows, "improvement": pairs, "profiles": profile_rows, "text": text, "left_out": left_out}
 
 
-def _curves(out: Path, groups: dict) -> None:
+def _curves(png: OutputFile, groups: dict) -> None:
     """Validation success vs env-steps and vs wall time: mean over seeds, band min..max."""
     from matplotlib.figure import Figure
 
@@ -264,11 +279,11 @@ def _curves(out: Path, groups: dict) -> None:
     for ax in axes:
         if ax.get_legend_handles_labels()[0]:  # runs without curves (or wall times) draw nothing
             ax.legend(fontsize=7)
-    with OutputFile(out / "fig_curves.png", "figure").staged() as path:
+    with png.staged() as path:
         fig.savefig(path, dpi=90)
 
 
-def _profiles_figure(out: Path, rows: list[dict]) -> None:
+def _profiles_figure(png: OutputFile, rows: list[dict]) -> None:
     """Performance profiles: the share of (run, task) scores above tau, with 95 % bands."""
     from matplotlib.figure import Figure
 
@@ -281,5 +296,5 @@ def _profiles_figure(out: Path, rows: list[dict]) -> None:
     ax.set_ylabel("fraction of runs x tasks above tau")
     ax.set_title("performance profiles over " + ", ".join(sorted({t for r in rows for t in r["tasks"]})), fontsize=8)
     ax.legend(fontsize=7)
-    with OutputFile(out / "fig_profiles.png", "figure").staged() as path:
+    with png.staged() as path:
         fig.savefig(path, dpi=90)

@@ -18,14 +18,12 @@ import time
 from pathlib import Path
 
 from cable_mj.errors import CableMJError
-from cable_mj.commands.options import add_set_option, add_task_option, check_threads, params_from_args
+from cable_mj.commands.options import (BACKEND_NAMES, add_set_option, add_task_option, check_threads,
+                                       params_from_args)
 from cable_mj.methods import LEARNED, METHODS, controller_for, load_policy
-from cable_mj.backends import BACKENDS
 from cable_mj.outputs import OutputFile, claim
-from cable_mj.rollout import dead_mask, episode_rows, run_episodes, summarize
 from cable_mj.scenarios import load_targets
 from cable_mj.tasks import episode_draw, get_task, standard_targets
-from cable_mj.tracking import summarize_tracking
 from cable_mj.training import params_record
 
 
@@ -44,7 +42,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=None, metavar="S",
                    help="draw the episodes' physics, delays and sensor noise from this seed (default: the "
                         "task's standard test draws, the same for every method)")
-    p.add_argument("--backend", choices=tuple(BACKENDS), default="mujoco", help="physics (default: mujoco)")
+    p.add_argument("--backend", choices=BACKEND_NAMES, default="mujoco", help="physics (default: mujoco)")
     p.add_argument("--disable-robot", type=int, nargs="+", action="extend", default=[], metavar="I",
                    help="hold these robots' motors at 0 V all episode")
     p.add_argument("--threads", type=int, default=None, help="worker threads (default: every core)")
@@ -55,6 +53,9 @@ def register(sub) -> None:
 
 def run(args) -> int:
     out = OutputFile(args.json, "--json output") if args.json is not None else None
+    from cable_mj.rollout import dead_mask, episode_rows, run_episodes, summarize  # numba: after the path checks
+    from cable_mj.tracking import summarize_tracking
+
     threads = check_threads(args.threads)
     params = params_from_args(args.robots, args.set, args.task)
     task = get_task(args.task)

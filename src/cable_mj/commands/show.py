@@ -8,7 +8,6 @@ from pathlib import Path
 
 import numpy as np
 
-from cable_mj import fuzzy
 from cable_mj.controller_io import read_controller, shipped_path
 from cable_mj.errors import CableMJError
 from cable_mj.outputs import OutputFile, claim, show
@@ -17,7 +16,8 @@ from cable_mj.outputs import OutputFile, claim, show
 def register(sub) -> None:
     p = sub.add_parser("show", help="plot a trained GFS (membership functions, rule table) or export .fis")
     p.add_argument("name", help="shipped controller name (gfs3, gfs5, gfs-shared) or a path to a controller file")
-    p.add_argument("--out", type=Path, default=None, help="PNG to write (default: renders/NAME_fis.png)")
+    p.add_argument("--out", type=Path, default=None, help="PNG to write (default: runs/NAME_fis.png; "
+                   "never a tracked file unless named here)")
     p.add_argument("--fis", type=Path, default=None, metavar="OUT_DIR", help="write one MATLAB .fis per robot here")
     p.set_defaults(func=run)
 
@@ -31,7 +31,9 @@ def resolve(name: str) -> Path:
 def run(args) -> int:
     path = resolve(args.name)
     if args.fis is None:
-        png = OutputFile(args.out or Path("renders") / f"{path.stem}_fis.png", "--out figure", suffix=".png")
+        png = OutputFile(args.out or Path("runs") / f"{path.stem}_fis.png", "--out figure", suffix=".png")
+    from cable_mj import fuzzy  # compiles numba kernels on import: after the path checks
+
     kind = read_controller(path)["kind"]
     if kind not in fuzzy.KINDS:
         raise CableMJError(f"{show(path)} holds a {kind!r} controller; show draws fuzzy ones ({', '.join(fuzzy.KINDS)})")
@@ -64,6 +66,8 @@ def _mf_lines(names, triangles) -> list[str]:
 
 def to_matlab_fis(genes: np.ndarray, name: str, frame: str = "world") -> str:
     """One FIS in MATLAB's text format (Version 2.0, mamdani, min/max/min/max/centroid)."""
+    from cable_mj import fuzzy
+
     lines = ["[System]", f"Name='{name}'", "Type='mamdani'", "Version=2.0", f"NumInputs={fuzzy.N_INPUTS}",
              "NumOutputs=1", f"NumRules={fuzzy.N_RULES}", "AndMethod='min'", "OrMethod='max'", "ImpMethod='min'",
              "AggMethod='max'", "DefuzzMethod='centroid'", ""]
@@ -83,6 +87,8 @@ def to_matlab_fis(genes: np.ndarray, name: str, frame: str = "world") -> str:
 
 def plot_team(genes: np.ndarray, frame: str, title: str) -> bytes:
     """One row per robot: the four inputs' sets, the output sets, the 9 x 9 rule table (PNG bytes)."""
+    from cable_mj import fuzzy
+
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -105,6 +111,8 @@ def plot_team(genes: np.ndarray, frame: str, title: str) -> bytes:
 
 
 def _plot_sets(ax, x, triangles, labels, title) -> None:
+    from cable_mj import fuzzy
+
     for tri, label in zip(triangles, labels):
         ax.plot(x, fuzzy.sample_triangles(np.asarray(tri), x), label=label)
     ax.set_title(title, fontsize=9)
