@@ -274,6 +274,8 @@ def _over_seeds(seeds: dict, method: str, n: int) -> str:
     r = seeds.get((method, n))
     if r is None:
         return "—"
+    if r["seeds"] == 1:
+        return f"{100 * r['iqm']['iqm']:.1f} %, one seed (no interval)"
     return f"{100 * r['iqm']['iqm']:.1f} % ({100 * r['iqm']['low']:.1f}-{100 * r['iqm']['high']:.1f}), {r['seeds']} seeds"
 
 

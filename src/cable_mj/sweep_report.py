@@ -142,6 +142,7 @@ def improvements(groups: dict[tuple, list]) -> list[dict]:
     for (n, task), by_method in sorted(cells.items()):
         for x, y in itertools.combinations(sorted(by_method), 2):
             rows.append({"n_robots": n, "task": task, "x": x, "y": y,
+                         "seeds": [len(by_method[x]), len(by_method[y])],
                          **intervals.improvement(by_method[x], by_method[y])})
     return rows
 
@@ -185,16 +186,17 @@ def markdown(command: str, rows: list[dict], pairs: list[dict], left_out: list[t
         arrival = "—" if r["mean_arrival_s"] is None else f"{r['mean_arrival_s']:.2f}"
         s = r["shipped"]
         shipped = "—" if s is None else f"{s['successes']}/{s['n']} ({s['rank']} of {s['of']})"
+        interval = f"({_pct(r['iqm']['low'])}-{_pct(r['iqm']['high'])})" if r["seeds"] > 1 else "(one seed: no interval)"
         lines.append(f"| {r['method']} | {r['n_robots']} | {r['task']} | {r['seeds']} | {_pct(r['iqm']['iqm'])} "
-                     f"({_pct(r['iqm']['low'])}-{_pct(r['iqm']['high'])}) | {' '.join(map(str, r['per_seed']))} | "
+                     f"{interval} | {' '.join(map(str, r['per_seed']))} | "
                      f"{r['successes']}/{r['n']} ({_pct(r['wilson_low'])}-{_pct(r['wilson_high'])}) | {shipped} | "
                      f"{arrival} | {r['wall_s']:.0f} | {cpu} | {r['env_steps'] / 1e6:.2f} M |")
     if pairs:
         lines += ["", "Probability of improvement: P(a run of X scores higher than a run of Y on the same test "
                   "episodes; ties count half), 95 % bootstrap interval over seeds.", "",
-                  "| N | task | X | Y | P(X > Y) (95 % CI) |", "|---|---|---|---|---|"]
-        lines += [f"| {p['n_robots']} | {p['task']} | {p['x']} | {p['y']} | {p['probability']:.2f} "
-                  f"({p['low']:.2f}-{p['high']:.2f}) |" for p in pairs]
+                  "| N | task | X | Y | seeds (X, Y) | P(X > Y) (95 % CI) |", "|---|---|---|---|---|---|"]
+        lines += [f"| {p['n_robots']} | {p['task']} | {p['x']} | {p['y']} | {p['seeds'][0]}, {p['seeds'][1]} | "
+                  f"{p['probability']:.2f} ({p['low']:.2f}-{p['high']:.2f}) |" for p in pairs]
     if left_out:
         lines += ["", f"Left out ({len(left_out)} run folders that do not check out):", ""]
         lines += [f"- {folder}: {why}" for folder, why in left_out]
