@@ -20,6 +20,7 @@ import contextlib
 import dataclasses
 import fnmatch
 import json
+import os
 import time
 from pathlib import Path
 
@@ -638,16 +639,45 @@ def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True, wo
     return results
 
 
+def _die_with_parent() -> None:
+    """The worker ends when the study's process does (Linux), even when that one is killed."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
 @contextlib.contextmanager
 def _pool(workers: int):
-    """Worker processes (spawned: the parent's numba and OpenMP threads are not forked), or None."""
+    """The worker process (spawned: the parent's numba and OpenMP threads are not forked), or None.
+
+    The worker keeps its own numba cache: two processes compiling the same kernels into one
+    cache race on its index, and a cold-cache study crashed on the mixed-up entries (a jump to
+    address 0). The worker is started while its ``NUMBA_CACHE_DIR`` is set, then the parent's
+    environment is put back."""
     if workers <= 1:
         yield None
         return
+    if workers > 2:
+        raise CableMJError(f"a study runs in 1 or 2 processes, got workers={workers}")
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    pool = ProcessPoolExecutor(max_workers=workers - 1, mp_context=multiprocessing.get_context("spawn"))
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "cable_mj")
+    before = os.environ.get("NUMBA_CACHE_DIR")
+    os.environ["NUMBA_CACHE_DIR"] = os.path.join(base, "study-worker")
+    try:
+        pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_die_with_parent)
+        pool.submit(int).result()  # starts the worker now, with this environment
+    finally:
+        if before is None:
+            del os.environ["NUMBA_CACHE_DIR"]
+        else:
+            os.environ["NUMBA_CACHE_DIR"] = before
     try:
         yield pool
     finally:

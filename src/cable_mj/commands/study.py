@@ -26,8 +26,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    if args.workers < 1:
-        raise CableMJError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers not in (1, 2):
+        raise CableMJError(f"--workers must be 1 or 2, got {args.workers}")
     out = OutputDir(args.out, "--out directory", marker="study.json")
     old = compare.load_results(args.compare) if args.compare else None
     start = time.perf_counter()
