@@ -47,7 +47,12 @@ def _callees(func):
 def test_no_cached_kernel_reaches_a_kernel_of_another_module():
     offenders = []
     for info in pkgutil.walk_packages(cable_mj.__path__, "cable_mj."):
-        module = importlib.import_module(info.name)
+        try:
+            module = importlib.import_module(info.name)
+        except ModuleNotFoundError:
+            if info.name.startswith("cable_mj.integrations."):
+                continue  # an RL library's adapter, whose optional extra is not installed (no kernels there)
+            raise
         for name, obj in vars(module).items():
             func = _jitted(obj)
             if func is None or func.__module__ != module.__name__:
