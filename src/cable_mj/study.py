@@ -579,12 +579,7 @@ WORKER_PARTS = ("comparison",)
 
 def _run_part(name: str, config: StudyConfig):
     """One part in a worker process (its progress is reported when it ends)."""
-    return PARTS[name](config, _NoBar())
-
-
-class _NoBar:
-    def update(self, n: int = 1) -> None:
-        pass
+    return PARTS[name](config, tqdm(disable=True))
 
 
 def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True, workers: int = 1) -> dict:
