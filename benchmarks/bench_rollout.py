@@ -1,7 +1,7 @@
 """Closed-loop throughput at N = 5, in physics env-steps per second, every path measured in one run.
 
 (a) ``python_loop``: a plain Python loop over the dm_control environment
-    (``cable_mj.suite.load("cable5", "reach")``), one episode at a time, the baseline controller
+    (``cable_mj.envs.suite.load("cable5", "reach")``), one episode at a time, the baseline controller
     fed the task's ``inputs`` observation;
 (b) ``run_episodes(backend="mujoco")`` (``mujoco.rollout``) on 1 thread and on every core;
 (c) ``run_episodes(backend="twin")`` on 1 thread and on every core;
@@ -35,11 +35,11 @@ import mujoco
 import numpy as np
 
 import cable_mj  # noqa: F401  (registers the Gymnasium ids)
-from cable_mj import suite
-from cable_mj.params import CableParams
-from cable_mj.policy import baseline_policy
-from cable_mj.rollout import run_episodes
-from cable_mj.scenarios import sample_targets
+from cable_mj.envs import suite
+from cable_mj.envs.policy import baseline_policy
+from cable_mj.envs.rollout import run_episodes
+from cable_mj.envs.target_sets import sample_targets
+from cable_mj.physics.params import CableParams
 
 N_ROBOTS = 5
 #: (episodes, horizon s) per measurement: full run, then --quick.
@@ -155,7 +155,7 @@ def warp_device() -> str | None:
     """The device the warp backend runs on, or None without the ``warp`` extra."""
     if importlib.util.find_spec("mujoco_warp") is None:
         return None
-    from cable_mj.warp_backend import import_warp
+    from cable_mj.physics.backends.warp import import_warp
 
     return str(import_warp()[0].get_device())
 

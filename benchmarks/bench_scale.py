@@ -24,11 +24,11 @@ import mujoco
 import numpy as np
 
 import cable_mj  # noqa: F401
+from cable_mj.envs.rollout import run_episodes
+from cable_mj.envs.target_sets import scenario_set
 from cable_mj.methods import load_policy
-from cable_mj.model import build_model
-from cable_mj.params import CableParams
-from cable_mj.rollout import run_episodes
-from cable_mj.scenarios import scenario_set
+from cable_mj.physics.model import build_model
+from cable_mj.physics.params import CableParams
 
 #: (team sizes, test targets, episode horizon s, repeats): full run, then --quick.
 SIZES = {False: ((3, 5, 10, 25, 50, 100), 32, 0.5, 3), True: ((3, 10, 30), 8, 0.1, 2)}
@@ -53,7 +53,7 @@ def measure(n: int, batch: int, horizon: float, repeats: int) -> dict:
     out = {"n": n, "build_s": fastest(lambda: build_model(params), repeats)}
     for backend in ("mujoco", "twin"):
         run_episodes(params.with_episode(2 * params.control_period), policy, targets, backend=backend)
-        seconds = fastest(lambda: run_episodes(params, policy, targets, backend=backend), repeats)
+        seconds = fastest(lambda backend=backend: run_episodes(params, policy, targets, backend=backend), repeats)
         out[f"{backend}_us"] = 1e6 * seconds / steps
     inputs = np.random.default_rng(0).uniform(-1, 1, (batch, n, 4))
     policy(inputs)

@@ -10,13 +10,13 @@ from pathlib import Path
 
 import numpy as np
 
-from cable_mj import suite
+from cable_mj.envs import suite
+from cable_mj.envs.rollout import run_episodes, summarize
+from cable_mj.envs.target_sets import scenario_set
 from cable_mj.methods import load_policy
-from cable_mj.params import CableParams
-from cable_mj.plots import episode_figure
-from cable_mj.render import render_video, simulate
-from cable_mj.rollout import run_episodes, summarize
-from cable_mj.scenarios import scenario_set
+from cable_mj.physics.params import CableParams
+from cable_mj.reports.plots import episode_figure
+from cable_mj.reports.render import render_video, simulate
 
 out = Path(sys.argv[1] if len(sys.argv) > 1 else tempfile.mkdtemp(prefix="cable_mj_"))
 

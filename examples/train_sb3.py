@@ -4,8 +4,8 @@ evaluator on the 100 test targets.
     python examples/train_sb3.py [--timesteps 3000000] [--num-envs 256] [--seed 0] [--backend mujoco]
 
 Trains on :class:`cable_mj.integrations.sb3.CableSB3VecEnv` (the twin, rewards scaled to order 1
-by :func:`cable_mj.envs.unit_reward_scale`), then runs the trained network's deterministic action
-closed-loop with :func:`cable_mj.rollout.run_episodes` (MuJoCo by default) and prints the strict
+by :func:`cable_mj.envs.gymnasium.unit_reward_scale`), then runs the trained network's deterministic action
+closed-loop with :func:`cable_mj.envs.rollout.run_episodes` (MuJoCo by default) and prints the strict
 successes as ``S/100`` on its last line. SB3's network reads all three robots' inputs: it is a
 **centralised** team policy, not a decentralised one (docs/own-controller.md). Needs
 ``pip install 'cable_mj[sb3]'``.
@@ -32,11 +32,11 @@ if args.timesteps < 1 or args.num_envs < 1 or args.seed < 0:
 import torch  # noqa: E402  (after the argument checks: torch is slow to import)
 from stable_baselines3 import PPO  # noqa: E402
 
-from cable_mj.envs import unit_reward_scale  # noqa: E402
+from cable_mj.envs.gymnasium import unit_reward_scale  # noqa: E402
+from cable_mj.envs.rollout import run_episodes, summarize  # noqa: E402
+from cable_mj.envs.target_sets import scenario_set  # noqa: E402
 from cable_mj.integrations.sb3 import CableSB3VecEnv, team_policy  # noqa: E402
-from cable_mj.params import CableParams  # noqa: E402
-from cable_mj.rollout import run_episodes, summarize  # noqa: E402
-from cable_mj.scenarios import scenario_set  # noqa: E402
+from cable_mj.physics.params import CableParams  # noqa: E402
 
 torch.set_num_threads(1)  # a 64-unit network gains nothing from more, and a shared machine loses
 params = CableParams(n_robots=3)

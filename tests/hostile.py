@@ -23,14 +23,15 @@ import os
 import shutil
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from cable_mj import cli, controller_io, gl
+from cable_mj import cli, gl
 from cable_mj.errors import CableMJError
-from cable_mj.outputs import TEMP_INFIX
+from cable_mj.io import controller_files as controller_io
+from cable_mj.io.outputs import TEMP_INFIX
 
 SHIPPED = controller_io.SHIPPED_DIR
 TARGETS = [[0.05, 0.02], [0.0, -0.05]]
@@ -497,7 +498,7 @@ def sweep_cases() -> list[Case]:
 
 
 def _run_files(folder: Path, spec: dict, successes: int = 1, budget: str = "tiny") -> None:
-    from cable_mj.sweep_files import write_metrics
+    from cable_mj.reports.sweep_files import write_metrics
 
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "controller.json").write_text("{}")
@@ -532,7 +533,7 @@ def _rewrite(name: str, change: Callable[[dict], object]):
 def _replant(change: Callable[[dict], None]):
     """Metrics edited and the digest recomputed (a consistent plant): the content checks must catch it."""
     def damage(folder, spec):
-        from cable_mj.sweep_files import write_metrics
+        from cable_mj.reports.sweep_files import write_metrics
 
         doc = json.loads((folder / "metrics.json").read_text())
         doc.pop("files"), doc.pop("digest")
@@ -544,7 +545,7 @@ def _replant(change: Callable[[dict], None]):
 def _replant_file(name: str, change: Callable):
     """A run file changed and the digests recomputed (a consistent plant): the content checks must catch it."""
     def damage(folder, spec):
-        from cable_mj.sweep_files import write_metrics
+        from cable_mj.reports.sweep_files import write_metrics
 
         (folder / name).write_text(json.dumps(change(json.loads((folder / name).read_text()))))
         doc = json.loads((folder / "metrics.json").read_text())
@@ -602,11 +603,11 @@ VALID = {("table_damping", 0.0), ("hold_s", 0.0), ("robot_positions", None)}
 
 
 def api_cases() -> list[Case]:
-    from cable_mj import gfs, qlearning
-    from cable_mj.params import CableParams
-    from cable_mj.policy import baseline_policy
-    from cable_mj.rollout import run_episodes
-    from cable_mj.scenarios import check_targets
+    from cable_mj.envs.policy import baseline_policy
+    from cable_mj.envs.rollout import run_episodes
+    from cable_mj.envs.target_sets import check_targets
+    from cable_mj.methods import gfs, qlearning
+    from cable_mj.physics.params import CableParams
 
     c = []
     for f in dataclasses.fields(CableParams):
@@ -642,10 +643,10 @@ def api_cases() -> list[Case]:
 
 def _short_env(kind: str, **kwargs):
     """A Gymnasium / PettingZoo / batched env of 0.2 s episodes (10 control periods)."""
-    from cable_mj.batch import BatchEnv
-    from cable_mj.envs import CableEnv, CableVectorEnv
-    from cable_mj.marl import parallel_env
-    from cable_mj.params import CableParams
+    from cable_mj.envs.batch import BatchEnv
+    from cable_mj.envs.gymnasium import CableEnv, CableVectorEnv
+    from cable_mj.envs.marl import parallel_env
+    from cable_mj.physics.params import CableParams
 
     short = {"episode_s": 0.2, "hold_s": 0.1}
     if kind == "batch":
@@ -680,8 +681,9 @@ def _pz_step(actions) -> None:
 
 def rl_api_cases() -> list[Case]:
     """The RL-facing APIs (BatchEnv, Gymnasium, PettingZoo, PPO) on what they cannot mean."""
-    from cable_mj import ppo
-    from cable_mj.marl import MultiAgentVectorEnv
+    from cable_mj.envs.marl import MultiAgentVectorEnv
+    from cable_mj.methods import ppo
+    from cable_mj.physics.params import CableParams
 
     def batch_step(volts, reset=True, batch=2):
         def run(root):
@@ -781,7 +783,7 @@ def rl_api_cases() -> list[Case]:
         cases.append((f"PPOConfig {label}", lambda root, k=kwargs: ppo.PPOConfig(**k)))
     cases.append(("PPO load_checkpoint of a pickle that plants a file", lambda root: _load_planted(root)))
     cases.append(("PPOController NaN bias", lambda root: ppo.PPOController(
-        {"layers": [{"w": [[0.0]] * 4, "b": [math.nan]}]}, __import__("cable_mj.params").params.CableParams())))
+        {"layers": [{"w": [[0.0]] * 4, "b": [math.nan]}]}, CableParams())))
     _ = MultiAgentVectorEnv
     return [Case(name, run, api=True, check=no_marker) for name, run in cases]
 
@@ -800,7 +802,7 @@ def _vector_ran_out() -> None:
 
 
 def _marl_step(actions) -> None:
-    from cable_mj.marl import MultiAgentVectorEnv
+    from cable_mj.envs.marl import MultiAgentVectorEnv
 
     env = MultiAgentVectorEnv(num_envs=2, n_robots=3, episode_s=0.2, hold_s=0.1)
     env.reset(seed=0)
@@ -809,7 +811,7 @@ def _marl_step(actions) -> None:
 
 def _load_planted(root: Path) -> None:
     """``ppo.load_checkpoint`` on a raw pickle, a torch file and an npz of objects: each must be refused."""
-    from cable_mj import ppo
+    from cable_mj.methods import ppo
 
     cfg = ppo.PPOConfig(num_envs=8, num_steps=8, minibatch_size=64, val_targets=1)
     agent = ppo.Agent(cfg)

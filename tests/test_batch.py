@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cable_mj.batch import MAX_DELAY, BatchEnv
+from cable_mj.envs.batch import MAX_DELAY, BatchEnv
+from cable_mj.envs.observations import scaled_inputs
+from cable_mj.envs.policy import baseline_policy
+from cable_mj.envs.rollout import run_episodes
+from cable_mj.envs.target_sets import sample_targets
 from cable_mj.errors import CableMJError
-from cable_mj.observations import scaled_inputs
-from cable_mj.params import CableParams
-from cable_mj.policy import baseline_policy
-from cable_mj.rollout import run_episodes
-from cable_mj.scenarios import sample_targets
+from cable_mj.physics.params import CableParams
 
 P3 = CableParams(n_robots=3, episode_s=1.0)
 

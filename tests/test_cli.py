@@ -9,9 +9,10 @@ import sys
 
 import pytest
 
-from cable_mj import cli, gfs, qlearning
+from cable_mj import cli
 from cable_mj.commands.options import config_settings, field_help, params_from_args
 from cable_mj.errors import CableMJError
+from cable_mj.methods import gfs, qlearning
 
 
 @pytest.mark.parametrize("method, cls", [("gfs", gfs.GAConfig), ("qlearn", qlearning.QConfig)])
@@ -104,7 +105,7 @@ def test_train_and_evaluate_check_their_arguments_before_the_heavy_imports():
 
 
 def test_the_evaluate_backend_names_are_the_backends():
-    from cable_mj.backends import BACKENDS
     from cable_mj.commands.options import BACKEND_NAMES
+    from cable_mj.physics.backends import BACKENDS
 
     assert BACKEND_NAMES == tuple(BACKENDS)

@@ -8,8 +8,8 @@ import json
 import pytest
 
 from cable_mj import cli
+from cable_mj.envs.tasks import TASKS
 from cable_mj.methods import METHODS
-from cable_mj.tasks import TASKS
 
 
 def evaluate(tmp_path, *argv, name="out.json") -> dict:

@@ -6,9 +6,9 @@ import operator
 import numpy as np
 import pytest
 
-from cable_mj import fuzzy
 from cable_mj.errors import CableMJError
-from cable_mj.params import CableParams
+from cable_mj.methods import fuzzy
+from cable_mj.physics.params import CableParams
 
 skfuzzy = pytest.importorskip("skfuzzy")
 from skfuzzy import control as ctrl  # noqa: E402

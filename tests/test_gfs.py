@@ -8,13 +8,15 @@ import numba
 import numpy as np
 import pytest
 
-from cable_mj import fuzzy, gfs, methods
+from cable_mj import methods
 from cable_mj.cli import build_parser, main
-from cable_mj.controller_io import save_controller
+from cable_mj.envs.observations import scaled_inputs
+from cable_mj.envs.tasks import TASKS
 from cable_mj.errors import CableMJError
-from cable_mj.observations import scaled_inputs
-from cable_mj.params import CableParams
-from cable_mj.tasks import TASKS
+from cable_mj.io.controller_files import save_controller
+from cable_mj.methods import fuzzy, gfs
+from cable_mj.physics.params import CableParams
+
 
 @pytest.fixture(autouse=True)
 def one_numba_thread():
@@ -247,8 +249,8 @@ def test_final_pick_prefers_validation_successes():
 def test_the_objective_counts_what_success_counts():
     """Two teams with the same Eqn 2 cost: the one that fails the strict test, spends longer
     outside the radius or chatters harder costs more; all weights 0 is Eqn 2 alone."""
-    from cable_mj.batch import Episodes
-    from cable_mj.objective import episode_objective
+    from cable_mj.envs.batch import Episodes
+    from cable_mj.methods.objective import episode_objective
 
     params = CableParams(n_robots=3)
     one = np.ones(4)

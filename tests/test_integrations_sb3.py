@@ -13,11 +13,11 @@ from stable_baselines3.common.env_checker import check_env  # noqa: E402
 from stable_baselines3.common.monitor import Monitor  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan  # noqa: E402
 
-from cable_mj.envs import CableEnv  # noqa: E402
+from cable_mj.envs.gymnasium import CableEnv  # noqa: E402
+from cable_mj.envs.rollout import run_episodes  # noqa: E402
 from cable_mj.errors import CableMJError  # noqa: E402
 from cable_mj.integrations.sb3 import CableSB3VecEnv, team_policy  # noqa: E402
-from cable_mj.params import CableParams  # noqa: E402
-from cable_mj.rollout import run_episodes  # noqa: E402
+from cable_mj.physics.params import CableParams  # noqa: E402
 
 SHORT = {"episode_s": 0.2, "hold_s": 0.1}  # 10 control steps: many episode ends in a few steps
 

@@ -15,7 +15,7 @@ from torchrl.envs import GymEnv  # noqa: E402
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 import cable_mj  # noqa: E402,F401  (registers the ids)
-from cable_mj.envs import CableVectorEnv  # noqa: E402
+from cable_mj.envs.gymnasium import CableVectorEnv  # noqa: E402
 from cable_mj.integrations.torchrl import CableTorchRLEnv  # noqa: E402
 
 SHORT = {"episode_s": 0.2, "hold_s": 0.1}  # 10 control steps

@@ -64,9 +64,9 @@ def test_no_cached_kernel_reaches_a_kernel_of_another_module():
 
 SCRIPT = """
 import numpy as np
-from cable_mj.params import CableParams
-from cable_mj.policy import baseline_policy
-from cable_mj.rollout import run_episodes
+from cable_mj.physics.params import CableParams
+from cable_mj.envs.policy import baseline_policy
+from cable_mj.envs.rollout import run_episodes
 p = CableParams(n_robots=3, episode_s=0.2, hold_s=0.1)
 print(repr(float(run_episodes(p, baseline_policy(p), [[0.1, 0.0]]).cost[0])))
 """
@@ -83,8 +83,8 @@ def test_an_edit_to_the_physics_takes_effect_in_the_next_process(tmp_path):
     package = Path(cable_mj.__file__).parent
     shutil.copytree(package, tmp_path / "cable_mj")  # with its __pycache__: the copy starts warm
     before = _cost(tmp_path)
-    assert list((tmp_path / "cable_mj" / "__pycache__").glob("kernels.*.nbi"))  # the kernels are cached
-    kernels = tmp_path / "cable_mj" / "kernels.py"
+    assert list((tmp_path / "cable_mj" / "physics" / "__pycache__").glob("kernels.*.nbi"))  # the kernels are cached
+    kernels = tmp_path / "cable_mj" / "physics" / "kernels.py"
     law = "return k * (ell - l0) if ell > l0 else 0.0"
     text = kernels.read_text()
     assert law in text

@@ -16,10 +16,11 @@ import sys
 import time
 from pathlib import Path
 
-from cable_mj import cli, qlearning
-from cable_mj.outputs import TEMP_INFIX
-from cable_mj.params import CableParams
-from cable_mj.study import StudyConfig, run_study
+from cable_mj import cli
+from cable_mj.io.outputs import TEMP_INFIX
+from cable_mj.methods import qlearning
+from cable_mj.physics.params import CableParams
+from cable_mj.reports.study import StudyConfig, run_study
 
 #: Runs the CLI (argv[2:]) and stops for good, after touching argv[1], at the Nth fsync of a file
 #: whose name contains argv[1]'s marker text; os.fsync is what every atomic write calls last.
@@ -43,8 +44,8 @@ sys.exit(cli.main(sys.argv[4:]))
 #: finished directory is swapped in.
 STOP_BEFORE_SWAP = """
 import sys, time
-from cable_mj import outputs
-from cable_mj.study import StudyConfig, run_study
+from cable_mj.io import outputs
+from cable_mj.reports.study import StudyConfig, run_study
 def swap(self, stage):
     open(sys.argv[1], "w").close()
     time.sleep(600)

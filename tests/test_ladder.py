@@ -6,11 +6,12 @@ import json
 
 import pytest
 
-from cable_mj import ladder
+from cable_mj.cli import main
+from cable_mj.envs.policy import baseline_policy
+from cable_mj.envs.rollout import run_episodes, summarize
+from cable_mj.envs.tasks import get_task, standard_episodes
 from cable_mj.errors import CableMJError
-from cable_mj.policy import baseline_policy
-from cable_mj.rollout import run_episodes, summarize
-from cable_mj.tasks import get_task, standard_episodes
+from cable_mj.reports import ladder
 
 
 def test_a_cell_scores_the_levels_standard_episodes():
@@ -24,7 +25,7 @@ def test_a_cell_scores_the_levels_standard_episodes():
 
 def test_the_table_shows_arrival_as_a_ratio_to_the_oracle(tmp_path, capsys):
     out = tmp_path / "ladder.json"
-    assert ladder.main(["--methods", "seed", "oracle", "--levels", "reach-heavy", "--robots", "3", "--count", "2",
+    assert main(["ladder", "--methods", "seed", "oracle", "--levels", "reach-heavy", "--robots", "3", "--count", "2",
                         "--json", str(out)]) == 0
     rows = json.loads(out.read_text())
     assert [r["method"] for r in rows] == ["seed", "oracle"] and rows[1]["arrival_vs_oracle"] == 1.0
@@ -34,10 +35,10 @@ def test_the_table_shows_arrival_as_a_ratio_to_the_oracle(tmp_path, capsys):
 
 
 def test_bad_arguments_exit_2(tmp_path, capsys):
-    assert ladder.main(["--count", "0"]) == 2
+    assert main(["ladder", "--count", "0"]) == 2
     (tmp_path / "a_file").write_text("")
-    assert ladder.main(["--json", str(tmp_path / "a_file" / "x.json"), "--count", "1"]) == 2  # checked before the compute
-    assert capsys.readouterr().err.startswith("error:")
+    assert main(["ladder", "--json", str(tmp_path / "a_file" / "x.json"), "--count", "1"]) == 2  # checked before the compute
+    assert capsys.readouterr().err.startswith("cable-mj ladder: error:")
 
 
 def test_rows_name_the_controller_of_each_cell(monkeypatch, tmp_path):
@@ -45,8 +46,8 @@ def test_rows_name_the_controller_of_each_cell(monkeypatch, tmp_path):
     the table marks the borrowed ones; METHOD@TASK runs one controller on every level."""
     import shutil
 
-    from cable_mj import controller_io
-    from cable_mj.package_data import controllers_dir
+    from cable_mj.io import controller_files as controller_io
+    from cable_mj.io.package_data import controllers_dir
 
     monkeypatch.setattr(controller_io, "SHIPPED_DIR", tmp_path)
     shutil.copy(controllers_dir() / "gfs3.json", tmp_path / "gfs3.json")

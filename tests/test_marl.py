@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test
 
+from cable_mj.envs.marl import MultiAgentVectorEnv, parallel_env
 from cable_mj.errors import CableMJError
-from cable_mj.marl import MultiAgentVectorEnv, parallel_env
 
 SHORT = {"episode_s": 0.4, "hold_s": 0.2}
 

@@ -6,9 +6,9 @@ import dataclasses
 import pytest
 
 from cable_mj import methods
+from cable_mj.envs.policy import baseline_policy
 from cable_mj.errors import CableMJError
-from cable_mj.params import CableParams
-from cable_mj.policy import baseline_policy
+from cable_mj.physics.params import CableParams
 
 
 @pytest.fixture

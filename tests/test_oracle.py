@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from cable_mj.batch import BatchEnv
-from cable_mj.oracle import Oracle, oracle_policy
-from cable_mj.params import CableParams
-from cable_mj.policy import baseline_policy
-from cable_mj.rollout import run_episodes
-from cable_mj.tasks import get_task, standard_episodes
+from cable_mj.envs.batch import BatchEnv
+from cable_mj.envs.policy import baseline_policy
+from cable_mj.envs.rollout import run_episodes
+from cable_mj.envs.tasks import get_task, standard_episodes
+from cable_mj.methods.oracle import Oracle, oracle_policy
+from cable_mj.physics.params import CableParams
 
 
 def _level(name: str, n: int, count: int):

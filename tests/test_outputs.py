@@ -12,7 +12,7 @@ import pytest
 
 from cable_mj import cli
 from cable_mj.errors import CableMJError
-from cable_mj.outputs import TEMP_INFIX, OutputDir, OutputFile, claim
+from cable_mj.io.outputs import TEMP_INFIX, OutputDir, OutputFile, claim
 
 
 def leftovers(directory) -> list[str]:

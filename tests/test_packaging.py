@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from cable_mj.controller_io import shipped_path
-from cable_mj.package_data import models_dir
+from cable_mj.io.controller_files import shipped_path
+from cable_mj.io.package_data import models_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
@@ -60,7 +60,7 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     (own / "borrowed-deps.pth").write_text("\n".join(site.getsitepackages()) + "\n")
     work = tmp_path / "elsewhere"
     work.mkdir()
-    where = _run([python, "-c", "import cable_mj, cable_mj.package_data as d; print(cable_mj.__file__); "
+    where = _run([python, "-c", "import cable_mj, cable_mj.io.package_data as d; print(cable_mj.__file__); "
                   "print(d.models_dir()); print(d.controllers_dir())"], work, env)
     assert all(line.startswith(str(venv)) for line in where.split()), where
     cli = venv / "bin" / "cable-mj"

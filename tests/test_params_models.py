@@ -6,13 +6,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from cable_mj.errors import CableMJError
 from cable_mj.commands.models import SHIPPED_MODELS
-from cable_mj.crosscheck import actuator_forms_difference
-from cable_mj.model import build_model, dcmotor_supported, to_xml
-from cable_mj.params import CableParams
-from cable_mj.scenarios import check_targets, scenario_set
-from cable_mj.twin import Twin
+from cable_mj.envs.target_sets import check_targets, scenario_set
+from cable_mj.errors import CableMJError
+from cable_mj.physics.model import build_model, dcmotor_supported, to_xml
+from cable_mj.physics.params import CableParams
+from cable_mj.physics.twin import Twin
+from cable_mj.reports.crosscheck import actuator_forms_difference
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 

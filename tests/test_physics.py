@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from cable_mj.crosscheck import LAYOUTS, acceleration_errors, run_both, trajectory_error
-from cable_mj.model import build_model
-from cable_mj.twin import Twin
+from cable_mj.physics.model import build_model
+from cable_mj.physics.twin import Twin
+from cable_mj.reports.crosscheck import LAYOUTS, acceleration_errors, run_both, trajectory_error
 
 
 @pytest.mark.parametrize("name", LAYOUTS)

@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 import torch
 
-from cable_mj import ppo
+from cable_mj.cli import main
+from cable_mj.envs.rollout import run_episodes, summarize
+from cable_mj.envs.target_sets import scenario_set
 from cable_mj.errors import CableMJError
-from cable_mj.params import CableParams
-from cable_mj.rollout import run_episodes, summarize
-from cable_mj.scenarios import scenario_set
+from cable_mj.methods import ppo
+from cable_mj.physics.params import CableParams
 
 #: A run that takes a few seconds: 3 updates of 8 envs x 8 periods per team size.
 TINY = dict(num_envs=8, num_steps=8, minibatch_size=64, eval_every=2, val_targets=2, checkpoint_every=1)
@@ -115,11 +116,11 @@ def test_training_checkpoints_resumes_and_saves_a_controller(tmp_path, monkeypat
     assert run.update == 5 and [p["update"] for p in run.curve] == [2, 4, 5]
     stagger = cfg.num_envs * 1000  # the staggered starts, once per (re)start
     assert run.env_steps == 5 * cfg.steps_per_update + 2 * stagger
-    ppo.save_run(out, cfg, run, "python -m cable_mj.ppo --test")
+    ppo.save_run(out, cfg, run, "python -m cable_mj.methods.ppo --test")
     doc = json.loads(out.read_text())
     assert doc["kind"] == "ppo" and doc["n_robots"] == 3
     meta = doc["metadata"]
-    assert meta["command"] == "python -m cable_mj.ppo --test" and meta["env_steps"] == run.env_steps
+    assert meta["command"] == "python -m cable_mj.methods.ppo --test" and meta["env_steps"] == run.env_steps
     assert meta["training_cpu_s"] > 0 and meta["learning_curve"][-1]["env_steps"] == run.env_steps
     params = CableParams(n_robots=3)
     episodes = run_episodes(params, ppo.policy_from_file(out, params), scenario_set(params, "test", 2))
@@ -144,7 +145,7 @@ def test_bad_settings_are_one_line_errors(tmp_path, capsys):
         tiny(robots=[2])
     with pytest.raises(CableMJError, match="unknown task"):
         tiny(task="swim")
-    assert ppo.main(["--robots", "2", "--out", str(tmp_path / "x.json")]) == 2
+    assert main(["train", "ppo", "--robots", "2", "--out", str(tmp_path / "x.json")]) == 2
     assert "robots must list" in capsys.readouterr().err
     (tmp_path / "bad.json").write_text('{"schema": "cable_mj.controller", "schema_version": 2, "kind": "ppo", '
                                        '"n_robots": null, "controller": {"systems": [{"layers": [{"w": [[1]], "b": [0]}]}]}}')

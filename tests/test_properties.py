@@ -19,13 +19,15 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from cable_mj import cli, controller_io, gfs, qlearning
+from cable_mj import cli
 from cable_mj.errors import CableMJError
-from cable_mj.methods import load_policy
-from cable_mj.outputs import TEMP_INFIX
-from cable_mj.params import CableParams
+from cable_mj.io import controller_files as controller_io
+from cable_mj.io.outputs import TEMP_INFIX
+from cable_mj.methods import gfs, load_policy, qlearning
+from cable_mj.physics.params import CableParams
 
 SHIPPED = controller_io.SHIPPED_DIR
 FEW = settings(max_examples=30, deadline=None, derandomize=True,

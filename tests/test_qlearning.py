@@ -7,11 +7,11 @@ import json
 import numpy as np
 import pytest
 
-from cable_mj import qlearning as ql
 from cable_mj.cli import main
-from cable_mj.controller_io import save_controller
 from cable_mj.errors import CableMJError
-from cable_mj.params import CableParams
+from cable_mj.io.controller_files import save_controller
+from cable_mj.methods import qlearning as ql
+from cable_mj.physics.params import CableParams
 
 ALPHA, GAMMA = 0.1, 0.9
 
@@ -208,8 +208,8 @@ def test_cli_trains_and_writes_a_loadable_controller(tmp_path, capsys):
 
 
 def test_the_reward_charges_time_outside_the_radius():
-    """Eqn 3 alone, minus the outside term's share of the period (cable_mj.objective)."""
-    from cable_mj.objective import step_reward
+    """Eqn 3 alone, minus the outside term's share of the period (cable_mj.methods.objective)."""
+    from cable_mj.methods.objective import step_reward
 
     params = CableParams(n_robots=3)
     progress, inside = np.array([0.01, 0.01, 0.0]), np.array([1.0, 0.0, 0.5])

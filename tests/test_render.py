@@ -12,10 +12,10 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from cable_mj import cli  # noqa: E402
-from cable_mj.params import CableParams  # noqa: E402
-from cable_mj.plots import episode_figure  # noqa: E402
-from cable_mj.policy import baseline_policy  # noqa: E402
-from cable_mj.render import HOME, BREAK, SLACK, cable_colours, frame_samples, render_video, simulate  # noqa: E402
+from cable_mj.envs.policy import baseline_policy  # noqa: E402
+from cable_mj.physics.params import CableParams  # noqa: E402
+from cable_mj.reports.plots import episode_figure  # noqa: E402
+from cable_mj.reports.render import BREAK, HOME, SLACK, cable_colours, frame_samples, render_video, simulate  # noqa: E402
 
 PARAMS = CableParams(n_robots=3, episode_s=1.0)
 SIZE = (120, 160)  # height, width

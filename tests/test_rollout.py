@@ -7,15 +7,16 @@ import shutil
 import numpy as np
 import pytest
 
-from cable_mj import cli, controller_io
+from cable_mj import cli
+from cable_mj.envs.batch import BREAK_PENALTY
+from cable_mj.envs.policy import DecentralisedPolicy, TeamPolicy, baseline_policy
+from cable_mj.envs.rollout import _check_shape, dead_mask, run_episodes, summarize
+from cable_mj.envs.target_sets import save_targets, scenario_set
+from cable_mj.envs.tasks import TASKS
 from cable_mj.errors import CableMJError
-from cable_mj.params import CableParams
-from cable_mj.policy import DecentralisedPolicy, TeamPolicy, baseline_policy
-from cable_mj.batch import BREAK_PENALTY
-from cable_mj.rollout import _check_shape, dead_mask, run_episodes, summarize
-from cable_mj.package_data import controllers_dir
-from cable_mj.scenarios import save_targets, scenario_set
-from cable_mj.tasks import TASKS
+from cable_mj.io import controller_files as controller_io
+from cable_mj.io.package_data import controllers_dir
+from cable_mj.physics.params import CableParams
 
 
 class Constant:

@@ -16,13 +16,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cable_mj import cli, gfs, kernels, qlearning as ql, rollout
-from cable_mj.batch import BatchEnv
-from cable_mj.methods import load_policy
-from cable_mj.observations import raw_inputs, scaled_inputs
-from cable_mj.params import CableParams
-from cable_mj.policy import DecentralisedPolicy
-from cable_mj.scenarios import save_targets, scenario_set
+from cable_mj import cli
+from cable_mj.envs import rollout
+from cable_mj.envs.batch import BatchEnv
+from cable_mj.envs.observations import raw_inputs, scaled_inputs
+from cable_mj.envs.policy import DecentralisedPolicy
+from cable_mj.envs.target_sets import save_targets, scenario_set
+from cable_mj.methods import gfs, load_policy
+from cable_mj.methods import qlearning as ql
+from cable_mj.physics import kernels
+from cable_mj.physics.params import CableParams
 
 ROOT = Path(__file__).resolve().parents[1]
 

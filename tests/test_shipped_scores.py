@@ -24,10 +24,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from cable_mj.envs.rollout import run_episodes, summarize
+from cable_mj.envs.target_sets import scenario_set
 from cable_mj.methods import load_policy
-from cable_mj.params import CableParams
-from cable_mj.rollout import run_episodes, summarize
-from cable_mj.scenarios import scenario_set
+from cable_mj.physics.params import CableParams
 
 DATA = Path(__file__).parent / "data" / "shipped_scores.json"
 CASES = [("baseline", 3), ("baseline", 5), ("gfs", 3), ("gfs", 5), ("gfs-shared", 3), ("gfs-shared", 5),

@@ -5,10 +5,10 @@ import json
 import numpy as np
 
 from cable_mj import cli
-from cable_mj.params import CableParams
-from cable_mj.policy import baseline_policy
-from cable_mj.rollout import run_episodes
-from cable_mj.scenarios import irregular_layouts, scenario_set
+from cable_mj.envs.policy import baseline_policy
+from cable_mj.envs.rollout import run_episodes
+from cable_mj.envs.target_sets import irregular_layouts, scenario_set
+from cable_mj.physics.params import CableParams
 
 
 def test_quick_study_is_reproducible(tmp_path, capsys):

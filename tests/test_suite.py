@@ -8,17 +8,16 @@ import numpy as np
 import pytest
 from dm_env import test_utils
 
-from cable_mj import suite
+from cable_mj.envs import suite
+from cable_mj.envs.batch import BatchEnv
+from cable_mj.envs.observations import scaled_inputs
+from cable_mj.envs.policy import baseline_policy
+from cable_mj.envs.suite.cable import REACHED_RGBA, make_environment
+from cable_mj.envs.target_sets import check_targets
+from cable_mj.envs.tasks import TASKS, Task
 from cable_mj.errors import CableMJError
-from cable_mj.observations import scaled_inputs
-from cable_mj.params import CableParams
-from cable_mj.policy import baseline_policy
-from cable_mj.scenarios import check_targets
-from cable_mj.batch import BatchEnv
-from cable_mj.params import inside_polygon
-from cable_mj.suite.cable import REACHED_RGBA, make_environment
-from cable_mj.tasks import TASKS, Task
-from cable_mj.twin import Twin
+from cable_mj.physics.params import CableParams, inside_polygon
+from cable_mj.physics.twin import Twin
 
 TARGET = [0.1, -0.05]
 

@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from cable_mj import intervals, sweep, sweep_report
 from cable_mj.errors import CableMJError
+from cable_mj.reports import intervals, sweep, sweep_report
 
 ray = pytest.importorskip("ray")
 
@@ -91,7 +91,7 @@ def test_a_tiny_sweep_runs_on_the_embedded_cluster_and_resumes(tmp_path, capsys)
     # the report names the command that makes its runs, and a study directory that holds it shows it
     report = json.loads((tmp_path / "study" / "sweep" / "sweep.json").read_text())
     assert report["command"] == "cable-mj sweep --methods gfs ppo qlearn --robots 3 --tasks reach --seeds 2 --budget tiny"
-    from cable_mj.study import _sweep_report, sweep_section, StudyConfig
+    from cable_mj.reports.study import StudyConfig, _sweep_report, sweep_section
 
     shown = _sweep_report(tmp_path / "study")
     assert "| qlearn | 3 | reach | 2 |" in "\n".join(sweep_section(StudyConfig(), {"sweep": shown}))

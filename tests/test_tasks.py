@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from cable_mj import tasks
-from cable_mj.envs import CableEnv, CableVectorEnv
+from cable_mj.envs import tasks
+from cable_mj.envs.gymnasium import CableEnv, CableVectorEnv
+from cable_mj.envs.policy import baseline_policy
+from cable_mj.envs.rollout import run_episodes
+from cable_mj.envs.target_sets import scenario_set
 from cable_mj.errors import CableMJError
-from cable_mj.params import inside_polygon
-from cable_mj.policy import baseline_policy
-from cable_mj.rollout import run_episodes
-from cable_mj.scenarios import scenario_set
+from cable_mj.physics.params import inside_polygon
 
 WOBBLY = tasks.Task("wobbly", "a test task: every kind of draw", overrides=(("episode_s", 0.4), ("hold_s", 0.2)),
                     ranges=(("mass", 0.01, 0.05), ("stiffness", 60.0, 120.0)), log_fields=("mass",),

@@ -11,9 +11,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from cable_mj.compose import attach_team, mjcf_team, reset_team
-from cable_mj.model import build_model
-from cable_mj.params import CableParams
+from cable_mj.physics.compose import attach_team, mjcf_team, reset_team
+from cable_mj.physics.model import build_model
+from cable_mj.physics.params import CableParams
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
 PARAMS = CableParams(n_robots=3)

@@ -7,14 +7,16 @@ import json
 import numpy as np
 import pytest
 
-from cable_mj import paths, tracking
-from cable_mj.envs import CableVectorEnv
+from cable_mj.cli import main
+from cable_mj.envs import moving_targets as paths
+from cable_mj.envs.gymnasium import CableVectorEnv
+from cable_mj.envs.policy import baseline_policy
+from cable_mj.envs.rollout import run_episodes
+from cable_mj.envs.tasks import get_task
 from cable_mj.errors import CableMJError
-from cable_mj.params import CableParams, inside_polygon
-from cable_mj.policy import baseline_policy
-from cable_mj.render import simulate
-from cable_mj.rollout import run_episodes
-from cable_mj.tasks import get_task
+from cable_mj.physics.params import CableParams, inside_polygon
+from cable_mj.reports import tracking
+from cable_mj.reports.render import simulate
 
 
 def test_speed_limit_is_one_spool_reeling_in_at_full_voltage_against_the_home_tension():
@@ -105,17 +107,17 @@ def test_simulate_records_the_moving_target_for_the_video():
 
 
 def test_the_comparison_command_writes_its_table(tmp_path, capsys):
-    assert tracking.main(["--methods", "baseline", "gfs-shared", "--robots", "3", "--n-test", "3", "--videos", "0",
+    assert main(["tracking", "--methods", "baseline", "gfs-shared", "--robots", "3", "--n-test", "3", "--videos", "0",
                           "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "track.json").read_text())
     assert [(r["method"], r["n_robots"], r["n"]) for r in doc["rows"]] == [("baseline", 3, 3), ("gfs-shared", 3, 3)]
     text = (tmp_path / "track.md").read_text()
-    assert "python -m cable_mj.tracking --methods baseline gfs-shared" in text and "| gfs-shared | 3 |" in text
+    assert "cable-mj tracking --methods baseline gfs-shared" in text and "| gfs-shared | 3 |" in text
 
 
 def test_suite_track_moves_the_target_as_the_batched_env_does():
-    from cable_mj import suite
-    from cable_mj.batch import BatchEnv
+    from cable_mj.envs import suite
+    from cable_mj.envs.batch import BatchEnv
 
     env = suite.load("cable3", "track", task_kwargs={"random": 2})
     p = env.task.params
@@ -138,7 +140,7 @@ def test_suite_track_moves_the_target_as_the_batched_env_does():
 
 
 def test_a_moving_targets_reward_is_the_progress_toward_the_target_of_that_period():
-    from cable_mj.batch import BatchEnv
+    from cable_mj.envs.batch import BatchEnv
 
     p = CableParams(n_robots=3).with_episode(0.5)
     path = paths.path(p, "circle", 0.06, np.random.default_rng(1))

@@ -10,17 +10,18 @@ import re
 import shutil
 from pathlib import Path
 
+import hostile
 import numpy as np
 import pytest
 import torch
 
-import hostile
-from cable_mj import gfs, ppo, qlearning, sweep
-from cable_mj.controller_io import SHIPPED_DIR
 from cable_mj.errors import CableMJError
-from cable_mj.outputs import OutputFile
-from cable_mj.params import CableParams
-from cable_mj.sweep_files import DamagedRun, RunSpec, load_run, safe_text
+from cable_mj.io.controller_files import SHIPPED_DIR
+from cable_mj.io.outputs import OutputFile
+from cable_mj.methods import gfs, ppo, qlearning
+from cable_mj.physics.params import CableParams
+from cable_mj.reports import sweep
+from cable_mj.reports.sweep_files import DamagedRun, RunSpec, load_run, safe_text
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "cable_mj"
 KINDS = ("pickle", "torch", "npz")

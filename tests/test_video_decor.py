@@ -8,8 +8,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from cable_mj.params import CableParams  # noqa: E402
-from cable_mj.render import BREAK, SLACK, _decorate, overlay, render_model, render_video, video_title  # noqa: E402
+from cable_mj.physics.model import render_model  # noqa: E402
+from cable_mj.physics.params import CableParams  # noqa: E402
+from cable_mj.reports.render import BREAK, SLACK, _decorate, overlay, render_video, video_title  # noqa: E402
 from tests.test_render import read_video  # noqa: E402
 
 PARAMS = CableParams(n_robots=5, episode_s=0.4, hold_s=0.2)

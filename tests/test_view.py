@@ -1,12 +1,11 @@
 """``cable-mj view`` opens the viewer at ``home`` where there is a display, and says in one line
 why it cannot where there is none."""
 
-import mujoco
 import numpy as np
 
 from cable_mj import cli
 from cable_mj.commands import view
-from cable_mj.params import CableParams
+from cable_mj.physics.params import CableParams
 
 
 def test_no_display_is_a_one_line_error(monkeypatch, capsys):

@@ -24,15 +24,15 @@ import sys
 import numpy as np
 import pytest
 
-from cable_mj.backends import Rows
-from cable_mj.batch import BatchEnv
+from cable_mj.envs.batch import BatchEnv
+from cable_mj.envs.policy import DecentralisedPolicy
+from cable_mj.envs.rollout import run_episodes
+from cable_mj.envs.target_sets import irregular_layouts, sample_targets, scenario_set
 from cable_mj.errors import CableMJError
 from cable_mj.methods import load_policy
-from cable_mj.params import CableParams
-from cable_mj.policy import DecentralisedPolicy
-from cable_mj.rollout import run_episodes
-from cable_mj.scenarios import irregular_layouts, sample_targets, scenario_set
-from cable_mj.warp_backend import WarpBackend
+from cable_mj.physics.backends import Rows
+from cable_mj.physics.backends.warp import WarpBackend
+from cable_mj.physics.params import CableParams
 
 P5 = CableParams(n_robots=5)
 #: Test targets per controller in the suite (see the module docstring).

@@ -15,8 +15,10 @@ settle_backend()
 # sleep instead. Read when an OpenMP runtime loads, so it is set before torch or numba start one.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
-from cable_mj.registration import register_envs  # noqa: E402
+from cable_mj import compat  # noqa: E402
+from cable_mj.envs.registration import register_envs  # noqa: E402
 
+compat.install()
 register_envs()

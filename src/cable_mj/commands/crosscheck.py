@@ -14,7 +14,9 @@ def _sci(value) -> str:
 
 
 def run(args) -> int:
-    from cable_mj.crosscheck import report  # builds MuJoCo models: imported when the command runs, not for --help
+    from cable_mj.reports.crosscheck import (
+        report,  # builds MuJoCo models: imported when the command runs, not for --help
+    )
 
     print("layout       states  slack  taut  acc twin-vs-mujoco  acc eqn1-vs-mujoco  2 s trajectories (m)"
           "  affine-vs-dcmotor")

@@ -1,6 +1,6 @@
 """``cable-mj evaluate``: score a method's controller on a task's test episodes (the test protocol of docs/protocol.md).
 
-``--task T`` runs the task's standard test episodes (:func:`cable_mj.tasks.standard_episodes`:
+``--task T`` runs the task's standard test episodes (:func:`cable_mj.envs.tasks.standard_episodes`:
 its targets and its seeded per-episode draws of physics, delay and noise, the same every
 method meets) with the shipped controller for the method, team and task
 (:func:`cable_mj.methods.controller_for`: trained on T, else on reach-random, else on reach;
@@ -8,7 +8,7 @@ the file used is printed and recorded); ``--controller`` overrides it. Each epis
 values are in its ``--json`` row (``draw``). ``--targets`` or ``--seed`` replace the episodes'
 targets or draws; every draw comes from a stated seed (recorded as ``seed`` and ``noise_seed``),
 so the same command gives the same numbers. On ``track`` (a moving target) the tracking figures
-of :mod:`cable_mj.tracking` are reported beside the summary."""
+of :mod:`cable_mj.reports.tracking` are reported beside the summary."""
 
 from __future__ import annotations
 
@@ -17,14 +17,13 @@ import sys
 import time
 from pathlib import Path
 
+from cable_mj.commands.options import BACKEND_NAMES, add_set_option, add_task_option, check_threads, params_from_args
+from cable_mj.envs.target_sets import load_targets
+from cable_mj.envs.tasks import episode_draw, get_task, standard_targets
 from cable_mj.errors import CableMJError
-from cable_mj.commands.options import (BACKEND_NAMES, add_set_option, add_task_option, check_threads,
-                                       params_from_args)
+from cable_mj.io.outputs import OutputFile, claim
 from cable_mj.methods import LEARNED, METHODS, controller_for, load_policy
-from cable_mj.outputs import OutputFile, claim
-from cable_mj.scenarios import load_targets
-from cable_mj.tasks import episode_draw, get_task, standard_targets
-from cable_mj.training import params_record
+from cable_mj.methods.training import params_record
 
 
 def register(sub) -> None:
@@ -53,8 +52,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     out = OutputFile(args.json, "--json output") if args.json is not None else None
-    from cable_mj.rollout import dead_mask, episode_rows, run_episodes, summarize  # numba: after the path checks
-    from cable_mj.tracking import summarize_tracking
+    from cable_mj.envs.rollout import dead_mask, episode_rows, run_episodes, summarize  # numba: after the path checks
+    from cable_mj.reports.tracking import summarize_tracking
 
     threads = check_threads(args.threads)
     params = params_from_args(args.robots, args.set, args.task)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cable_mj.model import to_xml
-from cable_mj.package_data import models_dir
-from cable_mj.outputs import OutputFile, claim, show
-from cable_mj.params import CableParams
+from cable_mj.io.outputs import OutputFile, claim, show
+from cable_mj.io.package_data import models_dir
+from cable_mj.physics.model import to_xml
+from cable_mj.physics.params import CableParams
 
 #: The models shipped in ``models/``: file name -> parameters.
 SHIPPED_MODELS = {"cable3.xml": CableParams(n_robots=3), "cable5.xml": CableParams(n_robots=5)}

@@ -12,12 +12,11 @@ import re
 import types
 import typing
 
+from cable_mj.envs.tasks import TASKS, get_task
 from cable_mj.errors import CableMJError
-from cable_mj.params import CableParams
-from cable_mj.tasks import TASKS, get_task
+from cable_mj.physics.params import CableParams
 
-
-#: The physics backends' names (:data:`cable_mj.backends.BACKENDS`, which imports them all).
+#: The physics backends' names (:data:`cable_mj.physics.backends.BACKENDS`, which imports them all).
 BACKEND_NAMES = ("twin", "mujoco", "warp")
 
 
@@ -72,7 +71,7 @@ def params_from_args(n_robots: int, settings: list[str], task: str = "reach") ->
 
 def add_task_option(parser: argparse.ArgumentParser, what: str) -> None:
     parser.add_argument("--task", choices=tuple(TASKS), default="reach",
-                        help=f"{what} (default: reach, the paper's operating point; see cable_mj.tasks)")
+                        help=f"{what} (default: reach, the paper's operating point; see cable_mj.envs.tasks)")
 
 
 # -- --threads ---------------------------------------------------------------------------------------

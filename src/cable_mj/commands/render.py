@@ -9,12 +9,12 @@ import time
 from pathlib import Path
 
 from cable_mj.commands.options import add_set_option, params_from_args
+from cable_mj.envs.target_sets import check_targets
 from cable_mj.errors import CableMJError
 from cable_mj.gl import check_rendering
+from cable_mj.io.outputs import OutputFile, claim, show
 from cable_mj.methods import METHODS, load_policy
-from cable_mj.outputs import OutputFile, claim, show
-from cable_mj.scenarios import check_targets
-from cable_mj.training import params_record
+from cable_mj.methods.training import params_record
 
 
 def register(sub) -> None:
@@ -50,8 +50,8 @@ def check_video_args(args) -> None:
 def run(args) -> int:
     video = OutputFile(args.out, "--out video", suffix=".mp4")
     png = OutputFile(video.path.with_suffix(".png"), "figure")
-    from cable_mj.plots import episode_figure  # matplotlib, MuJoCo and numba: after the path checks
-    from cable_mj.render import CAMERAS, render_video, simulate
+    from cable_mj.reports.plots import episode_figure  # matplotlib, MuJoCo and numba: after the path checks
+    from cable_mj.reports.render import CAMERAS, render_video, simulate
 
     if args.camera not in CAMERAS:
         raise CableMJError(f"--camera must be one of {', '.join(CAMERAS)}, got {args.camera!r}")

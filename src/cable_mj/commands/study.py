@@ -5,10 +5,10 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from cable_mj import compare
 from cable_mj.errors import CableMJError
-from cable_mj.outputs import OutputDir, show
-from cable_mj.study import QUICK, StudyConfig, run_study
+from cable_mj.io.outputs import OutputDir, show
+from cable_mj.reports import compare
+from cable_mj.reports.study import QUICK, StudyConfig, run_study
 
 
 def register(sub) -> None:

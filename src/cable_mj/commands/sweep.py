@@ -8,14 +8,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from cable_mj import sweep, sweep_report
+from cable_mj.reports import sweep, sweep_report
 
 
 def register(sub) -> None:
     p = sub.add_parser("sweep", help="train and score every (method, N, task, seed) as Ray tasks (resumable)")
     p.add_argument("--methods", nargs="+", default=list(sweep.METHODS), help=f"some of {', '.join(sweep.METHODS)}")
     p.add_argument("--robots", type=int, nargs="+", default=[3, 5], help="team sizes (default: 3 5)")
-    p.add_argument("--tasks", nargs="+", default=["reach"], help="tasks of cable_mj.tasks (default: reach)")
+    p.add_argument("--tasks", nargs="+", default=["reach"], help="tasks of cable_mj.envs.tasks (default: reach)")
     p.add_argument("--seeds", type=int, default=5, help="training seeds 0..K-1 per cell (default: 5)")
     p.add_argument("--budget", choices=sweep.BUDGETS, default="default",
                    help="default: each trainer's defaults for the team; laptop: GA 20 generations, PPO 2M env-steps; tiny: seconds per run (tests)")

@@ -1,5 +1,5 @@
 """``cable-mj train gfs|qlearn``: every setting of a run is an option, generated from the
-method's config dataclass (:class:`~cable_mj.gfs_config.GAConfig`, :class:`~cable_mj.qlearning_config.QConfig`),
+method's config dataclass (:class:`~cable_mj.methods.gfs_config.GAConfig`, :class:`~cable_mj.methods.qlearning_config.QConfig`),
 with the team's defaults from its ``for_team``.
 
 Outputs are checked and locked before the run starts: by default they go under ``runs/``, so
@@ -13,14 +13,20 @@ from __future__ import annotations
 import shlex
 from pathlib import Path
 
-from cable_mj.commands.options import (add_config_options, add_set_option, check_threads, config_settings,
-                                       params_from_args, parse_settings)
-from cable_mj.controller_io import task_file_name
+from cable_mj.commands.options import (
+    add_config_options,
+    add_set_option,
+    check_threads,
+    config_settings,
+    params_from_args,
+    parse_settings,
+)
 from cable_mj.errors import CableMJError
-from cable_mj.gfs_config import GAConfig
-from cable_mj.outputs import OutputFile, claim, show
-from cable_mj.ppo_config import PPOConfig
-from cable_mj.qlearning_config import QConfig
+from cable_mj.io.controller_files import task_file_name
+from cable_mj.io.outputs import OutputFile, claim, show
+from cable_mj.methods.gfs_config import GAConfig
+from cable_mj.methods.ppo_config import PPOConfig
+from cable_mj.methods.qlearning_config import QConfig
 
 THREADS_HELP = ("numba threads (default 1: a rollout is ~10^4 short parallel regions, and on a shared machine each "
                 "waits for a descheduled thread, 10-20x slower; run trainings side by side)")
@@ -94,7 +100,7 @@ def run_gfs(args) -> int:
     params = params_from_args(cfg.robots, args.set, cfg.task)
     out, checkpoint = _outputs(args, "gfs-shared" if cfg.shared else f"gfs{cfg.robots}", cfg.task)
     _set_threads(args.threads)
-    from cable_mj import gfs
+    from cable_mj.methods import gfs
 
     with claim(out, checkpoint):
         genes, _, meta = gfs.train(cfg, checkpoint, args.resume, params=params)
@@ -113,7 +119,7 @@ def run_qlearn(args) -> int:
     params = params_from_args(args.robots, args.set, cfg.task)
     out, checkpoint = _outputs(args, f"qlearn{params.n_robots}", cfg.task)
     _set_threads(args.threads)
-    from cable_mj import qlearning
+    from cable_mj.methods import qlearning
 
     with claim(out, checkpoint):
         tables = qlearning.train(params, cfg, checkpoint=checkpoint, resume=args.resume)
@@ -134,7 +140,7 @@ def run_ppo(args) -> int:
     checkpoint = OutputFile(args.checkpoint if args.checkpoint is not None else out.path.with_suffix(".ckpt.npz"),
                             "checkpoint")
     _set_threads(args.threads)
-    from cable_mj import ppo
+    from cable_mj.methods import ppo
 
     with claim(out, checkpoint):
         run, _ = ppo.train(cfg, checkpoint=checkpoint.path, resume=args.resume)

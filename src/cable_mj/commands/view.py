@@ -13,8 +13,8 @@ import sys
 import mujoco
 
 from cable_mj.errors import CableMJError
-from cable_mj.model import build_model
-from cable_mj.params import CableParams
+from cable_mj.physics.model import build_model
+from cable_mj.physics.params import CableParams
 
 
 def register(sub) -> None:

@@ -20,16 +20,16 @@ the ended episodes' success, arrival and cost (``log_info``). Needs ``pip instal
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from benchmarl.environments.common import Task, TaskClass
 from tensordict import TensorDictBase
 from torchrl.data import Composite
 from torchrl.envs import EnvBase
 
-from cable_mj.envs import unit_reward_scale
+from cable_mj.envs.gymnasium import unit_reward_scale
 from cable_mj.integrations.torchrl import CableTorchRLEnv
-from cable_mj.params import CableParams
+from cable_mj.physics.params import CableParams
 
 #: Each task's team; its other defaults: robot-frame inputs, rewards of order 1 (the paper's motors).
 TEAM_SIZES = {"REACH3": 3, "REACH5": 5}

@@ -26,13 +26,13 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env import VecEnv
 
-from cable_mj.envs import CableVectorEnv
+from cable_mj.envs.gymnasium import CableVectorEnv
+from cable_mj.envs.policy import TeamPolicy
 from cable_mj.errors import CableMJError
-from cable_mj.policy import TeamPolicy
 
 
 class CableSB3VecEnv(VecEnv):
-    """``num_envs`` teams of :class:`cable_mj.envs.CableVectorEnv` (its keywords: task, n_robots,
+    """``num_envs`` teams of :class:`cable_mj.envs.gymnasium.CableVectorEnv` (its keywords: task, n_robots,
     frame, targets, reward_scale, any CableParams field) as one SB3 ``VecEnv``.
 
     ``stagger=True`` starts the teams' first episodes at different times (see :meth:`reset`): with
@@ -122,6 +122,6 @@ class CableSB3VecEnv(VecEnv):
 
 
 def team_policy(model, n_robots: int, frame: str = "world", name: str = "sb3") -> TeamPolicy:
-    """An SB3 model trained on this env as a team policy for :func:`cable_mj.rollout.run_episodes`
+    """An SB3 model trained on this env as a team policy for :func:`cable_mj.envs.rollout.run_episodes`
     (its deterministic action), labelled centralised: it reads every robot's inputs."""
     return TeamPolicy(lambda inputs: model.predict(inputs, deterministic=True)[0], n_robots, frame, name)

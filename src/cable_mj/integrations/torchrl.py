@@ -30,7 +30,7 @@ from tensordict import TensorDict
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from cable_mj.envs import CableVectorEnv
+from cable_mj.envs.gymnasium import CableVectorEnv
 from cable_mj.errors import CableMJError
 
 #: The per-episode scores under ``"episode"``: name -> torch dtype.
@@ -41,7 +41,7 @@ _INFO_KEYS = {"return": "r", "length": "l", "success": "success", "arrived": "ar
 
 
 class CableTorchRLEnv(EnvBase):
-    """``num_envs`` teams of :class:`cable_mj.envs.CableVectorEnv` (its keywords: task, n_robots,
+    """``num_envs`` teams of :class:`cable_mj.envs.gymnasium.CableVectorEnv` (its keywords: task, n_robots,
     frame, targets, reward_scale, any CableParams field) as one TorchRL env; see the module docstring."""
 
     def __init__(self, num_envs: int = 1, *, device: str | torch.device = "cpu", **env_kwargs):

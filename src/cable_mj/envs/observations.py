@@ -1,0 +1,91 @@
+"""What each robot sees (docs/protocol.md), computed once for the suite, the evaluator and the RL interfaces.
+
+Robot i gets four numbers about the object B and the target T, nothing about other robots:
+
+1. ``rho_i = |r_i - r_B| - |r_i - r_T|``: how much farther the object is than the target
+   (positive: reel in);
+2. ``phi_i``: signed angle from robot->target to robot->object, in (-pi, pi];
+3-4. the object's velocity, either in world axes (``frame="world"``, the paper) or in the
+   robot's own frame (``frame="robot"``, Frontiers): radial = toward the object's start point,
+   tangential = radial turned +90 deg. Robot-frame inputs are the same for every robot in the
+   same relative situation, which is what lets one shared controller serve any team.
+
+``scaled_inputs`` divides by the fixed ranges in :class:`CableParams` and clips to [-1, 1].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cable_mj.errors import CableMJError
+from cable_mj.physics.params import CableParams
+
+
+def _world_axes(vel: np.ndarray, robots: np.ndarray, center: np.ndarray):
+    """The paper's velocity inputs: the object's velocity along world x and y."""
+    return vel[..., 0], vel[..., 1]
+
+
+def _robot_axes(vel: np.ndarray, robots: np.ndarray, center: np.ndarray):
+    """Each robot's own axes: radial (toward ``center``) and tangential (radial turned +90 deg)."""
+    inward = center[..., None, :] - robots
+    inward = inward / np.linalg.norm(inward, axis=-1, keepdims=True)
+    tangent = np.stack([-inward[..., 1], inward[..., 0]], axis=-1)
+    return (np.einsum("bnk,bnk->bn", vel, np.broadcast_to(inward, vel.shape)),
+            np.einsum("bnk,bnk->bn", vel, np.broadcast_to(tangent, vel.shape)))
+
+
+#: Input frame -> the two velocity components it gives each robot.
+VELOCITY_AXES = {"world": _world_axes, "robot": _robot_axes}
+FRAMES = tuple(VELOCITY_AXES)
+#: Where each frame's inputs sit in an observation dict (the dm_control suite's keys).
+OBSERVATION_KEYS = {"world": "inputs", "robot": "inputs_robot_frame"}
+
+
+def check_frame(frame: str) -> str:
+    """``frame`` if it is an input frame, else a one-line error."""
+    if frame not in FRAMES:
+        raise CableMJError(f"unknown input frame {frame!r}; expected one of {FRAMES}")
+    return frame
+
+
+def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, target: np.ndarray,
+               frame: str = "world", center=(0.0, 0.0)) -> np.ndarray:
+    """Unscaled inputs, shape (B, N, 4): rho [m], phi [rad], two velocity components [m/s].
+
+    ``robots`` is (N, 2) or (B, N, 2); ``obj_pos``, ``obj_vel``, ``target`` are (B, 2);
+    ``center`` (2,) or (B, 2) is the point robot-frame axes face (default: the origin)."""
+    check_frame(frame)
+    obj_pos, obj_vel, target = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (obj_pos, obj_vel, target))
+    robots = np.asarray(robots, dtype=float)  # (N, 2) broadcasts against (B, 1, 2) below
+    to_obj = obj_pos[:, None, :] - robots
+    to_tgt = target[:, None, :] - robots
+    rho = np.linalg.norm(to_obj, axis=-1) - np.linalg.norm(to_tgt, axis=-1)
+    cross = to_tgt[..., 0] * to_obj[..., 1] - to_tgt[..., 1] * to_obj[..., 0]
+    dot = np.einsum("bnk,bnk->bn", to_tgt, to_obj)
+    phi = np.arctan2(cross, dot)
+    phi = np.where(phi <= -np.pi, np.pi, phi)  # arctan2 gives -pi for a cross of -0.0: the range is (-pi, pi]
+    vel = np.broadcast_to(obj_vel[:, None, :], to_obj.shape)
+    v1, v2 = VELOCITY_AXES[frame](vel, robots, np.asarray(center, dtype=float))
+    return np.stack([rho, phi, v1, v2], axis=-1)
+
+
+def add_sensor_noise(inputs: np.ndarray, std, rng: np.random.Generator) -> np.ndarray:
+    """Scaled inputs (B, N, 4) seen through Gaussian sensor noise of standard deviation ``std``
+    (one number or (B,)) on each scaled input, independent per robot, input and call, clipped
+    to [-1, 1] again; what the batched environment and the dm_control suite both apply."""
+    std = np.broadcast_to(np.asarray(std, dtype=float), inputs.shape[:1])
+    return np.clip(inputs + rng.normal(size=inputs.shape) * std[:, None, None], -1.0, 1.0)
+
+
+def input_scales(params: CableParams) -> np.ndarray:
+    """The fixed range each input is divided by: (rho, phi, v, v)."""
+    return np.array([params.rho_scale, params.phi_scale, params.velocity_scale, params.velocity_scale])
+
+
+def scaled_inputs(params: CableParams, robots, obj_pos, obj_vel, target, frame: str = "world",
+                  center=None) -> np.ndarray:
+    """Inputs scaled to [-1, 1] (clipped), shape (B, N, 4): what a controller receives."""
+    raw = raw_inputs(robots, obj_pos, obj_vel, target, frame=frame,
+                     center=params.home_object_position if center is None else center)
+    return np.clip(raw / input_scales(params), -1.0, 1.0)

@@ -1,0 +1,103 @@
+"""Decentralised team policies: robot i is handed row i of the inputs and nothing else.
+
+A :class:`RobotController` maps one robot's scaled inputs (B, 4) to its voltages (B,). It may
+hold different parameters per batch row (a GA population is a batch of parameter sets). A
+:class:`DecentralisedPolicy` calls robot i's controller on ``inputs[:, i, :]`` only, so no
+controller can read another robot's inputs: communication is impossible by construction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+
+from cable_mj.envs.observations import check_frame
+from cable_mj.errors import CableMJError
+from cable_mj.physics.params import CableParams
+
+
+class RobotController(Protocol):
+    def act(self, inputs: np.ndarray) -> np.ndarray:
+        """(B, 4) scaled inputs -> (B,) voltages."""
+
+
+class DecentralisedPolicy:
+    """N robot controllers side by side; ``frame`` says which velocity inputs they expect."""
+
+    def __init__(self, controllers: Sequence[RobotController], frame: str = "world", name: str = "policy"):
+        check_frame(frame)
+        self.controllers = list(controllers)
+        self.frame = frame
+        self.name = name
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.controllers)
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        """(B, N, 4) scaled inputs -> (B, N) voltages."""
+        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != 4:
+            raise CableMJError(f"policy for {self.n_robots} robots got inputs of shape {inputs.shape}")
+        out = np.empty(inputs.shape[:2])
+        for i, controller in enumerate(self.controllers):
+            out[:, i] = controller.act(np.ascontiguousarray(inputs[:, i, :]))
+        return out
+
+
+class TeamPolicy:
+    """A team-level policy: ``act`` maps the whole team's inputs (B, N, 4) to voltages (B, N),
+    so each robot's voltage may depend on every robot's inputs. What SB3 and TorchRL learn by
+    default; it is **centralised** (``label``), to be marked so in every table, and it is scored
+    by :func:`cable_mj.envs.rollout.run_episodes` like any policy."""
+
+    label = "centralised"
+
+    def __init__(self, act, n_robots: int, frame: str = "world", name: str = "team"):
+        check_frame(frame)
+        self.act, self.n_robots, self.frame, self.name = act, n_robots, frame, name
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != 4:
+            raise CableMJError(f"team policy for {self.n_robots} robots got inputs of shape {inputs.shape}")
+        volts = np.asarray(self.act(inputs), dtype=float)
+        if volts.shape != inputs.shape[:2]:
+            raise CableMJError(f"team policy {self.name!r} returned voltages of shape {volts.shape}, "
+                               f"expected {inputs.shape[:2]}")
+        return volts
+
+
+def check_policy(policy) -> None:
+    """What the evaluator needs of a policy, or a one-line error naming what is missing: a
+    callable with a ``frame`` ("world" or "robot": which velocity inputs it reads)."""
+    if not callable(policy):
+        raise CableMJError(f"policy {policy!r} is not callable; a team policy maps inputs (B, N, 4) to volts (B, N)")
+    if not hasattr(policy, "frame"):
+        raise CableMJError(f"policy {type(policy).__name__} has no attribute 'frame' (\"world\" or \"robot\"), "
+                           "which the evaluator needs; wrap it in cable_mj.envs.policy.TeamPolicy or DecentralisedPolicy")
+    check_frame(policy.frame)
+
+
+class BaselineController:
+    """Hand-written baseline (not a learned method): reel in when the object is farther than the
+    target, proportionally, on top of the voltage that holds the home tension.
+
+    Each robot servoes its own rho_i to zero; three or more such distances pin the object to
+    the target. No velocity feedback: the object's fast cable oscillation aliases at 50 Hz.
+    """
+
+    def __init__(self, params: CableParams, gain_v_per_m: float = 600.0):
+        self.scale = params.rho_scale
+        self.hold = params.hold_voltage
+        self.gain = gain_v_per_m
+        self.v_max = params.max_voltage
+
+    def act(self, inputs: np.ndarray) -> np.ndarray:
+        rho = inputs[:, 0] * self.scale
+        return np.clip(self.hold + self.gain * rho, -self.v_max, self.v_max)
+
+
+def baseline_policy(params: CableParams) -> DecentralisedPolicy:
+    robot = BaselineController(params)
+    return DecentralisedPolicy([robot] * params.n_robots, frame="world", name="baseline")

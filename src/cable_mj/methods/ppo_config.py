@@ -1,0 +1,173 @@
+"""What a PPO run is set to do (:class:`PPOConfig`), in a module without torch, so the command
+line checks every setting, and every path, before the training's heavy imports."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+
+from cable_mj.envs.tasks import get_task
+from cable_mj.errors import CableMJError
+from cable_mj.physics.params import MAX_ROBOTS, CableParams
+
+#: Counters of a run: whole numbers >= 1.
+COUNTS = ("total_env_steps", "num_envs", "num_steps", "update_epochs", "minibatch_size", "eval_every",
+          "val_targets", "checkpoint_every", "torch_threads")
+#: Largest counter: 10^12 env-steps is ~10^5 times the shipped runs.
+MAX_COUNT = 10**12
+#: The network's shape: enough for any policy on four inputs, bounded so a typo cannot fill the memory.
+MAX_LAYERS, MAX_WIDTH = 16, 4096
+#: Each real-valued field's range: (low, high, (low included, high included)).
+RANGES = {"gamma": (0.0, 1.0, (True, False)), "gae_lambda": (0.0, 1.0, (True, True)),
+          "lr": (0.0, 1.0, (False, True)), "clip_coef": (0.0, 10.0, (False, True)),
+          "vf_coef": (0.0, 1e6, (True, True)), "ent_coef": (0.0, 1e6, (True, True)),
+          "max_grad_norm": (0.0, 1e6, (False, True)), "init_log_std": (-20.0, 2.0, (True, True)),
+          "reward_scale": (0.0, 1e6, (False, True)), "smooth_coef": (0.0, 1e6, (True, True)),
+          "break_penalty": (0.0, 1e6, (True, True))}
+#: Rollout buffers, float32: observation (4), action, log-probability, value, reward, and the
+#: flattened batch's copies of them (x3).
+BYTES_PER_AGENT_PERIOD = 4 * 8 * 3
+MAX_BUFFER_BYTES = 4 * 2**30
+
+
+def _whole(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
+        and math.isfinite(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """Every training choice, with the reason for its default (each ``#:`` comment is its
+    ``--help`` text: ``cable-mj train ppo --help``)."""
+
+    #: team sizes trained on, one vector env each; several sizes make one controller for any team
+    #: (robot-frame inputs do not depend on N)
+    robots: tuple[int, ...] = (3,)
+    #: the task (cable_mj.envs.tasks) whose episodes the training draws
+    task: str = "reach"
+    #: seeds torch, the env's targets and the task's draws
+    seed: int = 0
+    #: team control periods in all (every env of every team size counts one per step), 6k 20 s episodes:
+    #: N = 3 holds all 50 validation targets from ~1.6M on, the rest lowers the Eqn 2 cost
+    total_env_steps: int = 6_000_000
+    #: teams stepped side by side per team size: 256 x 64 steps gives 16k periods per update; more makes
+    #: each update slower without better gradients here
+    num_envs: int = 256
+    #: rollout length per update (1.3 s of a 20 s episode); episodes are staggered at the start so every
+    #: rollout sees every phase of an episode
+    num_steps: int = 64
+    #: discount per 20 ms period: a 2 s horizon, long enough to see an arrival coming, short enough that
+    #: the critic's targets stay low-variance
+    gamma: float = 0.99
+    #: GAE's bias-variance trade-off (CleanRL's default)
+    gae_lambda: float = 0.95
+    #: Adam step size, annealed linearly to 0 (CleanRL's default)
+    lr: float = 3e-4
+    #: passes over each rollout (CleanRL's default)
+    update_epochs: int = 4
+    #: agent-periods per gradient step: ~20-100 steps per epoch at 256 envs
+    minibatch_size: int = 4096
+    #: PPO's ratio clip (CleanRL's default)
+    clip_coef: float = 0.2
+    #: value-loss weight (CleanRL's default)
+    vf_coef: float = 0.5
+    #: entropy bonus: none, the learned std shrinks on its own (CleanRL's default)
+    ent_coef: float = 0.0
+    #: gradient clipping (CleanRL's default)
+    max_grad_norm: float = 0.5
+    #: tanh hidden layers of actor and critic: 4.5k weights, enough for a smooth 4-input law, cheap to
+    #: run in numpy at deployment
+    hidden: tuple[int, ...] = (64, 64)
+    #: initial exploration, std of the command in units of the voltage limit: e^-2 x 12 V = 1.6 V;
+    #: larger jumps ring the undamped object
+    init_log_std: float = -2.0
+    #: Eqn 3 progress in cm, so returns are O(1-10) for the critic
+    reward_scale: float = 100.0
+    #: weight of the actor's smoothness loss, the mean |mu(o_t+1) - mu(o_t)| in units of the voltage
+    #: limit. Without it the N = 5 network chattered (mean |dV| 2.0 V, ripple 3.5 V at rest); as a
+    #: reward term instead (effort per sampled command) it taxed exploration and the policy froze
+    smooth_coef: float = 1.0
+    #: reward of the period a cable breaks (cm): more than any episode's progress (< 50 cm), so no
+    #: policy pays for a break
+    break_penalty: float = 100.0
+    #: updates between validation evaluations (the learning curve's points)
+    eval_every: int = 10
+    #: validation targets per team size; the saved network is the best on them (strict successes, then
+    #: Eqn 2 cost), not the last
+    val_targets: int = 50
+    #: updates between checkpoints
+    checkpoint_every: int = 20
+    #: torch CPU threads: one, the machine is shared and the networks are small
+    torch_threads: int = 1
+    #: physical parameters changed from the task's (``--set KEY=VALUE``), as (name, value) pairs; every
+    #: training env and validation episode runs this system
+    physics: tuple[tuple[str, object], ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("robots", "hidden"):
+            value = getattr(self, name)
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+                raise CableMJError(f"{name} must be a list of whole numbers, got {value!r}")
+            object.__setattr__(self, name, tuple(value))
+        try:
+            physics = dict(self.physics)
+        except (TypeError, ValueError):
+            raise CableMJError(f"physics must be (name, value) pairs, got {self.physics!r}") from None
+        object.__setattr__(self, "physics", tuple(physics.items()))
+        if not self.robots or not all(_whole(n) and 3 <= n <= MAX_ROBOTS for n in self.robots):
+            raise CableMJError(f"robots must list team sizes >= 3 (at most {MAX_ROBOTS}), got {self.robots}")
+        if len(self.hidden) > MAX_LAYERS or not all(_whole(n) and 1 <= n <= MAX_WIDTH for n in self.hidden):
+            raise CableMJError(f"hidden must list at most {MAX_LAYERS} layer widths in 1..{MAX_WIDTH}, "
+                               f"got {self.hidden}")
+        object.__setattr__(self, "robots", tuple(int(n) for n in self.robots))
+        object.__setattr__(self, "hidden", tuple(int(n) for n in self.hidden))
+        task = get_task(self.task)
+        for name in COUNTS:
+            value = getattr(self, name)
+            if not _whole(value) or not 1 <= value <= MAX_COUNT:
+                raise CableMJError(f"{name} must be a whole number in 1..{MAX_COUNT:.0e}, got {value!r}")
+        if not _whole(self.seed) or self.seed < 0:
+            raise CableMJError(f"seed must be a whole number >= 0, got {self.seed!r}")
+        for name, (low, high, closed) in RANGES.items():
+            value = getattr(self, name)
+            if not _number(value) or not (low <= value <= high) or (value == low and not closed[0]) \
+                    or (value == high and not closed[1]):
+                raise CableMJError(f"{name} must lie in {'[('[not closed[0]]}{low:g}, {high:g}{'])'[not closed[1]]}, "
+                                   f"got {value!r}")
+        buffer_bytes = BYTES_PER_AGENT_PERIOD * self.num_steps * self.num_envs * sum(self.robots)
+        if buffer_bytes > MAX_BUFFER_BYTES:
+            raise CableMJError(f"num_envs {self.num_envs} x num_steps {self.num_steps} x robots {self.robots} needs "
+                               f"{buffer_bytes / 2**30:.1f} GiB of rollout buffers; at most "
+                               f"{MAX_BUFFER_BYTES / 2**30:.0f} GiB")
+        fixed = sorted(set(dict(self.physics)) & set(dict(task.overrides)))
+        if fixed:
+            raise CableMJError(f"physics: task {self.task!r} fixes {', '.join(fixed)}")
+        if "robot_positions" in dict(self.physics) or "n_robots" in dict(self.physics):
+            raise CableMJError("physics: give the team sizes with robots (one network serves every layout of them)")
+        for n in self.robots:
+            self.params(n)  # a bad override is a one-line error here, not in the first env
+
+    def params(self, n_robots: int) -> CableParams:
+        """The system a team of ``n_robots`` trains and validates on: the task's, with ``physics``."""
+        try:
+            return get_task(self.task).params(n_robots=n_robots, **dict(self.physics))
+        except TypeError as err:  # a name CableParams does not have
+            raise CableMJError(f"physics: {err}") from None
+
+    @property
+    def steps_per_update(self) -> int:
+        return self.num_envs * self.num_steps * len(self.robots)
+
+    @property
+    def num_updates(self) -> int:
+        return max(1, self.total_env_steps // self.steps_per_update)
+
+    def to_dict(self) -> dict:
+        return json.loads(json.dumps(dataclasses.asdict(self)))

@@ -1,0 +1,318 @@
+"""Every JIT kernel of the closed loop, in one file: the physics step and the per-step scoring.
+
+**Why one file.** Numba caches a compiled kernel keyed on the stamp of the file that defines
+it, and nothing else: a kernel that inlined a function from another module kept running the
+old code after that module changed (an edited tension law in ``twin.py`` went unnoticed by
+``rollout.py``'s cached kernel until the cache was deleted). So every cached kernel here calls
+only functions defined here; ``tests/test_kernels.py`` checks that no cached kernel in the
+package reaches a jitted function of another module, and that an edit to this file takes
+effect in a fresh process.
+
+**The physics** (docs/physics.md, the model MuJoCo integrates), per system, with u_i the unit vector
+from the object to robot i and ell_i = |r_i - r_B| + p_i::
+
+    T_i          = k max(ell_i - l0, 0)                     (cables pull, never push)
+    m  a_B       = sum_i T_i u_i - c v_B                    (Eqn 1 as decoded in docs/physics.md)
+    m_r a_p,i    = (F_stall / V_max) V_i - (F_stall / v_free) v_p,i - T_i + F_limit,i
+
+and one step is MuJoCo's ``implicitfast`` step for this model: every velocity-linear force
+(back-EMF, table resistance) is implicit, ``v' = v + h f / (m + h b)``, then ``q' = q + h v'``.
+The reel travel stop is MuJoCo's soft joint limit written out: for a single constraint on a
+diagonal mass matrix MuJoCo's solver returns exactly ``a = d a_ref + (1 - d) a_free`` with
+``a_ref = -b_ref v - k_ref d r`` whenever that pushes away from the stop.
+
+**The layout is structure of arrays**: every per-episode quantity is a row of length B (the
+batch), robot quantities are (N, B), and the constants of each episode are a column of an
+(NC, B) table, so episodes may differ in their physics (domain randomisation). The inner loops
+run over episodes, so LLVM turns them into SIMD code (AVX2/AVX-512 lanes are episodes); the
+loop indices are unsigned so no negative-index wraparound blocks the vectoriser, and
+``error_model="numpy"`` drops the zero-division checks that would. Stopped episodes are
+computed but not written (selects, not branches). Episodes are split into chunks that fit in
+L1 and the chunks are spread over numba's threads.
+
+**Bit for bit.** Every formula is evaluated in the same order as the scalar code it replaced,
+with no fast-math and no fused multiply-add, so each episode's trajectory is the same to the
+last bit whatever the batch, chunk or thread count.
+
+**Scoring per physics step j** (t_j = j h), with dist_j the object-target distance after step j
+(see :mod:`cable_mj.envs.batch` for what the accumulators mean).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import uint64
+
+# Rows of the per-episode constant table (NC, B).
+(K, L0, MASS, TABLE_C, REEL_M, GAIN, BEMF, P_MIN, P_MAX, LIM_D, LIM_K, LIM_B, H, V_MAX, L_BREAK,
+ SCALE_OBJ, SCALE_REEL, EMF_K, INV_R) = range(19)
+N_CONSTANTS = 19
+
+# Rows of the per-episode accumulator (NA, B). Step indices are stored as exact floats; -1 means
+# "not yet" (END: still running; ARRIVE: never arrived; SETTLE: outside the radius now).
+COST, END, ARRIVE, SETTLE, DIST, ENERGY, SQ_AFTER, MAX_AFTER, IN_AFTER, N_AFTER = range(10)
+N_ACCUMULATORS = 10
+
+#: Episodes per chunk: a chunk's state, constants and scratch stay in L1 across its substeps.
+CHUNK = 64
+
+
+# -- the physics law, one system at a time (inlined into the loops below) -----------------------
+
+@numba.njit(inline="always", error_model="numpy")
+def _tension(k, l0, ell):
+    """Hooke's law on a pull-only cable."""
+    return k * (ell - l0) if ell > l0 else 0.0
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _reel_force(gain, bemf, v_max, volts, v, tension):
+    """Motor drive (clipped voltage) minus back-EMF minus the cable's pull, at the cable."""
+    u = min(max(volts, -v_max), v_max)
+    return gain * u - bemf * v - tension
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _limit_acceleration(d, lim_k, lim_b, p_min, p_max, p, v, a_free):
+    """Reel acceleration with MuJoCo's soft travel stop applied (see the module docstring)."""
+    r = p - p_min
+    a_ref = -lim_b * v - lim_k * d * r
+    lower = d * a_ref + (1.0 - d) * a_free
+    r2 = p_max - p  # upper stop: the constraint coordinate is -p
+    a_ref2 = -lim_b * (-v) - lim_k * d * r2
+    upper = -(d * a_ref2 + (1.0 - d) * (-a_free))
+    out = upper if (r2 < 0.0 and a_ref2 > -a_free) else a_free
+    return lower if (r < 0.0 and a_ref > a_free) else out
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _power(emf_k, inv_r, volts, v_max, v):
+    """Electrical power V I drawn by a motor whose cable-side speed is v: I = (V - K v) / R."""
+    u = min(max(volts, -v_max), v_max)
+    return u * (u - emf_k * v) * inv_r
+
+
+@numba.njit(inline="always", error_model="numpy")
+def _score(acc, b, j, dist, longest, broke_at, radius, h, track_from, run):
+    """Fold physics step ``j``'s distance into episode ``b``'s accumulator if ``run``; returns
+    whether the episode still runs (False once a cable broke). Written as selects, not branches,
+    so the loop over episodes vectorises."""
+    inside = dist <= radius
+    arrive, settle = acc[ARRIVE, b], acc[SETTLE, b]
+    acc[ARRIVE, b] = j if (run and inside and arrive < 0) else arrive
+    new_settle = (j if settle < 0 else settle) if inside else -1.0
+    acc[SETTLE, b] = new_settle if run else settle
+    acc[DIST, b] = dist if run else acc[DIST, b]
+    acc[COST, b] = acc[COST, b] + dist * h if run else acc[COST, b]
+    after = run and j >= track_from
+    acc[SQ_AFTER, b] = acc[SQ_AFTER, b] + dist * dist if after else acc[SQ_AFTER, b]
+    acc[MAX_AFTER, b] = max(acc[MAX_AFTER, b], dist) if after else acc[MAX_AFTER, b]
+    acc[IN_AFTER, b] = acc[IN_AFTER, b] + (1.0 if inside else 0.0) if after else acc[IN_AFTER, b]
+    acc[N_AFTER, b] = acc[N_AFTER, b] + 1.0 if after else acc[N_AFTER, b]
+    broke = run and longest > broke_at
+    acc[END, b] = j if broke else acc[END, b]
+    return run and not broke
+
+
+# -- the batched step ---------------------------------------------------------------------------
+
+@numba.njit(error_model="numpy", cache=True)
+def geometry(rx, ry, x, y, dx, dy, reach):
+    """dx, dy, reach (N, B) of the cables' outer segments at positions x, y: what the next step's
+    forces read (the step keeps them current, so each is computed once per step)."""
+    n, batch = rx.shape
+    for i in range(n):
+        for b in range(uint64(0), uint64(batch)):
+            ddx = rx[i, b] - x[b]
+            ddy = ry[i, b] - y[b]
+            dx[i, b] = ddx
+            dy[i, b] = ddy
+            reach[i, b] = np.sqrt(ddx * ddx + ddy * ddy)
+
+
+@numba.njit(error_model="numpy", inline="always")
+def _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, live, step0, track_from,
+                   substeps, radius, acc, fx, fy, longest, lo, hi):
+    """``substeps`` physics steps of the live episodes lo..hi-1, scored after each step. Inlined
+    into the parallel loop of :func:`advance`, whose arrays numba marks as not aliasing each
+    other: called as a function, LLVM would need more runtime overlap checks than it allows."""
+    n = rx.shape[0]
+    ulo, uhi = uint64(lo), uint64(hi)
+    for s in range(substeps):
+        for b in range(ulo, uhi):
+            fx[b] = -c[TABLE_C, b] * vx[b]
+            fy[b] = -c[TABLE_C, b] * vy[b]
+        for i in range(n):
+            for b in range(ulo, uhi):
+                t = _tension(c[K, b], c[L0, b], reach[i, b] + p[i, b])
+                fx[b] += t * dx[i, b] / reach[i, b]
+                fy[b] += t * dy[i, b] / reach[i, b]
+                a_free = _reel_force(c[GAIN, b], c[BEMF, b], c[V_MAX, b], volts[i, b], v[i, b], t) / c[REEL_M, b]
+                a = _limit_acceleration(c[LIM_D, b], c[LIM_K, b], c[LIM_B, b], c[P_MIN, b], c[P_MAX, b], p[i, b],
+                                        v[i, b], a_free)
+                v_new = v[i, b] + c[SCALE_REEL, b] * a
+                p_new = p[i, b] + c[H, b] * v_new
+                run = live[b]
+                v[i, b] = v_new if run else v[i, b]
+                p[i, b] = p_new if run else p[i, b]
+                e = acc[ENERGY, b] + _power(c[EMF_K, b], c[INV_R, b], volts[i, b], c[V_MAX, b], v_new) * c[H, b]
+                acc[ENERGY, b] = e if run else acc[ENERGY, b]
+        for b in range(ulo, uhi):
+            run = live[b]
+            vx_new = vx[b] + c[SCALE_OBJ, b] * fx[b]
+            vy_new = vy[b] + c[SCALE_OBJ, b] * fy[b]
+            x_new = x[b] + c[H, b] * vx_new
+            y_new = y[b] + c[H, b] * vy_new
+            vx[b] = vx_new if run else vx[b]
+            vy[b] = vy_new if run else vy[b]
+            x[b] = x_new if run else x[b]
+            y[b] = y_new if run else y[b]
+            longest[b] = 0.0
+        for i in range(n):
+            for b in range(ulo, uhi):
+                ddx = rx[i, b] - x[b]
+                ddy = ry[i, b] - y[b]
+                r = np.sqrt(ddx * ddx + ddy * ddy)
+                dx[i, b] = ddx
+                dy[i, b] = ddy
+                reach[i, b] = r
+                longest[b] = max(longest[b], r + p[i, b])
+        for b in range(ulo, uhi):
+            ex = x[b] - tx[b]
+            ey = y[b] - ty[b]
+            live[b] = _score(acc, b, float(step0[b] + s), np.sqrt(ex * ex + ey * ey), longest[b], c[L_BREAK, b],
+                             radius, c[H, b], track_from[b], live[b])
+
+
+@numba.njit(error_model="numpy", cache=True, parallel=True)
+def advance(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, live, step0, track_from, substeps,
+            radius, acc, fx, fy, longest):
+    """One control period (``substeps`` physics steps at held ``volts``) of every live episode,
+    in place; an episode whose cable breaks stops at that step (``live`` goes False)."""
+    batch = x.shape[0]
+    for chunk in numba.prange((batch + CHUNK - 1) // CHUNK):
+        _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, live, step0, track_from,
+                       substeps, radius, acc, fx, fy, longest, chunk * CHUNK, min(batch, (chunk + 1) * CHUNK))
+
+
+@numba.njit(error_model="numpy", cache=True)
+def accelerations(c, rx, ry, x, y, vx, vy, p, v, volts, obj_acc, reel_acc):
+    """Continuous-time accelerations (MuJoCo's ``qacc``): object (2, B), reels (N, B)."""
+    n, batch = rx.shape
+    for b in range(uint64(0), uint64(batch)):
+        fx = -c[TABLE_C, b] * vx[b]
+        fy = -c[TABLE_C, b] * vy[b]
+        for i in range(n):
+            ddx = rx[i, b] - x[b]
+            ddy = ry[i, b] - y[b]
+            r = np.sqrt(ddx * ddx + ddy * ddy)
+            t = _tension(c[K, b], c[L0, b], r + p[i, b])
+            fx += t * ddx / r
+            fy += t * ddy / r
+            a_free = _reel_force(c[GAIN, b], c[BEMF, b], c[V_MAX, b], volts[i, b], v[i, b], t) / c[REEL_M, b]
+            reel_acc[i, b] = _limit_acceleration(c[LIM_D, b], c[LIM_K, b], c[LIM_B, b], c[P_MIN, b], c[P_MAX, b],
+                                                 p[i, b], v[i, b], a_free)
+        obj_acc[0, b] = fx / c[MASS, b]
+        obj_acc[1, b] = fy / c[MASS, b]
+
+
+@numba.njit(error_model="numpy", cache=True)
+def score_block(c, rx, ry, tx, ty, qpos, qvel, volts, live, step0, track_from, radius, acc):
+    """Score a block of states another simulator produced (MuJoCo: ``qpos``/``qvel`` (B, S, 2 + N),
+    the state after each of S physics steps, under held ``volts`` (N, B)) with the same per-step
+    rule the twin uses."""
+    batch, steps, nq = qpos.shape
+    n = nq - 2
+    dist, longest, energy = np.empty((batch, steps)), np.zeros((batch, steps)), np.zeros((batch, steps))
+    for b in range(batch):
+        for s in range(steps):
+            for i in range(n):
+                ddx = rx[i, b] - qpos[b, s, 0]
+                ddy = ry[i, b] - qpos[b, s, 1]
+                longest[b, s] = max(longest[b, s], np.sqrt(ddx * ddx + ddy * ddy) + qpos[b, s, 2 + i])
+                energy[b, s] += _power(c[EMF_K, b], c[INV_R, b], volts[i, b], c[V_MAX, b], qvel[b, s, 2 + i]) * c[H, b]
+            ex = qpos[b, s, 0] - tx[b]
+            ey = qpos[b, s, 1] - ty[b]
+            dist[b, s] = np.sqrt(ex * ex + ey * ey)
+    score_steps(c, dist, longest, energy, live, step0, track_from, radius, acc)
+
+
+@numba.njit(error_model="numpy", cache=True)
+def score_steps(c, dist, longest, energy, live, step0, track_from, radius, acc):
+    """Fold S consecutive physics steps, numbered from ``step0`` (B,), into the accumulators of the
+    live episodes: the object-target distance, the longest cable and the motors' energy after
+    each step (B, S). An episode stops at the step its cable breaks (``live`` goes False)."""
+    batch, steps = dist.shape
+    for b in range(batch):
+        if not live[b]:
+            continue
+        for s in range(steps):
+            acc[ENERGY, b] += energy[b, s]
+            if not _score(acc, b, float(step0[b] + s), dist[b, s], longest[b, s], c[L_BREAK, b], radius, c[H, b],
+                          track_from[b], True):
+                live[b] = False
+                break
+
+
+# -- the command a motor gets ------------------------------------------------------------------
+
+@numba.njit(error_model="numpy", cache=True)
+def command(volts, v_max, dead, delay, queue, steps, live, hold, window_from, applied, abs_dv, ripple_ref,
+            ripple_sum, ripple_sq):
+    """The voltage each running motor gets this period, into ``applied`` (N, B): the command
+    ``volts`` (B, N) clipped to the motor range, issued ``delay`` periods ago (``queue`` holds
+    the last commands by period modulo its length; the home hold voltage before the first), 0 V
+    for a dead motor. Accumulates the effort: |dV| against the previous period, and sums for
+    the ripple from period ``window_from`` on (of the deviation from the window's first voltage,
+    so that a steady motor's ripple is exactly 0, not a cancellation error)."""
+    batch, n = volts.shape
+    slots = queue.shape[0]
+    for b in range(batch):
+        if not live[b]:
+            continue
+        k = steps[b]
+        for i in range(n):
+            u = min(max(volts[b, i], -v_max[b]), v_max[b])
+            if delay[b] > 0:
+                queue[k % slots, b, i] = u
+                issued = k - delay[b]
+                u = queue[issued % slots, b, i] if issued >= 0 else hold[b]
+            if dead[b, i]:
+                u = 0.0
+            abs_dv[b] += abs(u - applied[i, b])
+            if k == window_from:
+                ripple_ref[b, i] = u
+            if k >= window_from:
+                ripple_sum[b, i] += u - ripple_ref[b, i]
+                ripple_sq[b, i] += (u - ripple_ref[b, i]) ** 2
+            applied[i, b] = u
+
+
+# -- what the robots see -----------------------------------------------------------------------
+
+@numba.njit(error_model="numpy", cache=True)
+def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, out, cross, dot):
+    """Every robot's inputs (docs/protocol.md, :mod:`cable_mj.envs.observations`) into ``out`` (B, N, 4), scaled
+    and clipped, except the angle: its arguments go to ``cross`` and ``dot`` (B, N), because the
+    angle must come from numpy's ``arctan2`` to equal ``observations.raw_inputs`` to the bit (libm's
+    differs from numpy's SIMD one in the last bit for ~7% of arguments)."""
+    n, batch = rx.shape
+    for b in range(batch):
+        for i in range(n):
+            ox, oy = x[b] - rx[i, b], y[b] - ry[i, b]
+            gx, gy = tx[b] - rx[i, b], ty[b] - ry[i, b]
+            rho = np.sqrt(ox * ox + oy * oy) - np.sqrt(gx * gx + gy * gy)
+            cross[b, i] = gx * oy - gy * ox
+            dot[b, i] = gx * ox + gy * oy
+            if robot_frame:
+                ix, iy = cx[b] - rx[i, b], cy[b] - ry[i, b]
+                norm = np.sqrt(ix * ix + iy * iy)
+                ix, iy = ix / norm, iy / norm
+                v1 = vx[b] * ix + vy[b] * iy
+                v2 = vx[b] * -iy + vy[b] * ix
+            else:
+                v1, v2 = vx[b], vy[b]
+            out[b, i, 0] = min(max(rho / rho_scale, -1.0), 1.0)
+            out[b, i, 2] = min(max(v1 / v_scale, -1.0), 1.0)
+            out[b, i, 3] = min(max(v2 / v_scale, -1.0), 1.0)

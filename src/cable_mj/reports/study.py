@@ -1,0 +1,679 @@
+"""The study: the paper's comparison table from the shipped controllers, then past the papers.
+
+``run_study`` scores every method on the 100 test targets per team size (MuJoCo): the
+hand-written baseline, the GA's knowledge seed, the trained controllers and the centralised
+oracle, with the papers' numbers beside ours and the effort each spends; then the
+difficulty ladder (every method on every level of :mod:`cable_mj.envs.tasks`, arrival as a ratio to
+the oracle's), what the training runs learned (their learning curves, the GA against its
+seed), and what the papers claim but do not measure: one shared controller for any team and
+irregular layouts, robots that fail, sensor noise and model error. Each part is a function
+``part(config, bar) -> rows`` (:data:`PARTS`) and each section of ``study.md`` a function
+``section(config, results) -> markdown lines`` (:data:`SECTIONS`), so a part is added in two
+places. Everything is regenerated from the shipped controllers by one command, training
+nothing; ``study.md`` holds no wall-clock figure of this run, so the same seed gives the same
+file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import fnmatch
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from cable_mj.envs.rollout import dead_mask, run_episodes, summarize
+from cable_mj.envs.target_sets import irregular_scenarios, scenario_set
+from cable_mj.envs.tasks import LADDER
+from cable_mj.errors import CableMJError
+from cable_mj.gl import check_rendering
+from cable_mj.io.controller_files import SHIPPED_DIR, read_controller
+from cable_mj.io.outputs import OutputDir, claim
+from cable_mj.methods import LEARNED, METHODS, load_policy
+from cable_mj.methods.training import METADATA_SCHEMA, training_summary
+from cable_mj.physics.params import CableParams
+from cable_mj.reports import ladder, tracking
+
+LABELS = {"gfs": "GFS (one per robot)", "qlearn": "Q-learning → ANN", "gfs-shared": "GFS shared (any N)",
+          "baseline": "baseline (hand-written)", "seed": "knowledge seed (GA generation 0)",
+          "oracle": "oracle (centralised)", "qlearn-table": "Q-tables (greedy)",
+          "ppo": "PPO (IPPO, one net per N)", "ppo-shared": "PPO shared (any N)"}
+
+
+def label(row: str) -> str:
+    """A method's or a ladder row's name in the tables ("gfs-shared@reach-random" too)."""
+    method, _, trained_on = row.partition("@")
+    name = LABELS.get(method, method)
+    return f"{name}, trained on {trained_on}" if trained_on else name
+
+#: What the papers report, as printed, keyed by (method, N).
+PAPERS = {
+    ("gfs", 3): "100/100 (IJAIA), 100/100 (Robotica)",
+    ("gfs", 5): "88/100 (IJAIA), 85/100 (Robotica)",
+    ("qlearn", 3): "100/100 (IJAIA)",
+    ("qlearn", 5): "82/100 (IJAIA)",
+    ("gfs-shared", 3): "100% arrive, 13.7 / 18.0 s (Frontiers)",
+    ("gfs-shared", 5): "100% arrive, 9.7 / 16.9 s (Frontiers)",
+    ("gfs-shared", 10): "100% arrive (Frontiers)",
+    ("gfs-shared", 25): "100% arrive (Frontiers)",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyConfig:
+    """What the study runs. The defaults are the full study ``make demo`` runs; ``QUICK`` is the
+    reduced one the reproducibility test runs."""
+
+    teams: tuple[int, ...] = (3, 5)
+    #: The methods of the figures, videos and the robustness parts.
+    methods: tuple[str, ...] = ("gfs", "qlearn")
+    #: The rows of the comparison and the ladder (methods, METHOD@TASK; cable_mj.reports.ladder).
+    ladder_methods: tuple[str, ...] = ladder.METHODS
+    n_test: int = 100
+    backend: str = "mujoco"
+    #: The ladder's levels past the paper's task (whose column is the comparison, on the main
+    #: backend), on the sweep backend.
+    ladder_levels: tuple[str, ...] = tuple(t for t in LADDER if t != "reach")
+    #: Also study the one shared controller (``gfs-shared``) in every part below.
+    shared: bool = True
+    #: The controllers that serve any team size, studied on every team below.
+    shared_methods: tuple[str, ...] = ("gfs-shared", "ppo-shared")
+    #: Team sizes for the shared controllers past ``teams`` (whose rows are the comparison's, on the
+    #: main backend), on the sweep backend: regular teams (a 100-robot MuJoCo evaluation takes
+    #: 1.5 min per method; ``cable-mj scale`` runs them in MuJoCo), then random
+    #: irregular layouts.
+    shared_teams: tuple[int, ...] = (10, 25, 100)
+    irregular_teams: tuple[int, ...] = (3, 5, 8)
+    #: Moving targets (task ``track``, sweep backend): these methods on the standard test paths.
+    track_methods: tuple[str, ...] = tracking.METHODS
+    #: Fault tolerance: team sizes where each robot in turn gets a dead motor (0 V).
+    fault_teams: tuple[int, ...] = (5,)
+    #: Sensor noise: standard deviation of Gaussian noise on each scaled input (range [-1, 1]).
+    noise_levels: tuple[float, ...] = (0.0, 0.02, 0.05, 0.1)
+    #: Model error: (parameter, factor) pairs the controllers never saw in training.
+    model_errors: tuple[tuple[str, float], ...] = (("stiffness", 0.8), ("stiffness", 1.2), ("mass", 0.8), ("mass", 1.2))
+    #: Backend of the extra sweeps (thousands of episodes): the twin, proven equal to MuJoCo.
+    sweep_backend: str = "twin"
+    #: Team sizes filmed (every method of ``methods``, one test episode each).
+    video_teams: tuple[int, ...] = (5,)
+    seed: int = 0
+    #: The command that regenerates this study (printed in ``study.md``).
+    command: str = "cable-mj study   # or: make demo"
+
+
+QUICK = StudyConfig(n_test=8, shared_teams=(10,), irregular_teams=(4,), fault_teams=(5,),
+                    noise_levels=(0.0, 0.05), track_methods=("baseline", "gfs-shared"),
+                    model_errors=(("stiffness", 1.2),), backend="twin", video_teams=(),
+                    ladder_levels=("reach-heavy",), command="cable-mj study --quick")
+
+
+def _extra_methods(config: StudyConfig) -> list[str]:
+    """The shared controller of the robustness parts (the GFS, whose paper studied it)."""
+    return ["gfs-shared"] if config.shared else []
+
+
+def _training_info(row: str, n: int) -> dict:
+    """Training scenarios and wall time from the metadata of the controller a row runs on reach."""
+    name, _ = ladder.cell_controller(row, "reach", n)
+    return {} if name is None else training_summary(read_controller(SHIPPED_DIR / name).get("metadata", {}))
+
+
+def _score(params, policy, targets, backend, **kwargs) -> dict:
+    return summarize(run_episodes(params, policy, targets, backend=backend, **kwargs))
+
+
+def _cell(row: dict) -> dict:
+    """A ladder cell without this run's timings (study.md and study.json stay reproducible)."""
+    return {k: v for k, v in row.items() if k not in ("wall_s", "cpu_s")}
+
+
+def comparison(config: StudyConfig, bar) -> list[dict]:
+    """The comparison table, the ladder's ``reach`` column: every row and team size on the test
+    targets, main backend."""
+    rows = []
+    for n in config.teams:
+        for row in config.ladder_methods:
+            rows.append({**_cell(ladder.measure(row, "reach", n, config.backend, config.n_test, arrival_times=True)),
+                         **_training_info(row, n)})
+            bar.update()
+    return rows
+
+
+def ladder_part(config: StudyConfig, bar) -> list[dict]:
+    """Every ladder row on the levels past reach and every team (:func:`cable_mj.reports.ladder.ladder`),
+    sweep backend."""
+    rows = []
+    for n in config.teams:
+        rows += ladder.ladder(config.ladder_methods, config.ladder_levels, (n,), config.sweep_backend,
+                              count=config.n_test, progress=False)
+        bar.update()
+    return [_cell(r) for r in rows]
+
+
+def shipped_training() -> list[dict]:
+    """Every shipped controller's training record: file, method, task, team, the command that
+    trained it, cost, the GA's pick against its knowledge seed, and its learning curve."""
+    rows = []
+    for path in sorted(SHIPPED_DIR.glob("*.json")):
+        doc = read_controller(path)
+        meta = doc.get("metadata", {})
+        if meta.get("schema") != METADATA_SCHEMA:  # older GA / Q-learning files and PPO's own metadata
+            best = meta.get("validation") if isinstance(meta.get("validation"), dict) else {}
+            result = ({"validation_successes": f"{best['successes']}/{best['of']}",
+                       "picked_generation": f"update {meta.get('picked_update')}"} if "successes" in best else {})
+            rows.append({"file": path.name, "kind": doc["kind"], "n_robots": doc.get("n_robots"),
+                         "task": meta.get("task", "reach"), "command": meta.get("command"), "learning_curve": None,
+                         "result": result, **training_summary(meta)})
+            continue
+        rows.append({"file": path.name, "kind": doc["kind"], "n_robots": doc.get("n_robots"),
+                     "task": meta.get("task", "reach"), "command": meta.get("command"),
+                     "load_average": meta.get("load_average"), "result": meta.get("result", {}),
+                     "learning_curve": meta.get("learning_curve"), **training_summary(meta)})
+    return rows
+
+
+def training_part(config: StudyConfig, bar) -> list[dict]:
+    """The shipped controllers' training records (read from their files: nothing runs)."""
+    rows = shipped_training()
+    bar.update()
+    return rows
+
+
+def shared_controller(config: StudyConfig, bar) -> list[dict]:
+    """The controllers that serve any team on regular teams past the comparison's, then on
+    random irregular layouts (sweep backend)."""
+    cases = [("regular", n) for n in config.shared_teams] + [("irregular", n) for n in config.irregular_teams]
+    backend = config.sweep_backend
+    rows = []
+    for layout, n in cases:
+        if layout == "regular":
+            params, layouts = CableParams(n_robots=n), None
+            targets = scenario_set(params, "test", config.n_test)
+        else:
+            layouts, targets = irregular_scenarios(n, config.n_test, config.seed)
+            params = CableParams(robot_positions=tuple(map(tuple, layouts[0])))
+        for method in config.shared_methods:
+            rows.append({"method": method, "layout": layout, "n_robots": n, "backend": backend,
+                         **_score(params, load_policy(method, params), targets, backend, layouts=layouts)})
+            bar.update()
+    return rows
+
+
+def track_part(config: StudyConfig, bar) -> list[dict]:
+    """Moving targets: every track method on the standard test paths (sweep backend)."""
+    rows = []
+    for n in config.teams:
+        params = CableParams(n_robots=n)
+        for method in config.track_methods:
+            rows.append({"method": method, "n_robots": n, "backend": config.sweep_backend,
+                         **tracking.evaluate(params, load_policy(method, params), config.n_test,
+                                             backend=config.sweep_backend)})
+            bar.update()
+    return rows
+
+
+def fault_tolerance(config: StudyConfig, bar) -> list[dict]:
+    """Each robot in turn has a dead motor (0 V all episode): successes over the test targets."""
+    rows = []
+    for n in config.fault_teams:
+        params = CableParams(n_robots=n)
+        targets = scenario_set(params, "test", config.n_test)
+        methods = _extra_methods(config) + [m for m in config.methods if n in config.teams]
+        for method in methods:
+            policy = load_policy(method, params)
+            per_robot = []
+            for dead in range(n):
+                mask = dead_mask(n, [dead], len(targets))
+                per_robot.append(_score(params, policy, targets, config.sweep_backend, dead=mask)["successes"])
+            healthy = _score(params, policy, targets, config.sweep_backend)["successes"]
+            rows.append({"method": method, "n_robots": n, "n": len(targets), "healthy": healthy,
+                         "dead_robot_successes": per_robot, "mean": float(np.mean(per_robot)),
+                         "worst": int(np.min(per_robot)), "best": int(np.max(per_robot))})
+            bar.update()
+    return rows
+
+
+def robustness(config: StudyConfig, bar) -> dict:
+    """Successes under sensor noise and under model error the controllers never trained on."""
+    noise, model = [], []
+    for n in config.teams:
+        nominal = CableParams(n_robots=n)
+        targets = scenario_set(nominal, "test", config.n_test)
+        for method in list(config.methods) + _extra_methods(config):
+            policy = load_policy(method, nominal)
+            for k, sigma in enumerate(config.noise_levels):
+                noise.append({"method": method, "n_robots": n, "sigma": sigma,
+                              **_score(nominal, policy, targets, config.sweep_backend, noise=sigma,
+                                       seed=config.seed + k)})
+            for name, factor in config.model_errors:
+                actual = nominal.replace(**{name: getattr(nominal, name) * factor})
+                model.append({"method": method, "n_robots": n, "parameter": name, "factor": factor,
+                              **_score(actual, policy, targets, config.sweep_backend)})
+            bar.update()
+    return {"noise": noise, "model": model}
+
+
+# -- report ------------------------------------------------------------------------------------
+
+def _fmt(value, digits: int = 2, scale: float = 1.0) -> str:
+    return "—" if value is None else f"{value * scale:.{digits}f}"
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def _over_seeds(seeds: dict, method: str, n: int) -> str:
+    """The recipe's success over training seeds, from the study's sweep report, or a dash."""
+    r = seeds.get((method, n))
+    if r is None:
+        return "—"
+    if r["seeds"] == 1:
+        return f"{100 * r['iqm']['iqm']:.1f} %, one seed (no interval)"
+    return f"{100 * r['iqm']['iqm']:.1f} % ({100 * r['iqm']['low']:.1f}-{100 * r['iqm']['high']:.1f}), {r['seeds']} seeds"
+
+
+def comparison_table(rows: list[dict], sweep: dict | None = None) -> str:
+    """The comparison; with the study's sweep report, each learned recipe's IQM success over its
+    training seeds (95 % bootstrap interval) beside the shipped file's."""
+    seeds = {(r["method"], r["n_robots"]): r for r in (sweep or {}).get("rows", [])
+             if r.get("task") == "reach" and "iqm" in r}
+    header = ["method", "N", "success", "arrive", "arrival mean / max (s)", "mean cost (Eqn 2)",
+              "SSE mean / max (cm)", "energy (J)", "mean abs dV (V)", "ripple (V)", "train scenarios",
+              "train wall / CPU (s)", "papers (success)"] + (["recipe over seeds (IQM, 95 % CI)"] if seeds else [])
+    body = [[label(r["method"]), str(r["n_robots"]), f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
+             f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}", _fmt(r["mean_cost"]),
+             f"{_fmt(r['mean_sse_m'], 2, 100)} / {_fmt(r['max_sse_m'], 2, 100)}", _fmt(r["mean_energy_j"], 0),
+             _fmt(r["mean_abs_dv_v"], 3), _fmt(r["mean_ripple_v"], 3),
+             str(r.get("train_scenarios") or "—"), f"{_fmt(r.get('train_wall_s'), 0)} / {_fmt(r.get('train_cpu_s'), 0)}",
+             PAPERS.get((r["method"], r["n_robots"]), "—")] + ([_over_seeds(seeds, r["method"], r["n_robots"])]
+                                                                if seeds else []) for r in rows]
+    return _table(header, body)
+
+
+def header_section(config: StudyConfig, results: dict) -> list[str]:
+    return [
+        "# cable_mj study",
+        "",
+        f"Regenerate with `{config.command}` from the shipped controllers. "
+        f"Success is strict (docs/protocol.md): no cable broke and the object stayed within 2 cm of the target for the "
+        f"whole last 1 s of the 20 s episode; the papers counted arrival. Main table: {config.n_test} test targets "
+        f"per team size, backend `{config.backend}`; the sweeps below run on `{config.sweep_backend}` "
+        f"(the analytic twin, tested equal to MuJoCo).",
+        "",
+    ]
+
+
+def comparison_section(config: StudyConfig, results: dict) -> list[str]:
+    return [
+        "## The paper's comparison",
+        "",
+        "Every method on the paper's task (`reach`): the hand-written distance servo, the GA's knowledge seed "
+        "(the hand-written fuzzy system every GA run starts from), the trained controllers, and the centralised "
+        "oracle (full state and the model; the one controller that is not decentralised). Effort: electrical "
+        "energy over the episode, mean |ΔV| per control period, and the RMS voltage ripple over the last second.",
+        "",
+        comparison_table(results["comparison"], results.get("sweep")),
+        "",
+        "![GFS vs Q-learning, 3 robots](fig_episode_n3.png) ![GFS vs Q-learning, 5 robots](fig_episode_n5.png)",
+        "",
+        "![distributions](fig_distributions.png)",
+        "",
+    ]
+
+
+def ladder_section(config: StudyConfig, results: dict) -> list[str]:
+    rows = [{k: v for k, v in r.items() if k != "arrival_times"} for r in results["comparison"]] + results["ladder"]
+    papers = {m: " / ".join(PAPERS.get((m, n), "—") for n in config.teams) for m in LEARNED}
+    parts = ["## The difficulty ladder", "",
+             "Every method on every level (`src/cable_mj/envs/tasks.py` says why each level's numbers are physically "
+             f"plausible for a cable-and-spool robot), on each level's {config.n_test} standard test episodes (its "
+             "targets and seeded per-episode draws of physics, delay and noise): `reach` is the comparison above "
+             f"(backend `{config.backend}`), the other levels run on `{config.sweep_backend}`. A learned row runs the "
+             "controller trained on that level; a `trained on reach-random` row runs the one domain-randomised "
+             "controller on every level. Cells: strict successes (mean arrival s, x the oracle's mean arrival). "
+             "The same table on the twin alone: `cable-mj ladder`.", ""]
+    for n, success, effort in ladder.tables(rows, {m: label(m) for m in config.ladder_methods}):
+        parts += [f"**N = {n}**: strict successes", "", success, "",
+                  f"**N = {n}**: effort, energy J / mean abs dV V / ripple V", "", effort, ""]
+    if any(ladder.mark(r) for r in rows):
+        parts += [ladder.LEGEND, ""]
+    parts += ["The papers report the paper's task only (`reach`, N = " +
+              " / ".join(map(str, config.teams)) + "): " +
+              "; ".join(f"{label(m)} {papers[m]}" for m in LEARNED if m in config.ladder_methods
+                        and papers[m].strip(" /—")) + ".", ""]
+    return parts
+
+
+def _training_row(r: dict) -> list[str]:
+    res = r["result"]
+    seed = res.get("seed") or {}
+    learned = (f"{res.get('validation_successes', '—')} ({_fmt(res.get('validation_arrival_s'))} s)"
+               if "validation_successes" in res else "—")
+    versus = (f"{seed['validation_successes']} ({_fmt(seed.get('validation_arrival_s'))} s)" if seed else "—")
+    return [r["file"], r["task"], learned, versus, str(res.get("picked_generation", "—")),
+            f"{_fmt(r.get('train_wall_s'), 0)} / {_fmt(r.get('train_cpu_s'), 0)}",
+            "—" if not r.get("load_average") else f"{r['load_average'][-1]:.1f}",
+            f"`{r['command']}`" if r.get("command") else "—"]
+
+
+def training_section(config: StudyConfig, results: dict) -> list[str]:
+    rows = results["training"]
+    curves = [r for r in rows if r.get("learning_curve")]
+    parts = ["## What the training runs learned", "",
+             "Every shipped controller, from its metadata: validation strict successes and mean arrival of the "
+             "controller shipped (for a GA run: the generation picked) and of the GA's knowledge seed on the same "
+             "validation episodes, training wall / CPU time, the 15-minute load average at the end (two cores, "
+             "shared), and the command that trained it. The GA minimises Eqn 2 plus the share of the episode "
+             "outside the 2 cm radius (x 2), a failed strict success (1) and the mean |ΔV| per period (x 0.05 "
+             "per V; `src/cable_mj/methods/objective.py`); Q-learning's reward is Eqn 3 (the same outside term per period is "
+             "an option, off by default: it made Q-learning learn less). Files without a learning curve predate it.", "",
+             _table(["file", "task", "validation (arrival)", "knowledge seed (arrival)", "picked generation",
+                     "train wall / CPU (s)", "load", "command"], [_training_row(r) for r in rows]), ""]
+    if curves:
+        parts += ["![learning curves](fig_learning_curves.png)", ""]
+    return parts
+
+
+def shared_section(config: StudyConfig, results: dict) -> list[str]:
+    compared = [{**r, "layout": "regular", "backend": config.backend} for r in results["comparison"]
+                if r["method"] in config.shared_methods]
+    rows = sorted(compared, key=lambda r: r["n_robots"]) + results["shared"]
+    return ["## One shared controller for any team (Frontiers)", "",
+            "The controllers that serve any team size, on the test targets of regular teams up to 100 robots and "
+            "on random irregular layouts. Effort columns as in the comparison.", "",
+            _table(["method", "layout", "N", "backend", "success", "arrive", "arrival mean / max (s)", "SSE max (cm)",
+                    "mean abs dV (V)", "paper"],
+                   [[label(r["method"]), r["layout"], str(r["n_robots"]), r["backend"], f"{r['successes']}/{r['n']}",
+                     f"{r['arrivals']}/{r['n']}", f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}",
+                     _fmt(r["max_sse_m"], 2, 100), _fmt(r["mean_abs_dv_v"], 3),
+                     PAPERS.get((r["method"], r["n_robots"]), "—") if r["layout"] == "regular" else "—"]
+                    for r in rows]),
+            "", "Irregular layouts: robots at random bearings and 0.4-0.6 m from the origin, one layout and "
+            "one target per episode. The largest teams in MuJoCo: `cable-mj scale`.", ""]
+
+
+def track_section(config: StudyConfig, results: dict) -> list[str]:
+    rows = [{**r, "method": label(r["method"])} for r in results["track"]]
+    return ["## Moving targets (task `track`)", "",
+            f"The target runs along a circle, a figure-eight or random waypoints at 20-80 % of the motors' speed "
+            f"limit; the robots see only the object and where the target is now. Tracking error after a 5 s "
+            f"settle, {config.n_test} standard test paths per team, backend `{config.sweep_backend}`; every "
+            "controller here was trained on still targets. Videos: `cable-mj tracking`.", "",
+            tracking.table(rows), ""]
+
+
+def sweep_section(config: StudyConfig, results: dict) -> list[str]:
+    """The multi-seed table of the sweep whose report sits in the study's ``sweep/`` folder
+    (``cable-mj sweep-report RUNS --out renders/sweep``), when there is one."""
+    report = results.get("sweep")
+    if not report:
+        return []
+    return ["## Seeds and intervals", "",
+            f"Every learned method retrained from several seeds (`{report['command']}`, then "
+            "`cable-mj sweep-report`): [sweep/sweep.md](sweep/sweep.md), learning curves in "
+            "[sweep/fig_curves.png](sweep/fig_curves.png).", "", report["text"], ""]
+
+
+def faults_section(config: StudyConfig, results: dict) -> list[str]:
+    return ["## A robot fails (dead motor, 0 V all episode)", "",
+            _table(["method", "N", "healthy", "one dead: mean", "worst robot", "best robot", "per robot"],
+                   [[label(r["method"]), str(r["n_robots"]), f"{r['healthy']}/{r['n']}",
+                     f"{r['mean']:.1f}/{r['n']}", str(r["worst"]), str(r["best"]),
+                     " ".join(map(str, r["dead_robot_successes"]))] for r in results["faults"]]), ""]
+
+
+def robustness_section(config: StudyConfig, results: dict) -> list[str]:
+    noise = results["robustness"]["noise"]
+    sigmas = sorted({r["sigma"] for r in noise})
+    keys = sorted({(r["method"], r["n_robots"]) for r in noise}, key=lambda k: (k[1], k[0]))
+    parts = ["## Sensor noise", "",
+             "Gaussian noise of standard deviation σ on every scaled input (range [-1, 1]; σ = 0.02 is 1 cm "
+             "of ρ, 1.8° of φ, 4 mm/s of velocity), drawn independently per robot and step. Successes:", "",
+             _table(["method", "N"] + [f"σ = {s:g}" for s in sigmas],
+                    [[label(m), str(n)] + [str(next(r["successes"] for r in noise if
+                                                    (r["method"], r["n_robots"], r["sigma"]) == (m, n, s)))
+                                           for s in sigmas] for m, n in keys]), ""]
+    model = results["robustness"]["model"]
+    errs = [(r["parameter"], r["factor"]) for r in model if (r["method"], r["n_robots"]) == keys[0]]
+    parts += ["## Model error", "", "The true cable stiffness or object mass differs from the one trained on. "
+              "Successes:", "",
+              _table(["method", "N"] + [f"{p} × {f:g}" for p, f in errs],
+                     [[label(m), str(n)] + [str(next(r["successes"] for r in model if
+                                                     (r["method"], r["n_robots"], r["parameter"], r["factor"]) ==
+                                                     (m, n, p, f))) for p, f in errs] for m, n in keys]), ""]
+    return parts
+
+
+def videos_section(config: StudyConfig, results: dict) -> list[str]:
+    if not config.video_teams:
+        return []
+    return ["## Videos", ""] + [f"- [{label(m)}, {n} robots]({m}{n}.mp4)" for n in config.video_teams
+                                for m in config.methods] + [""]
+
+
+#: The parts of a study, in order: name -> ``part(config, bar)`` (its results under that name).
+PARTS = {"comparison": comparison, "ladder": ladder_part, "training": training_part, "shared": shared_controller,
+         "track": track_part, "faults": fault_tolerance, "robustness": robustness}
+#: The sections of study.md, in order: (the part whose results it needs, ``section(config, results)``).
+SECTIONS = (("comparison", header_section), ("comparison", comparison_section), ("ladder", ladder_section),
+            ("training", training_section), ("sweep", sweep_section), ("shared", shared_section),
+            ("track", track_section), ("faults", faults_section), ("robustness", robustness_section),
+            ("comparison", videos_section))
+
+
+def write_report(out: Path, config: StudyConfig, results: dict) -> str:
+    """``study.md``: the sections whose parts ran, with the figures and videos they link."""
+    text = "\n".join(line for part, section in SECTIONS if part in results for line in section(config, results))
+    (out / "study.md").write_text(text)
+    return text
+
+
+def write_media(out: Path, config: StudyConfig) -> None:
+    """The paper's Fig. 8/9 (test scenario 0, both methods side by side) and the videos: they
+    need the controllers only, not the other parts' results."""
+    from cable_mj.reports.plots import episode_figure
+    from cable_mj.reports.render import render_video, simulate
+
+    for n in config.teams:
+        params = CableParams(n_robots=n)
+        target = scenario_set(params, "test", config.n_test)[0]
+        trajs = [simulate(params, load_policy(m, params), target) for m in config.methods]
+        fig = episode_figure(trajs, [label(m) for m in config.methods], params)
+        fig.savefig(out / f"fig_episode_n{n}.png", dpi=90)
+        if n in config.video_teams:
+            for m, traj in zip(config.methods, trajs):
+                still = out / f"still_{m}{n}.png"
+                render_video(params, traj, out / f"{m}{n}.mp4", fps=25, width=480, height=360, still=still,
+                             still_time=2.0)
+
+
+def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
+    """The figures of the results: the outcome and arrival distributions, the learning curves of
+    the shipped controllers."""
+    from matplotlib.figure import Figure
+
+    from cable_mj.reports.plots import learning_curve_figure
+
+    comparison_rows = results["comparison"]
+    curves = [(f"{r['file']} ({r['task']})", r["learning_curve"]) for r in results.get("training", [])
+              if r.get("learning_curve")]
+    if curves:
+        learning_curve_figure(curves).savefig(out / "fig_learning_curves.png", dpi=80)
+    fig = Figure(figsize=(10, 4), layout="constrained")
+    ax_bar, ax_hist = fig.subplots(1, 2)
+    names = [f"{r['method']}\nN={r['n_robots']}" for r in comparison_rows]
+    ax_bar.bar(names, [r["successes"] for r in comparison_rows], color="tab:green", label="success (strict)")
+    ax_bar.bar(names, [r["arrivals"] - r["successes"] for r in comparison_rows],
+               bottom=[r["successes"] for r in comparison_rows], color="tab:olive", label="arrived, not held")
+    ax_bar.set_ylabel(f"episodes of {config.n_test}")
+    ax_bar.legend(loc="lower right")
+    ax_bar.set_title("outcomes on the test targets")
+    for r in comparison_rows:
+        if r["method"] not in (*config.methods, "seed", "oracle"):
+            continue
+        times = [t for t in r["arrival_times"] if t is not None]
+        ax_hist.hist(times, bins=np.linspace(0, 20, 41), histtype="step",
+                     label=f"{label(r['method']).split(' (')[0]}, N={r['n_robots']}")
+    ax_hist.set_xlabel("arrival time (s)")
+    ax_hist.set_ylabel("episodes")
+    ax_hist.set_title("arrival times")
+    ax_hist.legend()
+    fig.savefig(out / "fig_distributions.png", dpi=90)
+
+
+#: Files a study writes, for a directory written before study.json listed them (``files``).
+STUDY_FILES = ("study.md", "study.json", "fig_*.png", "still_*.png", "*.mp4")
+
+
+def _keep(old_manifest: list[str] | None):
+    """Which entries of the old directory a new study carries over: those no study wrote."""
+    def keep(name: str) -> bool:
+        if old_manifest is not None:
+            return name not in old_manifest
+        return not any(fnmatch.fnmatch(name, pattern) for pattern in STUDY_FILES)
+    return keep
+
+
+def _old_manifest(directory: Path) -> list[str] | None:
+    try:
+        files = json.loads((directory / "study.json").read_text()).get("files")
+    except (OSError, ValueError, AttributeError, RecursionError):
+        return None
+    return files if isinstance(files, list) and all(isinstance(f, str) for f in files) else None
+
+
+def _part_sizes(config: StudyConfig) -> dict[str, int]:
+    """How many progress steps each part reports."""
+    extra = len(_extra_methods(config))
+    return {"comparison": len(config.teams) * len(config.ladder_methods), "ladder": len(config.teams),
+            "training": 1, "track": len(config.teams) * len(config.track_methods),
+            "shared": len(config.shared_methods) * (len(config.shared_teams) + len(config.irregular_teams)),
+            "faults": sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams),
+            "robustness": len(config.teams) * (len(config.methods) + extra)}
+
+
+def _sweep_report(directory: Path) -> dict | None:
+    """The sweep report a study directory carries (``sweep/sweep.md`` and ``sweep.json``, written
+    by ``cable-mj sweep-report RUNS --out DIR/sweep``), or None."""
+    try:
+        text = (directory / "sweep" / "sweep.md").read_text()
+        report = json.loads((directory / "sweep" / "sweep.json").read_text())
+        command, rows = report["command"], report.get("rows", [])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+    return {"text": text.strip(), "command": command, "rows": rows}
+
+
+#: The parts that run in a worker process beside the others (the MuJoCo comparison is the
+#: longest; the rest share the main process), so a 2-core machine runs the study on both cores.
+WORKER_PARTS = ("comparison",)
+
+
+def _run_part(name: str, config: StudyConfig):
+    """One part in a worker process (its progress is reported when it ends)."""
+    return PARTS[name](config, tqdm(disable=True))
+
+
+def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True, workers: int = 1) -> dict:
+    """Run every part, write ``study.md`` / ``study.json`` (and figures, videos) into ``out``
+    (a path or an :class:`~cable_mj.io.outputs.OutputDir`). The directory is built beside ``out``
+    and swapped in when complete, so a killed study leaves the previous one as it was; files
+    in ``out`` that no study writes are carried over. With ``workers`` > 1 the parts of
+    :data:`WORKER_PARTS` and the videos run in worker processes beside the other parts (each
+    part's results are the same wherever it runs)."""
+    out = out if isinstance(out, OutputDir) else OutputDir(out, "study directory", marker="study.json")
+    for method in config.methods:
+        if method not in METHODS:
+            raise CableMJError(f"unknown method {method!r} in the study")
+    for row in config.ladder_methods:
+        ladder.parse_row(row)
+    if figures and config.video_teams:
+        check_rendering()
+    parts = {name: part for name, part in PARTS.items() if config.shared or name != "shared"}
+    sizes = _part_sizes(config)
+    results, timing = {}, {}
+    with claim(out):
+        keep = _keep(_old_manifest(out.real))
+        with out.staged(keep) as stage, _pool(workers) as pool, \
+                tqdm(total=sum(sizes[name] for name in parts), desc="study", unit="part") as bar:
+            start = time.perf_counter()
+            remote = {name: pool.submit(_run_part, name, config) for name in parts if pool and name in WORKER_PARTS}
+            media = pool.submit(write_media, stage, config) if pool and figures else None
+            for name, part in parts.items():
+                if name not in remote:
+                    began = time.perf_counter()
+                    results[name] = part(config, bar)
+                    timing[name] = round(time.perf_counter() - began, 2)
+            for name, future in remote.items():  # timed from the start: they ran beside the others
+                results[name] = future.result()
+                timing[name] = round(time.perf_counter() - start, 2)
+                bar.update(sizes[name])
+            results = {name: results[name] for name in parts}  # the parts' order, wherever they ran
+            sweep_report = _sweep_report(out.real)
+            if sweep_report:
+                results["sweep"] = sweep_report
+            if figures:
+                if media is None:
+                    write_media(stage, config)
+                else:
+                    media.result()
+                write_figures(stage, config, results)
+                timing["figures"] = round(time.perf_counter() - start, 2)  # from the start, like the workers' parts
+            write_report(stage, config, results)
+            files = sorted({p.name for p in stage.iterdir()} | {"study.json"})
+            (stage / "study.json").write_text(json.dumps({"config": dataclasses.asdict(config), "results": results,
+                                                          "wall_s": timing, "files": files}, indent=1) + "\n")
+    return results
+
+
+def _die_with_parent() -> None:
+    """The worker ends when the study's process does (Linux), even when that one is killed."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+@contextlib.contextmanager
+def _pool(workers: int):
+    """The worker process (spawned: the parent's numba and OpenMP threads are not forked), or None.
+
+    The worker keeps its own numba cache: two processes compiling the same kernels into one
+    cache race on its index, and a cold-cache study crashed on the mixed-up entries (a jump to
+    address 0). The worker is started while its ``NUMBA_CACHE_DIR`` is set, then the parent's
+    environment is put back."""
+    if workers <= 1:
+        yield None
+        return
+    if workers > 2:
+        raise CableMJError(f"a study runs in 1 or 2 processes, got workers={workers}")
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "cable_mj")
+    before = os.environ.get("NUMBA_CACHE_DIR")
+    os.environ["NUMBA_CACHE_DIR"] = os.path.join(base, "study-worker")
+    try:
+        pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_die_with_parent)
+        pool.submit(int).result()  # starts the worker now, with this environment
+    finally:
+        if before is None:
+            del os.environ["NUMBA_CACHE_DIR"]
+        else:
+            os.environ["NUMBA_CACHE_DIR"] = before
+    try:
+        yield pool
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
