@@ -1,4 +1,4 @@
-"""Mamdani evaluations per second: cable_mj.methods.fuzzy (one batched call) vs skfuzzy.control.
+"""Mamdani evaluations per second: cable_mj.methods.gfs.fuzzy (one batched call) vs skfuzzy.control.
 
 Run: PYTHONPATH=src python benchmarks/bench_fuzzy.py [--batch 100000] [--skfuzzy 300]
 Both evaluate the same 116-gene system (the knowledge seed with random rule consequents, so
@@ -15,7 +15,7 @@ import numpy as np
 from skfuzzy import control as ctrl
 from skfuzzy import trimf
 
-from cable_mj.methods import fuzzy, gfs
+from cable_mj.methods.gfs import fuzzy, ga as gfs
 from cable_mj.physics.params import CableParams
 
 
@@ -71,8 +71,8 @@ def main() -> None:
             sim.compute()
 
     theirs = per_second(run_skfuzzy, args.skfuzzy)
-    print(f"cable_mj.methods.fuzzy, shared parameters : {ours:12.4g} evaluations/s ({args.batch} in one call)")
-    print(f"cable_mj.methods.fuzzy, per-row parameters: {ours_rows:12.4g} evaluations/s")
+    print(f"cable_mj.methods.gfs.fuzzy, shared parameters : {ours:12.4g} evaluations/s ({args.batch} in one call)")
+    print(f"cable_mj.methods.gfs.fuzzy, per-row parameters: {ours_rows:12.4g} evaluations/s")
     print(f"skfuzzy ControlSystemSimulation   : {theirs:12.4g} evaluations/s ({args.skfuzzy} evaluations)")
     print(f"ratio (shared / skfuzzy)          : {ours / theirs:12.4g}x")
 

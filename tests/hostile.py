@@ -606,7 +606,8 @@ def api_cases() -> list[Case]:
     from cable_mj.envs.policy import baseline_policy
     from cable_mj.envs.rollout import run_episodes
     from cable_mj.envs.target_sets import check_targets
-    from cable_mj.methods import gfs, qlearning
+    from cable_mj.methods.gfs import ga as gfs
+    from cable_mj.methods.qlearn import learner as qlearning
     from cable_mj.physics.params import CableParams
 
     c = []
@@ -682,7 +683,7 @@ def _pz_step(actions) -> None:
 def rl_api_cases() -> list[Case]:
     """The RL-facing APIs (BatchEnv, Gymnasium, PettingZoo, PPO) on what they cannot mean."""
     from cable_mj.envs.marl import MultiAgentVectorEnv
-    from cable_mj.methods import ppo
+    from cable_mj.methods.ppo import learner as ppo
     from cable_mj.physics.params import CableParams
 
     def batch_step(volts, reset=True, batch=2):
@@ -811,7 +812,7 @@ def _marl_step(actions) -> None:
 
 def _load_planted(root: Path) -> None:
     """``ppo.load_checkpoint`` on a raw pickle, a torch file and an npz of objects: each must be refused."""
-    from cable_mj.methods import ppo
+    from cable_mj.methods.ppo import learner as ppo
 
     cfg = ppo.PPOConfig(num_envs=8, num_steps=8, minibatch_size=64, val_targets=1)
     agent = ppo.Agent(cfg)

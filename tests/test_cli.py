@@ -12,7 +12,8 @@ import pytest
 from cable_mj import cli
 from cable_mj.commands.options import config_settings, field_help, params_from_args
 from cable_mj.errors import CableMJError
-from cable_mj.methods import gfs, qlearning
+from cable_mj.methods.gfs import ga as gfs
+from cable_mj.methods.qlearn import learner as qlearning
 
 
 @pytest.mark.parametrize("method, cls", [("gfs", gfs.GAConfig), ("qlearn", qlearning.QConfig)])

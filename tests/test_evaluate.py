@@ -7,9 +7,8 @@ import json
 
 import pytest
 
-from cable_mj import cli
+from cable_mj import cli, methods
 from cable_mj.envs.tasks import TASKS
-from cable_mj.methods import METHODS
 
 
 def evaluate(tmp_path, *argv, name="out.json") -> dict:
@@ -21,7 +20,7 @@ def evaluate(tmp_path, *argv, name="out.json") -> dict:
 @pytest.mark.parametrize("task", sorted(TASKS))
 def test_every_method_runs_on_every_task(task, tmp_path, capsys):
     """A smoke run of each (method, task) pair the command offers, on 2 episodes."""
-    for method in METHODS:
+    for method in methods.names():
         report = evaluate(tmp_path, "--method", method, "--robots", "5", "--task", task, "--episodes", "2")
         assert report["n"] == 2 and report["task"] == task and len(report["episodes"]) == 2
         assert (report["tracking"] is not None) == bool(TASKS[task].paths)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from cable_mj.errors import CableMJError
-from cable_mj.methods import fuzzy
+from cable_mj.methods.gfs import fuzzy
 from cable_mj.physics.params import CableParams
 
 skfuzzy = pytest.importorskip("skfuzzy")

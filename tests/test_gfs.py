@@ -14,7 +14,8 @@ from cable_mj.envs.observations import scaled_inputs
 from cable_mj.envs.tasks import TASKS
 from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import save_controller
-from cable_mj.methods import fuzzy, gfs
+from cable_mj.methods.gfs import fuzzy
+from cable_mj.methods.gfs import ga as gfs
 from cable_mj.physics.params import CableParams
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from cable_mj import cli
 from cable_mj.io.outputs import TEMP_INFIX
-from cable_mj.methods import qlearning
+from cable_mj.methods.qlearn import learner as qlearning
 from cable_mj.physics.params import CableParams
 from cable_mj.reports.study import StudyConfig, run_study
 

@@ -1,5 +1,5 @@
-"""The method registry: the baseline, and learned methods loaded from their shipped files with
-one-line errors."""
+"""The method registry: every method declared once, found by name; the baseline, and learned
+methods loaded from their shipped files with one-line errors."""
 
 import dataclasses
 
@@ -11,12 +11,16 @@ from cable_mj.errors import CableMJError
 from cable_mj.physics.params import CableParams
 
 
+def _use_registry(monkeypatch, registry: dict) -> None:
+    monkeypatch.setattr(methods, "registry", lambda: registry)
+
+
 @pytest.fixture
 def fake_fuzzy(monkeypatch, tmp_path):
     """GFS loaders that return the baseline, and an empty shipped dir."""
-    fake = {name: dataclasses.replace(methods.LEARNED[name], loader=lambda path, params: baseline_policy(params))
+    fake = {name: dataclasses.replace(methods.get(name), policy=lambda params, task, path: baseline_policy(params))
             for name in ("gfs", "gfs-shared")}
-    monkeypatch.setattr(methods, "LEARNED", {**methods.LEARNED, **fake})
+    _use_registry(monkeypatch, {**methods.registry(), **fake})
     monkeypatch.setattr(methods, "shipped_path", lambda name: tmp_path / name)
     return tmp_path
 
@@ -56,8 +60,8 @@ def test_explicit_file_must_exist(fake_fuzzy):
 
 
 def test_team_size_mismatch(fake_fuzzy, monkeypatch):
-    wrong = dataclasses.replace(methods.LEARNED["gfs"], loader=lambda path, params: baseline_policy(CableParams()))
-    monkeypatch.setitem(methods.LEARNED, "gfs", wrong)
+    wrong = dataclasses.replace(methods.get("gfs"), policy=lambda params, task, path: baseline_policy(CableParams()))
+    _use_registry(monkeypatch, {**methods.registry(), "gfs": wrong})
     (fake_fuzzy / "gfs5.json").write_text("{}")
     with pytest.raises(CableMJError, match="policy for 3 robots, not 5"):
         methods.load_policy("gfs", CableParams(n_robots=5))
@@ -68,3 +72,44 @@ def test_greedy_tables_load_beside_the_shipped_networks():
     table, network = methods.load_policy("qlearn-table", params), methods.load_policy("qlearn", params)
     assert table.n_robots == network.n_robots == 5 and table.frame == network.frame
     assert table.name.endswith("table")
+
+
+def test_every_built_in_method_is_declared_once_with_its_kind():
+    registry = methods.registry()
+    assert list(registry)[:2] == ["baseline", "seed"] and list(registry)[-1] == "oracle"
+    assert set(registry) == {"baseline", "seed", "gfs", "gfs-shared", "qlearn", "qlearn-table", "ppo", "ppo-shared",
+                             "oracle"}
+    assert methods.names(kind=methods.CENTRALISED) == ("oracle",)
+    assert {m.name for m in registry.values() if m.trainer} == {"gfs", "gfs-shared", "qlearn", "ppo", "ppo-shared"}
+    assert all(m.plugin is None and m.label and m.summary for m in registry.values())
+
+
+def test_the_registry_is_the_one_source_of_every_list(monkeypatch):
+    """A method added to the registry is a choice of evaluate, a ladder row, a study label and, if it
+    trains, a sweep method: no list elsewhere names the methods."""
+    from cable_mj.cli import build_parser
+    from cable_mj.reports import ladder, study, sweep
+
+    extra = methods.Method("hold", lambda params, task, path: baseline_policy(params), label="hold (test)",
+                           trainer="cable_mj.methods.gfs.config:TRAINER")
+    _use_registry(monkeypatch, {**methods.registry(), "hold": extra})
+    assert "hold" in ladder.default_rows() and study.label("hold") == "hold (test)"
+    assert "hold" in sweep.sweep_methods()
+    args = build_parser("evaluate").parse_args(["evaluate", "--method", "hold", "--robots", "3"])
+    assert args.method == "hold"
+
+
+def test_a_method_needs_a_word_for_a_name_and_a_known_kind():
+    with pytest.raises(CableMJError, match="non-empty word"):
+        methods.Method("a@b", lambda params, task, path: None)
+    with pytest.raises(CableMJError, match="kind must be one of"):
+        methods.Method("x", lambda params, task, path: None, kind="telepathic")
+
+
+def test_cable_mj_methods_lists_kind_training_and_shipped_files(capsys):
+    from cable_mj.cli import main
+
+    assert main(["methods"]) == 0
+    lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()}
+    assert "centralised" in lines["oracle"] and "cable-mj train gfs" in lines["gfs-shared"]
+    assert "reach: N=3,5" in lines["gfs"] and "reach-random: any N" in lines["gfs-shared"]

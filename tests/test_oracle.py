@@ -8,7 +8,7 @@ from cable_mj.envs.batch import BatchEnv
 from cable_mj.envs.policy import baseline_policy
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.tasks import get_task, standard_episodes
-from cable_mj.methods.oracle import Oracle, oracle_policy
+from cable_mj.methods.oracle.planner import Oracle, oracle_policy
 from cable_mj.physics.params import CableParams
 
 

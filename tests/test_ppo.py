@@ -13,7 +13,7 @@ from cable_mj.cli import main
 from cable_mj.envs.rollout import run_episodes, summarize
 from cable_mj.envs.target_sets import scenario_set
 from cable_mj.errors import CableMJError
-from cable_mj.methods import ppo
+from cable_mj.methods.ppo import learner as ppo
 from cable_mj.physics.params import CableParams
 
 #: A run that takes a few seconds: 3 updates of 8 envs x 8 periods per team size.
@@ -116,11 +116,11 @@ def test_training_checkpoints_resumes_and_saves_a_controller(tmp_path, monkeypat
     assert run.update == 5 and [p["update"] for p in run.curve] == [2, 4, 5]
     stagger = cfg.num_envs * 1000  # the staggered starts, once per (re)start
     assert run.env_steps == 5 * cfg.steps_per_update + 2 * stagger
-    ppo.save_run(out, cfg, run, "python -m cable_mj.methods.ppo --test")
+    ppo.save_run(out, cfg, run, "python -m cable_mj.methods.ppo.learner --test")
     doc = json.loads(out.read_text())
     assert doc["kind"] == "ppo" and doc["n_robots"] == 3
     meta = doc["metadata"]
-    assert meta["command"] == "python -m cable_mj.methods.ppo --test" and meta["env_steps"] == run.env_steps
+    assert meta["command"] == "python -m cable_mj.methods.ppo.learner --test" and meta["env_steps"] == run.env_steps
     assert meta["training_cpu_s"] > 0 and meta["learning_curve"][-1]["env_steps"] == run.env_steps
     params = CableParams(n_robots=3)
     episodes = run_episodes(params, ppo.policy_from_file(out, params), scenario_set(params, "test", 2))

@@ -26,7 +26,9 @@ from cable_mj import cli
 from cable_mj.errors import CableMJError
 from cable_mj.io import controller_files as controller_io
 from cable_mj.io.outputs import TEMP_INFIX
-from cable_mj.methods import gfs, load_policy, qlearning
+from cable_mj.methods import load_policy
+from cable_mj.methods.gfs import ga as gfs
+from cable_mj.methods.qlearn import learner as qlearning
 from cable_mj.physics.params import CableParams
 
 SHIPPED = controller_io.SHIPPED_DIR

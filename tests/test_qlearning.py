@@ -10,7 +10,7 @@ import pytest
 from cable_mj.cli import main
 from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import save_controller
-from cable_mj.methods import qlearning as ql
+from cable_mj.methods.qlearn import learner as ql
 from cable_mj.physics.params import CableParams
 
 ALPHA, GAMMA = 0.1, 0.9

@@ -22,8 +22,9 @@ from cable_mj.envs.batch import BatchEnv
 from cable_mj.envs.observations import raw_inputs, scaled_inputs
 from cable_mj.envs.policy import DecentralisedPolicy
 from cable_mj.envs.target_sets import save_targets, scenario_set
-from cable_mj.methods import gfs, load_policy
-from cable_mj.methods import qlearning as ql
+from cable_mj.methods import load_policy
+from cable_mj.methods.gfs import ga as gfs
+from cable_mj.methods.qlearn import learner as ql
 from cable_mj.physics import kernels
 from cable_mj.physics.params import CableParams
 

@@ -18,7 +18,9 @@ import torch
 from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import SHIPPED_DIR
 from cable_mj.io.outputs import OutputFile
-from cable_mj.methods import gfs, ppo, qlearning
+from cable_mj.methods.gfs import ga as gfs
+from cable_mj.methods.ppo import learner as ppo
+from cable_mj.methods.qlearn import learner as qlearning
 from cable_mj.physics.params import CableParams
 from cable_mj.reports import sweep
 from cable_mj.reports.sweep_files import DamagedRun, RunSpec, load_run, safe_text
@@ -176,20 +178,20 @@ def test_a_sound_run_loads_and_any_change_is_caught(tmp_path):
     spec = {"method": "gfs", "n_robots": 3, "task": "reach", "seed": 0}
     folder = tmp_path / "gfs/n3/reach/seed0"
     hostile._run_files(folder, spec)
-    run = load_run(folder, tmp_path, sweep.METHODS, sweep.BUDGETS)
+    run = load_run(folder, tmp_path, sweep.sweep_methods(), sweep.BUDGETS)
     assert run["test"]["successes"] == 1 and run["config"]["budget"] == "tiny" and run["curve"][0]["success"] == 0.5
     assert len(run["episodes"]) == 4
     for name in ("controller.json", "episodes.json", "curve.json", "config.json"):
         original = (folder / name).read_bytes()
         (folder / name).write_bytes(original + b" ")
         with pytest.raises(DamagedRun, match=f"{name} does not match the digest"):
-            load_run(folder, tmp_path, sweep.METHODS, sweep.BUDGETS)
+            load_run(folder, tmp_path, sweep.sweep_methods(), sweep.BUDGETS)
         (folder / name).write_bytes(original)
     doc = json.loads((folder / "metrics.json").read_text())
     doc["test"]["successes"] = 4
     (folder / "metrics.json").write_text(json.dumps(doc))
     with pytest.raises(DamagedRun, match="does not match its digest"):
-        load_run(folder, tmp_path, sweep.METHODS, sweep.BUDGETS)
+        load_run(folder, tmp_path, sweep.sweep_methods(), sweep.BUDGETS)
 
 
 def test_text_from_a_run_folder_cannot_write_markup():

@@ -17,18 +17,19 @@ import sys
 import time
 from pathlib import Path
 
+from cable_mj import methods
 from cable_mj.commands.options import BACKEND_NAMES, add_set_option, add_task_option, check_threads, params_from_args
 from cable_mj.envs.target_sets import load_targets
 from cable_mj.envs.tasks import episode_draw, get_task, standard_targets
 from cable_mj.errors import CableMJError
 from cable_mj.io.outputs import OutputFile, claim
-from cable_mj.methods import LEARNED, METHODS, controller_for, load_policy
+from cable_mj.methods import controller_for, load_policy
 from cable_mj.methods.training import params_record
 
 
 def register(sub) -> None:
     p = sub.add_parser("evaluate", help="run a controller closed-loop on the test targets and report success, arrival, cost and effort")
-    p.add_argument("--method", choices=METHODS, required=True)
+    p.add_argument("--method", choices=methods.names(), required=True, help="a method of `cable-mj methods`")
     p.add_argument("--robots", type=int, required=True, metavar="N", help="team size (>= 3)")
     add_task_option(p, "the task whose test episodes to run")
     p.add_argument("--controller", type=Path, help="controller file (default: the shipped one for the method, N and "
@@ -71,12 +72,12 @@ def run(args) -> int:
         targets = draw.paths[:, 0]  # where each moving target starts (the rows' ``target``)
     dead = dead_mask(params.n_robots, args.disable_robot, len(targets))
     controller, trained_on = args.controller, None
-    if controller is None and args.method in LEARNED:
+    if controller is None and methods.get(args.method).takes_file:
         controller, trained_on = controller_for(args.method, params.n_robots, args.task)
         print(f"controller: {controller.name}" + ("" if trained_on == args.task else
                                                   f" (trained on {trained_on}: none shipped for {args.task})"),
               file=sys.stderr)
-    policy = load_policy(args.method, params, controller)
+    policy = load_policy(args.method, params, controller, task=args.task)
     with claim(out):
         start = time.perf_counter()
         episodes = run_episodes(params, policy, None if draw.paths is not None else targets, backend=args.backend,

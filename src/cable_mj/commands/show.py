@@ -32,7 +32,7 @@ def run(args) -> int:
     path = resolve(args.name)
     if args.fis is None:
         png = OutputFile(args.out or Path("runs") / f"{path.stem}_fis.png", "--out figure", suffix=".png")
-    from cable_mj.methods import fuzzy  # compiles numba kernels on import: after the path checks
+    from cable_mj.methods.gfs import fuzzy  # compiles numba kernels on import: after the path checks
 
     kind = read_controller(path)["kind"]
     if kind not in fuzzy.KINDS:
@@ -66,7 +66,7 @@ def _mf_lines(names, triangles) -> list[str]:
 
 def to_matlab_fis(genes: np.ndarray, name: str, frame: str = "world") -> str:
     """One FIS in MATLAB's text format (Version 2.0, mamdani, min/max/min/max/centroid)."""
-    from cable_mj.methods import fuzzy
+    from cable_mj.methods.gfs import fuzzy
 
     lines = ["[System]", f"Name='{name}'", "Type='mamdani'", "Version=2.0", f"NumInputs={fuzzy.N_INPUTS}",
              "NumOutputs=1", f"NumRules={fuzzy.N_RULES}", "AndMethod='min'", "OrMethod='max'", "ImpMethod='min'",
@@ -89,7 +89,7 @@ def plot_team(genes: np.ndarray, frame: str, title: str) -> bytes:
     """One row per robot: the four inputs' sets, the output sets, the 9 x 9 rule table (PNG bytes)."""
     import matplotlib
 
-    from cable_mj.methods import fuzzy
+    from cable_mj.methods.gfs import fuzzy
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -111,7 +111,7 @@ def plot_team(genes: np.ndarray, frame: str, title: str) -> bytes:
 
 
 def _plot_sets(ax, x, triangles, labels, title) -> None:
-    from cable_mj.methods import fuzzy
+    from cable_mj.methods.gfs import fuzzy
 
     for tri, label in zip(triangles, labels):
         ax.plot(x, fuzzy.sample_triangles(np.asarray(tri), x), label=label)

@@ -13,7 +13,8 @@ from cable_mj.reports import sweep, sweep_report
 
 def register(sub) -> None:
     p = sub.add_parser("sweep", help="train and score every (method, N, task, seed) as Ray tasks (resumable)")
-    p.add_argument("--methods", nargs="+", default=list(sweep.METHODS), help=f"some of {', '.join(sweep.METHODS)}")
+    p.add_argument("--methods", nargs="+", default=["gfs", "qlearn", "ppo"],
+                   help=f"some of {', '.join(sweep.sweep_methods())} (default: gfs qlearn ppo)")
     p.add_argument("--robots", type=int, nargs="+", default=[3, 5], help="team sizes (default: 3 5)")
     p.add_argument("--tasks", nargs="+", default=["reach"], help="tasks of cable_mj.envs.tasks (default: reach)")
     p.add_argument("--seeds", type=int, default=5, help="training seeds 0..K-1 per cell (default: 5)")

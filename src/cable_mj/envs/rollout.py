@@ -52,7 +52,7 @@ def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin",
     tracking metrics counted from ``track_from_s``.
 
     ``policy`` maps the robots' inputs (B, N, 4) to voltages (B, N); a policy marked
-    ``centralised = True`` (the oracle, :mod:`cable_mj.methods.oracle`, the one exception to
+    ``centralised = True`` (the oracle, :mod:`cable_mj.methods.oracle.planner`, the one exception to
     decentralisation) is called with the environment itself instead."""
     if backend not in BACKENDS:
         raise CableMJError(f"unknown backend {backend!r}; expected one of {tuple(BACKENDS)}")

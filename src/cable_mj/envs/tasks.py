@@ -11,7 +11,7 @@ values, so each episode's physics is recorded with its result.
 **The difficulty ladder** (:data:`TASKS`): ``reach`` is the paper's operating point; each other
 level moves one thing a real cable-and-spool robot may differ in, far enough that the
 hand-written distance servo (:func:`cable_mj.envs.policy.baseline_policy`) fails while the
-centralised oracle (:mod:`cable_mj.methods.oracle`) still succeeds; ``reach-random`` draws all of them
+centralised oracle (:mod:`cable_mj.methods.oracle.planner`) still succeeds; ``reach-random`` draws all of them
 per episode. Each task's ``why`` says why its numbers are physically plausible;
 ``cable-mj ladder`` measures every method on every level. Past the ladder, ``track``
 moves the target along a path per episode (:mod:`cable_mj.envs.moving_targets`, scored by :mod:`cable_mj.reports.tracking`).

@@ -28,10 +28,14 @@ paper's objective and reward.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from cable_mj.envs.batch import Episodes
 from cable_mj.physics.params import CableParams
+
+if TYPE_CHECKING:  # the registry imports every module of cable_mj.methods: this one stays light
+    from cable_mj.envs.batch import Episodes
 
 
 def outside_share(episodes: Episodes, params: CableParams) -> np.ndarray:

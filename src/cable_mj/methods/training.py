@@ -1,6 +1,6 @@
 """What a training run leaves besides its controller: checkpoints, and the metadata schema.
 
-Both trainers (:mod:`cable_mj.methods.gfs`, :mod:`cable_mj.methods.qlearning`) checkpoint through
+Both trainers (:mod:`cable_mj.methods.gfs.ga`, :mod:`cable_mj.methods.qlearn.learner`) checkpoint through
 :func:`save_checkpoint` / :func:`load_checkpoint` (one ``.npz``: the run's arrays and one JSON
 record of its configuration and progress, written atomically) and describe a finished run with
 :func:`training_metadata`, so a controller file says the same things in the same places
@@ -9,9 +9,12 @@ whichever method made it.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 import os
+from collections.abc import Callable
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -117,3 +120,45 @@ def training_summary(metadata: dict) -> dict:
     first one (GFS: config fields at the top level; Q-learning: ``scenarios``)."""
     return {"train_scenarios": metadata.get("train_scenarios", metadata.get("scenarios")),
             "train_wall_s": metadata.get("training_wall_s"), "train_cpu_s": metadata.get("training_cpu_s")}
+
+
+# -- the trainer protocol ----------------------------------------------------------------------------
+@dataclasses.dataclass
+class TrainingRun:
+    """What every trainer hands back of a finished run, the same for all: the console line, the
+    config as JSON, the budget it used and its validation curve (``{"env_steps", "wall_s" (None
+    where not recorded), "success" (share of validation episodes)}`` per point); ``write(out)``
+    writes the controller file."""
+
+    summary: str
+    config: dict
+    env_steps: int
+    wall_s: float
+    cpu_s: float | None
+    curve: list[dict]
+    commit: str
+    write: Callable[[Any], Any]
+
+
+class Trainer(Protocol):
+    """How a method trains: ``cable-mj train NAME`` (one option per field of ``config_class``,
+    except ``skip``) and the sweep (``budgets``: the settings of each named budget) both call
+    :meth:`config` and :meth:`train`."""
+
+    name: str
+    help: str
+    config_class: type
+    skip: tuple[str, ...]
+    budgets: dict[str, dict]
+
+    def config(self, settings: dict, physics: dict) -> Any:
+        """The run's config from the given fields (``robots``: the team size, or sizes, default
+        3) and the ``--set`` physics, the method's per-team defaults for the rest."""
+
+    def method(self, config) -> str:
+        """The registered method whose controller file the run makes."""
+
+    def train(self, config, params: CableParams, *, checkpoint, resume: bool, progress: bool,
+              command: str | None) -> TrainingRun:
+        """Train (``params``: the physics of the first team size; ``checkpoint`` written as it
+        goes, continued with ``resume``)."""

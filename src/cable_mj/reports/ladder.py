@@ -3,7 +3,7 @@ standard test episodes (:func:`cable_mj.envs.tasks.standard_episodes`: 100 targe
 seeded draws of physics, delay and noise), scored by :func:`cable_mj.envs.rollout.summarize`.
 
 Rows: the hand-written ``baseline``, the GA's knowledge ``seed``, every learned method of the
-registry (:data:`cable_mj.methods.LEARNED`, so a method registered there is a row here too),
+registry (:func:`cable_mj.methods.registry`, so a method registered there, or by a plugin, is a row here too),
 and the centralised ``oracle``. A learned row ``METHOD`` runs, on each level, the shipped
 controller for that level (:func:`cable_mj.methods.controller_for`: trained on the level, else
 on reach-random, else on reach; the cell records which); a row ``METHOD@TASK`` runs the
@@ -23,22 +23,25 @@ import time
 import numpy as np
 from tqdm import tqdm
 
+from cable_mj import methods
 from cable_mj.envs.rollout import run_episodes, summarize
 from cable_mj.envs.tasks import LADDER, get_task, standard_episodes
 from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import shipped_path
-from cable_mj.methods import HAND_WRITTEN, LEARNED, controller_for, load_policy
+from cable_mj.methods import controller_for, load_policy
 
 TEAMS = (3, 5)
 
 
 def default_rows(teams=TEAMS) -> tuple[str, ...]:
-    """Every method (learned ones per level), then ``METHOD@reach-random`` for each learned
-    method with a reach-random controller shipped for every team, then the oracle."""
-    learned = [m for m, spec in LEARNED.items() if spec.ladder]
-    randomised = [f"{m}@reach-random" for m in learned
-                  if all(LEARNED[m].shipped_file(n, "reach-random").exists() for n in teams)]
-    return (*HAND_WRITTEN, *learned, *randomised, "oracle")
+    """Every method of the registry (learned ones per level), then ``METHOD@reach-random`` for
+    each learned method with a reach-random controller shipped for every team, then the
+    centralised ones."""
+    registry = methods.registry()
+    rows = [m for m in methods.names(ladder=True) if registry[m].kind != methods.CENTRALISED]
+    randomised = [f"{m}@reach-random" for m in rows if registry[m].takes_file
+                  and all(registry[m].shipped_file(n, "reach-random").exists() for n in teams)]
+    return (*rows, *randomised, *methods.names(kind=methods.CENTRALISED))
 
 
 #: The default rows (see :func:`default_rows`).
@@ -48,9 +51,10 @@ METHODS = default_rows()
 def parse_row(row: str) -> tuple[str, str | None]:
     """``"gfs"`` -> ("gfs", None: per level); ``"gfs-shared@reach-random"`` -> (method, task)."""
     method, _, trained_on = row.partition("@")
-    if method not in (*HAND_WRITTEN, *LEARNED, "oracle") or (trained_on and method not in LEARNED):
-        raise CableMJError(f"unknown ladder row {row!r}; expected one of {(*HAND_WRITTEN, *LEARNED, 'oracle')} "
-                           "or METHOD@TASK")
+    known = methods.registry()
+    if method not in known or (trained_on and not known[method].takes_file):
+        raise CableMJError(f"unknown ladder row {row!r}; expected one of {', '.join(known)} or METHOD@TASK "
+                           "(a method with controller files)")
     if trained_on:
         get_task(trained_on)
     return method, trained_on or None
@@ -60,10 +64,10 @@ def cell_controller(row: str, level: str, n_robots: int) -> tuple[str | None, st
     """(controller file name, task it was trained on) that ``row`` runs on ``level`` (None, None
     for a method without a file)."""
     method, trained_on = parse_row(row)
-    if method not in LEARNED:
+    if not methods.get(method).takes_file:
         return None, None
     if trained_on is not None:
-        path = LEARNED[method].shipped_file(n_robots, trained_on)
+        path = methods.get(method).shipped_file(n_robots, trained_on)
         if not path.exists():
             raise CableMJError(f"ladder row {row!r}: controllers/{path.name} is not shipped")
         return path.name, trained_on
@@ -80,7 +84,7 @@ def measure(row: str, level: str, n_robots: int, backend: str = "twin", count: i
     params = task.params(n_robots=n_robots)
     targets, draw = standard_episodes(task, params, "test", count)
     name, trained_on = cell_controller(row, level, n_robots)
-    policy = load_policy(method, params, None if name is None else shipped_path(name))
+    policy = load_policy(method, params, None if name is None else shipped_path(name), task=level)
     start, cpu = time.perf_counter(), time.process_time()
     episodes = run_episodes(params, policy, targets, backend=backend, threads=threads, **draw.episode_kwargs())
     cell = {"method": row, "level": level, "n_robots": n_robots, "backend": backend, "controller": name,

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from cable_mj import methods
 from cable_mj.envs.rollout import dead_mask, run_episodes, summarize
 from cable_mj.envs.target_sets import irregular_scenarios, scenario_set
 from cable_mj.envs.tasks import LADDER
@@ -34,22 +35,18 @@ from cable_mj.errors import CableMJError
 from cable_mj.gl import check_rendering
 from cable_mj.io.controller_files import SHIPPED_DIR, read_controller
 from cable_mj.io.outputs import OutputDir, claim
-from cable_mj.methods import LEARNED, METHODS, load_policy
+from cable_mj.methods import load_policy
 from cable_mj.methods.training import METADATA_SCHEMA, training_summary
 from cable_mj.physics.params import CableParams
 from cable_mj.reports import ladder, tracking
-
-LABELS = {"gfs": "GFS (one per robot)", "qlearn": "Q-learning → ANN", "gfs-shared": "GFS shared (any N)",
-          "baseline": "baseline (hand-written)", "seed": "knowledge seed (GA generation 0)",
-          "oracle": "oracle (centralised)", "qlearn-table": "Q-tables (greedy)",
-          "ppo": "PPO (IPPO, one net per N)", "ppo-shared": "PPO shared (any N)"}
 
 
 def label(row: str) -> str:
     """A method's or a ladder row's name in the tables ("gfs-shared@reach-random" too)."""
     method, _, trained_on = row.partition("@")
-    name = LABELS.get(method, method)
+    name = methods.get(method).title
     return f"{name}, trained on {trained_on}" if trained_on else name
+
 
 #: What the papers report, as printed, keyed by (method, N).
 PAPERS = {
@@ -331,7 +328,7 @@ def comparison_section(config: StudyConfig, results: dict) -> list[str]:
 
 def ladder_section(config: StudyConfig, results: dict) -> list[str]:
     rows = [{k: v for k, v in r.items() if k != "arrival_times"} for r in results["comparison"]] + results["ladder"]
-    papers = {m: " / ".join(PAPERS.get((m, n), "—") for n in config.teams) for m in LEARNED}
+    papers = {m: " / ".join(PAPERS.get((m, n), "—") for n in config.teams) for m in methods.names()}
     parts = ["## The difficulty ladder", "",
              "Every method on every level (`src/cable_mj/envs/tasks.py` says why each level's numbers are physically "
              f"plausible for a cable-and-spool robot), on each level's {config.n_test} standard test episodes (its "
@@ -347,7 +344,7 @@ def ladder_section(config: StudyConfig, results: dict) -> list[str]:
         parts += [ladder.LEGEND, ""]
     parts += ["The papers report the paper's task only (`reach`, N = " +
               " / ".join(map(str, config.teams)) + "): " +
-              "; ".join(f"{label(m)} {papers[m]}" for m in LEARNED if m in config.ladder_methods
+              "; ".join(f"{label(m)} {papers[m]}" for m in methods.names() if m in config.ladder_methods
                         and papers[m].strip(" /—")) + ".", ""]
     return parts
 
@@ -591,8 +588,7 @@ def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True, wo
     part's results are the same wherever it runs)."""
     out = out if isinstance(out, OutputDir) else OutputDir(out, "study directory", marker="study.json")
     for method in config.methods:
-        if method not in METHODS:
-            raise CableMJError(f"unknown method {method!r} in the study")
+        methods.get(method)
     for row in config.ladder_methods:
         ladder.parse_row(row)
     if figures and config.video_teams:

@@ -30,26 +30,20 @@ import subprocess
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from cable_mj.errors import CableMJError
 from cable_mj.io.outputs import OutputFile, claim, show
 from cable_mj.reports.sweep_files import MAX_SEED, DamagedRun, RunSpec, load_run, write_metrics
 
-METHODS = ("gfs", "qlearn", "ppo")
 BUDGETS = ("default", "laptop", "tiny")
-#: Per-method settings of the tiny budget (and the test episodes it scores).
-TINY = {"ppo": {"total_env_steps": 192, "num_envs": 8, "num_steps": 8, "minibatch_size": 64, "eval_every": 2,
-                "val_targets": 2},
-        "qlearn": {"episodes": 20, "batch": 10, "min_visits": 1, "max_epochs": 50},
-        "gfs": {"population": 4, "generations": 2, "scenarios": 2, "validation": 2, "elite": 1, "tournament": 2}}
+#: Test episodes the tiny budget scores.
 TINY_TEST = 4
-#: Per-method settings of the laptop budget (Q-learning keeps its defaults: about 1 and 4 minutes).
-LAPTOP = {"ppo": {"total_env_steps": 2_000_000}, "qlearn": {}, "gfs": {"generations": 20}}
 
 
-def _settings(method: str, budget: str) -> dict:
-    return {"tiny": TINY, "laptop": LAPTOP}.get(budget, {}).get(method, {})
+def sweep_methods() -> tuple[str, ...]:
+    """The methods a sweep can train: every method of the registry with a trainer."""
+    from cable_mj import methods
+
+    return tuple(m.name for m in methods.registry().values() if m.trainer is not None)
 
 
 def specs(methods, robots, tasks, seeds: int) -> list[RunSpec]:
@@ -57,9 +51,10 @@ def specs(methods, robots, tasks, seeds: int) -> list[RunSpec]:
     from cable_mj.envs.tasks import get_task
     from cable_mj.physics.params import MAX_ROBOTS
 
+    trainable = sweep_methods()
     for m in methods:
-        if m not in METHODS:
-            raise CableMJError(f"unknown sweep method {m!r}; expected some of {METHODS}")
+        if m not in trainable:
+            raise CableMJError(f"unknown sweep method {m!r}; expected some of {', '.join(trainable)}")
     for t in tasks:
         get_task(t)
     if not 1 <= seeds <= MAX_SEED + 1:
@@ -70,63 +65,10 @@ def specs(methods, robots, tasks, seeds: int) -> list[RunSpec]:
 
 
 # -- one run -----------------------------------------------------------------------------------
-def _train_ppo(spec: RunSpec, budget: str, folder: Path, params) -> dict:
-    from cable_mj.methods import ppo
-
-    settings = _settings("ppo", budget)
-    cfg = ppo.PPOConfig(robots=(spec.n_robots,), task=spec.task, seed=spec.seed, **settings)
-    ckpt = folder / "checkpoint.npz"
-    run, _ = ppo.train(cfg, checkpoint=ckpt, resume=ckpt.exists(), progress=False)
-    ppo.save_run(folder / "controller.json", cfg, run, f"sweep {spec}")
-    curve = [{"env_steps": p["env_steps"], "wall_s": p["wall_s"], "success": p["val_successes"] / p["val_of"]}
-             for p in run.curve]
-    return {"config": cfg.to_dict(), "env_steps": run.env_steps, "wall_s": run.wall_s, "cpu_s": run.cpu_s,
-            "curve": curve, "commit": run.commit}
-
-
-def _train_qlearn(spec: RunSpec, budget: str, folder: Path, params) -> dict:
-    from cable_mj.methods import qlearning
-
-    cfg = qlearning.QConfig.for_team(spec.n_robots, task=spec.task, seed=spec.seed, **_settings("qlearn", budget))
-    ckpt = folder / "checkpoint.npz"
-    tables = qlearning.train(params, cfg, checkpoint=ckpt, resume=ckpt.exists(), progress=False)
-    weights, reports = qlearning.distil(cfg, params, tables)
-    qlearning.save_run(folder / "controller.json", cfg, params, tables, weights, reports)
-    points = qlearning.curve_points(cfg, tables.episode)
-    curve = [{"env_steps": int(e * params.n_control_steps), "wall_s": None, "success": float(ok) / cfg.validation}
-             for e, ok in zip(points, tables.curve["validation_successes"])]
-    return {"config": cfg.to_dict(), "env_steps": tables.episode * params.n_control_steps, "wall_s": tables.wall_s,
-            "cpu_s": tables.cpu_s, "curve": curve, "commit": _commit()}
-
-
-def _train_gfs(spec: RunSpec, budget: str, folder: Path, params) -> dict:
-    from cable_mj.methods import gfs
-
-    cfg = gfs.GAConfig.for_team(spec.n_robots, task=spec.task, seed=spec.seed, **_settings("gfs", budget))
-    ckpt = folder / "checkpoint.npz"
-    genes, state, meta = gfs.train(cfg, ckpt, resume=ckpt.exists(), progress=False, params=params)
-    gfs.save_team(folder / "controller.json", genes, meta, cfg.frame, cfg.kind)
-    per_generation = meta["train_scenarios"] * params.n_control_steps
-    steps = [cfg.population * per_generation] + [(cfg.population - cfg.elite) * per_generation] * (cfg.generations - 1)
-    used = np.cumsum(steps)
-    curve = [{"env_steps": int(used[g]), "wall_s": None, "success": float(ok) / cfg.validation}
-             for g, ok in enumerate(state.curve["validation_successes"])]
-    return {"config": dataclasses.asdict(cfg), "env_steps": int(used[-1]), "wall_s": meta["training_wall_s"],
-            "cpu_s": meta["training_cpu_s"], "curve": curve, "commit": meta["commit"]}
-
-
-TRAINERS = {"ppo": _train_ppo, "qlearn": _train_qlearn, "gfs": _train_gfs}
-
-
-def _commit() -> str:
-    from cable_mj.io.controller_files import git_commit
-
-    return git_commit()
-
-
 def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     """Train ``spec`` (resuming its checkpoint), score it on the task's test episodes, write its
     files; ``metrics.json`` last. Returns the metrics."""
+    from cable_mj import methods
     from cable_mj.envs.rollout import episode_rows, run_episodes, summarize
     from cable_mj.envs.tasks import get_task, standard_episodes
     from cable_mj.methods import load_policy
@@ -135,19 +77,26 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     task = get_task(spec.task)
     params = task.params(n_robots=spec.n_robots)
-    trained = TRAINERS[spec.method](spec, budget, folder, params)
+    method = methods.get(spec.method)
+    trainer = method.training()
+    settings = {"robots": spec.n_robots, **dict(method.train_settings), **trainer.budgets.get(budget, {}),
+                "task": spec.task, "seed": spec.seed}  # the sweep's team size, task and seed win
+    ckpt = folder / "checkpoint.npz"
+    trained = trainer.train(trainer.config(settings, {}), params, checkpoint=ckpt, resume=ckpt.exists(),
+                            progress=False, command=f"sweep {spec}")
+    trained.write(folder / "controller.json")
     targets, draw = standard_episodes(task, params, "test", TINY_TEST if budget == "tiny" else None)
     policy = load_policy(spec.method, params, folder / "controller.json")
     episodes = run_episodes(params, policy, None if draw.paths is not None else targets, **draw.episode_kwargs())
     summary = summarize(episodes)
     rows = episode_rows(episodes, targets if draw.paths is None else draw.paths[:, 0])
     OutputFile(folder / "episodes.json", "test episodes").write_text(json.dumps(rows, indent=1) + "\n")
-    OutputFile(folder / "curve.json", "learning curve").write_text(json.dumps(trained["curve"], indent=1) + "\n")
+    OutputFile(folder / "curve.json", "learning curve").write_text(json.dumps(trained.curve, indent=1) + "\n")
     OutputFile(folder / "config.json", "run config").write_text(json.dumps(
-        {"spec": dataclasses.asdict(spec), "budget": budget, "config": trained["config"], "commit": trained["commit"]},
+        {"spec": dataclasses.asdict(spec), "budget": budget, "config": trained.config, "commit": trained.commit},
         indent=1) + "\n")
-    return write_metrics(folder, {"spec": dataclasses.asdict(spec), "test": summary, "env_steps": trained["env_steps"],
-                                  "wall_s": trained["wall_s"], "cpu_s": trained["cpu_s"]})
+    return write_metrics(folder, {"spec": dataclasses.asdict(spec), "test": summary, "env_steps": trained.env_steps,
+                                  "wall_s": trained.wall_s, "cpu_s": trained.cpu_s})
 
 
 # -- the sweep ---------------------------------------------------------------------------------
@@ -312,6 +261,6 @@ def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", add
 def _verified(spec: RunSpec, out: Path) -> dict | None:
     """The run's verified metrics, or None when its folder holds no finished run that checks out."""
     try:
-        return load_run(spec.folder(out), out, METHODS, BUDGETS)
+        return load_run(spec.folder(out), out, sweep_methods(), BUDGETS)
     except DamagedRun:
         return None

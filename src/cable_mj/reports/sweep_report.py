@@ -56,7 +56,7 @@ def load_runs(out: Path) -> tuple[dict[tuple, list[dict]], list[tuple[str, str]]
     """Every finished run under ``out`` whose files check out (:func:`cable_mj.reports.sweep_files.load_run`:
     its metrics, config, curve and episodes), grouped by (method, N, task), each group in seed
     order; and (folder, reason) for every run folder left out (in path order)."""
-    from cable_mj.reports.sweep import BUDGETS, METHODS
+    from cable_mj.reports.sweep import BUDGETS, sweep_methods
 
     if not out.is_dir():
         raise CableMJError(f"sweep folder {show(out)} is not a directory")
@@ -64,7 +64,7 @@ def load_runs(out: Path) -> tuple[dict[tuple, list[dict]], list[tuple[str, str]]
     left_out = []
     for path in sorted(out.glob("*/n*/*/seed*/metrics.json")):
         try:
-            run = load_run(path.parent, out, METHODS, BUDGETS)
+            run = load_run(path.parent, out, sweep_methods(), BUDGETS)
         except DamagedRun as err:
             left_out.append((safe_text(path.parent.relative_to(out)), safe_text(err)))
             continue
@@ -83,11 +83,12 @@ def _rate(run: dict) -> float:
 def shipped_score(method: str, n: int, task: str, count: int) -> dict | None:
     """The shipped controller's strict successes on the task's first ``count`` test episodes
     (the ones the sweep's runs met), or None where none ships for exactly this task."""
+    from cable_mj import methods
     from cable_mj.envs.rollout import run_episodes
     from cable_mj.envs.tasks import get_task, standard_episodes
-    from cable_mj.methods import LEARNED, controller_for, load_policy
+    from cable_mj.methods import controller_for, load_policy
 
-    if method not in LEARNED:
+    if not methods.get(method).takes_file:
         return None
     try:
         path, trained_on = controller_for(method, n, task)

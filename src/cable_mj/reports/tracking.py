@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cable_mj import methods
 from cable_mj.envs.batch import Episodes
 from cable_mj.envs.moving_targets import speed_limit
 from cable_mj.envs.policy import DecentralisedPolicy
@@ -71,8 +72,8 @@ def video(params: CableParams, policy: DecentralisedPolicy, out: str | Path, ind
 
 
 # -- the comparison ------------------------------------------------------------------------------
-#: What the comparison runs by default (:data:`cable_mj.methods.METHODS` names).
-METHODS = ("baseline", "gfs-shared", "qlearn", "ppo", "ppo-shared")
+#: What the comparison runs by default: the registry's methods marked ``tracking``.
+METHODS = methods.names(tracking=True)
 
 
 def table(rows: list[dict]) -> str:

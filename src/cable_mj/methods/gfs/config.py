@@ -6,8 +6,12 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from cable_mj.envs.tasks import TASKS, get_task
 from cable_mj.errors import CableMJError
+from cable_mj.methods.training import TrainingRun
+from cable_mj.physics.params import CableParams
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,3 +116,46 @@ class GAConfig:
     @property
     def kind(self) -> str:
         return "gfs-shared" if self.shared else "gfs"
+
+
+# -- the trainer (cable-mj train gfs, the sweep) -----------------------------------------------------
+class GATrainer:
+    """The GA as a :class:`cable_mj.methods.training.Trainer`."""
+
+    name = "gfs"
+    help = "train one genetic fuzzy system per robot, or one shared by all (GA on the twin)"
+    config_class = GAConfig
+    skip = ()
+    budgets = {"tiny": {"population": 4, "generations": 2, "scenarios": 2, "validation": 2, "elite": 1,
+                        "tournament": 2},
+               "laptop": {"generations": 20}}
+
+    def config(self, settings: dict, physics: dict) -> GAConfig:
+        return GAConfig.for_team(**{"robots": 3, **settings})
+
+    def method(self, cfg: GAConfig) -> str:
+        return cfg.kind
+
+    def train(self, cfg: GAConfig, params: CableParams, *, checkpoint, resume: bool, progress: bool,
+              command: str | None) -> TrainingRun:
+        from cable_mj.methods.gfs import ga  # numba/torch: only when it trains
+
+        genes, state, meta = ga.train(cfg, checkpoint, resume, progress=progress, params=params)
+        meta["command"] = command
+        per_generation = meta["train_scenarios"] * params.n_control_steps
+        used = np.cumsum([cfg.population * per_generation]
+                         + [(cfg.population - cfg.elite) * per_generation] * (cfg.generations - 1))
+        curve = [{"env_steps": int(used[g]), "wall_s": None, "success": float(ok) / cfg.validation}
+                 for g, ok in enumerate(state.curve["validation_successes"])]
+        result, seed = meta["result"], meta["result"]["seed"]
+        summary = (f"{cfg.kind} N={cfg.robots} {cfg.task}: generation {result['picked_generation']}, validation "
+                   f"{result['validation_successes']} held, mean arrival {result['validation_arrival_s']} s, "
+                   f"objective {result['validation_objective']} (knowledge seed: {seed['validation_successes']}, "
+                   f"{seed['validation_arrival_s']} s, {seed['validation_objective']}), "
+                   f"{meta['training_wall_s']:.0f} s")
+        return TrainingRun(summary, dataclasses.asdict(cfg), int(used[-1]), meta["training_wall_s"],
+                                    meta["training_cpu_s"], curve, meta["commit"],
+                                    lambda out: ga.save_team(out, genes, meta, cfg.frame, cfg.kind))
+
+
+TRAINER = GATrainer()

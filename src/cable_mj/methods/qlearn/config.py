@@ -12,6 +12,9 @@ import numpy as np
 from cable_mj.envs.observations import FRAMES, check_frame
 from cable_mj.envs.tasks import TASKS, get_task
 from cable_mj.errors import CableMJError
+from cable_mj.io.controller_files import git_commit
+from cable_mj.methods.training import TrainingRun
+from cable_mj.physics.params import CableParams
 
 VARIANTS = ("plain", "hysteretic")
 
@@ -150,3 +153,39 @@ class QConfig:
 
     def to_dict(self) -> dict:
         return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
+# -- the trainer (cable-mj train qlearn, the sweep) --------------------------------------------------
+class QTrainer:
+    """Independent Q-learners and their distillation as a :class:`cable_mj.methods.training.Trainer`."""
+
+    name = "qlearn"
+    help = "independent Q-learners distilled into networks (paper §4.2)"
+    config_class = QConfig
+    skip = ()
+    budgets = {"tiny": {"episodes": 20, "batch": 10, "min_visits": 1, "max_epochs": 50},
+               "laptop": {}}  # its defaults: about 1 and 4 minutes
+
+    def config(self, settings: dict, physics: dict) -> QConfig:
+        settings = dict(settings)  # the team size is the physics' (params), not a field
+        return QConfig.for_team(settings.pop("robots", 3), **settings)
+
+    def method(self, cfg: QConfig) -> str:
+        return "qlearn"
+
+    def train(self, cfg: QConfig, params: CableParams, *, checkpoint, resume: bool, progress: bool,
+              command: str | None) -> TrainingRun:
+        from cable_mj.methods.qlearn import learner  # numba/torch: only when it trains
+
+        tables = learner.train(params, cfg, checkpoint=checkpoint, resume=resume, progress=progress)
+        weights, reports = learner.distil(cfg, params, tables)
+        curve = [{"env_steps": int(e * params.n_control_steps), "wall_s": None, "success": float(ok) / cfg.validation}
+                 for e, ok in zip(learner.curve_points(cfg, tables.episode), tables.curve["validation_successes"])]
+        summary = (f"qlearn N={params.n_robots}: {tables.episode} episodes, {tables.wall_s:.0f} s training, "
+                   f"dataset sizes {[r['samples'] for r in reports]}")
+        return TrainingRun(summary, cfg.to_dict(), tables.episode * params.n_control_steps, tables.wall_s,
+                                    tables.cpu_s, curve, git_commit(),
+                                    lambda out: learner.save_run(out, cfg, params, tables, weights, reports, command=command))
+
+
+TRAINER = QTrainer()

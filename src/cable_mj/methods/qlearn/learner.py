@@ -46,7 +46,7 @@ from cable_mj.io.outputs import path_of, show
 from cable_mj.io.readers import read_npz
 from cable_mj.methods import training
 from cable_mj.methods.objective import outside_share, step_reward
-from cable_mj.methods.qlearning_config import QConfig
+from cable_mj.methods.qlearn.config import QConfig
 from cable_mj.physics.params import CableParams
 
 KIND = "qlearn"

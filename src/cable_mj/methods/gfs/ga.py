@@ -6,7 +6,7 @@ batched fitness, then the generation loop with validation, checkpoints and the f
 
 - **Individual**: a team, genes (F, 116) with F = N systems, or F = 1 for the shared GFS
   (its one system is broadcast to the N robots, with robot-frame inputs so the same rules fit
-  every robot); see :mod:`cable_mj.methods.fuzzy` for the layout. Always kept in canonical form.
+  every robot); see :mod:`cable_mj.methods.gfs.fuzzy` for the layout. Always kept in canonical form.
   The 35 real genes per FIS get real-valued operators; the 81 rule genes are integers 0..4
   and get integer operators only (block crossover copies them, mutation steps them to a
   neighbouring output set), so they never drift between values.
@@ -61,8 +61,9 @@ from cable_mj.envs.tasks import get_task, standard_rng, standard_targets
 from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import git_commit, save_controller
 from cable_mj.io.outputs import path_of
-from cable_mj.methods import fuzzy, training
-from cable_mj.methods.gfs_config import GAConfig
+from cable_mj.methods import training
+from cable_mj.methods.gfs import fuzzy
+from cable_mj.methods.gfs.config import GAConfig
 from cable_mj.methods.objective import episode_objective
 from cable_mj.physics.params import CableParams
 

@@ -11,6 +11,7 @@ import numpy as np
 
 from cable_mj.envs.tasks import get_task
 from cable_mj.errors import CableMJError
+from cable_mj.methods.training import TrainingRun
 from cable_mj.physics.params import MAX_ROBOTS, CableParams
 
 #: Counters of a run: whole numbers >= 1.
@@ -171,3 +172,40 @@ class PPOConfig:
 
     def to_dict(self) -> dict:
         return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
+# -- the trainer (cable-mj train ppo, the sweep) -----------------------------------------------------
+class PPOTrainer:
+    """IPPO as a :class:`cable_mj.methods.training.Trainer`."""
+
+    name = "ppo"
+    help = "IPPO: one network shared by every robot, trained by PPO on the batched twin"
+    config_class = PPOConfig
+    skip = ("physics",)  # given with --set
+    budgets = {"tiny": {"total_env_steps": 192, "num_envs": 8, "num_steps": 8, "minibatch_size": 64,
+                        "eval_every": 2, "val_targets": 2},
+               "laptop": {"total_env_steps": 2_000_000}}  # the shipped runs held validation from 1.7-1.9 M
+
+    def config(self, settings: dict, physics: dict) -> PPOConfig:
+        robots = settings.get("robots", (3,))
+        return PPOConfig(**{**settings, "robots": (robots,) if isinstance(robots, int) else tuple(robots)},
+                         physics=tuple(physics.items()))
+
+    def method(self, cfg: PPOConfig) -> str:
+        return "ppo-shared" if len(cfg.robots) > 1 else "ppo"
+
+    def train(self, cfg: PPOConfig, params: CableParams, *, checkpoint, resume: bool, progress: bool,
+              command: str | None) -> TrainingRun:
+        from cable_mj.methods.ppo import learner  # numba/torch: only when it trains
+
+        run, _ = learner.train(cfg, checkpoint=checkpoint, resume=resume, progress=progress)
+        best = run.best["validation"]
+        curve = [{"env_steps": p["env_steps"], "wall_s": p["wall_s"], "success": p["val_successes"] / p["val_of"]}
+                 for p in run.curve]
+        summary = (f"ppo N={','.join(map(str, cfg.robots))}: validation {best['successes']}/{best['of']} at update "
+                   f"{run.best['update']}; {run.env_steps} env-steps, {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU")
+        return TrainingRun(summary, cfg.to_dict(), run.env_steps, run.wall_s, run.cpu_s, curve, run.commit,
+                                    lambda out: learner.save_run(out, cfg, run, command))
+
+
+TRAINER = PPOTrainer()

@@ -45,10 +45,10 @@ from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import git_commit, load_controller, save_controller, systems
 from cable_mj.io.outputs import show
 from cable_mj.methods import training
-from cable_mj.methods.ppo_config import PPOConfig
+from cable_mj.methods.ppo.config import PPOConfig
 from cable_mj.physics.params import CableParams
 
-__all__ = ["PPOConfig"]  # re-exported: the config lives torch-free in cable_mj.methods.ppo_config
+__all__ = ["PPOConfig"]  # re-exported: the config lives torch-free in cable_mj.methods.ppo.config
 
 KIND = "ppo"
 

@@ -1,0 +1,45 @@
+"""Genetic fuzzy systems: batched Mamdani inference (:mod:`~cable_mj.methods.gfs.fuzzy`) tuned by
+a GA on the twin (:mod:`~cable_mj.methods.gfs.ga`, its settings :mod:`~cable_mj.methods.gfs.config`).
+
+Three methods: ``seed``, the knowledge-seeded rule base every GA run starts from (generation 0,
+no file); ``gfs``, one system per robot (world-frame inputs, files per team size); and
+``gfs-shared``, one robot-frame system every robot of any team runs."""
+
+from __future__ import annotations
+
+from cable_mj.methods import Method
+
+TRAINER = "cable_mj.methods.gfs.config:TRAINER"
+
+
+def _seed(params, task, path):
+    from cable_mj.methods.gfs import fuzzy
+    from cable_mj.methods.gfs.ga import knowledge_seed
+
+    return fuzzy.team_policy(knowledge_seed(params)[None], params, "world", name="seed")
+
+
+def _per_robot(params, task, path):
+    from cable_mj.methods.gfs import fuzzy
+
+    return fuzzy.policy_from_file(path, params)
+
+
+def _shared(params, task, path):
+    from cable_mj.methods.gfs import fuzzy
+
+    return fuzzy.shared_policy_from_file(path, params)
+
+
+METHODS = (
+    Method("seed", _seed, label="knowledge seed (GA generation 0)",
+           summary="the GA's knowledge-seeded fuzzy rule base, untrained"),
+    Method("gfs", _per_robot, label="GFS (one per robot)", stem="gfs{n}", trainer=TRAINER,
+           train_hint="cable-mj train gfs --robots {n}",
+           summary="one genetic fuzzy system per robot (paper §4.1), GA-tuned on the twin"),
+    Method("gfs-shared", _shared, label="GFS shared (any N)", stem="gfs-shared", trainer=TRAINER,
+           train_settings=(("shared", True),), tracking=True,
+           train_hint="cable-mj train gfs --shared --robots 5 --irregular 5 --generations 50 "
+                      "--out controllers/gfs-shared.json",
+           summary="one robot-frame fuzzy system shared by every robot of any team"),
+)

@@ -1,0 +1,27 @@
+"""IPPO: one Gaussian policy shared by every robot, each acting on its own robot-frame inputs,
+trained by PPO on the batched twin (:mod:`~cable_mj.methods.ppo.learner`, its settings
+:mod:`~cable_mj.methods.ppo.config`). ``ppo`` is trained per team size; ``ppo-shared`` on
+several, and serves any team."""
+
+from __future__ import annotations
+
+from cable_mj.methods import Method
+
+TRAINER = "cable_mj.methods.ppo.config:TRAINER"
+
+
+def _policy(params, task, path):
+    from cable_mj.methods.ppo import learner
+
+    return learner.policy_from_file(path, params)
+
+
+METHODS = (
+    Method("ppo", _policy, label="PPO (IPPO, one net per N)", stem="ppo{n}", trainer=TRAINER, tracking=True,
+           train_hint="cable-mj train ppo --robots {n}",
+           summary="IPPO: one network shared by the robots of a team size"),
+    Method("ppo-shared", _policy, label="PPO shared (any N)", stem="ppo-shared", trainer=TRAINER,
+           train_settings=(("robots", (3, 5, 8)), ("num_envs", 128)), tracking=True,
+           train_hint="cable-mj train ppo --robots 3 5 8 --num-envs 128 --out controllers/ppo-shared.json",
+           summary="IPPO trained on several team sizes: one network for any team"),
+)
