@@ -11,7 +11,7 @@ BIN    := $(VENV)/bin
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test test-fresh install lock models bench mutation clean
+.PHONY: demo test test-fresh lint install lock models bench mutation clean
 
 # uv (itself locked, requirements/tools.txt) installs the lock: on a fresh machine it is several
 # times faster than pip (1 min against 7 for the demo set, both measured under the same load).
@@ -60,11 +60,25 @@ test-fresh:
 	$(FRESH)/bin/uv pip freeze --python $(FRESH)/bin/python --exclude-editable > $(FRESH)/resolved.txt
 	$(FRESH)/bin/python -m pytest -q -m "not slow" -p no:cacheprovider
 
+# ruff (lint and format check) and mypy on src/, from their own lock in .venv-lint; mypy reads the
+# packages of the test venv (numpy, torch, gymnasium, ... with their own type hints).
+LINT := .venv-lint
+$(LINT)/.installed: requirements/lint.txt
+	$(PYTHON) -m venv $(LINT)
+	$(LINT)/bin/pip install --quiet --require-hashes -r requirements/lint.txt
+	touch $@
+
+lint: $(LINT)/.installed $(VENV)/.installed-test
+	$(LINT)/bin/ruff check src tests benchmarks examples tools
+	$(LINT)/bin/ruff format --check src tests benchmarks examples tools
+	$(LINT)/bin/mypy --python-executable $(BIN)/python
+
 PIP_COMPILE := $(BIN)/pip-compile --quiet --upgrade --generate-hashes --strip-extras --allow-unsafe --no-emit-index-url \
 	--no-emit-find-links
 lock:
 	$(BIN)/pip install --quiet pip-tools
 	$(PIP_COMPILE) -o requirements/tools.txt requirements/tools.in
+	$(PIP_COMPILE) -o requirements/lint.txt requirements/lint.in
 	$(PIP_COMPILE) -o requirements/demo.txt pyproject.toml
 	$(PIP_COMPILE) --extra dev --extra mjx --extra warp --extra sweep --extra sb3 --extra torchrl --extra benchmarl \
 		-c requirements/demo.txt \
@@ -81,4 +95,4 @@ mutation: $(VENV)/.installed-test
 	$(BIN)/python tools/mutation.py
 
 clean:
-	rm -rf $(VENV) $(FRESH) .pytest_cache
+	rm -rf $(VENV) $(FRESH) $(LINT) .pytest_cache .mypy_cache .ruff_cache

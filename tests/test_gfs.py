@@ -133,7 +133,7 @@ def test_loading_errors(team_file, tmp_path):
 
 def test_train_cli_is_a_subcommand_group():
     args = build_parser().parse_args(["train", "gfs", "--robots", "5", "--generations", "3", "--resume"])
-    assert args.method == "gfs" and args.robots == 5 and args.generations == 3 and args.resume
+    assert args.trainer == "gfs" and args.robots == 5 and args.generations == 3 and args.resume
     with pytest.raises(SystemExit):
         build_parser().parse_args(["train"])
 

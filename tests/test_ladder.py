@@ -25,10 +25,10 @@ def test_a_cell_scores_the_levels_standard_episodes():
 
 def test_the_table_shows_arrival_as_a_ratio_to_the_oracle(tmp_path, capsys):
     out = tmp_path / "ladder.json"
-    assert main(["ladder", "--methods", "seed", "oracle", "--levels", "reach-heavy", "--robots", "3", "--count", "2",
+    assert main(["ladder", "--methods", "knowledge-seed", "oracle", "--levels", "reach-heavy", "--robots", "3", "--count", "2",
                         "--json", str(out)]) == 0
     rows = json.loads(out.read_text())
-    assert [r["method"] for r in rows] == ["seed", "oracle"] and rows[1]["arrival_vs_oracle"] == 1.0
+    assert [r["method"] for r in rows] == ["knowledge-seed", "oracle"] and rows[1]["arrival_vs_oracle"] == 1.0
     assert rows[1]["successes"] == 2
     text = capsys.readouterr().out
     assert "| oracle | 2/2" in text and "x1.00" in text and "energy J" in text

@@ -76,8 +76,8 @@ def test_greedy_tables_load_beside_the_shipped_networks():
 
 def test_every_built_in_method_is_declared_once_with_its_kind():
     registry = methods.registry()
-    assert list(registry)[:2] == ["baseline", "seed"] and list(registry)[-1] == "oracle"
-    assert set(registry) == {"baseline", "seed", "gfs", "gfs-shared", "qlearn", "qlearn-table", "ppo", "ppo-shared",
+    assert list(registry)[:2] == ["baseline", "knowledge-seed"] and list(registry)[-1] == "oracle"
+    assert set(registry) == {"baseline", "knowledge-seed", "gfs", "gfs-shared", "qlearn", "qlearn-table", "ppo", "ppo-shared",
                              "oracle"}
     assert methods.names(kind=methods.CENTRALISED) == ("oracle",)
     assert {m.name for m in registry.values() if m.trainer} == {"gfs", "gfs-shared", "qlearn", "ppo", "ppo-shared"}

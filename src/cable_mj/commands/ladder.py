@@ -38,7 +38,7 @@ def run(args) -> int:
     for row in methods:
         parse_row(row)
     out = OutputFile(args.json, "--json output") if args.json else None
-    numba.set_num_threads(check_threads(args.threads))
+    numba.set_num_threads(check_threads(args.threads) or numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     with claim(out):
         rows = ladder(methods, args.levels, args.robots, args.backend, args.count, args.threads)
         print(markdown(rows))

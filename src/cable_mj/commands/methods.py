@@ -18,7 +18,7 @@ def register(sub) -> None:
 def shipped(method: methods.Method) -> str:
     """The shipped files, by task: ``reach: N=3,5; reach-heavy: N=5`` (or ``any N``), ``-`` for
     none, empty for a method without files."""
-    if not method.takes_file:
+    if method.stem is None:
         return ""
     per_task = []
     for task in TASKS:

@@ -80,7 +80,7 @@ def check_threads(threads: int | None) -> int | None:
     """``threads`` in 1..the machine's numba threads (None: all of them)."""
     import numba
 
-    most = numba.config.NUMBA_NUM_THREADS
+    most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set at numba's import
     if threads is not None and not 1 <= threads <= most:
         raise CableMJError(f"--threads must lie in 1..{most} (this machine's cores), got {threads}")
     return threads

@@ -8,7 +8,6 @@ import json
 import time
 from pathlib import Path
 
-from cable_mj import methods
 from cable_mj.commands.options import add_set_option, params_from_args
 from cable_mj.envs.target_sets import check_targets
 from cable_mj.errors import CableMJError
@@ -22,7 +21,7 @@ def register(sub) -> None:
     p = sub.add_parser("render", help="render one episode to an mp4 and a PNG of path, distance and voltages",
                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--robots", type=int, default=3, help="team size N >= 3")
-    p.add_argument("--method", default="baseline", choices=methods.names(), help="team policy: a method of `cable-mj methods` (default: baseline)")
+    p.add_argument("--method", default="baseline", help="team policy: a method of `cable-mj methods` (default: baseline)")
     p.add_argument("--controller", type=Path, default=None, help="controller file (if not given: the shipped one)")
     p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), required=True, default=argparse.SUPPRESS,
                    help="target, m")

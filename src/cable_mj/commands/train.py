@@ -35,7 +35,7 @@ THREADS_HELP = ("numba threads (default 1: a rollout is ~10^4 short parallel reg
 def trainers() -> dict[str, str]:
     """Trainer name -> its reference, for every distinct trainer of the registry, in its order
     (``gfs`` and ``gfs-shared`` share one). Naming them imports only the config modules."""
-    found = {}
+    found: dict[str, str] = {}
     for method in methods.registry().values():
         if method.trainer is not None and method.trainer not in found.values():
             found[method.training().name] = method.trainer
@@ -75,13 +75,13 @@ def run(args) -> int:
     first = robots if isinstance(robots, int) else robots[0]
     params = params_from_args(first, args.set, cfg.task)
     out = OutputFile(args.out if args.out is not None else
-                     Path("runs") / task_file_name(method.stem.format(n=first), cfg.task), "controller file",
+                     Path("runs") / task_file_name((method.stem or method.name).format(n=first), cfg.task), "controller file",
                      suffix=".json")
     checkpoint = OutputFile(args.checkpoint if args.checkpoint is not None else out.path.with_suffix(".ckpt.npz"),
                             "checkpoint")
     import numba  # a second to import: after the settings and paths
 
-    numba.set_num_threads(check_threads(args.threads))
+    numba.set_num_threads(check_threads(args.threads) or numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     with claim(out, checkpoint):
         result = trainer.train(cfg, params, checkpoint=checkpoint, resume=args.resume, progress=True,
                                command=command_line(args.argv) if getattr(args, "argv", None) else None)

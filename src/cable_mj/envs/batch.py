@@ -111,7 +111,8 @@ class BatchEnv:
         self.dead = np.zeros((b, n), dtype=bool)
         self.delay = np.zeros(b, dtype=np.int64)
         self.noise = np.zeros(b)  # sensor noise: standard deviation on each scaled input
-        self.paths, self.moving = None, np.zeros(b, dtype=bool)  # moving targets: (B, K + 1, 2) per control time
+        self.paths: np.ndarray | None = None  # moving targets: (B, K + 1, 2) per control time
+        self.moving = np.zeros(b, dtype=bool)
         self.queue = np.zeros((MAX_DELAY + 1, b, n))  # commands by period k mod (MAX_DELAY + 1)
         self.acc = np.zeros((kernels.N_ACCUMULATORS, b))
         self.live = np.zeros(b, dtype=bool)   # running in the physics (reset, not broken, not timed out)
@@ -284,7 +285,7 @@ class BatchEnv:
         self.live &= ~time_limit
         done = broken | time_limit
         moving = self.moving & self.live
-        if moving.any():
+        if moving.any() and self.paths is not None:
             rows = np.flatnonzero(moving)
             self._retarget(self.paths[rows, self.steps[rows]], rows)
         if self.recorder and done.any():

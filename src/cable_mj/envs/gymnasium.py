@@ -109,7 +109,7 @@ class _Teams:
         if not self.task.varies:
             return self.batch.reset(new, mask=mask, seed=seed)
         draws = [self.task.draw(self.params, 1, self.rngs[i]) for i in rows]
-        physics = None if draws[0].physics is None else [d.physics[0] for d in draws]
+        physics = None if draws[0].physics is None else [d.physics[0] for d in draws]  # type: ignore[index]  # (every draw has physics when the first has)
         delay = None if draws[0].delay is None else np.concatenate([d.delay for d in draws])
         noise = None if draws[0].noise is None else np.concatenate([d.noise for d in draws])
         paths = None if draws[0].paths is None else np.concatenate([d.paths for d in draws])

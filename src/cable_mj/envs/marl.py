@@ -59,7 +59,7 @@ class CableParallelEnv(ParallelEnv):
         self.team = CableEnv(n_robots=n_robots, frame=frame, **kwargs)
         self.render_mode = self.team.render_mode
         self.possible_agents = [f"robot_{i}" for i in range(self.team.params.n_robots)]
-        self.agents = []
+        self.agents: list[str] = []
         v = self.team.params.max_voltage
         self.observation_spaces = {a: gymnasium.spaces.Box(-1.0, 1.0, (4,), dtype=np.float64)
                                    for a in self.possible_agents}

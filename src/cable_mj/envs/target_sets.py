@@ -93,7 +93,7 @@ def irregular_layouts(n_robots: int, count: int, seed: int) -> np.ndarray:
     """``count`` random layouts (count, N, 2): robots at random bearings, at least 180/N deg apart
     and with no gap of 180 deg or more (so they surround the object), 0.4-0.6 m from the origin."""
     rng = np.random.default_rng([seed, n_robots])
-    layouts = []
+    layouts: list[np.ndarray] = []
     min_gap = math.pi / n_robots
     while len(layouts) < count:
         angles = np.sort(rng.uniform(0, 2 * math.pi, n_robots))

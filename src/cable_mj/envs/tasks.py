@@ -48,7 +48,7 @@ class EpisodeDraw:
     def episode_kwargs(self) -> dict:
         """Keywords for :func:`~cable_mj.envs.rollout.run_episodes` (for a moving target: with no
         ``targets``, the paths replace them)."""
-        kwargs = {"physics": self.physics, "delay": self.delay, "noise": self.noise}
+        kwargs: dict[str, object] = {"physics": self.physics, "delay": self.delay, "noise": self.noise}
         if self.paths is not None:
             kwargs.update(paths=self.paths, track_from_s=self.track_from_s)
         return kwargs if self.seed is None else {**kwargs, "seed": self.seed}

@@ -45,7 +45,7 @@ class CableSB3VecEnv(VecEnv):
             raise CableMJError("autoreset_mode is fixed for SB3 (same-step: SB3 resets an ended env at once)")
         self.envs = CableVectorEnv(num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **env_kwargs)
         super().__init__(self.envs.num_envs, self.envs.single_observation_space, self.envs.single_action_space)
-        self._actions = None
+        self._actions: np.ndarray | None = None
 
     def reset(self) -> np.ndarray:
         """Reset every team; with ``stagger``, team i's episode then starts ``k_i`` control periods

@@ -49,7 +49,7 @@ class CableTorchRLEnv(EnvBase):
             raise CableMJError("autoreset_mode is fixed for TorchRL (disabled: TorchRL resets ended envs itself)")
         self.envs = CableVectorEnv(num_envs, autoreset_mode=AutoresetMode.DISABLED, **env_kwargs)
         super().__init__(device=device, batch_size=torch.Size([self.envs.num_envs]))
-        self._seed = None  # applied at the next reset
+        self._seed: int | None = None  # applied at the next reset
         self._make_specs()
 
     @property

@@ -2,7 +2,7 @@
 
 A method is declared by a module (or subpackage) of this package that defines ``METHOD`` or
 ``METHODS``: the hand rule (:mod:`~cable_mj.methods.baseline`), the genetic fuzzy systems
-(:mod:`cable_mj.methods.gfs`: the knowledge ``seed``, ``gfs``, ``gfs-shared``), Q-learning
+(:mod:`cable_mj.methods.gfs`: ``knowledge-seed``, ``gfs``, ``gfs-shared``), Q-learning
 (:mod:`cable_mj.methods.qlearn`), PPO (:mod:`cable_mj.methods.ppo`) and the centralised
 oracle (:mod:`cable_mj.methods.oracle`). A user's own package adds methods through the
 entry-point group ``cable_mj.methods`` (docs/own-controller.md): the object it names needs a
@@ -214,8 +214,7 @@ def load_policy(method: str, params: CableParams, path: str | Path | None = None
             path, _ = controller_for(method, params.n_robots, task)
         elif not Path(path).exists():
             raise CableMJError(f"controller file not found: {show(path)}")
-        path = Path(path)
-    policy = spec.make_policy(params, task, path)
+    policy = spec.make_policy(params, task, None if path is None else Path(path))
     if getattr(policy, "n_robots", params.n_robots) != params.n_robots:
         raise CableMJError(f"{show(path) if path else method} gives a policy for {policy.n_robots} robots, "
                            f"not {params.n_robots}")

@@ -30,7 +30,8 @@ def save_checkpoint(out, config: dict, arrays: dict[str, np.ndarray], progress: 
     """``arrays`` and ``{"config": config, "progress": progress}`` (JSON) in one npz, atomically:
     a run killed mid-write leaves the previous checkpoint."""
     buf = io.BytesIO()
-    np.savez_compressed(buf, record=np.array(json.dumps({"config": config, "progress": progress})), **arrays)
+    record = np.array(json.dumps({"config": config, "progress": progress}))
+    np.savez_compressed(buf, **{"record": record, **arrays})  # type: ignore[arg-type]  # (numpy's stub types **kwds as allow_pickle)
     as_output(out, "checkpoint").write_bytes(buf.getvalue())
 
 

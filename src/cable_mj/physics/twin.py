@@ -54,7 +54,7 @@ PARALLEL_MIN_BATCH = 128
 @contextlib.contextmanager
 def kernel_threads(batch: int, threads: int | None = None):
     """Run the enclosed parallel kernels on ``threads`` numba threads (default all), one for a small batch."""
-    most = numba.config.NUMBA_NUM_THREADS
+    most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set at numba's import
     wanted = 1 if batch < PARALLEL_MIN_BATCH else min(threads or most, most)
     previous = numba.get_num_threads()
     numba.set_num_threads(wanted)
@@ -143,7 +143,8 @@ class Twin:
         volts = check_volts(volts, (b, n))
         c, rx, ry = self._columns(b, robots)
         obj_acc, reel_acc = np.empty((2, b)), np.empty((n, b))
-        kernels.accelerations(c, rx, ry, *_soa(state), np.ascontiguousarray(volts.T), obj_acc, reel_acc)
+        kernels.accelerations(c, rx, ry, *_soa(state), np.ascontiguousarray(volts.T), obj_acc,  # type: ignore[call-arg]
+                              reel_acc)  # (a numba dispatcher: its signature is the kernel's)
         return obj_acc.T.copy(), reel_acc.T.copy()
 
     def step(self, state: TwinState, volts, nsteps: int = 1, robots=None) -> TwinState:

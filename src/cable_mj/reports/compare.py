@@ -60,7 +60,9 @@ def compare(old: dict, new: dict) -> dict:
     """The cells of ``new`` that differ from ``old``: changed counts and other values, floats
     moved by more than :data:`RELATIVE` (largest first), and cells only one side has."""
     a, b = cells(old), cells(new)
-    counts, floats, other = [], [], []
+    counts: list[dict] = []
+    floats: list[dict] = []
+    other: list[dict] = []
     for path in sorted(a.keys() & b.keys()):
         x, y = a[path], b[path]
         if isinstance(x, bool) or isinstance(y, bool) or not isinstance(x, (int, float)) or \

@@ -51,7 +51,7 @@ def acceleration_errors(params: CableParams, count: int = 1000, seed: int = 0) -
     volts = rng.uniform(-params.max_voltage, params.max_voltage, size=(count, params.n_robots))
     obj_acc, reel_acc = twin.accelerations(state, volts)
     lengths = twin.cable_lengths(state)
-    out = {"states": count, "slack": 0, "taut": 0, "twin_vs_mujoco": 0.0, "eqn1_vs_mujoco": None}
+    out: dict = {"states": count, "slack": 0, "taut": 0, "twin_vs_mujoco": 0.0, "eqn1_vs_mujoco": None}
     k, n = params.stiffness, params.n_robots
     for b in range(count):
         set_state(data, state, b, volts[b])

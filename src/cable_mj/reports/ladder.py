@@ -2,7 +2,7 @@
 standard test episodes (:func:`cable_mj.envs.tasks.standard_episodes`: 100 targets, the level's
 seeded draws of physics, delay and noise), scored by :func:`cable_mj.envs.rollout.summarize`.
 
-Rows: the hand-written ``baseline``, the GA's knowledge ``seed``, every learned method of the
+Rows: the hand-written ``baseline``, the GA's ``knowledge-seed``, every learned method of the
 registry (:func:`cable_mj.methods.registry`, so a method registered there, or by a plugin, is a row here too),
 and the centralised ``oracle``. A learned row ``METHOD`` runs, on each level, the shipped
 controller for that level (:func:`cable_mj.methods.controller_for`: trained on the level, else

@@ -67,7 +67,7 @@ def plot_voltages(ax, traj: dict, params: CableParams) -> None:
     ax.legend(fontsize=7, loc="lower right", ncol=min(params.n_robots, 3))
 
 
-def plot_episode(axes: Sequence, traj: dict, params: CableParams, letters: str = "abc", label: str = "") -> None:
+def plot_episode(axes: Sequence | np.ndarray, traj: dict, params: CableParams, letters: str = "abc", label: str = "") -> None:
     """The three panels of one episode on ``axes`` (top to bottom), titled "(a) label" etc."""
     names = ("path", "distance", "voltages")
     for ax, draw, letter, name in zip(axes, (plot_path, plot_distance, plot_voltages), letters, names):

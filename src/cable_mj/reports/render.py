@@ -55,8 +55,9 @@ def simulate(params: CableParams, policy: DecentralisedPolicy, target, backend: 
     with BatchEnv(params, 1, backend=backend, frame=policy.frame, record=True) as env:
         inputs = env.reset(**goal)
         while env.running.any():
-            inputs, *_ = env.step(policy(env) if getattr(policy, "centralised", False) else policy(inputs))
+            inputs, *_ = env.step(policy(env) if getattr(policy, "centralised", False) else policy(inputs))  # type: ignore[arg-type]
         done = env.episodes()
+    assert done.trajectories is not None  # recorded: record=True
     last = int(env.steps[0]) + 1
     traj = {key: value[:last] for key, value in episode(done.trajectories, 0).items() if key != "target"}
     return {**traj, "qpos": done.trajectories["qpos"][0, :last], "target": done.trajectories["target"][0],

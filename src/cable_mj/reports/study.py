@@ -514,7 +514,7 @@ def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
     ax_bar.legend(loc="lower right")
     ax_bar.set_title("outcomes on the test targets")
     for r in comparison_rows:
-        if r["method"] not in (*config.methods, "seed", "oracle"):
+        if r["method"] not in (*config.methods, "knowledge-seed", "oracle"):
             continue
         times = [t for t in r["arrival_times"] if t is not None]
         ax_hist.hist(times, bins=np.linspace(0, 20, 41), histtype="step",

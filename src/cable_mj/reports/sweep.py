@@ -168,7 +168,7 @@ def check_sweep(out, budget: str, address: str | None, num_cpus: int | None) -> 
         raise CableMJError(f"--num-cpus must lie in 1..{MAX_CPUS}, got {num_cpus}")
     lock = OutputFile(Path(out) / ".sweep", "--out sweep folder")  # checks --out is a directory we can write in
     host_port = check_address(address)
-    if host_port is not None:
+    if address is not None and host_port is not None:
         check_reachable(address, host_port)
         if not address.startswith("ray://"):  # a Ray Client server speaks another protocol than the GCS
             check_gcs(address)
@@ -255,7 +255,7 @@ def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", add
     done = [_verified(s, out) for s in runs]
     if None in done:
         raise CableMJError(f"run {runs[done.index(None)].label} wrote files that do not check out; rerun the sweep")
-    return done
+    return [d for d in done if d is not None]
 
 
 def _verified(spec: RunSpec, out: Path) -> dict | None:

@@ -139,7 +139,7 @@ def load_run(folder: Path, out: Path, methods: tuple[str, ...], budgets: tuple[s
     config, curve, episodes = _read(folder, "config.json"), _read(folder, "curve.json"), _read(folder, "episodes.json")
     _require(isinstance(config, dict) and config.get("spec") == metrics["spec"], "config.json names another run")
     _require(config.get("budget") in budgets, "config.json names an unknown budget")
-    _require(isinstance(config.get("commit"), str) and re.fullmatch(r"[0-9a-f]{4,40}|unknown", config["commit"]),
+    _require(isinstance(config.get("commit"), str) and bool(re.fullmatch(r"[0-9a-f]{4,40}|unknown", config["commit"])),
              "config.json names no commit")
     test = metrics.get("test")
     _require(isinstance(test, dict) and _whole(test.get("n"), 1) and _whole(test.get("successes"), 0, test["n"]),

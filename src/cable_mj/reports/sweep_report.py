@@ -66,7 +66,7 @@ def load_runs(out: Path) -> tuple[dict[tuple, list[dict]], list[tuple[str, str]]
         try:
             run = load_run(path.parent, out, sweep_methods(), BUDGETS)
         except DamagedRun as err:
-            left_out.append((safe_text(path.parent.relative_to(out)), safe_text(err)))
+            left_out.append((safe_text(str(path.parent.relative_to(out))), safe_text(str(err))))
             continue
         s = run["spec"]
         groups.setdefault((s["method"], s["n_robots"], s["task"]), []).append(run)
@@ -173,7 +173,7 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f}"
 
 
-def markdown(command: str, rows: list[dict], pairs: list[dict], left_out: list[tuple[str, str]] = ()) -> str:
+def markdown(command: str, rows: list[dict], pairs: list[dict], left_out: tuple | list = ()) -> str:
     lines = [f"Finished runs of `{command}`. A training run (seed) is one sample: IQM of the per-seed strict "
              f"success rates with a stratified-bootstrap 95 % interval over seeds (rliable, {intervals.REPS} "
              f"resamples, seed {intervals.BOOTSTRAP_SEED}); per-seed successes beside it, then the count pooled "

@@ -63,6 +63,7 @@ def video(params: CableParams, policy: DecentralisedPolicy, out: str | Path, ind
     from cable_mj.reports.render import render_video, simulate
 
     draw = standard_paths(params, index + 1, split, task)
+    assert draw.paths is not None  # a moving-target task
     traj = simulate(params, policy, None, backend="mujoco", path=draw.paths[index])
     shape = get_task(task).paths[int(draw.values["shape"][index])]
     title = f"{policy.name}, N={params.n_robots}, moving target: {shape} at {draw.values['speed_ms'][index]:.3f} m/s"

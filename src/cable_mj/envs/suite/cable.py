@@ -56,6 +56,8 @@ REACHED_RGBA = (0.2, 0.8, 0.3, 1.0)
 class Physics(mujoco.Physics):
     """The cable system with named accessors and a break check after every physics step."""
 
+    params: CableParams
+
     @classmethod
     def from_params(cls, params: CableParams) -> Physics:
         """Physics compiled straight from the ``MjSpec`` (full precision, no XML round trip)."""
@@ -71,7 +73,7 @@ class Physics(mujoco.Physics):
         self._obj_adr = np.array([adr["object_x"], adr["object_y"]])
         self._reel_adr = np.array([adr[f"reel{i}"] for i in range(n)])
         self._robots = np.array([self.named.model.body_pos[f"robot{i}"][:2] for i in range(n)])
-        self._break_time = None
+        self._break_time: float | None = None
 
     def set_params(self, params: CableParams) -> None:
         """Run ``params`` from the next reset on: the model compiled for them is copied into this
@@ -182,7 +184,8 @@ class Reach(base.Task):
         # the motor command line of kernels.command, for one row (its effort sums go unused)
         self._queue, self._applied = np.zeros((MAX_DELAY + 1, 1, n)), np.zeros((n, 1))
         self._steps, self._delay = np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64)
-        self._hold, self._noise, self._noise_rng = np.zeros(1), 0.0, None
+        self._hold, self._noise = np.zeros(1), 0.0
+        self._noise_rng = np.random.default_rng(0)  # replaced at each reset, from the task's random state
         self._path = None  # a moving target's position per control period (the track task)
         super().__init__(random=random)
 
@@ -245,7 +248,7 @@ class Reach(base.Task):
     def get_reward(self, physics: Physics) -> float:
         """Eqn 3: |r_BT(t)| - |r_BT(t+1)| across the control step just taken (to the target held
         over it: a moving target has already moved on for the next step)."""
-        return float(progress_reward(self._dist_before, self._dist_after))
+        return float(progress_reward(np.asarray(self._dist_before), np.asarray(self._dist_after)))
 
     def after_step(self, physics: Physics) -> None:
         """With ``visualize_reward``, colour the object by how close it is to the target (green

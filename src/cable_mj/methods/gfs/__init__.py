@@ -1,7 +1,7 @@
 """Genetic fuzzy systems: batched Mamdani inference (:mod:`~cable_mj.methods.gfs.fuzzy`) tuned by
 a GA on the twin (:mod:`~cable_mj.methods.gfs.ga`, its settings :mod:`~cable_mj.methods.gfs.config`).
 
-Three methods: ``seed``, the knowledge-seeded rule base every GA run starts from (generation 0,
+Three methods: ``knowledge-seed``, the rule base every GA run starts from (generation 0,
 no file); ``gfs``, one system per robot (world-frame inputs, files per team size); and
 ``gfs-shared``, one robot-frame system every robot of any team runs."""
 
@@ -16,7 +16,7 @@ def _seed(params, task, path):
     from cable_mj.methods.gfs import fuzzy
     from cable_mj.methods.gfs.ga import knowledge_seed
 
-    return fuzzy.team_policy(knowledge_seed(params)[None], params, "world", name="seed")
+    return fuzzy.team_policy(knowledge_seed(params)[None], params, "world", name="knowledge-seed")
 
 
 def _per_robot(params, task, path):
@@ -32,7 +32,7 @@ def _shared(params, task, path):
 
 
 METHODS = (
-    Method("seed", _seed, label="knowledge seed (GA generation 0)",
+    Method("knowledge-seed", _seed, label="knowledge seed (GA generation 0)",
            summary="the GA's knowledge-seeded fuzzy rule base, untrained"),
     Method("gfs", _per_robot, label="GFS (one per robot)", stem="gfs{n}", trainer=TRAINER,
            train_hint="cable-mj train gfs --robots {n}",

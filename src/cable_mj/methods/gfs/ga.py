@@ -50,6 +50,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from collections.abc import Mapping
 from typing import NamedTuple
 
 import numpy as np
@@ -74,7 +75,7 @@ def knowledge_seed(params: CableParams) -> np.ndarray:
     (the home holding voltage) .. out5 reel in fast; rho sets narrow around 0."""
     hold = params.hold_voltage
     inputs = [[-0.02, -0.04, 0.0, 0.04, 0.02]] + [[0.0, -0.5, 0.0, 0.5, 0.0]] * 3
-    outputs = [[-12, -12, -6], [-6, hold - 3, hold], [hold - 1, hold, hold + 1], [hold, hold + 3, 8], [6, 12, 12]]
+    outputs: list[list[float]] = [[-12, -12, -6], [-6, hold - 3, hold], [hold - 1, hold, hold + 1], [hold, hold + 3, 8], [6, 12, 12]]
     rules = [{0: 0, 1: 2, 2: 4}[a[0]] for a in fuzzy.RULE_ANTECEDENTS]
     return fuzzy.canonical(np.r_[np.ravel(inputs), np.ravel(outputs), rules])
 
@@ -112,8 +113,8 @@ def tournament(costs: np.ndarray, rng: np.random.Generator, count: int, size: in
 def crossover(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, rate: float) -> np.ndarray:
     """Block-uniform crossover per robot FIS: each input's points, each output set and each
     rule comes whole from one parent, so no triangle is assembled from two parents' vertices."""
-    take_b = rng.random(a.shape[:-1] + (fuzzy.GENE_BLOCKS.max() + 1,)) < 0.5
-    take_b &= (rng.random(a.shape[0]) < rate)[:, None, None]
+    take_b = rng.random(size=a.shape[:-1] + (int(fuzzy.GENE_BLOCKS.max()) + 1,)) < 0.5
+    take_b &= np.asarray(rng.random(size=a.shape[0]) < rate)[:, None, None]
     return np.where(take_b[..., fuzzy.GENE_BLOCKS], b, a)
 
 
@@ -171,7 +172,7 @@ class Scenarios(NamedTuple):
 LAYOUT_SEEDS = {"train": 1001, "validation": 1002}
 
 
-def team_params(cfg: GAConfig, params: CableParams) -> list[CableParams]:
+def team_systems(cfg: GAConfig, params: CableParams) -> list[CableParams]:
     """The nominal system of each team size trained on: ``params`` (``cfg.robots``), then the
     same physics for each of ``cfg.more_robots``."""
     if cfg.more_robots and params.robot_positions is not None:
@@ -180,11 +181,11 @@ def team_params(cfg: GAConfig, params: CableParams) -> list[CableParams]:
 
 
 def make_scenarios(cfg: GAConfig, params: CableParams, split: str) -> tuple[Scenarios, ...]:
-    """Per team size (:func:`team_params`): the task's standard targets of the split, then
+    """Per team size (:func:`team_systems`): the task's standard targets of the split, then
     ``cfg.dead_motor`` of them again with robot k mod N dead, then ``cfg.irregular`` targets each
     on its own random layout; every scenario gets its own draw of the task's physics, delay and
     noise."""
-    return tuple(_team_scenarios(cfg, p, split) for p in team_params(cfg, params))
+    return tuple(_team_scenarios(cfg, p, split) for p in team_systems(cfg, params))
 
 
 def _team_scenarios(cfg: GAConfig, params: CableParams, split: str) -> Scenarios:
@@ -222,7 +223,10 @@ def scores(cfg: GAConfig, teams: np.ndarray, split: tuple[Scenarios, ...]) -> np
     size): one batched rollout of P x K episodes per team size, row p*K + k = team p on
     scenario k; means over all of the split's episodes."""
     p = len(teams)
-    objective, eqn2, success, arrival = [], [], [], []
+    objective: list[np.ndarray] = []
+    eqn2: list[np.ndarray] = []
+    success: list[np.ndarray] = []
+    arrival_parts: list[np.ndarray] = []
     for scen in split:
         k = len(scen.targets)
         policy = fuzzy.team_policy(np.repeat(teams, k, axis=0), scen.params, cfg.frame)
@@ -231,8 +235,8 @@ def scores(cfg: GAConfig, teams: np.ndarray, split: tuple[Scenarios, ...]) -> np
                                            cfg.effort_weight).reshape(p, k))
         eqn2.append(episodes.cost.reshape(p, k))
         success.append(episodes.success.reshape(p, k))
-        arrival.append(episodes.arrival_time.reshape(p, k))
-    arrival = np.concatenate(arrival, axis=1)
+        arrival_parts.append(episodes.arrival_time.reshape(p, k))
+    arrival = np.concatenate(arrival_parts, axis=1)
     arrived = np.isfinite(arrival).sum(axis=1)
     mean_arrival = np.where(arrived > 0, np.nansum(arrival, axis=1) / np.maximum(arrived, 1), np.nan)
     return np.stack([np.concatenate(objective, axis=1).mean(axis=1), np.concatenate(eqn2, axis=1).mean(axis=1),
@@ -256,7 +260,7 @@ class RunState:
     metrics: np.ndarray         # (P, 4) the population's METRICS on the training scenarios
     best: np.ndarray            # (G_done, F, 116) each generation's best team
     curve: dict                 # CURVE name -> (G_done,)
-    rng_state: dict
+    rng_state: Mapping
     wall_s: float
     cpu_s: float                # process CPU time: on a shared machine wall time mostly measures the others
 
@@ -387,7 +391,7 @@ def train(cfg: GAConfig, checkpoint=None, resume: bool = False, progress: bool =
     pick = final_pick(state)
     picked = [np.array([state.curve[f"{split}_{m}"][pick] for m in METRICS]) for split in ("train", "validation")]
     seed = broadcast_seed(cfg, params)[None]
-    result = {"picked_generation": pick, **_summary(*picked, size(validation)),
+    result = {"picked_generation": pick, **_summary(picked[0], picked[1], size(validation)),
               # the knowledge seed on the same sets: what the GA must beat
               "seed": _summary(scores(cfg, seed, scen)[0], scores(cfg, seed, validation)[0], size(validation)),
               "universe_points": fuzzy.UNIVERSE_SIZE}

@@ -85,7 +85,7 @@ class Oracle:
     def _command(self, env) -> np.ndarray:
         p, c = env.params, env.rows.constants
         period = p.control_period
-        predicted = simulate(env, env.state(), env.committed(), env.delay)
+        predicted = predict(env, env.state(), env.committed(), env.delay)
         t_apply = (env.steps + env.delay) * period
         goal = self._reel_at(t_apply + period)
         gain, bemf, v_max = (c[i][:, None] for i in (kernels.GAIN, kernels.BEMF, kernels.V_MAX))
@@ -93,7 +93,7 @@ class Oracle:
         volts = (tension + bemf * (goal - predicted.reel_pos) / period) / gain
         one = np.ones(env.batch, dtype=np.int64)
         for _ in range(self.corrections):
-            reached = simulate(env, predicted, np.clip(volts, -v_max, v_max)[None], one).reel_pos
+            reached = predict(env, predicted, np.clip(volts, -v_max, v_max)[None], one).reel_pos
             volts = volts + bemf / gain * (goal - reached) / period
         return np.clip(volts, -v_max, v_max)
 
@@ -114,7 +114,7 @@ def oracle_policy(params: CableParams | None = None) -> Oracle:
 
 # -- the model the oracle knows -------------------------------------------------------------------
 
-def simulate(env, state: TwinState, volts: np.ndarray, periods: np.ndarray) -> TwinState:
+def predict(env, state: TwinState, volts: np.ndarray, periods: np.ndarray) -> TwinState:
     """A copy of ``state`` advanced with the twin under each row's own physics: row b runs
     ``periods[b]`` control periods, period j at ``volts[j, b]`` (D, B, N)."""
     r, p = env.rows, env.params

@@ -102,7 +102,7 @@ class Run:
     cpu_s: float = 0.0
     curve: list = dataclasses.field(default_factory=list)
     commit: str = ""  # the code's commit when the run started (later commits may change ppo.py)
-    best: dict | None = None  # {"key": [...], "weights": ..., "update": ..., "validation": {...}}
+    best: dict = dataclasses.field(default_factory=dict)  # filled at the first validation: {"key": [...], "weights": ..., "update": ..., "validation": {...}}
 
 
 class Team:
@@ -111,7 +111,7 @@ class Team:
 
     def __init__(self, cfg: PPOConfig, n_robots: int, seed: int):
         self.envs = CableVectorEnv(cfg.num_envs, task=cfg.task, n_robots=n_robots, frame="robot",
-                                   autoreset_mode="SameStep", **dict(cfg.physics))
+                                   autoreset_mode="SameStep", **dict(cfg.physics))  # type: ignore[arg-type]
         self.params = self.envs.params
         self.obs = torch.tensor(self.envs.reset(seed=seed)[0], dtype=torch.float32)
         t, e, n = cfg.num_steps, cfg.num_envs, n_robots
@@ -221,7 +221,7 @@ def validate(agent: Agent, cfg: PPOConfig) -> dict:
         params = cfg.params(n)
         targets, draw = standard_episodes(task, params, "validation", cfg.val_targets)
         if draw.paths is not None:  # a moving target: the paths replace the targets
-            targets = None
+            targets = None  # type: ignore[assignment]
         summary = summarize(run_episodes(params, team_policy(weights, params), targets, **draw.episode_kwargs()))
         per_team[n] = summary["successes"]
         total += summary["successes"]
@@ -268,7 +268,7 @@ def train(cfg: PPOConfig, checkpoint: Path | None = None, resume: bool = False, 
                      "train_success": float(np.mean([s for _, s in finished])) if finished else None, **stats}
             run.curve.append(point)
             key = [val["successes"], -val["mean_cost"]]
-            if run.best is None or key > run.best["key"]:
+            if not run.best or key > run.best["key"]:
                 run.best = {"key": key, "weights": actor_weights(agent), "update": run.update,
                             "env_steps": run.env_steps, "wall_s": point["wall_s"], "validation": val}
             bar.set_postfix(val=f"{val['successes']}/{val['of']}", cost=f"{val['mean_cost']:.3f}",
@@ -376,7 +376,7 @@ def team_policy(weights: dict, params: CableParams, name: str = "ppo") -> Decent
     return DecentralisedPolicy([PPOController(weights, params)] * params.n_robots, frame="robot", name=name)
 
 
-def save_run(path: Path, cfg: PPOConfig, run: Run, command: str) -> None:
+def save_run(path: Path, cfg: PPOConfig, run: Run, command: str | None) -> None:
     """The best network in the project's controller schema (``n_robots`` null when trained on
     several team sizes: it serves any team), with the config, curve, budget and command."""
     n_robots = cfg.robots[0] if len(cfg.robots) == 1 else None

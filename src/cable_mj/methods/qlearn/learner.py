@@ -186,7 +186,7 @@ def run_batch(cfg: QConfig, params: CableParams, tables: Tables, env: BatchEnv, 
 def _reset_rows(draw: EpisodeDraw, rows: np.ndarray, rng: np.random.Generator) -> dict:
     """``env.reset`` keywords for training scenarios ``rows`` of the task's draw (the sensor
     noise seeded from the run's generator, so a run with noise is reproducible too)."""
-    kwargs = {}
+    kwargs: dict[str, object] = {}
     if draw.physics is not None:
         kwargs["physics"] = [draw.physics[r] for r in rows]
     if draw.delay is not None:
@@ -200,10 +200,10 @@ def _reset_rows(draw: EpisodeDraw, rows: np.ndarray, rng: np.random.Generator) -
 #: block (exploring: mean Eqn 2 cost, mean return, share of strict successes: its "size" is 1) and the greedy
 #: tables on the validation episodes (strict successes, mean arrival s, mean Eqn 2 cost, mean
 #: share of the episode outside the radius).
-CURVE = ("train_eqn2", "train_return", "train_success_share", "validation_successes", "validation_arrival_s",
+CURVE: tuple[str, ...] = ("train_eqn2", "train_return", "train_success_share", "validation_successes", "validation_arrival_s",
          "validation_eqn2", "validation_outside")
 #: Running sums over the curve's open block of training episodes.
-BLOCK = ("episodes", "eqn2", "return", "successes")
+BLOCK: tuple[str, ...] = ("episodes", "eqn2", "return", "successes")
 
 
 def curve_points(cfg: QConfig, episodes_closed: int) -> np.ndarray:
@@ -251,7 +251,7 @@ def train(params: CableParams, cfg: QConfig, checkpoint: Path | None = None, res
     tables = load_checkpoint(checkpoint, cfg, params) if resume else Tables.empty(cfg, params)
     bar = tqdm(total=cfg.episodes, initial=tables.episode, disable=not progress, unit="ep",
                desc=f"qlearn N={params.n_robots} {cfg.task} {cfg.variant}")
-    batches, envs = 0, {}
+    batches, envs = 0, dict[int, BatchEnv]()
     while tables.episode < cfg.episodes:
         start, cpu = time.perf_counter(), time.process_time()
         count = min(cfg.batch, cfg.episodes - tables.episode, cfg.curve_every - tables.episode % cfg.curve_every)
@@ -375,6 +375,7 @@ def fit_network(cfg: QConfig, x: np.ndarray, y: np.ndarray, seed: int) -> tuple[
             best, best_state, since = val_loss, [p.detach().clone() for p in net.parameters()], 0
         elif (since := since + 1) >= cfg.patience:
             break
+    assert best_state is not None  # the first epoch always improves on infinity
     w1, b1, w2, b2 = (p.numpy().astype(float) for p in best_state)
     weights = {"w1": w1.T.tolist(), "b1": b1.tolist(), "w2": w2[0].tolist(), "b2": float(b2[0])}
     return weights, {"samples": len(x), "val_mse": best, "epochs": epoch + 1}

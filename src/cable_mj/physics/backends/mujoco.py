@@ -26,7 +26,7 @@ class MujocoBackend:
 
     def __init__(self, rows: Rows, threads: int | None):
         self.rows = rows
-        threads = os.cpu_count() if threads is None else threads
+        threads = (os.cpu_count() or 1) if threads is None else threads
         # nthread=0 runs on the calling thread: the honest single-thread figure.
         self.pool = mj_rollout.Rollout(nthread=threads if threads > 1 else 0)
         self.compiled: dict[CableParams, mujoco.MjModel] = {}

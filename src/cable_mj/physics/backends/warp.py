@@ -113,7 +113,8 @@ class WarpBackend:
             self.data = self.mjw.make_data(self.host_model, nworld=batch)
         self.qpos = np.zeros((batch, self.nq), np.float32)
         self.qvel = np.zeros((batch, self.nq), np.float32)
-        self.graph, self.block = None, None
+        self.graph = None
+        self.block: tuple = ()
 
     def _system(self, params: CableParams) -> _Fields:
         if params not in self.systems:
@@ -178,7 +179,7 @@ class WarpBackend:
         run = np.flatnonzero(live)
         if len(run) == 0:
             return
-        if self.graph is None or self.block[0].shape[0] != substeps:
+        if self.graph is None or not self.block or self.block[0].shape[0] != substeps:
             self._capture(substeps)
         self.data.qpos.assign(self.qpos)
         self.data.qvel.assign(self.qvel)
@@ -200,4 +201,5 @@ class WarpBackend:
 
     def close(self) -> None:
         """Drop the device arrays and the graph now rather than at garbage collection."""
-        self.graph = self.block = self.model = self.data = None
+        self.graph = self.model = self.data = None
+        self.block = ()
