@@ -44,13 +44,14 @@ class Rows:
     tx: np.ndarray               # (B,) target x
     ty: np.ndarray               # (B,) target y
     track_from: np.ndarray       # (B,) first physics step counted by the tracking metrics
+    intact: np.ndarray           # (N, B) 1.0 per cable, 0.0 once it snapped (a fault; the twin only)
 
     @classmethod
     def empty(cls, params: CableParams, batch: int) -> "Rows":
         n = params.n_robots
         return cls([params] * batch, np.zeros((kernels.N_CONSTANTS, batch)), np.zeros((n, batch)),
                    np.zeros((n, batch)), np.zeros((batch, n, 2)), np.zeros((batch, 2)), np.zeros((batch, n)),
-                   np.zeros(batch), np.zeros(batch), np.zeros(batch), np.zeros(batch, dtype=np.int64))
+                   np.zeros(batch), np.zeros(batch), np.zeros(batch), np.zeros(batch, dtype=np.int64), np.ones((n, batch)))
 
 
 def score_period(rows: Rows, run: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, volts: np.ndarray,
@@ -95,12 +96,17 @@ class TwinBackend:
         r = self.rows
         with kernel_threads(len(live), self.threads):
             kernels.advance(r.constants, r.rx, r.ry, r.tx, r.ty, self.x, self.y, self.vx, self.vy, self.p, self.v,
-                            self.dx, self.dy, self.reach, volts, live, step0, r.track_from, substeps, radius, acc,
+                            self.dx, self.dy, self.reach, volts, r.intact, live, step0, r.track_from, substeps, radius, acc,
                             *self.scratch)
 
     def object_rows(self) -> tuple[np.ndarray, ...]:
         """x, y, vx, vy (B,) of the object, contiguous (the observation kernel's layout)."""
         return self.x, self.y, self.vx, self.vy
+
+    def kick(self, rows: np.ndarray, dv: np.ndarray, scale: np.ndarray) -> None:
+        """The object's velocity in ``rows`` becomes ``scale`` (M,) x itself + ``dv`` (M, 2) (a push, a mass landing)."""
+        self.vx[rows] = self.vx[rows] * scale + dv[:, 0]
+        self.vy[rows] = self.vy[rows] * scale + dv[:, 1]
 
     def state(self) -> TwinState:
         return TwinState(obj_pos=np.stack([self.x, self.y], axis=1), obj_vel=np.stack([self.vx, self.vy], axis=1),
@@ -171,6 +177,11 @@ class MujocoBackend:
         """x, y, vx, vy (B,) of the object, contiguous (the observation kernel's layout)."""
         nq = self.nq
         return tuple(np.ascontiguousarray(self.start[:, k]) for k in (1, 2, 1 + nq, 2 + nq))
+
+    def kick(self, rows: np.ndarray, dv: np.ndarray, scale: np.ndarray) -> None:
+        """As the twin's: the object's velocity (qvel's first two entries) scaled and pushed."""
+        vel = slice(1 + self.nq, 3 + self.nq)
+        self.start[rows, vel] = self.start[rows, vel] * scale[:, None] + dv
 
     def state(self) -> TwinState:
         nq = self.nq

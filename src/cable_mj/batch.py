@@ -10,6 +10,11 @@ one recorder.
 Per control period, for every running row: the command is clipped to the motor range, delayed
 by the row's control delay (the motor holds the home voltage until the first command arrives),
 dead motors get 0 V, then the backend advances ``substeps`` physics steps and scores each.
+Mid-episode perturbations (:mod:`cable_mj.perturbations`, ``reset(faults=)``) strike at the
+start of the period they name: a motor from then on at 0 V, a cable that pulls no more (the
+twin only), an impulse or a mass landing on the object (mass: the twin only), a robot whose
+inputs hold their last value. ``recovery_s`` is the time from the first one to the start of
+the final stretch within the arrival radius (NaN: no fault, or never back for good).
 
 Scoring, per physics step j (t_j = j h, dist_j the object-target distance after step j):
 cost = sum_j dist_j h up to t_end + 50 (T - t_end) (Eqn 2); t_end is T, or the step after which
@@ -37,8 +42,9 @@ import numpy as np
 from cable_mj import kernels
 from cable_mj.backends import BACKENDS, Rows
 from cable_mj.errors import CableMJError
-from cable_mj.observations import add_sensor_noise, check_frame
+from cable_mj.observations import add_sensor_noise, check_frames
 from cable_mj.params import CableParams
+from cable_mj.perturbations import NEVER, Faults
 from cable_mj.scenarios import check_targets
 from cable_mj.twin import TwinState, cable_lengths, check_volts, pack_constants
 
@@ -77,13 +83,15 @@ class Episodes:
     rms_error: np.ndarray
     max_error: np.ndarray
     inside_fraction: np.ndarray
+    recovery_s: np.ndarray | None = None
     trajectories: dict | None = None
 
 
 class BatchEnv:
     """B episodes of one team, batch first; see the module docstring.
 
-    ``frame`` is the velocity frame of the robots' inputs ("world" or "robot"); ``record`` keeps a
+    ``frame`` is the velocity frame of the robots' inputs ("world" or "robot"; or one per robot,
+    (N,), or one per robot and episode, (B, N): a mixed team); ``record`` keeps a
     control-rate trajectory of every row (``episodes().trajectories``); the tracking metrics
     count physics steps from ``track_from_s`` on."""
 
@@ -91,7 +99,6 @@ class BatchEnv:
                  threads: int | None = None, record: bool = False, track_from_s: float = 0.0):
         if backend not in BACKENDS:
             raise CableMJError(f"unknown backend {backend!r}; expected one of {tuple(BACKENDS)}")
-        check_frame(frame)
         if not isinstance(batch, (int, np.integer)) or isinstance(batch, bool) or batch < 1:
             raise CableMJError(f"batch must be a positive integer, got {batch!r}")
         if threads is not None and (not isinstance(threads, (int, np.integer)) or threads < 1):
@@ -102,13 +109,15 @@ class BatchEnv:
                                f"needs ~{needed / 2**30:.1f} GiB; at most {MAX_BATCH_BYTES / 2**30:.0f} GiB")
         self.params, self.batch, self.frame = params, int(batch), frame
         n, b = params.n_robots, self.batch
+        self.robot_frame = check_frames(frame, (b, n))  # (B, N): which inputs are in the robot's frame
         self.started = False  # every row has been reset at least once (stepping before that is an error)
         self._reset_once = np.zeros(b, dtype=bool)
         self.rows = Rows.empty(params, b)
         self._set_params(np.arange(b), [params] * b)
         self.rows.track_from[:] = int(round(track_from_s / params.timestep))
         self.backend = BACKENDS[backend](self.rows, threads)
-        self.dead = np.zeros((b, n), dtype=bool)
+        self.faults = Faults.none(b, n)  # the dead motors too: off from period 0
+        self.held = None  # the inputs last handed out, while a robot's sensors may freeze
         self.delay = np.zeros(b, dtype=np.int64)
         self.noise = np.zeros(b)  # sensor noise: standard deviation on each scaled input
         self.paths, self.moving = None, np.zeros(b, dtype=bool)  # moving targets: (B, K + 1, 2) per control time
@@ -173,7 +182,7 @@ class BatchEnv:
         return physics
 
     def reset(self, targets=None, *, paths=None, layouts=None, physics=None, dead=None, delay=None, noise=None,
-              seed=None, mask=None) -> np.ndarray:
+              faults: Faults | None = None, seed=None, mask=None) -> np.ndarray:
         """Start new episodes at home in the rows of ``mask`` (default: all) and return every
         row's inputs (B, N, 4). Per-row arguments have B rows or one per reset row: ``targets``
         (., 2), or ``paths`` (., K + 1, 2) for a moving target: its position at each control time
@@ -181,7 +190,8 @@ class BatchEnv:
         target held in it); ``layouts`` (., N, 2) robot positions or ``physics`` (a CableParams per row);
         ``dead`` (., N) motors held at 0 V; ``delay`` (.,) control periods; ``noise`` (.,) or one
         number: the standard deviation of Gaussian sensor noise on each scaled input, drawn
-        independently per robot and period. ``seed`` reseeds the noise."""
+        independently per robot and period; ``faults`` a :class:`~cable_mj.perturbations.Faults`
+        (B or one row per reset episode): the mid-episode perturbations. ``seed`` reseeds the noise."""
         rows = np.arange(self.batch) if mask is None else np.flatnonzero(self._mask(mask))
         check_seed(seed)
         if seed is not None:
@@ -212,10 +222,14 @@ class BatchEnv:
         noise = self._rows_arg("noise", np.broadcast_to(0.0 if noise is None else noise, len(rows)), rows, (), float)
         if not np.all(np.isfinite(noise) & (noise >= 0)):
             raise CableMJError("sensor noise must be a finite standard deviation >= 0")
+        faults = self._faults_arg(faults, rows)
         self._set_params(rows, row_params)
         self.noise[rows] = noise
         self.rows.tx[rows], self.rows.ty[rows] = targets[:, 0], targets[:, 1]
-        self.dead[rows] = False if dead is None else dead
+        if dead is not None:
+            faults.motor_off[dead] = 0
+        self.faults.put(rows, faults)
+        self.held = None
         self.delay[rows] = 0 if delay is None else delay
         self.backend.reset_rows(rows)
         start = np.linalg.norm(self.rows.home_obj[rows] - targets, axis=1)
@@ -235,6 +249,42 @@ class BatchEnv:
         if self.recorder:
             self.recorder.start(rows, targets)
         return self.observe()
+
+    def _faults_arg(self, faults: Faults | None, rows: np.ndarray) -> Faults:
+        """The reset rows' perturbations (a copy): ``faults`` given for the batch or for those rows."""
+        if faults is None:
+            return Faults.none(len(rows), self.params.n_robots)
+        if not isinstance(faults, Faults):
+            raise CableMJError(f"faults must be a cable_mj.perturbations.Faults, got {type(faults).__name__}")
+        faults.check(self.params.n_robots)
+        if faults.batch not in (self.batch, len(rows)):
+            raise CableMJError(f"faults must have {self.batch} rows or one per reset episode ({len(rows)}), "
+                               f"got {faults.batch}")
+        faults = faults.take(rows if faults.batch == self.batch else slice(None))
+        unsupported = faults.mujoco_unsupported if self.backend.name != "twin" else []
+        if (faults.push_at < NEVER).any() and not hasattr(self.backend, "kick"):
+            unsupported.append("push")
+        if unsupported:
+            raise CableMJError(f"backend {self.backend.name!r} does not model a {' or '.join(unsupported)}; "
+                               "run it on --backend twin")
+        return faults
+
+    def _strike(self) -> None:
+        """The perturbations that strike at the start of this period, in the running rows."""
+        f, live, k = self.faults, self.live, self.steps
+        pushed = np.flatnonzero(live & (f.push_at == k))
+        landed = np.flatnonzero(live & (f.payload_at == k))
+        if len(pushed):
+            mass = self.rows.constants[kernels.MASS, pushed]
+            self.backend.kick(pushed, f.impulse[pushed] / mass[:, None], np.ones(len(pushed)))
+        if len(landed):
+            mass = self.rows.constants[kernels.MASS, landed]
+            for b in landed:  # once per episode: the twin's constants of the heavier object
+                self.rows.constants[:, b] = pack_constants(self.rows.params[b].replace(
+                    mass=self.rows.params[b].mass + f.payload_kg[b]))
+            self.backend.kick(landed, np.zeros((len(landed), 2)), mass / self.rows.constants[kernels.MASS, landed])
+        if (f.snap < NEVER).any():
+            self.rows.intact[:] = f.snap.T > k
 
     def _mask(self, mask) -> np.ndarray:
         mask = np.asarray(mask)
@@ -269,7 +319,9 @@ class BatchEnv:
         command = check_volts(volts, (self.batch, p.n_robots))
         ran = self.live.copy()
         window_from = p.n_control_steps - round(p.hold_s / p.control_period)
-        kernels.command(command, self.rows.constants[kernels.V_MAX], self.dead, self.delay, self.queue, self.steps,
+        self._strike()
+        dead = self.faults.motor_off <= self.steps[:, None]
+        kernels.command(command, self.rows.constants[kernels.V_MAX], dead, self.delay, self.queue, self.steps,
                         self.live, self.rows.hold, window_from, self.applied, self.abs_dv, self.ripple_ref,
                         self.ripple_sum, self.ripple_sq)
         if self.recorder:
@@ -316,14 +368,30 @@ class BatchEnv:
         p, r = self.params, self.rows
         x, y, vx, vy = self.backend.object_rows()
         out, cross, dot = np.empty((self.batch, p.n_robots, 4)), np.empty(r.rx.T.shape), np.empty(r.rx.T.shape)
-        kernels.observe(r.rx, r.ry, x, y, vx, vy, r.tx, r.ty, np.ascontiguousarray(r.home_obj[:, 0]),
-                        np.ascontiguousarray(r.home_obj[:, 1]), self.frame == "robot", p.rho_scale, p.velocity_scale,
-                        out, cross, dot)
+        frames = [f for f in (False, True) if (self.robot_frame == f).any()]
+        for robot_frame in frames:  # a mixed team: both frames, each robot's own kept
+            both = out if len(frames) == 1 else np.empty_like(out)
+            kernels.observe(r.rx, r.ry, x, y, vx, vy, r.tx, r.ty, np.ascontiguousarray(r.home_obj[:, 0]),
+                            np.ascontiguousarray(r.home_obj[:, 1]), robot_frame, p.rho_scale, p.velocity_scale,
+                            both, cross, dot)
+            if len(frames) > 1:
+                out[self.robot_frame == robot_frame] = both[self.robot_frame == robot_frame]
         phi = np.arctan2(cross, dot)
         phi[phi <= -np.pi] = np.pi
         out[..., 1] = np.clip(phi / p.phi_scale, -1.0, 1.0)
         if self.noise.any():
             out = add_sensor_noise(out, self.noise, self.rng)
+        return self._freeze(out)
+
+    def _freeze(self, out: np.ndarray) -> np.ndarray:
+        """A robot whose sensors dropped out is handed its last inputs again (sensor dropout)."""
+        f = self.faults
+        k = self.steps[:, None]
+        frozen = (f.freeze_from <= k) & (k < f.freeze_to)
+        if self.held is not None and frozen.any():
+            out[frozen] = self.held[frozen]
+        if (f.freeze_from < NEVER).any():
+            self.held = out.copy()
         return out
 
     def committed(self) -> np.ndarray:
@@ -337,7 +405,8 @@ class BatchEnv:
             issued = self.steps + j - self.delay
             queued = self.queue[issued % slots, np.arange(self.batch)]
             out[j] = np.where((issued >= 0)[:, None], queued, self.rows.hold[:, None])
-        return np.where(self.dead[None], 0.0, out)
+        periods = self.steps[None, :, None] + np.arange(depth)[:, None, None]
+        return np.where(self.faults.motor_off[None] <= periods, 0.0, out)
 
     def central_state(self) -> np.ndarray:
         """(B, 6 + 3N) everything a centralised critic may see: object position and velocity,
@@ -345,7 +414,7 @@ class BatchEnv:
         s = self.state()
         c = self.rows.constants
         stretch = cable_lengths(self.rows.robots, s.obj_pos, s.reel_pos) - c[kernels.L0][:, None]
-        tension = c[kernels.K][:, None] * np.maximum(stretch, 0.0)
+        tension = c[kernels.K][:, None] * np.maximum(stretch, 0.0) * self.rows.intact.T
         return np.concatenate([s.obj_pos, s.obj_vel, self.targets, s.reel_pos, s.reel_vel, tension], axis=1)
 
     def episodes(self) -> Episodes:
@@ -376,7 +445,16 @@ class BatchEnv:
                 rms_error=np.sqrt(acc[kernels.SQ_AFTER] / n_after),
                 max_error=np.where(n_after > 0, acc[kernels.MAX_AFTER], np.nan),
                 inside_fraction=acc[kernels.IN_AFTER] / n_after,
+                recovery_s=self._recovery(broken),
                 trajectories=self.recorder.data if self.recorder else None)
+
+    def _recovery(self, broken: np.ndarray) -> np.ndarray:
+        """(B,) s from each row's first perturbation to the start of its final stretch within the
+        arrival radius (0 if it never left); NaN without a perturbation or never back for good."""
+        onset, settle = self.faults.onset, self.acc[kernels.SETTLE]
+        back = (onset < NEVER) & ~broken & (settle >= 0)
+        since = settle * self.params.timestep - onset * self.params.control_period
+        return np.where(back, np.maximum(since, 0.0), np.nan)
 
     def close(self) -> None:
         self.backend.close()
@@ -444,7 +522,8 @@ class _Recorder:
         d["obj_pos"][b, kb], d["target_path"][b, kb] = state.obj_pos[b], target
         d["dist"][b, kb] = np.linalg.norm(state.obj_pos[b] - target, axis=1)
         d["volts"][b, kb] = volts[b]
-        d["tension"][b, kb] = c[kernels.K][:, None] * np.maximum(lengths - c[kernels.L0][:, None], 0.0)
+        d["tension"][b, kb] = (c[kernels.K][:, None] * np.maximum(lengths - c[kernels.L0][:, None], 0.0)
+                               * tables.intact[:, b].T)
         d["qpos"][b, kb] = np.concatenate([state.obj_pos[b], state.reel_pos[b]], axis=1)
 
     def finish(self, rows: np.ndarray, k: np.ndarray, state: TwinState, tables: Rows, volts: np.ndarray) -> None:

@@ -132,7 +132,7 @@ def geometry(rx, ry, x, y, dx, dy, reach):
 
 
 @numba.njit(error_model="numpy", inline="always")
-def _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, live, step0, track_from,
+def _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, intact, live, step0, track_from,
                    substeps, radius, acc, fx, fy, longest, lo, hi):
     """``substeps`` physics steps of the live episodes lo..hi-1, scored after each step. Inlined
     into the parallel loop of :func:`advance`, whose arrays numba marks as not aliasing each
@@ -145,7 +145,7 @@ def _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, 
             fy[b] = -c[TABLE_C, b] * vy[b]
         for i in range(n):
             for b in range(ulo, uhi):
-                t = _tension(c[K, b], c[L0, b], reach[i, b] + p[i, b])
+                t = _tension(c[K, b], c[L0, b], reach[i, b] + p[i, b]) * intact[i, b]
                 fx[b] += t * dx[i, b] / reach[i, b]
                 fy[b] += t * dy[i, b] / reach[i, b]
                 a_free = _reel_force(c[GAIN, b], c[BEMF, b], c[V_MAX, b], volts[i, b], v[i, b], t) / c[REEL_M, b]
@@ -177,7 +177,7 @@ def _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, 
                 dx[i, b] = ddx
                 dy[i, b] = ddy
                 reach[i, b] = r
-                longest[b] = max(longest[b], r + p[i, b])
+                longest[b] = max(longest[b], (r + p[i, b]) * intact[i, b])
         for b in range(ulo, uhi):
             ex = x[b] - tx[b]
             ey = y[b] - ty[b]
@@ -186,13 +186,16 @@ def _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, 
 
 
 @numba.njit(error_model="numpy", cache=True, parallel=True)
-def advance(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, live, step0, track_from, substeps,
+def advance(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, intact, live, step0, track_from, substeps,
             radius, acc, fx, fy, longest):
     """One control period (``substeps`` physics steps at held ``volts``) of every live episode,
-    in place; an episode whose cable breaks stops at that step (``live`` goes False)."""
+    in place; an episode whose cable breaks stops at that step (``live`` goes False). ``intact``
+    (N, B) is 1.0 for a cable and 0.0 for one that snapped (a fault: it pulls no more and no
+    longer counts for a break); multiplying by 1.0 is exact, so intact cables run bit for bit
+    as before."""
     batch = x.shape[0]
     for chunk in numba.prange((batch + CHUNK - 1) // CHUNK):
-        _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, live, step0, track_from,
+        _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, intact, live, step0, track_from,
                        substeps, radius, acc, fx, fy, longest, chunk * CHUNK, min(batch, (chunk + 1) * CHUNK))
 
 

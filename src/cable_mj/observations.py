@@ -49,6 +49,20 @@ def check_frame(frame: str) -> str:
     return frame
 
 
+def check_frames(frame, shape: tuple[int, int]) -> np.ndarray:
+    """(B, N) bool, True where a robot's inputs are in its own frame: ``frame`` is one frame for
+    all, one per robot (N,) or one per robot and episode (B, N) (a mixed team); else a one-line error."""
+    if isinstance(frame, str):
+        return np.full(shape, check_frame(frame) == "robot")
+    frames = np.asarray(frame, dtype=object)
+    if frames.shape not in (shape, shape[1:]):
+        raise CableMJError(f"frames must be one frame, one per robot ({shape[1]}) or one per robot and episode "
+                           f"{shape}, got shape {frames.shape}")
+    for f in set(frames.reshape(-1)):
+        check_frame(f)
+    return np.broadcast_to(frames == "robot", shape).copy()
+
+
 def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, target: np.ndarray,
                frame: str = "world", center=(0.0, 0.0)) -> np.ndarray:
     """Unscaled inputs, shape (B, N, 4): rho [m], phi [rad], two velocity components [m/s].

@@ -130,7 +130,7 @@ def simulate(env, state: TwinState, volts: np.ndarray, periods: np.ndarray) -> T
     with kernel_threads(b):
         for j in range(int(periods.max(initial=0))):
             kernels.advance(r.constants, r.rx, r.ry, r.tx, r.ty, x, y, vx, vy, reel, speed, dx, dy, reach,
-                            np.ascontiguousarray(volts[j].T), periods > j, zeros, zeros, p.substeps, 0.0, acc,
+                            np.ascontiguousarray(volts[j].T), r.intact, periods > j, zeros, zeros, p.substeps, 0.0, acc,
                             np.empty(b), np.empty(b), np.empty(b))
     return TwinState(np.stack([x, y], axis=1), np.stack([vx, vy], axis=1), reel.T.copy(), speed.T.copy(),
                      state.broken.copy())

@@ -13,7 +13,7 @@ from typing import Protocol, Sequence
 import numpy as np
 
 from cable_mj.errors import CableMJError
-from cable_mj.observations import check_frame
+from cable_mj.observations import check_frame, check_frames
 from cable_mj.params import CableParams
 
 
@@ -23,10 +23,11 @@ class RobotController(Protocol):
 
 
 class DecentralisedPolicy:
-    """N robot controllers side by side; ``frame`` says which velocity inputs they expect."""
+    """N robot controllers side by side; ``frame`` says which velocity inputs they expect (one
+    frame, or one per robot for a mixed team, :mod:`cable_mj.team`)."""
 
-    def __init__(self, controllers: Sequence[RobotController], frame: str = "world", name: str = "policy"):
-        check_frame(frame)
+    def __init__(self, controllers: Sequence[RobotController], frame="world", name: str = "policy"):
+        check_frames(frame, (1, len(controllers)))
         self.controllers = list(controllers)
         self.frame = frame
         self.name = name
@@ -75,7 +76,8 @@ def check_policy(policy) -> None:
     if not hasattr(policy, "frame"):
         raise CableMJError(f"policy {type(policy).__name__} has no attribute 'frame' (\"world\" or \"robot\"), "
                            "which the evaluator needs; wrap it in cable_mj.policy.TeamPolicy or DecentralisedPolicy")
-    check_frame(policy.frame)
+    if isinstance(policy.frame, str):
+        check_frame(policy.frame)
 
 
 class BaselineController:

@@ -42,14 +42,15 @@ def _check_shape(targets) -> np.ndarray:
 def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin", layouts=None, dead=None,
                  physics=None, delay=None, noise=None, seed=None, record: bool = False,
                  progress: bool = False, threads: int | None = None, paths=None,
-                 track_from_s: float = 0.0) -> Episodes:
+                 track_from_s: float = 0.0, faults=None) -> Episodes:
     """Run one closed-loop episode per target row from home and score it.
 
     ``layouts`` (B, N, 2) or ``physics`` (a CableParams per episode) give per-episode systems,
     ``dead`` (B, N) motors held at 0 V, ``delay`` (B,) control delays in periods, ``noise`` the
     sensor noise (one number or (B,), seeded by ``seed``), ``threads`` the worker threads
     (default: every core). A moving target: ``paths`` (B, K + 1, 2) with ``targets`` None, the
-    tracking metrics counted from ``track_from_s``.
+    tracking metrics counted from ``track_from_s``. ``faults``: mid-episode perturbations
+    (:class:`cable_mj.perturbations.Faults`, one row per episode).
 
     ``policy`` maps the robots' inputs (B, N, 4) to voltages (B, N); a policy marked
     ``centralised = True`` (the oracle, :mod:`cable_mj.oracle`, the one exception to
@@ -65,7 +66,8 @@ def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin",
                    track_from_s=track_from_s)
     centralised = getattr(policy, "centralised", False)
     try:
-        inputs = env.reset(**goal, layouts=layouts, physics=physics, dead=dead, delay=delay, noise=noise, seed=seed)
+        inputs = env.reset(**goal, layouts=layouts, physics=physics, dead=dead, delay=delay, noise=noise, seed=seed,
+                           faults=faults)
         for _ in tqdm(range(params.n_control_steps), disable=not progress, file=sys.stderr, unit="step",
                       desc=f"{backend} x{count}"):
             inputs, *_ = env.step(policy(env) if centralised else policy(inputs))
@@ -114,5 +116,5 @@ def episode_rows(episodes: Episodes, targets: np.ndarray) -> list[dict]:
              "cost": num(episodes.cost[b]), "sse_m": num(episodes.sse[b]), "broken": bool(episodes.broken[b]),
              "t_end": num(episodes.t_end[b]), "settling_s": num(episodes.settling_time[b]),
              "energy_j": num(episodes.energy_j[b]), "mean_abs_dv_v": num(episodes.mean_abs_dv[b]),
-             "ripple_v": num(episodes.ripple_v[b])}
+             "ripple_v": num(episodes.ripple_v[b]), "recovery_s": num(episodes.recovery_s[b])}
             for b, t in enumerate(np.asarray(targets))]

@@ -162,7 +162,7 @@ class Twin:
         zeros = np.zeros(b, dtype=np.int64)
         with kernel_threads(b):
             kernels.advance(c, rx, ry, np.zeros(b), np.zeros(b), x, y, vx, vy, p, v, dx, dy, reach,
-                            np.ascontiguousarray(volts.T), live, zeros, zeros, int(nsteps), 0.0, acc,
+                            np.ascontiguousarray(volts.T), np.ones((n, b)), live, zeros, zeros, int(nsteps), 0.0, acc,
                             np.empty(b), np.empty(b), np.empty(b))
         state.obj_pos[:] = np.stack([x, y], axis=1)
         state.obj_vel[:] = np.stack([vx, vy], axis=1)
