@@ -14,7 +14,7 @@ Mid-episode perturbations (:mod:`cable_mj.perturbations`, ``reset(faults=)``) st
 start of the period they name: a motor from then on at 0 V, a cable that pulls no more (the
 twin only), an impulse or a mass landing on the object (mass: the twin only), a robot whose
 inputs hold their last value. ``recovery_s`` is the time from the first one to the start of
-the final stretch within the arrival radius (NaN: no fault, or never back for good).
+the final stretch within the arrival radius (inf: never back for good; NaN: no perturbation).
 
 Scoring, per physics step j (t_j = j h, dist_j the object-target distance after step j):
 cost = sum_j dist_j h up to t_end + 50 (T - t_end) (Eqn 2); t_end is T, or the step after which
@@ -450,11 +450,11 @@ class BatchEnv:
 
     def _recovery(self, broken: np.ndarray) -> np.ndarray:
         """(B,) s from each row's first perturbation to the start of its final stretch within the
-        arrival radius (0 if it never left); NaN without a perturbation or never back for good."""
+        arrival radius (0 if it never left); inf if never back for good, NaN without a perturbation."""
         onset, settle = self.faults.onset, self.acc[kernels.SETTLE]
-        back = (onset < NEVER) & ~broken & (settle >= 0)
-        since = settle * self.params.timestep - onset * self.params.control_period
-        return np.where(back, np.maximum(since, 0.0), np.nan)
+        back = ~broken & (settle >= 0)
+        since = np.maximum(settle * self.params.timestep - onset * self.params.control_period, 0.0)
+        return np.where(onset < NEVER, np.where(back, since, np.inf), np.nan)
 
     def close(self) -> None:
         self.backend.close()

@@ -209,6 +209,16 @@ PERTURBATIONS = {p.name: p for p in (
 )}
 
 
+def failing_from(dead: np.ndarray, at_s: float, params: CableParams, faults: Faults | None = None) -> Faults:
+    """``faults`` (default: none) with the motors of the (B, N) mask ``dead`` at 0 V from ``at_s``
+    on (0: all episode, today's ``--disable-robot``)."""
+    if not 0.0 <= at_s < params.episode_s:
+        raise CableMJError(f"a robot fails at a time in [0, {params.episode_s:g}) s, got {at_s}")
+    faults = Faults.none(*dead.shape) if faults is None else faults.take(slice(None))
+    faults.motor_off[dead] = np.minimum(faults.motor_off[dead], round(at_s / params.control_period))
+    return faults
+
+
 def get_perturbation(name: str) -> Perturbation:
     if name not in PERTURBATIONS:
         raise CableMJError(f"unknown perturbation {name!r}; expected one of {tuple(PERTURBATIONS)}")

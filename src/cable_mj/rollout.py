@@ -106,6 +106,16 @@ def summarize(episodes: Episodes) -> dict:
     }
 
 
+def summarize_recovery(episodes: Episodes) -> dict:
+    """After a mid-episode perturbation: episodes struck, those back within the arrival radius
+    for good, and their recovery times (s; None when nothing struck)."""
+    struck = ~np.isnan(episodes.recovery_s)
+    if not struck.any():
+        return {"faulted": 0, "recovered": None, "mean_recovery_s": None, "max_recovery_s": None}
+    return {"faulted": int(struck.sum()), "recovered": int(np.isfinite(episodes.recovery_s).sum()),
+            "mean_recovery_s": _stat(episodes.recovery_s, np.mean), "max_recovery_s": _stat(episodes.recovery_s, np.max)}
+
+
 def episode_rows(episodes: Episodes, targets: np.ndarray) -> list[dict]:
     """One JSON-ready dict per episode (NaN -> None)."""
     def num(x) -> float | None:

@@ -8,7 +8,12 @@ the file used is printed and recorded); ``--controller`` overrides it. Each epis
 values are in its ``--json`` row (``draw``). ``--targets`` or ``--seed`` replace the episodes'
 targets or draws; every draw comes from a stated seed (recorded as ``seed`` and ``noise_seed``),
 so the same command gives the same numbers. On ``track`` (a moving target) the tracking figures
-of :mod:`cable_mj.tracking` are reported beside the summary."""
+of :mod:`cable_mj.tracking` are reported beside the summary.
+
+Past the protocol (issue 23): ``--team`` runs a mixed team (robot i on method c_i's controller,
+:mod:`cable_mj.team`), ``--fault`` a standard mid-episode perturbation drawn per episode from
+``--fault-seed`` (:mod:`cable_mj.perturbations`; its draw is each row's ``fault``, its recovery
+time ``recovery_s``), ``--disable-at`` turns ``--disable-robot`` into a failure at that time."""
 
 from __future__ import annotations
 
@@ -22,6 +27,7 @@ from cable_mj.commands.options import (BACKEND_NAMES, add_set_option, add_task_o
                                        params_from_args)
 from cable_mj.methods import LEARNED, METHODS, controller_for, load_policy
 from cable_mj.outputs import OutputFile, claim
+from cable_mj.perturbations import FAULT_SEED, PERTURBATIONS
 from cable_mj.scenarios import load_targets
 from cable_mj.tasks import episode_draw, get_task, standard_targets
 from cable_mj.training import params_record
@@ -29,7 +35,9 @@ from cable_mj.training import params_record
 
 def register(sub) -> None:
     p = sub.add_parser("evaluate", help="run a controller closed-loop on the test targets and report success, arrival, cost and effort")
-    p.add_argument("--method", choices=METHODS, required=True)
+    p.add_argument("--method", choices=METHODS, help="the method every robot runs (or --team)")
+    p.add_argument("--team", metavar="M1,M2,...", help="a mixed team: robot i runs method Mi's controller (METHOD or "
+                                                       "METHOD:FILE per robot, e.g. gfs,gfs,gfs,ppo,ppo)")
     p.add_argument("--robots", type=int, required=True, metavar="N", help="team size (>= 3)")
     add_task_option(p, "the task whose test episodes to run")
     p.add_argument("--controller", type=Path, help="controller file (default: the shipped one for the method, N and "
@@ -44,7 +52,14 @@ def register(sub) -> None:
                         "task's standard test draws, the same for every method)")
     p.add_argument("--backend", choices=BACKEND_NAMES, default="mujoco", help="physics (default: mujoco)")
     p.add_argument("--disable-robot", type=int, nargs="+", action="extend", default=[], metavar="I",
-                   help="hold these robots' motors at 0 V all episode")
+                   help="hold these robots' motors at 0 V all episode (from --disable-at)")
+    p.add_argument("--disable-at", type=float, default=0.0, metavar="S",
+                   help="the disabled robots fail at this time, s (default 0: all episode)")
+    p.add_argument("--fault", choices=tuple(PERTURBATIONS),
+                   help="a mid-episode perturbation, drawn per episode (which robot, when, how much): "
+                        + "; ".join(f"{k}: {v.summary}" for k, v in PERTURBATIONS.items()))
+    p.add_argument("--fault-seed", type=int, default=FAULT_SEED, metavar="S",
+                   help=f"seed of the --fault draws (default {FAULT_SEED}, the scorecard's)")
     p.add_argument("--threads", type=int, default=None, help="worker threads (default: every core)")
     p.add_argument("--json", type=Path, metavar="OUT.json", help="write the summary and per-episode rows here")
     add_set_option(p)
@@ -53,12 +68,21 @@ def register(sub) -> None:
 
 def run(args) -> int:
     out = OutputFile(args.json, "--json output") if args.json is not None else None
-    from cable_mj.rollout import dead_mask, episode_rows, run_episodes, summarize  # numba: after the path checks
+    if (args.method is None) == (args.team is None):
+        raise CableMJError("give --method or --team (one of the two)")
+    if args.team is not None and args.controller is not None:
+        raise CableMJError("--controller is for --method; give a team member's file as METHOD:FILE in --team")
+    if args.fault_seed < 0:
+        raise CableMJError(f"--fault-seed must be >= 0, got {args.fault_seed}")
+    from cable_mj.rollout import dead_mask, episode_rows, run_episodes, summarize, summarize_recovery  # numba: after the path checks
+    from cable_mj.perturbations import draw_faults, failing_from
+    from cable_mj.team import parse_team, team_policy
     from cable_mj.tracking import summarize_tracking
 
     threads = check_threads(args.threads)
     params = params_from_args(args.robots, args.set, args.task)
     task = get_task(args.task)
+    members = parse_team(args.team, params.n_robots) if args.team else None
     if args.seed is not None and args.seed < 0:
         raise CableMJError(f"--seed must be >= 0, got {args.seed}")
     if args.episodes is not None and not 1 <= args.episodes <= 100_000:
@@ -66,35 +90,43 @@ def run(args) -> int:
     if args.targets and task.paths:
         raise CableMJError(f"task {task.name!r} has moving targets (its own paths): --targets does not apply")
     targets = load_targets(args.targets, params) if args.targets else standard_targets(task, params, "test")
+    faults = draw_faults(args.fault, params, len(targets), args.fault_seed) if args.fault else None
     draw = episode_draw(task, params, len(targets), "test", args.seed).head(args.episodes)
     targets = targets[:args.episodes]  # the first K of the episodes the full run meets
     if draw.paths is not None:
         targets = draw.paths[:, 0]  # where each moving target starts (the rows' ``target``)
-    dead = dead_mask(params.n_robots, args.disable_robot, len(targets))
+    faults = failing_from(dead_mask(params.n_robots, args.disable_robot, len(targets)), args.disable_at, params,
+                          None if faults is None else faults.take(slice(len(targets))))
     controller, trained_on = args.controller, None
-    if controller is None and args.method in LEARNED:
+    if members is not None:
+        policy = team_policy(members, params, args.task)
+    elif controller is None and args.method in LEARNED:
         controller, trained_on = controller_for(args.method, params.n_robots, args.task)
         print(f"controller: {controller.name}" + ("" if trained_on == args.task else
                                                   f" (trained on {trained_on}: none shipped for {args.task})"),
               file=sys.stderr)
-    policy = load_policy(args.method, params, controller)
+    if members is None:
+        policy = load_policy(args.method, params, controller)
     with claim(out):
         start = time.perf_counter()
         episodes = run_episodes(params, policy, None if draw.paths is not None else targets, backend=args.backend,
-                                dead=dead, progress=True, threads=threads, **draw.episode_kwargs())
-        rows = [{**row, "draw": values} for row, values in
-                zip(episode_rows(episodes, targets), draw.rows() or [{}] * len(targets))]
+                                faults=faults, progress=True, threads=threads, **draw.episode_kwargs())
+        rows = [{**row, "draw": values, "fault": fault} for row, values, fault in
+                zip(episode_rows(episodes, targets), draw.rows() or [{}] * len(targets),
+                    faults.records(params.control_period))]
         tracking = None
         if draw.paths is not None:
             tracking = summarize_tracking(episodes, draw, task.name)
             for b, row in enumerate(rows):
                 row.update(rms_error_m=float(episodes.rms_error[b]), max_error_m=float(episodes.max_error[b]),
                            inside_fraction=float(episodes.inside_fraction[b]))
-        report = {"method": args.method, "n_robots": params.n_robots, "task": args.task, "backend": args.backend,
+        report = {"method": args.method or "team", "team": args.team, "n_robots": params.n_robots, "task": args.task, "backend": args.backend,
                   "controller": str(controller) if controller else None, "trained_on": trained_on,
                   "targets": str(args.targets) if args.targets else "test", "seed": args.seed,
                   "noise_seed": draw.seed, "params": params_record(params),
-                  "disabled_robots": sorted(set(args.disable_robot)), **summarize(episodes),
+                  "disabled_robots": sorted(set(args.disable_robot)), "disabled_at_s": args.disable_at,
+                  "fault": args.fault, "fault_seed": args.fault_seed if args.fault else None,
+                  **summarize(episodes), **summarize_recovery(episodes),
                   "tracking": tracking, "wall_s": time.perf_counter() - start, "episodes": rows}
         print(summary_line(report))  # first: a result that cannot be written is still shown
         if out is not None:
@@ -113,7 +145,16 @@ def summary_line(report: dict) -> str:
             f"cost {fmt(report['mean_cost'], digits=3)}, "
             f"SSE mean/max {fmt(report['mean_sse_m'], scale=100)}/{fmt(report['max_sse_m'], ' cm', 100)}, "
             f"{report['broken']} broken, |dV| {fmt(report['mean_abs_dv_v'], ' V')}, {report['wall_s']:.1f} s"
-            + tracking_line(report.get("tracking")))
+            + tracking_line(report.get("tracking")) + recovery_line(report))
+
+
+def recovery_line(report: dict) -> str:
+    """The recovery figures, when a perturbation struck."""
+    if report.get("recovered") is None:
+        return ""
+    return (f"; after the fault: {report['recovered']}/{report['faulted']} back within 2 cm for good, recovery mean/max "
+            f"{'-' if report['mean_recovery_s'] is None else format(report['mean_recovery_s'], '.2f')}/"
+            f"{'-' if report['max_recovery_s'] is None else format(report['max_recovery_s'], '.2f')} s")
 
 
 def tracking_line(tracking: dict | None) -> str:

@@ -1,0 +1,76 @@
+"""Mixed teams: robot i runs the controller of method c_i (issue 23).
+
+Every method's policy is a :class:`~cable_mj.policy.DecentralisedPolicy` whose robot i reads
+row i of the inputs only, so any method can sit beside any other: a mixed team takes robot i's
+controller from method c_i's policy for the same team size and hands it row i, in that
+method's own input frame. A team of one method spelled out robot by robot runs that method's
+own controllers on the same rows: it scores exactly what the method does.
+
+:class:`MixedTeam` also takes one team per episode (an (B, N) assignment), so a batch can hold
+every pair of methods at once (the scorecard's mixed-team matrix, :mod:`cable_mj.faults`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from cable_mj.errors import CableMJError
+from cable_mj.methods import METHODS, load_policy
+from cable_mj.params import CableParams
+
+
+class MixedTeam:
+    """Robot i of episode b runs ``policies[assignment[b, i]].controllers[i]`` on its own inputs
+    row; ``assignment`` is (N,) (one team for every episode) or (B, N)."""
+
+    def __init__(self, policies: list, assignment, name: str = "team"):
+        self.policies, self.name = list(policies), name
+        self.assignment = np.asarray(assignment, dtype=np.int64)
+        for policy in self.policies:
+            if getattr(policy, "centralised", False) or not hasattr(policy, "controllers"):
+                raise CableMJError(f"a team member must be a decentralised policy, not {getattr(policy, 'name', policy)!r}")
+        n = self.policies[0].n_robots
+        if any(p.n_robots != n for p in self.policies) or self.assignment.shape[-1:] != (n,) \
+                or self.assignment.ndim > 2 or not (0 <= self.assignment).all() \
+                or not (self.assignment < len(self.policies)).all():
+            raise CableMJError(f"a team assigns one of its {len(self.policies)} policies to each of {n} robots")
+        self.n_robots = n
+        frames = np.array([p.frame for p in self.policies], dtype=object)[self.assignment]
+        self.frame = frames[(0,) * frames.ndim] if (frames == frames.reshape(-1)[0]).all() else frames
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        """(B, N, 4) -> (B, N): each robot's voltage from its own controller and row only."""
+        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != 4:
+            raise CableMJError(f"team for {self.n_robots} robots got inputs of shape {inputs.shape}")
+        out = np.empty(inputs.shape[:2])
+        for i in range(self.n_robots):
+            column = self.assignment[..., i]
+            for k in np.unique(column):
+                rows = slice(None) if column.ndim == 0 else column == k
+                out[rows, i] = self.policies[k].controllers[i].act(np.ascontiguousarray(inputs[rows, i, :]))
+        return out
+
+
+def parse_team(spec: str, n_robots: int) -> list[tuple[str, Path | None]]:
+    """``--team gfs,ppo:controllers/ppo5.json,...``: one ``METHOD`` or ``METHOD:FILE`` per robot."""
+    members = []
+    for entry in spec.split(","):
+        method, _, path = entry.strip().partition(":")
+        if method not in METHODS or method == "oracle":
+            raise CableMJError(f"--team: unknown or centralised method {method!r}; expected one of "
+                               f"{tuple(m for m in METHODS if m != 'oracle')}")
+        members.append((method, Path(path) if path else None))
+    if len(members) != n_robots:
+        raise CableMJError(f"--team names {len(members)} robots' controllers, the team has {n_robots}")
+    return members
+
+
+def team_policy(members: list[tuple[str, Path | None]], params: CableParams, task: str = "reach") -> MixedTeam:
+    """The mixed team of ``members`` (method, file or None: the shipped one for ``task``), each
+    distinct controller loaded once."""
+    distinct = list(dict.fromkeys(members))
+    policies = [load_policy(method, params, path, task) for method, path in distinct]
+    name = ",".join(m if p is None else f"{m}:{p}" for m, p in members)
+    return MixedTeam(policies, [distinct.index(m) for m in members], name=name)
