@@ -157,3 +157,29 @@ def test_evaluate_refuses_a_team_with_a_method_and_a_snap_on_mujoco(capsys):
     assert cli.main(["evaluate", "--method", "baseline", "--robots", "3", "--fault", "cable-snaps",
                      "--episodes", "1"]) == 2
     assert "does not model a cable snap" in capsys.readouterr().err
+
+
+def test_the_scorecard_batch_scores_each_team_as_if_it_ran_alone():
+    """Rows of the one-batch card and matrix are independent: each cell is the team run alone."""
+    from cable_mj.faults import CONDITIONS, mixed_matrix, scorecard
+    from cable_mj.methods import load_policy
+    from cable_mj.scenarios import scenario_set
+    from cable_mj.team import team_policy
+
+    card = scorecard((3,), ("baseline",), n_test=3)
+    assert [(r["method"], r["condition"]) for r in card] == [(m, c) for m in ("baseline", "oracle") for c in CONDITIONS]
+    p3 = CableParams(n_robots=3)
+    targets = scenario_set(p3, "test", 3)
+    alone = run_episodes(p3, load_policy("baseline", p3), targets, faults=draw_faults("push", p3, 3))
+    assert card[CONDITIONS.index("push")]["successes"] == int(alone.success.sum())
+    matrix = mixed_matrix(("baseline", "seed"), n_test=3)
+    assert [(r["three"], r["two"]) for r in matrix] == [("baseline", "seed"), ("seed", "baseline")]
+    p5 = CableParams(n_robots=5)
+    team = team_policy([("seed", None)] * 3 + [("baseline", None)] * 2, p5)
+    alone = run_episodes(p5, team, scenario_set(p5, "test", 3))
+    assert matrix[1]["successes"] == int(alone.success.sum())
+
+
+def test_the_scorecard_command_checks_its_arguments_first(tmp_path, capsys):
+    assert cli.main(["faults", "--out", str(tmp_path), "--episodes", "0"]) == 2
+    assert "--episodes must lie in 1..100" in capsys.readouterr().err

@@ -18,7 +18,7 @@ from cable_mj.errors import CableMJError
 #: Command name -> the module under cable_mj.commands that registers it, in ``--help`` order.
 COMMANDS = {"build-models": "models", "crosscheck": "crosscheck", "render": "render", "evaluate": "evaluate",
             "train": "train", "sweep": "sweep", "sweep-report": "sweep", "show": "show", "study": "study",
-            "view": "view"}
+            "faults": "faults", "view": "view"}
 
 
 class Parser(argparse.ArgumentParser):

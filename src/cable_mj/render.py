@@ -43,17 +43,18 @@ ROBOT_LABEL_OFFSET = 0.07
 
 
 def simulate(params: CableParams, policy: DecentralisedPolicy, target, backend: str = "mujoco",
-             path=None) -> dict:
+             path=None, faults=None) -> dict:
     """Run one ``params.episode_s`` episode on the batched environment, recorded at every control step.
 
     Returns a dict of arrays over S samples (t_k = k * control period, up to the end or the
     control step in which a cable broke): "time" (S,), "obj_pos" (S, 2), "dist" (S,), "volts"
     (S, N) (in effect from t_k), "tension" (S, N), "qpos" (S, 2 + N) (MuJoCo's qpos, for replay),
     "target_path" (S, 2) (the target at t_k); plus "target" (2,) (the first) and "break_time"
-    (s, or nan). A moving target: ``path`` (K + 1, 2) and ``target`` None."""
+    (s, or nan). A moving target: ``path`` (K + 1, 2) and ``target`` None. ``faults``: the
+    episode's mid-episode perturbations (a one-row :class:`~cable_mj.perturbations.Faults`)."""
     goal = {"targets": check_targets(params, target)[:1]} if path is None else {"paths": np.asarray(path)[None]}
     with BatchEnv(params, 1, backend=backend, frame=policy.frame, record=True) as env:
-        inputs = env.reset(**goal)
+        inputs = env.reset(**goal, faults=faults)
         while env.running.any():
             inputs, *_ = env.step(policy(env) if getattr(policy, "centralised", False) else policy(inputs))
         done = env.episodes()

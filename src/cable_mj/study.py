@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from cable_mj import ladder, tracking
+from cable_mj import faults as scorecard, ladder, tracking
 from cable_mj.controller_io import SHIPPED_DIR, read_controller
 from cable_mj.errors import CableMJError
 from cable_mj.gl import check_rendering
@@ -99,6 +99,10 @@ class StudyConfig:
     model_errors: tuple[tuple[str, float], ...] = (("stiffness", 0.8), ("stiffness", 1.2), ("mass", 0.8), ("mass", 1.2))
     #: Backend of the extra sweeps (thousands of episodes): the twin, proven equal to MuJoCo.
     sweep_backend: str = "twin"
+    #: The fault scorecard (cable_mj.faults): team sizes, the methods it scores, the methods it pairs.
+    scorecard_teams: tuple[int, ...] = (3, 5)
+    scorecard_methods: tuple[str, ...] = scorecard.METHODS
+    mixed_methods: tuple[str, ...] = scorecard.METHODS
     #: Team sizes filmed (every method of ``methods``, one test episode each).
     video_teams: tuple[int, ...] = (5,)
     seed: int = 0
@@ -109,7 +113,8 @@ class StudyConfig:
 QUICK = StudyConfig(n_test=8, shared_teams=(10,), irregular_teams=(4,), fault_teams=(5,),
                     noise_levels=(0.0, 0.05), track_methods=("baseline", "gfs-shared"),
                     model_errors=(("stiffness", 1.2),), backend="twin", video_teams=(),
-                    ladder_levels=("reach-heavy",), command="cable-mj study --quick")
+                    ladder_levels=("reach-heavy",), scorecard_teams=(3,), scorecard_methods=("baseline", "gfs-shared"),
+                    mixed_methods=("baseline", "gfs-shared"), command="cable-mj study --quick")
 
 
 def _extra_methods(config: StudyConfig) -> list[str]:
@@ -461,11 +466,12 @@ def videos_section(config: StudyConfig, results: dict) -> list[str]:
 
 #: The parts of a study, in order: name -> ``part(config, bar)`` (its results under that name).
 PARTS = {"comparison": comparison, "ladder": ladder_part, "training": training_part, "shared": shared_controller,
-         "track": track_part, "faults": fault_tolerance, "robustness": robustness}
+         "track": track_part, "faults": fault_tolerance, "robustness": robustness, "scorecard": scorecard.study_part}
 #: The sections of study.md, in order: (the part whose results it needs, ``section(config, results)``).
 SECTIONS = (("comparison", header_section), ("comparison", comparison_section), ("ladder", ladder_section),
             ("training", training_section), ("sweep", sweep_section), ("shared", shared_section),
             ("track", track_section), ("faults", faults_section), ("robustness", robustness_section),
+            ("scorecard", lambda config, results: scorecard.study_section(config, results, label)),
             ("comparison", videos_section))
 
 
@@ -507,6 +513,8 @@ def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
               if r.get("learning_curve")]
     if curves:
         learning_curve_figure(curves).savefig(out / "fig_learning_curves.png", dpi=80)
+    if "scorecard" in results:
+        scorecard.write_media(out, config, results["scorecard"], label)
     fig = Figure(figsize=(10, 4), layout="constrained")
     ax_bar, ax_hist = fig.subplots(1, 2)
     names = [f"{r['method']}\nN={r['n_robots']}" for r in comparison_rows]
@@ -557,7 +565,7 @@ def _part_sizes(config: StudyConfig) -> dict[str, int]:
             "training": 1, "track": len(config.teams) * len(config.track_methods),
             "shared": len(config.shared_methods) * (len(config.shared_teams) + len(config.irregular_teams)),
             "faults": sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams),
-            "robustness": len(config.teams) * (len(config.methods) + extra)}
+            "robustness": len(config.teams) * (len(config.methods) + extra), "scorecard": 2}
 
 
 def _sweep_report(directory: Path) -> dict | None:
