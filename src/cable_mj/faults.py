@@ -90,9 +90,11 @@ def mixed_matrix(methods=METHODS, n_test: int = 100) -> list[dict]:
 
 
 def best_and_worst(rows: list[dict], condition: str = SHOWN, n: int = 5) -> tuple[str, str]:
-    """The decentralised methods with the most and the fewest successes under ``condition`` (first listed wins a tie)."""
-    scored = [r for r in rows if r["condition"] == condition and r["n_robots"] == n and r["method"] != "oracle"]
-    return (max(scored, key=lambda r: r["successes"])["method"], min(scored, key=lambda r: r["successes"])["method"])
+    """The decentralised methods with the most and the fewest successes under ``condition`` (a tie: the
+    last listed of the best, the first of the worst, so two methods are shown whenever there are two)."""
+    scored = sorted((r for r in rows if r["condition"] == condition and r["n_robots"] == n and r["method"] != "oracle"),
+                    key=lambda r: r["successes"])
+    return scored[-1]["method"], scored[0]["method"]
 
 
 def study_part(config, bar) -> dict:
