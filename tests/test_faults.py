@@ -183,3 +183,18 @@ def test_the_scorecard_batch_scores_each_team_as_if_it_ran_alone():
 def test_the_scorecard_command_checks_its_arguments_first(tmp_path, capsys):
     assert cli.main(["faults", "--out", str(tmp_path), "--episodes", "0"]) == 2
     assert "--episodes must lie in 1..100" in capsys.readouterr().err
+
+
+def test_the_gymnasium_envs_draw_a_fault_per_episode():
+    from cable_mj.envs import CableEnv, CableVectorEnv
+
+    env = CableEnv(n_robots=3, fault="push")
+    env.reset(seed=0)
+    first = env._teams.batch.faults.push_at.copy()
+    env.reset(seed=0)
+    assert (env._teams.batch.faults.push_at == first).all() and (first < NEVER).all()
+    envs = CableVectorEnv(num_envs=4, n_robots=3, fault="motor-fails")
+    envs.reset(seed=1)
+    assert ((envs._teams.batch.faults.motor_off < NEVER).sum(axis=1) == 1).all()
+    with pytest.raises(CableMJError, match="unknown perturbation"):
+        CableEnv(n_robots=3, fault="meteor")

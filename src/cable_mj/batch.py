@@ -260,7 +260,7 @@ class BatchEnv:
         if faults.batch not in (self.batch, len(rows)):
             raise CableMJError(f"faults must have {self.batch} rows or one per reset episode ({len(rows)}), "
                                f"got {faults.batch}")
-        faults = faults.take(rows if faults.batch == self.batch else slice(None))
+        faults = faults.take(rows if faults.batch == self.batch else np.arange(len(rows)))  # a copy: dead is added
         unsupported = faults.mujoco_unsupported if self.backend.name != "twin" else []
         if (faults.push_at < NEVER).any() and not hasattr(self.backend, "kick"):
             unsupported.append("push")

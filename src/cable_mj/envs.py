@@ -11,7 +11,9 @@ Ids (:mod:`cable_mj.registration`): one per task and team, ``cable_mj/Reach3-v0`
 constructor takes ``task``, ``frame`` ("world": the paper's inputs, "robot": robot-frame velocities),
 ``backend`` ("twin" or "mujoco"), ``targets`` (a list of [x, y] cycled per episode; default:
 drawn uniformly from the task's target region, seeded by ``reset(seed=...)``), ``reward_scale``
-(the reward's multiplier, default 1; :func:`unit_reward_scale` gives rewards of order 1) and any
+(the reward's multiplier, default 1; :func:`unit_reward_scale` gives rewards of order 1), ``fault``
+(a standard mid-episode perturbation of :data:`cable_mj.perturbations.PERTURBATIONS`, drawn per
+episode from the env's generator: which robot, when, how much) and any
 :class:`~cable_mj.params.CableParams` field (``stiffness=80.0``); an unknown keyword raises
 :class:`~cable_mj.errors.CableMJOptionError`, a ``TypeError`` as Python's own.
 
@@ -42,6 +44,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from cable_mj.batch import BatchEnv, check_seed
 from cable_mj.errors import CableMJError, CableMJOptionError
 from cable_mj.params import CableParams
+from cable_mj.perturbations import Faults, get_perturbation
 from cable_mj.scenarios import check_targets
 from cable_mj.tasks import Task, get_task
 
@@ -78,8 +81,9 @@ class _Teams:
     and the task's draws of env i come from generator i)."""
 
     def __init__(self, num_envs: int, frame: str, backend: str, targets, params: CableParams, task: Task,
-                 reward_scale: float = 1.0):
+                 reward_scale: float = 1.0, fault: str | None = None):
         self.params, self.task = params, task
+        self.fault = None if fault is None else get_perturbation(fault)
         self.reward_scale = check_reward_scale(reward_scale)
         if task.paths and targets is not None:
             raise CableMJError(f"task {task.name!r} moves its targets along drawn paths; it takes no targets")
@@ -105,14 +109,17 @@ class _Teams:
         self.started[rows] = time.perf_counter()
         mask = np.zeros(self.batch.batch, dtype=bool)
         mask[rows] = True
+        faults = None if self.fault is None else Faults.concat([self.fault.draw(self.params, 1, self.rngs[i])
+                                                                for i in rows])
         if not self.task.varies:
-            return self.batch.reset(new, mask=mask, seed=seed)
+            return self.batch.reset(new, mask=mask, seed=seed, faults=faults)
         draws = [self.task.draw(self.params, 1, self.rngs[i]) for i in rows]
         physics = None if draws[0].physics is None else [d.physics[0] for d in draws]
         delay = None if draws[0].delay is None else np.concatenate([d.delay for d in draws])
         noise = None if draws[0].noise is None else np.concatenate([d.noise for d in draws])
         paths = None if draws[0].paths is None else np.concatenate([d.paths for d in draws])
-        return self.batch.reset(new, paths=paths, mask=mask, physics=physics, delay=delay, noise=noise, seed=seed)
+        return self.batch.reset(new, paths=paths, mask=mask, physics=physics, delay=delay, noise=noise, seed=seed,
+                                faults=faults)
 
     def step(self, volts) -> tuple:
         obs, reward, done, info = self.batch.step(volts)
@@ -142,7 +149,8 @@ class CableEnv(gymnasium.Env):
 
     def __init__(self, task: str = "reach", n_robots: int = 3, robot_positions=None, frame: str = "world",
                  backend: str = "twin", targets=None, render_mode: str | None = None, width: int = 480,
-                 height: int = 360, camera: str = "top", reward_scale: float = 1.0, **param_fields):
+                 height: int = 360, camera: str = "top", reward_scale: float = 1.0, fault: str | None = None,
+                 **param_fields):
         if render_mode not in (None, "rgb_array"):
             raise CableMJError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
         for name, size in (("width", width), ("height", height)):
@@ -150,7 +158,7 @@ class CableEnv(gymnasium.Env):
                 raise CableMJError(f"{name} must be a whole number of pixels in 1..{MAX_PIXELS}, got {size!r}")
         self.task = get_task(task)
         self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
-        self._teams = _Teams(1, frame, backend, targets, self.params, self.task, reward_scale)
+        self._teams = _Teams(1, frame, backend, targets, self.params, self.task, reward_scale, fault)
         n, v = self.params.n_robots, self.params.max_voltage
         self.observation_space = gymnasium.spaces.Box(-1.0, 1.0, (n, 4), dtype=np.float64)
         self.action_space = gymnasium.spaces.Box(-v, v, (n,), dtype=np.float64)
@@ -212,13 +220,13 @@ class CableVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, task: str = "reach", n_robots: int = 3, robot_positions=None,
                  frame: str = "world", backend: str = "twin", targets=None,
                  autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, reward_scale: float = 1.0,
-                 **param_fields):
+                 fault: str | None = None, **param_fields):
         self.task = get_task(task)
         self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
             raise CableMJError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
         self.num_envs = int(num_envs)
-        self._teams = _Teams(self.num_envs, frame, backend, targets, self.params, self.task, reward_scale)
+        self._teams = _Teams(self.num_envs, frame, backend, targets, self.params, self.task, reward_scale, fault)
         try:
             self.autoreset_mode = AutoresetMode(autoreset_mode)
         except ValueError:

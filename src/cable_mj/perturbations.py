@@ -61,7 +61,7 @@ class Faults:
         return len(self.push_at)
 
     def take(self, rows) -> "Faults":
-        """The faults of episodes ``rows`` (an index array or a slice)."""
+        """The faults of episodes ``rows`` (an index array: a copy; a slice: a view)."""
         return Faults(*(getattr(self, f.name)[rows] for f in dataclasses.fields(self)))
 
     def put(self, rows: np.ndarray, other: "Faults") -> None:
@@ -214,7 +214,7 @@ def failing_from(dead: np.ndarray, at_s: float, params: CableParams, faults: Fau
     on (0: all episode, today's ``--disable-robot``)."""
     if not 0.0 <= at_s < params.episode_s:
         raise CableMJError(f"a robot fails at a time in [0, {params.episode_s:g}) s, got {at_s}")
-    faults = Faults.none(*dead.shape) if faults is None else faults.take(slice(None))
+    faults = Faults.none(*dead.shape) if faults is None else faults.take(np.arange(faults.batch))  # a copy
     faults.motor_off[dead] = np.minimum(faults.motor_off[dead], round(at_s / params.control_period))
     return faults
 
