@@ -229,7 +229,6 @@ class BatchEnv:
         if dead is not None:
             faults.motor_off[dead] = 0
         self.faults.put(rows, faults)
-        self.held = None
         self.delay[rows] = 0 if delay is None else delay
         self.backend.reset_rows(rows)
         start = np.linalg.norm(self.rows.home_obj[rows] - targets, axis=1)
