@@ -198,3 +198,18 @@ def test_the_gymnasium_envs_draw_a_fault_per_episode():
     assert ((envs._teams.batch.faults.motor_off < NEVER).sum(axis=1) == 1).all()
     with pytest.raises(CableMJError, match="unknown perturbation"):
         CableEnv(n_robots=3, fault="meteor")
+
+
+def test_frozen_inputs_stay_frozen_through_another_rows_reset():
+    env = BatchEnv(P3, 2)
+    f = Faults.none(2, 3)
+    f.freeze_from[0, 0], f.freeze_to[0, 0] = 2, 20
+    env.reset(TARGETS, faults=f)
+    volts = np.full((2, 3), 3.0)
+    for _ in range(2):
+        held, *_ = env.step(volts)
+    for _ in range(3):
+        obs, *_ = env.step(volts)
+    obs = env.reset(TARGETS, mask=np.array([False, True]))
+    np.testing.assert_array_equal(obs[0, 0], held[0, 0])
+    assert (obs[0, 1] != held[0, 1]).any()
