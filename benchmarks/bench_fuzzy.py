@@ -15,7 +15,8 @@ import numpy as np
 from skfuzzy import control as ctrl
 from skfuzzy import trimf
 
-from cable_mj.methods.gfs import fuzzy, ga as gfs
+from cable_mj.methods.gfs import fuzzy
+from cable_mj.methods.gfs import ga as gfs
 from cable_mj.physics.params import CableParams
 
 

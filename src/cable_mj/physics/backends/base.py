@@ -27,13 +27,15 @@ class Rows:
     tx: np.ndarray               # (B,) target x
     ty: np.ndarray               # (B,) target y
     track_from: np.ndarray       # (B,) first physics step counted by the tracking metrics
+    intact: np.ndarray           # (N, B) 1.0 per cable, 0.0 once it snapped (a fault; the twin only)
 
     @classmethod
     def empty(cls, params: CableParams, batch: int) -> Rows:
         n = params.n_robots
         return cls([params] * batch, np.zeros((kernels.N_CONSTANTS, batch)), np.zeros((n, batch)),
                    np.zeros((n, batch)), np.zeros((batch, n, 2)), np.zeros((batch, 2)), np.zeros((batch, n)),
-                   np.zeros(batch), np.zeros(batch), np.zeros(batch), np.zeros(batch, dtype=np.int64))
+                   np.zeros(batch), np.zeros(batch), np.zeros(batch), np.zeros(batch, dtype=np.int64),
+                   np.ones((n, batch)))
 
 
 def score_period(rows: Rows, run: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, volts: np.ndarray,

@@ -77,6 +77,11 @@ class MujocoBackend:
         nq = self.nq
         return tuple(np.ascontiguousarray(self.start[:, k]) for k in (1, 2, 1 + nq, 2 + nq))
 
+    def kick(self, rows: np.ndarray, dv: np.ndarray, scale: np.ndarray) -> None:
+        """As the twin's: the object's velocity (qvel's first two entries) scaled and pushed."""
+        vel = slice(1 + self.nq, 3 + self.nq)
+        self.start[rows, vel] = self.start[rows, vel] * scale[:, None] + dv
+
     def state(self) -> TwinState:
         nq = self.nq
         qpos, qvel = self.start[:, 1:1 + nq], self.start[:, 1 + nq:1 + 2 * nq]

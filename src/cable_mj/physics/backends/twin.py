@@ -36,12 +36,17 @@ class TwinBackend:
         r = self.rows
         with kernel_threads(len(live), self.threads):
             kernels.advance(r.constants, r.rx, r.ry, r.tx, r.ty, self.x, self.y, self.vx, self.vy, self.p, self.v,
-                            self.dx, self.dy, self.reach, volts, live, step0, r.track_from, substeps, radius, acc,
+                            self.dx, self.dy, self.reach, volts, r.intact, live, step0, r.track_from, substeps, radius, acc,
                             *self.scratch)
 
     def object_rows(self) -> tuple[np.ndarray, ...]:
         """x, y, vx, vy (B,) of the object, contiguous (the observation kernel's layout)."""
         return self.x, self.y, self.vx, self.vy
+
+    def kick(self, rows: np.ndarray, dv: np.ndarray, scale: np.ndarray) -> None:
+        """The object's velocity in ``rows`` becomes ``scale`` (M,) x itself + ``dv`` (M, 2) (a push, a mass landing)."""
+        self.vx[rows] = self.vx[rows] * scale + dv[:, 0]
+        self.vy[rows] = self.vy[rows] * scale + dv[:, 1]
 
     def state(self) -> TwinState:
         return TwinState(obj_pos=np.stack([self.x, self.y], axis=1), obj_vel=np.stack([self.vx, self.vy], axis=1),
