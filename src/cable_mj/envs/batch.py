@@ -117,7 +117,7 @@ class BatchEnv:
         self.rows.track_from[:] = int(round(track_from_s / params.timestep))
         self.backend = BACKENDS[backend](self.rows, threads)
         self.faults = Faults.none(b, n)  # the dead motors too: off from period 0
-        self.held = None  # the inputs last handed out, while a robot's sensors may freeze
+        self.held: np.ndarray | None = None  # the inputs last handed out, while a robot's sensors may freeze
         self.delay = np.zeros(b, dtype=np.int64)
         self.noise = np.zeros(b)  # sensor noise: standard deviation on each scaled input
         self.paths: np.ndarray | None = None  # moving targets: (B, K + 1, 2) per control time

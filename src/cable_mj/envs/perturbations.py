@@ -107,13 +107,14 @@ class Faults:
         """One JSON-ready dict per episode: what strikes, when (s) and how hard (SI units)."""
         out = []
         for b in range(self.batch):
-            row = {}
+            row: dict[str, object] = {}
             for name, key in (("motor_off", "motor_off"), ("snap", "cable_snap"), ("freeze_from", "dropout")):
                 robots = np.flatnonzero(getattr(self, name)[b] < NEVER)
                 if len(robots):
-                    row[key] = [{"robot": int(i), "at_s": float(getattr(self, name)[b, i] * period)} for i in robots]
+                    struck = [{"robot": int(i), "at_s": float(getattr(self, name)[b, i] * period)} for i in robots]
+                    row[key] = struck
                     if name == "freeze_from":
-                        for r, i in zip(row[key], robots):
+                        for r, i in zip(struck, robots):
                             r["periods"] = int(self.freeze_to[b, i] - self.freeze_from[b, i])
             if self.push_at[b] < NEVER:
                 row["push"] = {"at_s": float(self.push_at[b] * period), "impulse_ns": self.impulse[b].tolist()}

@@ -109,11 +109,17 @@ def summarize(episodes: Episodes) -> dict:
 def summarize_recovery(episodes: Episodes) -> dict:
     """After a mid-episode perturbation: episodes struck, those back within the arrival radius
     for good, and their recovery times (s; None when nothing struck)."""
-    struck = ~np.isnan(episodes.recovery_s)
+    recovery = _recovery(episodes)
+    struck = ~np.isnan(recovery)
     if not struck.any():
         return {"faulted": 0, "recovered": None, "mean_recovery_s": None, "max_recovery_s": None}
-    return {"faulted": int(struck.sum()), "recovered": int(np.isfinite(episodes.recovery_s).sum()),
-            "mean_recovery_s": _stat(episodes.recovery_s, np.mean), "max_recovery_s": _stat(episodes.recovery_s, np.max)}
+    return {"faulted": int(struck.sum()), "recovered": int(np.isfinite(recovery).sum()),
+            "mean_recovery_s": _stat(recovery, np.mean), "max_recovery_s": _stat(recovery, np.max)}
+
+
+def _recovery(episodes: Episodes) -> np.ndarray:
+    """The episodes' recovery times, NaN for every one where they were not recorded."""
+    return np.full(len(episodes.success), np.nan) if episodes.recovery_s is None else episodes.recovery_s
 
 
 def episode_rows(episodes: Episodes, targets: np.ndarray) -> list[dict]:
@@ -121,10 +127,11 @@ def episode_rows(episodes: Episodes, targets: np.ndarray) -> list[dict]:
     def num(x) -> float | None:
         return float(x) if np.isfinite(x) else None
 
+    recovery = _recovery(episodes)
     return [{"target": [float(t[0]), float(t[1])], "success": bool(episodes.success[b]),
              "arrived": bool(episodes.arrived[b]), "arrival_s": num(episodes.arrival_time[b]),
              "cost": num(episodes.cost[b]), "sse_m": num(episodes.sse[b]), "broken": bool(episodes.broken[b]),
              "t_end": num(episodes.t_end[b]), "settling_s": num(episodes.settling_time[b]),
              "energy_j": num(episodes.energy_j[b]), "mean_abs_dv_v": num(episodes.mean_abs_dv[b]),
-             "ripple_v": num(episodes.ripple_v[b]), "recovery_s": num(episodes.recovery_s[b])}
+             "ripple_v": num(episodes.ripple_v[b]), "recovery_s": num(recovery[b])}
             for b, t in enumerate(np.asarray(targets))]

@@ -72,6 +72,7 @@ def scorecard(teams=(3, 5), methods=METHODS, n_test: int = 100, seed: int = FAUL
             source, offset = (oracle, 0) if method == "oracle" else (ep, k * len(targets))
             for c, condition in enumerate(CONDITIONS):
                 sel = slice(offset + c * n_test, offset + (c + 1) * n_test)
+                assert source.recovery_s is not None  # run with faults: recorded
                 rows.append(_row(method, n, condition, source.success[sel], source.recovery_s[sel]))
     return rows
 
