@@ -66,7 +66,7 @@ def main() -> None:
     sim, names = skfuzzy_simulation(genes)
 
     def run_skfuzzy():
-        for xi in x[:args.skfuzzy]:
+        for xi in x[: args.skfuzzy]:
             for n, v in zip(names, xi):
                 sim.input[n] = v
             sim.compute()

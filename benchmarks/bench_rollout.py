@@ -84,8 +84,9 @@ def evaluator(params: CableParams, targets: np.ndarray, repeats: int, **kwargs) 
     thread pools)."""
     policy = baseline_policy(params)
     run_episodes(params.with_episode(2 * params.control_period), policy, targets, **kwargs)
-    return best_rate(lambda: run_episodes(params, policy, targets, **kwargs),
-                     len(targets) * params.n_physics_steps, repeats)
+    return best_rate(
+        lambda: run_episodes(params, policy, targets, **kwargs), len(targets) * params.n_physics_steps, repeats
+    )
 
 
 def vector_env(params: CableParams, targets: np.ndarray, repeats: int) -> float:
@@ -145,8 +146,13 @@ def peak_rss_child(batch: int) -> None:
 
 
 def peak_rss(batch: int) -> tuple[float, float]:
-    out = subprocess.run([sys.executable, __file__, "--rss-child", str(batch)], check=True, capture_output=True,
-                         text=True, env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}).stdout
+    out = subprocess.run(
+        [sys.executable, __file__, "--rss-child", str(batch)],
+        check=True,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+    ).stdout
     before, peak = out.split()
     return float(before), float(peak)
 
@@ -176,11 +182,13 @@ def measure(quick: bool, warp: bool, warp_worlds: int | None) -> list[tuple[str,
     """(name, env-steps/s, episodes, horizon s) of every path, each at its size from SIZES; the
     warp row only if ``warp``."""
     base = CableParams(n_robots=N_ROBOTS)
-    paths = [("python_loop", "python_loop", python_loop),
-             ("mujoco_1_thread", "mujoco", lambda *a: evaluator(*a, backend="mujoco", threads=1)),
-             ("mujoco_all_threads", "mujoco", lambda *a: evaluator(*a, backend="mujoco")),
-             ("twin_1_thread", "twin", lambda *a: evaluator(*a, backend="twin", threads=1)),
-             ("twin", "twin", lambda *a: evaluator(*a, backend="twin"))]
+    paths = [
+        ("python_loop", "python_loop", python_loop),
+        ("mujoco_1_thread", "mujoco", lambda *a: evaluator(*a, backend="mujoco", threads=1)),
+        ("mujoco_all_threads", "mujoco", lambda *a: evaluator(*a, backend="mujoco")),
+        ("twin_1_thread", "twin", lambda *a: evaluator(*a, backend="twin", threads=1)),
+        ("twin", "twin", lambda *a: evaluator(*a, backend="twin")),
+    ]
     paths += [("warp", "warp", lambda *a: evaluator(*a, backend="warp"))] if warp else []
     paths += [("vector_env", "vector_env", vector_env)]
     rows = []
@@ -196,8 +204,12 @@ def measure(quick: bool, warp: bool, warp_worlds: int | None) -> list[tuple[str,
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter horizons and batches")
-    parser.add_argument("--warp-worlds", type=int, metavar="B",
-                        help="episodes (worlds) of the warp row (default 1024, --quick 64; a GPU wants more)")
+    parser.add_argument(
+        "--warp-worlds",
+        type=int,
+        metavar="B",
+        help="episodes (worlds) of the warp row (default 1024, --quick 64; a GPU wants more)",
+    )
     parser.add_argument("--rss-child", type=int, metavar="B", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.warp_worlds is not None and args.warp_worlds < 1:
@@ -205,8 +217,10 @@ def main() -> None:
     if args.rss_child:
         peak_rss_child(args.rss_child)
         return
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"load average {os.getloadavg()[0]:.1f}; mujoco {mujoco.__version__}; N = {N_ROBOTS}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"load average {os.getloadavg()[0]:.1f}; mujoco {mujoco.__version__}; N = {N_ROBOTS}"
+    )
     device = warp_device()
     rows = measure(args.quick, device is not None, args.warp_worlds)
     for name, rate, episodes, horizon in rows:
@@ -225,12 +239,16 @@ def main() -> None:
     hz, scalar_peak, simd_peak = machine_peak_flops()
     flops = twin_flops_per_step(N_ROBOTS)
     rate = rates["twin"] * flops
-    print(f"twin (all threads): ~{flops} flop/env-step -> {rate / 1e9:.2f} GFLOP/s = {100 * rate / scalar_peak:.1f}% "
-          f"of the scalar peak ({scalar_peak / 1e9:.0f} GFLOP/s), {100 * rate / simd_peak:.1f}% of the SIMD peak "
-          f"({simd_peak / 1e9:.0f} GFLOP/s) at {hz / 1e9:.2f} GHz")
+    print(
+        f"twin (all threads): ~{flops} flop/env-step -> {rate / 1e9:.2f} GFLOP/s = {100 * rate / scalar_peak:.1f}% "
+        f"of the scalar peak ({scalar_peak / 1e9:.0f} GFLOP/s), {100 * rate / simd_peak:.1f}% of the SIMD peak "
+        f"({simd_peak / 1e9:.0f} GFLOP/s) at {hz / 1e9:.2f} GHz"
+    )
     if not args.quick:
         before, peak = peak_rss(1000)
-        print(f"peak RSS, 1000-episode x 20 s twin evaluation: {peak:.0f} MiB ({before:.0f} MiB before it, after imports)")
+        print(
+            f"peak RSS, 1000-episode x 20 s twin evaluation: {peak:.0f} MiB ({before:.0f} MiB before it, after imports)"
+        )
     print(f"twin_vs_dm_control_loop: {rates['twin'] / rates['python_loop']:.1f}x")
     print(f"twin_vs_mujoco_rollout: {rates['twin'] / rates['mujoco_all_threads']:.1f}x")
     print(f"vector_env_vs_dm_control_loop: {rates['vector_env'] / rates['python_loop']:.1f}x")

@@ -71,23 +71,33 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="three small teams, short horizons")
     args = parser.parse_args()
     teams, batch, horizon, repeats = SIZES[args.quick]
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"load average {os.getloadavg()[0]:.1f}; mujoco {mujoco.__version__}; shared GFS, "
-          f"{batch} test targets x {horizon:g} s per N")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"load average {os.getloadavg()[0]:.1f}; mujoco {mujoco.__version__}; shared GFS, "
+        f"{batch} test targets x {horizon:g} s per N"
+    )
     build_model(CableParams())  # the first build loads MuJoCo's compiler: not a cost of any N
     rows = [measure(n, batch, horizon, repeats) for n in teams]
     print(f"{'N':>4} {'build (ms)':>11} {'mujoco (us/step)':>17} {'twin (us/step)':>15} {'policy (us/step)':>17}")
     for r in rows:
-        print(f"{r['n']:>4} {1e3 * r['build_s']:>11.2f} {r['mujoco_us']:>17.3f} {r['twin_us']:>15.4f} "
-              f"{r['policy_us']:>17.4f}")
+        print(
+            f"{r['n']:>4} {1e3 * r['build_s']:>11.2f} {r['mujoco_us']:>17.3f} {r['twin_us']:>15.4f} "
+            f"{r['policy_us']:>17.4f}"
+        )
     ns = np.array([r["n"] for r in rows], dtype=float)
     small, large = rows[0], rows[-1]
     print(f"team size ratio: {large['n'] / small['n']:.1f}x (N = {large['n']} vs {small['n']})")
-    for key, name in (("build_s", "build"), ("mujoco_us", "mujoco_eval"), ("twin_us", "twin_eval"),
-                      ("policy_us", "policy")):
+    for key, name in (
+        ("build_s", "build"),
+        ("mujoco_us", "mujoco_eval"),
+        ("twin_us", "twin_eval"),
+        ("policy_us", "policy"),
+    ):
         cost = np.array([r[key] for r in rows])
-        print(f"{name}_growth: cost ~ N^{exponent(ns, cost):.2f}, N = {large['n']} vs {small['n']}: "
-              f"{large[key] / small[key]:.1f}x")
+        print(
+            f"{name}_growth: cost ~ N^{exponent(ns, cost):.2f}, N = {large['n']} vs {small['n']}: "
+            f"{large[key] / small[key]:.1f}x"
+        )
 
 
 if __name__ == "__main__":

@@ -45,14 +45,28 @@ env = CableSB3VecEnv(args.num_envs, n_robots=3, reward_scale=unit_reward_scale(p
 env.seed(args.seed)
 # ReLU, not SB3's default tanh: torch's CPU tanh costs some 25 times a ReLU, and dominated the run.
 # Exploration std e^-1 = 0.37 V, not 1 V: larger jumps ring the undamped object.
-model = PPO("MlpPolicy", env, n_steps=64, batch_size=4096, n_epochs=4, learning_rate=3e-4, gamma=0.99,
-            policy_kwargs={"activation_fn": torch.nn.ReLU, "log_std_init": -1.0}, seed=args.seed, device="cpu", verbose=args.verbose)
+model = PPO(
+    "MlpPolicy",
+    env,
+    n_steps=64,
+    batch_size=4096,
+    n_epochs=4,
+    learning_rate=3e-4,
+    gamma=0.99,
+    policy_kwargs={"activation_fn": torch.nn.ReLU, "log_std_init": -1.0},
+    seed=args.seed,
+    device="cpu",
+    verbose=args.verbose,
+)
 start, cpu_start = time.perf_counter(), time.process_time()
 model.learn(args.timesteps, progress_bar=False)
 train_s, cpu_s = time.perf_counter() - start, time.process_time() - cpu_start
 env.close()
-print(f"trained {model.num_timesteps} env steps in {train_s:.0f} s wall, {cpu_s:.0f} s CPU "
-      f"({model.num_timesteps / train_s:.0f} steps/s)", file=sys.stderr)
+print(
+    f"trained {model.num_timesteps} env steps in {train_s:.0f} s wall, {cpu_s:.0f} s CPU "
+    f"({model.num_timesteps / train_s:.0f} steps/s)",
+    file=sys.stderr,
+)
 
 policy = team_policy(model, params.n_robots, name="sb3-ppo (centralised)")
 summary = summarize(run_episodes(params, policy, scenario_set(params, "test"), backend=args.backend))

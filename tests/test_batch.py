@@ -30,8 +30,10 @@ def test_inputs_are_scaled_inputs_of_the_state(frame):
     env.reset(sample_targets(P3, 64, seed=0))
     obs, *_ = _run(env, np.random.default_rng(0).uniform(-12, 12, (64, 3)), 10)[-1]
     s = env.state()
-    np.testing.assert_array_equal(obs, scaled_inputs(P3, env.rows.robots, s.obj_pos, s.obj_vel, env.targets,
-                                                     frame=frame, center=env.rows.home_obj))
+    np.testing.assert_array_equal(
+        obs,
+        scaled_inputs(P3, env.rows.robots, s.obj_pos, s.obj_vel, env.targets, frame=frame, center=env.rows.home_obj),
+    )
 
 
 def test_a_partial_reset_leaves_the_other_rows_running_unchanged():
@@ -83,7 +85,9 @@ def test_a_delay_holds_the_home_voltage_then_applies_old_commands():
 
 def test_committed_volts_are_what_the_motors_get_next():
     env = BatchEnv(P3, 3, record=True)
-    env.reset(np.array([[0.05, 0.0]] * 3), delay=np.array([0, 1, 3]), dead=np.array([[0, 0, 0], [0, 0, 0], [0, 1, 0]], bool))
+    env.reset(
+        np.array([[0.05, 0.0]] * 3), delay=np.array([0, 1, 3]), dead=np.array([[0, 0, 0], [0, 0, 0], [0, 1, 0]], bool)
+    )
     rng = np.random.default_rng(0)
     for _ in range(2):
         env.step(rng.uniform(-12, 12, (3, 3)))
@@ -93,7 +97,7 @@ def test_committed_volts_are_what_the_motors_get_next():
         env.step(rng.uniform(-12, 12, (3, 3)))
     volts = env.episodes().trajectories["volts"]
     for b, d in enumerate(env.delay):
-        np.testing.assert_array_equal(committed[:d, b], volts[b, k:k + d])
+        np.testing.assert_array_equal(committed[:d, b], volts[b, k : k + d])
     assert np.all(committed[:, 2, 1] == 0.0)
 
 
@@ -131,11 +135,12 @@ def test_effort_metrics_on_constant_commands():
     ep = run_episodes(params, _Constant(3, volts), np.zeros((1, 2)))
     assert ep.mean_abs_dv[0] == 0.0 and ep.ripple_v[0] == pytest.approx(0.0, abs=1e-12)
     # at rest, the electrical power is V^2 / R per motor
-    resistance = params.motor_damping / params.motor_gain ** 2
-    np.testing.assert_allclose(ep.energy_j[0], 3 * volts ** 2 / resistance * params.episode_s, rtol=1e-6)
+    resistance = params.motor_damping / params.motor_gain**2
+    np.testing.assert_allclose(ep.energy_j[0], 3 * volts**2 / resistance * params.episode_s, rtol=1e-6)
     alternating = run_episodes(params, _Alternating(3, 0.0, 4.0), np.zeros((1, 2)))
-    assert alternating.mean_abs_dv[0] == pytest.approx(4.0 * (params.n_control_steps - 1 + 0.5) / params.n_control_steps,
-                                                        rel=0.05)
+    assert alternating.mean_abs_dv[0] == pytest.approx(
+        4.0 * (params.n_control_steps - 1 + 0.5) / params.n_control_steps, rel=0.05
+    )
     assert alternating.ripple_v[0] == pytest.approx(2.0, rel=1e-6)
 
 
@@ -161,10 +166,12 @@ class _Alternating(_Constant):
 
 def test_bad_arguments_are_one_line_errors():
     env = BatchEnv(P3, 2)
-    for kwargs, message in (({"layouts": np.zeros((2, 4, 2))}, "layouts must have shape"),
-                            ({"dead": np.zeros((2, 3))}, "dead must be a boolean"),
-                            ({"mask": np.array([1, 0])}, "mask must be a boolean"),
-                            ({"physics": [P3]}, "physics must list one CableParams per episode")):
+    for kwargs, message in (
+        ({"layouts": np.zeros((2, 4, 2))}, "layouts must have shape"),
+        ({"dead": np.zeros((2, 3))}, "dead must be a boolean"),
+        ({"mask": np.array([1, 0])}, "mask must be a boolean"),
+        ({"physics": [P3]}, "physics must list one CableParams per episode"),
+    ):
         with pytest.raises(CableMJError, match=message):
             env.reset(np.zeros((2, 2)), **kwargs)
     with pytest.raises(CableMJError, match="unknown backend"):

@@ -12,17 +12,21 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _run(*argv: str) -> list[str]:
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
-    out = subprocess.run([sys.executable, "-W", "ignore", *argv], cwd=ROOT, env=env, capture_output=True, text=True,
-                         timeout=300)
+    out = subprocess.run(
+        [sys.executable, "-W", "ignore", *argv], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     return out.stdout.strip().splitlines()
 
 
-@pytest.mark.parametrize("script, args, last", [
-    ("benchmarks/bench_rollout.py", ["--quick"], "vector_env_vs_dm_control_loop: "),
-    ("benchmarks/bench_fuzzy.py", ["--batch", "2000", "--skfuzzy", "3"], "ratio (shared / skfuzzy)"),
-    ("benchmarks/bench_scale.py", ["--quick"], "policy_growth: "),
-])
+@pytest.mark.parametrize(
+    "script, args, last",
+    [
+        ("benchmarks/bench_rollout.py", ["--quick"], "vector_env_vs_dm_control_loop: "),
+        ("benchmarks/bench_fuzzy.py", ["--batch", "2000", "--skfuzzy", "3"], "ratio (shared / skfuzzy)"),
+        ("benchmarks/bench_scale.py", ["--quick"], "policy_growth: "),
+    ],
+)
 def test_benchmark_runs(script, args, last):
     lines = _run(script, *args)
     assert lines[-1].startswith(last) and lines[-1].rstrip().endswith("x")

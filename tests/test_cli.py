@@ -28,8 +28,24 @@ def test_every_config_field_is_an_option_with_help(method, cls):
 
 
 def test_options_parse_into_the_config():
-    args = cli.build_parser().parse_args(["train", "qlearn", "--robots", "5", "--slew", "none", "--volt-offsets", "-1",
-                                          "0", "1", "--variant", "hysteretic", "--alpha", "0.02"])
+    args = cli.build_parser().parse_args(
+        [
+            "train",
+            "qlearn",
+            "--robots",
+            "5",
+            "--slew",
+            "none",
+            "--volt-offsets",
+            "-1",
+            "0",
+            "1",
+            "--variant",
+            "hysteretic",
+            "--alpha",
+            "0.02",
+        ]
+    )
     cfg = qlearning.QConfig.for_team(5, **config_settings(qlearning.QConfig, args))
     assert cfg.slew is None and cfg.volt_offsets == (-1.0, 0.0, 1.0) and cfg.variant == "hysteretic"
     assert cfg.alpha == 0.02 and cfg.episodes == 20000  # the 5-robot default, not given
@@ -47,16 +63,41 @@ def test_per_team_defaults_live_on_the_configs():
 def test_set_overrides_any_parameter_and_refuses_the_rest():
     p = params_from_args(4, ["stiffness=80", "robot_positions=[[0,0.5],[-0.5,0],[0,-0.5],[0.5,0]]"])
     assert p.stiffness == 80.0 and p.n_robots == 4 and p.robot_positions[1] == (-0.5, 0.0)
-    for bad, message in [("n_robots=4", "--robots"), ("mass", "KEY=VALUE"), ("colour=red", "unknown parameter"),
-                         ("robot_positions=[[0,0.5],[-0.5,0],[0.5,0]]", "--robots is 4")]:
+    for bad, message in [
+        ("n_robots=4", "--robots"),
+        ("mass", "KEY=VALUE"),
+        ("colour=red", "unknown parameter"),
+        ("robot_positions=[[0,0.5],[-0.5,0],[0.5,0]]", "--robots is 4"),
+    ]:
         with pytest.raises(CableMJError, match=message):
             params_from_args(4, [bad])
 
 
 def test_training_records_set_overrides_and_writes_under_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert cli.main(["train", "gfs", "--population", "4", "--scenarios", "1", "--validation", "1", "--generations",
-                     "1", "--set", "episode_s=0.2", "--set", "hold_s=0.1", "--set", "stiffness=90"]) == 0
+    assert (
+        cli.main(
+            [
+                "train",
+                "gfs",
+                "--population",
+                "4",
+                "--scenarios",
+                "1",
+                "--validation",
+                "1",
+                "--generations",
+                "1",
+                "--set",
+                "episode_s=0.2",
+                "--set",
+                "hold_s=0.1",
+                "--set",
+                "stiffness=90",
+            ]
+        )
+        == 0
+    )
     meta = json.loads((tmp_path / "runs" / "gfs3.json").read_text())["metadata"]
     assert meta["params"] == {"n_robots": 3, "stiffness": 90.0, "episode_s": 0.2, "hold_s": 0.1}
     assert meta["schema"] == "cable_mj.training" and meta["method"] == "gfs" and meta["config"]["population"] == 4
@@ -88,8 +129,25 @@ def test_a_gl_backend_that_cannot_render_is_one_line(tmp_path, backend, words):
     """A bad MUJOCO_GL must not break `import mujoco` for every command, and render says why it
     cannot draw before it simulates (a real process: the backend is fixed at import)."""
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"} | {"MUJOCO_GL": backend}
-    run = subprocess.run([sys.executable, "-m", "cable_mj.cli", "render", "--target", "0", "0", "--seconds", "0.1",
-                          "--out", str(tmp_path / "v.mp4")], env=env, capture_output=True, text=True, timeout=120)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cable_mj.cli",
+            "render",
+            "--target",
+            "0",
+            "0",
+            "--seconds",
+            "0.1",
+            "--out",
+            str(tmp_path / "v.mp4"),
+        ],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode == 2 and run.stderr.count("\n") == 1 and words in run.stderr
     assert list(tmp_path.iterdir()) == []
 
@@ -97,10 +155,12 @@ def test_a_gl_backend_that_cannot_render_is_one_line(tmp_path, backend, words):
 def test_train_and_evaluate_check_their_arguments_before_the_heavy_imports():
     """Building the parser and refusing a bad --out imports neither numba, torch nor Ray, so a bad
     path is reported at once (benchmarks time it; here: what is imported)."""
-    code = ("import sys; from cable_mj import cli; "
-            "codes = [cli.main(['train', 'ppo', '--out', '/dev/full/x.json']), cli.main(['train', 'gfs', '--out', 'x.txt']), "
-            "cli.main(['evaluate', '--method', 'gfs', '--robots', '3', '--json', '/dev/full/x.json'])]; "
-            "print(codes, sorted(m for m in ('torch', 'numba', 'ray') if m in sys.modules))")
+    code = (
+        "import sys; from cable_mj import cli; "
+        "codes = [cli.main(['train', 'ppo', '--out', '/dev/full/x.json']), cli.main(['train', 'gfs', '--out', 'x.txt']), "
+        "cli.main(['evaluate', '--method', 'gfs', '--robots', '3', '--json', '/dev/full/x.json'])]; "
+        "print(codes, sorted(m for m in ('torch', 'numba', 'ray') if m in sys.modules))"
+    )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert done.stdout.split("\n")[0] == "[2, 2, 2] []"
 

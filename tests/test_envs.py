@@ -82,8 +82,9 @@ def test_next_step_autoreset_and_episode_info():
 
 
 def test_same_step_autoreset_returns_final_observation():
-    envs = gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                              autoreset_mode="SameStep", **SHORT)
+    envs = gymnasium.make_vec(
+        "cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode="SameStep", **SHORT
+    )
     envs.reset(seed=0)
     for _ in range(20):
         obs, _, _, truncated, info = envs.step(np.full((2, 3), 1.9))
@@ -93,8 +94,9 @@ def test_same_step_autoreset_returns_final_observation():
 
 
 def test_reset_mask_resets_only_those_envs_and_seed_repeats():
-    envs = gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=3, vectorization_mode="vector_entry_point",
-                              autoreset_mode="Disabled")
+    envs = gymnasium.make_vec(
+        "cable_mj/Reach3-v0", num_envs=3, vectorization_mode="vector_entry_point", autoreset_mode="Disabled"
+    )
     first, _ = envs.reset(seed=5)
     moved, *_ = envs.step(np.full((3, 3), 6.0))
     again, _ = envs.reset(options={"reset_mask": np.array([True, False, False])})
@@ -120,8 +122,9 @@ def test_bad_options_are_one_line_errors():
     with pytest.raises(CableMJError, match="unknown input frame"):
         gymnasium.make("cable_mj/Reach3-v0", frame="polar")
     with pytest.raises(CableMJError, match="autoreset_mode"):
-        gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                           autoreset_mode="sometimes")
+        gymnasium.make_vec(
+            "cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode="sometimes"
+        )
 
 
 def test_unknown_keyword_is_also_the_type_error_python_raises():
@@ -139,10 +142,12 @@ def test_episode_info_has_the_shape_of_record_episode_statistics_over_sync_vecto
     from gymnasium.vector import SyncVectorEnv
     from gymnasium.wrappers import RecordEpisodeStatistics
 
-    ours = gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                              autoreset_mode=mode, **SHORT)
-    reference = SyncVectorEnv([lambda: RecordEpisodeStatistics(gymnasium.make("cable_mj/Reach3-v0", **SHORT))] * 2,
-                              autoreset_mode=mode)
+    ours = gymnasium.make_vec(
+        "cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point", autoreset_mode=mode, **SHORT
+    )
+    reference = SyncVectorEnv(
+        [lambda: RecordEpisodeStatistics(gymnasium.make("cable_mj/Reach3-v0", **SHORT))] * 2, autoreset_mode=mode
+    )
     ours.reset(seed=3)
     reference.reset(seed=3)
     for _ in range(20):
@@ -160,8 +165,12 @@ def test_episode_info_has_the_shape_of_record_episode_statistics_over_sync_vecto
 
 
 def test_reward_scale_multiplies_rewards_and_returns():
-    plain, scaled = (gymnasium.make_vec("cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                                        reward_scale=scale, **SHORT) for scale in (1.0, 500.0))
+    plain, scaled = (
+        gymnasium.make_vec(
+            "cable_mj/Reach3-v0", num_envs=2, vectorization_mode="vector_entry_point", reward_scale=scale, **SHORT
+        )
+        for scale in (1.0, 500.0)
+    )
     plain.reset(seed=1)
     scaled.reset(seed=1)
     for _ in range(20):

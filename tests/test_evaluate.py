@@ -58,11 +58,14 @@ def test_the_first_episodes_are_those_of_the_full_run(task, tmp_path, capsys):
         assert head == full
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--seed", "-1"], "--seed must be >= 0"),
-    (["--episodes", "0"], "--episodes must lie in"),
-    (["--task", "track", "--targets", "t.json"], "moving targets"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--seed", "-1"], "--seed must be >= 0"),
+        (["--episodes", "0"], "--episodes must lie in"),
+        (["--task", "track", "--targets", "t.json"], "moving targets"),
+    ],
+)
 def test_bad_options_are_one_line_errors(argv, message, capsys):
     assert cli.main(["evaluate", "--method", "baseline", "--robots", "3", "--backend", "twin", *argv]) == 2
     assert message in capsys.readouterr().err

@@ -45,7 +45,7 @@ def test_a_fault_changes_the_trajectory_at_its_time_and_not_before(kind):
     calm = run_episodes(P3, policy, TARGETS, record=True).trajectories
     hit = run_episodes(P3, policy, TARGETS, record=True, faults=_one(kind))
     traj = hit.trajectories
-    np.testing.assert_array_equal(traj["qpos"][:, :AT + 1], calm["qpos"][:, :AT + 1])
+    np.testing.assert_array_equal(traj["qpos"][:, : AT + 1], calm["qpos"][:, : AT + 1])
     # the push and the landing act on the velocity first; a dropout on the next command
     later = slice(AT + 2, AT + 12)
     assert np.abs(traj["qpos"][:, later] - calm["qpos"][:, later]).max() > 1e-9
@@ -54,7 +54,7 @@ def test_a_fault_changes_the_trajectory_at_its_time_and_not_before(kind):
 
 def test_a_snapped_cable_pulls_no_more_and_a_dead_motor_gets_zero_volts():
     traj = run_episodes(P3, baseline_policy(P3), TARGETS, record=True, faults=_one("snap")).trajectories
-    assert (traj["tension"][:, AT + 1:, 1] == 0).all() and (traj["tension"][:, AT + 1:, 0] > 0).all()
+    assert (traj["tension"][:, AT + 1 :, 1] == 0).all() and (traj["tension"][:, AT + 1 :, 0] > 0).all()
     traj = run_episodes(P3, baseline_policy(P3), TARGETS, record=True, faults=_one("motor")).trajectories
     assert (traj["volts"][:, AT:, 1] == 0).all() and (traj["volts"][:, :AT, 1] != 0).all()
 
@@ -129,8 +129,9 @@ def test_a_mixed_team_sees_each_robot_in_its_own_frame():
     np.testing.assert_array_equal(mixed.last[:, 1], world.last[:, 1])
 
 
-@pytest.mark.parametrize("spec, message", [("gfs,gfs", "names 2 robots"), ("gfs,oracle,gfs", "centralised"),
-                                           ("gfs,nope,gfs", "unknown")])
+@pytest.mark.parametrize(
+    "spec, message", [("gfs,gfs", "names 2 robots"), ("gfs,oracle,gfs", "centralised"), ("gfs,nope,gfs", "unknown")]
+)
 def test_bad_teams_are_one_line_errors(spec, message):
     with pytest.raises(CableMJError, match=message):
         parse_team(spec, 3)
@@ -138,8 +139,9 @@ def test_bad_teams_are_one_line_errors(spec, message):
 
 def _evaluate(tmp_path, name, *argv) -> dict:
     out = tmp_path / name
-    assert cli.main(["evaluate", *argv, "--robots", "5", "--backend", "twin", "--episodes", "12",
-                     "--json", str(out)]) == 0
+    assert (
+        cli.main(["evaluate", *argv, "--robots", "5", "--backend", "twin", "--episodes", "12", "--json", str(out)]) == 0
+    )
     return json.loads(out.read_text())
 
 
@@ -154,8 +156,10 @@ def test_a_team_of_one_method_spelled_out_scores_exactly_the_method(tmp_path, ca
 def test_evaluate_refuses_a_team_with_a_method_and_a_snap_on_mujoco(capsys):
     assert cli.main(["evaluate", "--method", "gfs", "--team", "gfs,gfs,gfs", "--robots", "3"]) == 2
     assert "--method or --team" in capsys.readouterr().err
-    assert cli.main(["evaluate", "--method", "baseline", "--robots", "3", "--fault", "cable-snaps",
-                     "--episodes", "1"]) == 2
+    assert (
+        cli.main(["evaluate", "--method", "baseline", "--robots", "3", "--fault", "cable-snaps", "--episodes", "1"])
+        == 2
+    )
     assert "does not model a cable snap" in capsys.readouterr().err
 
 

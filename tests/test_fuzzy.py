@@ -25,11 +25,11 @@ def random_system(rng) -> np.ndarray:
     genes = np.zeros(fuzzy.N_GENES)
     for i in range(fuzzy.N_INPUTS):
         p1, p2, p3, p4, p5 = np.sort(rng.choice(INPUT_GRID[1:-1], 5, replace=False))
-        genes[5 * i:5 * i + 5] = [p2, p1, p3, p5, p4]  # sets overlap: some rule always fires
+        genes[5 * i : 5 * i + 5] = [p2, p1, p3, p5, p4]  # sets overlap: some rule always fires
     for j in range(fuzzy.N_OUTPUT_SETS):
         a = rng.uniform(-12, 4)
         b = a + rng.uniform(1, 4)
-        genes[20 + 3 * j:23 + 3 * j] = [a, b, b + rng.uniform(1, 4)]
+        genes[20 + 3 * j : 23 + 3 * j] = [a, b, b + rng.uniform(1, 4)]
     genes[35:] = rng.integers(0, fuzzy.N_OUTPUT_SETS, fuzzy.N_RULES)
     return fuzzy.canonical(genes)
 
@@ -70,8 +70,9 @@ def continuous_centroid(genes, x, fine=100_001):
     alpha = np.zeros(5)
     np.maximum.at(alpha, fuzzy.consequents(genes), firing)
     tri = fuzzy.output_sets(genes)
-    shape = np.maximum(np.minimum((u - tri[:, :1]) / (tri[:, 1:2] - tri[:, :1]),
-                                  (tri[:, 2:] - u) / (tri[:, 2:] - tri[:, 1:2])), 0)
+    shape = np.maximum(
+        np.minimum((u - tri[:, :1]) / (tri[:, 1:2] - tri[:, :1]), (tri[:, 2:] - u) / (tri[:, 2:] - tri[:, 1:2])), 0
+    )
     agg = np.minimum(alpha[:, None], shape).max(axis=0)
     return np.trapezoid(agg * u, u) / np.trapezoid(agg, u)
 

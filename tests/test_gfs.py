@@ -171,6 +171,7 @@ def test_show_exports_matlab_fis_and_plots(team_file, tmp_path):
 
 # -- the shared GFS (one system for every robot, robot-frame inputs) ------------------------------
 
+
 @pytest.fixture
 def shared_file(tmp_path):
     genes = gfs.random_teams(np.random.default_rng(4), 1, 1)[0]
@@ -241,8 +242,11 @@ def test_task_scenarios_carry_the_tasks_draws():
 
 def test_final_pick_prefers_validation_successes():
     curve = {name: np.zeros(3) for name in gfs.CURVE}
-    curve.update(train_objective=np.array([0.1, 0.3, 0.2]), validation_objective=np.array([0.1, 0.3, 0.25]),
-                 validation_successes=np.array([18, 20, 20]))
+    curve.update(
+        train_objective=np.array([0.1, 0.3, 0.2]),
+        validation_objective=np.array([0.1, 0.3, 0.25]),
+        validation_successes=np.array([18, 20, 20]),
+    )
     state = gfs.RunState(3, None, None, None, curve, {}, 0.0, 0.0)
     assert gfs.final_pick(state) == 2
 
@@ -255,10 +259,22 @@ def test_the_objective_counts_what_success_counts():
 
     params = CableParams(n_robots=3)
     one = np.ones(4)
-    ep = Episodes(cost=0.5 * one, t_end=20 * one, broken=one < 0, arrived=one > 0, arrival_time=one,
-                  success=np.array([True, False, True, True]), settling_time=one, sse=one,
-                  energy_j=one, mean_abs_dv=np.array([0.1, 0.1, 0.1, 5.0]), ripple_v=one, rms_error=one,
-                  max_error=one, inside_fraction=np.array([0.9, 0.9, 0.5, 0.9]))
+    ep = Episodes(
+        cost=0.5 * one,
+        t_end=20 * one,
+        broken=one < 0,
+        arrived=one > 0,
+        arrival_time=one,
+        success=np.array([True, False, True, True]),
+        settling_time=one,
+        sse=one,
+        energy_j=one,
+        mean_abs_dv=np.array([0.1, 0.1, 0.1, 5.0]),
+        ripple_v=one,
+        rms_error=one,
+        max_error=one,
+        inside_fraction=np.array([0.9, 0.9, 0.5, 0.9]),
+    )
     j = episode_objective(ep, params, 2.0, 1.0, 0.05)
     assert j[1] == pytest.approx(j[0] + 1.0) and j[2] == pytest.approx(j[0] + 0.8)
     assert j[3] == pytest.approx(j[0] + 0.05 * 4.9)
@@ -278,8 +294,30 @@ def test_training_saves_a_learning_curve_and_the_seed_it_must_beat(tmp_path):
 
 def test_tiny_shared_training_run(tmp_path):
     out = tmp_path / "gfs-shared.json"
-    assert main(["train", "gfs", "--shared", "--robots", "3", "--scenarios", "1", "--dead-motor", "1",
-                 "--irregular", "1", "--population", "4", "--generations", "2", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "gfs",
+                "--shared",
+                "--robots",
+                "3",
+                "--scenarios",
+                "1",
+                "--dead-motor",
+                "1",
+                "--irregular",
+                "1",
+                "--population",
+                "4",
+                "--generations",
+                "2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     meta = json.loads(out.read_text())["metadata"]
     assert meta["config"]["shared"] and meta["train_scenarios"] == 3 and meta["method"] == "gfs-shared"
     assert methods.load_policy("gfs-shared", CableParams(n_robots=6), out).n_robots == 6
@@ -294,8 +332,16 @@ def test_a_fully_seeded_population_has_no_random_teams():
 
 def test_a_shared_gfs_trains_on_several_team_sizes(tmp_path):
     """--more-robots: one system scored on every team size's scenarios; the checkpoint resumes."""
-    cfg = gfs.GAConfig(robots=3, shared=True, more_robots=(4,), scenarios=2, validation=2, population=4,
-                       generations=2, checkpoint_every=1)
+    cfg = gfs.GAConfig(
+        robots=3,
+        shared=True,
+        more_robots=(4,),
+        scenarios=2,
+        validation=2,
+        population=4,
+        generations=2,
+        checkpoint_every=1,
+    )
     train = gfs.make_scenarios(cfg, CableParams(n_robots=3), "train")
     assert [s.params.n_robots for s in train] == [3, 4] and gfs.size(train) == 4
     seed = gfs.broadcast_seed(cfg, CableParams(n_robots=3))[None]

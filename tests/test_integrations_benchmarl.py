@@ -39,9 +39,14 @@ def tiny_experiment_config(folder) -> ExperimentConfig:
 @pytest.mark.parametrize("algorithm, name", [(MappoConfig, "mappo"), (IppoConfig, "ippo")])
 def test_benchmarl_experiment_runs_on_the_cable_task(algorithm, name, tmp_path):
     task = CableTask.REACH3.get_task(SHORT)
-    experiment = Experiment(task=task, algorithm_config=algorithm.get_from_yaml(),
-                            model_config=MlpConfig.get_from_yaml(), critic_model_config=MlpConfig.get_from_yaml(),
-                            seed=0, config=tiny_experiment_config(tmp_path))
+    experiment = Experiment(
+        task=task,
+        algorithm_config=algorithm.get_from_yaml(),
+        model_config=MlpConfig.get_from_yaml(),
+        critic_model_config=MlpConfig.get_from_yaml(),
+        seed=0,
+        config=tiny_experiment_config(tmp_path),
+    )
     experiment.run()
     assert experiment.total_frames == 80
     (report,) = tmp_path.glob("*/*.json")  # BenchMARL's own results file, what its plotting reads

@@ -62,12 +62,16 @@ def test_steps_as_the_vector_env_with_the_same_seed():
         td.set(("agents", "action"), torch.as_tensor(volts, dtype=torch.float32).unsqueeze(-1))
         td = ours.step(td)["next"]
         obs, reward, _, truncated, info = reference.step(volts.astype(np.float32).astype(np.float64))
-        torch.testing.assert_close(td["agents", "observation"], torch.as_tensor(obs, dtype=torch.float32), rtol=0, atol=0)
-        torch.testing.assert_close(td["agents", "reward"][:, 0, 0], torch.as_tensor(reward, dtype=torch.float32),
-                                   rtol=0, atol=0)
+        torch.testing.assert_close(
+            td["agents", "observation"], torch.as_tensor(obs, dtype=torch.float32), rtol=0, atol=0
+        )
+        torch.testing.assert_close(
+            td["agents", "reward"][:, 0, 0], torch.as_tensor(reward, dtype=torch.float32), rtol=0, atol=0
+        )
     assert truncated.all()
-    torch.testing.assert_close(td["episode", "return"][:, 0], torch.as_tensor(info["episode"]["r"], dtype=torch.float32),
-                               rtol=0, atol=0)
+    torch.testing.assert_close(
+        td["episode", "return"][:, 0], torch.as_tensor(info["episode"]["r"], dtype=torch.float32), rtol=0, atol=0
+    )
 
 
 def test_partial_reset_leaves_the_other_teams_running():
@@ -86,5 +90,6 @@ def test_partial_reset_leaves_the_other_teams_running():
     reference.reset(options={"reset_mask": mask[:, 0].numpy()})
     td.set(("agents", "action"), volts)
     obs, *_ = reference.step(volts[..., 0].double().numpy())
-    torch.testing.assert_close(ours.step(td)["next", "agents", "observation"], torch.as_tensor(obs, dtype=torch.float32),
-                               rtol=0, atol=0)
+    torch.testing.assert_close(
+        ours.step(td)["next", "agents", "observation"], torch.as_tensor(obs, dtype=torch.float32), rtol=0, atol=0
+    )

@@ -57,8 +57,11 @@ def test_no_cached_kernel_reaches_a_kernel_of_another_module():
             func = _jitted(obj)
             if func is None or func.__module__ != module.__name__:
                 continue
-            offenders += [f"{module.__name__}.{name} -> {_jitted(c).__module__}.{_jitted(c).__name__}"
-                          for c in _callees(func) if _jitted(c).__module__ != module.__name__]
+            offenders += [
+                f"{module.__name__}.{name} -> {_jitted(c).__module__}.{_jitted(c).__name__}"
+                for c in _callees(func)
+                if _jitted(c).__module__ != module.__name__
+            ]
     assert offenders == []
 
 

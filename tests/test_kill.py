@@ -73,15 +73,46 @@ def temp_siblings(directory: Path) -> list[str]:
     return sorted(p.name for p in directory.iterdir() if TEMP_INFIX in p.name)
 
 
-QLEARN = ["train", "qlearn", "--robots", "3", "--scenarios", "2", "--episodes", "8", "--batch", "2",
-          "--checkpoint-every", "1", "--min-visits", "1", "--max-epochs", "30", "--set", "episode_s=0.2",
-          "--set", "hold_s=0.2"]
+QLEARN = [
+    "train",
+    "qlearn",
+    "--robots",
+    "3",
+    "--scenarios",
+    "2",
+    "--episodes",
+    "8",
+    "--batch",
+    "2",
+    "--checkpoint-every",
+    "1",
+    "--min-visits",
+    "1",
+    "--max-epochs",
+    "30",
+    "--set",
+    "episode_s=0.2",
+    "--set",
+    "hold_s=0.2",
+]
 
 
 def test_sigkill_during_a_checkpoint_write_keeps_the_last_checkpoint_and_resume_completes(tmp_path):
     out = tmp_path / "q.json"
-    kill_when(tmp_path / "marker", [sys.executable, "-c", STOP_AT_FSYNC, str(tmp_path / "marker"), "3",
-                                    f"q.ckpt.npz{TEMP_INFIX}", *QLEARN, "--out", str(out)])
+    kill_when(
+        tmp_path / "marker",
+        [
+            sys.executable,
+            "-c",
+            STOP_AT_FSYNC,
+            str(tmp_path / "marker"),
+            "3",
+            f"q.ckpt.npz{TEMP_INFIX}",
+            *QLEARN,
+            "--out",
+            str(out),
+        ],
+    )
     params = CableParams(n_robots=3).with_episode(0.2)
     cfg = qlearning.QConfig(scenarios=2, episodes=8, batch=2, checkpoint_every=1, min_visits=1, max_epochs=30)
     assert qlearning.load_checkpoint(tmp_path / "q.ckpt.npz", cfg, params).episode == 4  # the 2nd of 4
@@ -93,19 +124,34 @@ def test_sigkill_during_a_checkpoint_write_keeps_the_last_checkpoint_and_resume_
     assert resumed == whole
 
 
-TINY_STUDY = {"teams": [3], "methods": ["gfs"], "n_test": 2, "backend": "twin", "shared": False,
-              "fault_teams": [], "noise_levels": [0.0], "model_errors": [["stiffness", 1.2]], "video_teams": []}
+TINY_STUDY = {
+    "teams": [3],
+    "methods": ["gfs"],
+    "n_test": 2,
+    "backend": "twin",
+    "shared": False,
+    "fault_teams": [],
+    "noise_levels": [0.0],
+    "model_errors": [["stiffness", 1.2]],
+    "video_teams": [],
+}
 
 
 def test_sigkill_during_a_study_leaves_the_previous_study_and_a_rerun_completes(tmp_path):
     out = tmp_path / "renders"
-    config = StudyConfig(**{k: tuple(map(tuple, v)) if k == "model_errors" else tuple(v) if isinstance(v, list) else v
-                            for k, v in TINY_STUDY.items()})
+    config = StudyConfig(
+        **{
+            k: tuple(map(tuple, v)) if k == "model_errors" else tuple(v) if isinstance(v, list) else v
+            for k, v in TINY_STUDY.items()
+        }
+    )
     run_study(out, config, figures=False)
     (out / "notes.txt").write_text("not the study's")
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    kill_when(tmp_path / "marker", [sys.executable, "-c", STOP_BEFORE_SWAP, str(tmp_path / "marker"), str(out),
-                                    json.dumps(TINY_STUDY)])
+    kill_when(
+        tmp_path / "marker",
+        [sys.executable, "-c", STOP_BEFORE_SWAP, str(tmp_path / "marker"), str(out), json.dumps(TINY_STUDY)],
+    )
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # the old study, untouched
     assert len(temp_siblings(tmp_path)) == 1  # the killed run's finished but unpublished directory
     run_study(out, config, figures=False)

@@ -25,8 +25,25 @@ def test_a_cell_scores_the_levels_standard_episodes():
 
 def test_the_table_shows_arrival_as_a_ratio_to_the_oracle(tmp_path, capsys):
     out = tmp_path / "ladder.json"
-    assert main(["ladder", "--methods", "knowledge-seed", "oracle", "--levels", "reach-heavy", "--robots", "3", "--count", "2",
-                        "--json", str(out)]) == 0
+    assert (
+        main(
+            [
+                "ladder",
+                "--methods",
+                "knowledge-seed",
+                "oracle",
+                "--levels",
+                "reach-heavy",
+                "--robots",
+                "3",
+                "--count",
+                "2",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     rows = json.loads(out.read_text())
     assert [r["method"] for r in rows] == ["knowledge-seed", "oracle"] and rows[1]["arrival_vs_oracle"] == 1.0
     assert rows[1]["successes"] == 2
@@ -37,7 +54,9 @@ def test_the_table_shows_arrival_as_a_ratio_to_the_oracle(tmp_path, capsys):
 def test_bad_arguments_exit_2(tmp_path, capsys):
     assert main(["ladder", "--count", "0"]) == 2
     (tmp_path / "a_file").write_text("")
-    assert main(["ladder", "--json", str(tmp_path / "a_file" / "x.json"), "--count", "1"]) == 2  # checked before the compute
+    assert (
+        main(["ladder", "--json", str(tmp_path / "a_file" / "x.json"), "--count", "1"]) == 2
+    )  # checked before the compute
     assert capsys.readouterr().err.startswith("cable-mj ladder: error:")
 
 
@@ -57,8 +76,12 @@ def test_rows_name_the_controller_of_each_cell(monkeypatch, tmp_path):
     assert ladder.cell_controller("gfs@reach-heavy", "reach", 3) == ("gfs3-reach-heavy.json", "reach-heavy")
     assert ladder.cell_controller("oracle", "reach", 3) == (None, None)
     rows = ladder.ladder(["gfs", "gfs@reach-heavy"], ["reach-fast", "reach-heavy"], (3,), count=1, progress=False)
-    assert [r["controller"] for r in rows] == ["gfs3.json", "gfs3-reach-heavy.json", "gfs3-reach-heavy.json",
-                                               "gfs3-reach-heavy.json"]
+    assert [r["controller"] for r in rows] == [
+        "gfs3.json",
+        "gfs3-reach-heavy.json",
+        "gfs3-reach-heavy.json",
+        "gfs3-reach-heavy.json",
+    ]
     text = ladder.markdown(rows)
     assert "| gfs | 0/1‡" in text or "| gfs | 1/1‡" in text
     assert "‡ the one trained on reach" in text

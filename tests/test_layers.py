@@ -75,7 +75,7 @@ def test_no_import_cycle_at_module_level():
         state[node] = "open"
         for nxt in sorted(graph[node]):
             if state.get(nxt) == "open":
-                cycle.append(trail[trail.index(nxt):] + [nxt] if nxt in trail else [node, nxt])
+                cycle.append(trail[trail.index(nxt) :] + [nxt] if nxt in trail else [node, nxt])
             elif nxt not in state:
                 visit(nxt, trail + [nxt])
         state[node] = "done"
@@ -88,16 +88,18 @@ def test_no_import_cycle_at_module_level():
 
 def test_every_old_import_path_gives_the_moved_module_and_says_where():
     """In a fresh interpreter, so each old path is imported for the first time."""
-    code = ("import importlib, json, sys, warnings\nimport cable_mj\nfrom cable_mj.compat import MOVED\nbad = []\n"
-            "for old, new in MOVED.items():\n"
-            "    with warnings.catch_warnings(record=True) as caught:\n"
-            "        warnings.simplefilter('always')\n"
-            "        module = importlib.import_module(f'cable_mj.{old}')\n"
-            "    said = any(w.category is DeprecationWarning and f'cable_mj.{new}' in str(w.message) for w in caught)\n"
-            "    moved = importlib.import_module(f'cable_mj.{new}')\n"
-            "    if module is not moved or module.__spec__.name != moved.__name__ or not said:\n"
-            "        bad.append(old)\n"
-            "print(json.dumps(bad))")
+    code = (
+        "import importlib, json, sys, warnings\nimport cable_mj\nfrom cable_mj.compat import MOVED\nbad = []\n"
+        "for old, new in MOVED.items():\n"
+        "    with warnings.catch_warnings(record=True) as caught:\n"
+        "        warnings.simplefilter('always')\n"
+        "        module = importlib.import_module(f'cable_mj.{old}')\n"
+        "    said = any(w.category is DeprecationWarning and f'cable_mj.{new}' in str(w.message) for w in caught)\n"
+        "    moved = importlib.import_module(f'cable_mj.{new}')\n"
+        "    if module is not moved or module.__spec__.name != moved.__name__ or not said:\n"
+        "        bad.append(old)\n"
+        "print(json.dumps(bad))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
     assert len(MOVED) >= 40

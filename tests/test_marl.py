@@ -23,7 +23,7 @@ def test_each_agent_sees_only_its_own_row_and_shares_the_reward():
     obs, _ = par.reset(seed=3)
     volts = np.array([12.0, -12.0, 3.0, 0.0, 1.9])
     for _ in range(3):
-        obs, rewards, *_ = par.step({f"robot_{i}": volts[i:i + 1] for i in range(5)})
+        obs, rewards, *_ = par.step({f"robot_{i}": volts[i : i + 1] for i in range(5)})
     team = par.team
     assert set(obs) == {f"robot_{i}" for i in range(5)} and all(o.shape == (4,) for o in obs.values())
     rows = team._teams.batch.observe()[0]

@@ -18,8 +18,10 @@ def _use_registry(monkeypatch, registry: dict) -> None:
 @pytest.fixture
 def fake_fuzzy(monkeypatch, tmp_path):
     """GFS loaders that return the baseline, and an empty shipped dir."""
-    fake = {name: dataclasses.replace(methods.get(name), policy=lambda params, task, path: baseline_policy(params))
-            for name in ("gfs", "gfs-shared")}
+    fake = {
+        name: dataclasses.replace(methods.get(name), policy=lambda params, task, path: baseline_policy(params))
+        for name in ("gfs", "gfs-shared")
+    }
     _use_registry(monkeypatch, {**methods.registry(), **fake})
     monkeypatch.setattr(methods, "shipped_path", lambda name: tmp_path / name)
     return tmp_path
@@ -44,8 +46,10 @@ def test_unknown_method():
 def test_missing_shipped_file_says_how_to_train(fake_fuzzy):
     with pytest.raises(CableMJError) as err:
         methods.load_policy("gfs", CableParams(n_robots=5))
-    assert str(err.value) == ("method 'gfs' has no shipped controller for 5 robots (controllers/gfs5.json missing); "
-                              "train one with `cable-mj train gfs --robots 5`")
+    assert str(err.value) == (
+        "method 'gfs' has no shipped controller for 5 robots (controllers/gfs5.json missing); "
+        "train one with `cable-mj train gfs --robots 5`"
+    )
 
 
 def test_shared_gfs_serves_any_team(fake_fuzzy):
@@ -77,8 +81,17 @@ def test_greedy_tables_load_beside_the_shipped_networks():
 def test_every_built_in_method_is_declared_once_with_its_kind():
     registry = methods.registry()
     assert list(registry)[:2] == ["baseline", "knowledge-seed"] and list(registry)[-1] == "oracle"
-    assert set(registry) == {"baseline", "knowledge-seed", "gfs", "gfs-shared", "qlearn", "qlearn-table", "ppo", "ppo-shared",
-                             "oracle"}
+    assert set(registry) == {
+        "baseline",
+        "knowledge-seed",
+        "gfs",
+        "gfs-shared",
+        "qlearn",
+        "qlearn-table",
+        "ppo",
+        "ppo-shared",
+        "oracle",
+    }
     assert methods.names(kind=methods.CENTRALISED) == ("oracle",)
     assert {m.name for m in registry.values() if m.trainer} == {"gfs", "gfs-shared", "qlearn", "ppo", "ppo-shared"}
     assert all(m.plugin is None and m.label and m.summary for m in registry.values())
@@ -90,8 +103,12 @@ def test_the_registry_is_the_one_source_of_every_list(monkeypatch):
     from cable_mj.cli import build_parser
     from cable_mj.reports import ladder, study, sweep
 
-    extra = methods.Method("hold", lambda params, task, path: baseline_policy(params), label="hold (test)",
-                           trainer="cable_mj.methods.gfs.config:TRAINER")
+    extra = methods.Method(
+        "hold",
+        lambda params, task, path: baseline_policy(params),
+        label="hold (test)",
+        trainer="cable_mj.methods.gfs.config:TRAINER",
+    )
     _use_registry(monkeypatch, {**methods.registry(), "hold": extra})
     assert "hold" in ladder.default_rows() and study.label("hold") == "hold (test)"
     assert "hold" in sweep.sweep_methods()

@@ -42,15 +42,17 @@ def test_a_delay_only_shifts_the_oracle_trajectory():
     episodes = run_episodes(params, Oracle(), targets, delay=np.array([0, 1, 3]), record=True)
     path = episodes.trajectories["obj_pos"]
     for b, d in ((1, 1), (2, 3)):
-        np.testing.assert_allclose(path[b, d:], path[0, :path.shape[1] - d], atol=1e-9)
+        np.testing.assert_allclose(path[b, d:], path[0, : path.shape[1] - d], atol=1e-9)
     assert episodes.success.all()
 
 
 def test_the_oracle_runs_on_mujoco_as_on_the_twin():
     params = CableParams(n_robots=3, episode_s=4.0)
     targets = np.array([[0.1, 0.05], [-0.1, -0.08]])
-    twin, mj = (run_episodes(params, Oracle(), targets, backend=b, delay=np.array([2, 0]), record=True)
-                for b in ("twin", "mujoco"))
+    twin, mj = (
+        run_episodes(params, Oracle(), targets, backend=b, delay=np.array([2, 0]), record=True)
+        for b in ("twin", "mujoco")
+    )
     np.testing.assert_allclose(twin.trajectories["obj_pos"], mj.trajectories["obj_pos"], atol=1e-7)
     assert mj.success.all()
 

@@ -68,10 +68,13 @@ def test_a_symlink_is_followed_not_replaced(tmp_path):
     assert (tmp_path / "link.json").is_symlink() and (tmp_path / "real.json").read_text() == "new"
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda p: p.mkdir(), "is a directory"),
-    (lambda p: None, "is not a directory"),  # parent is a file (below)
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda p: p.mkdir(), "is a directory"),
+        (lambda p: None, "is not a directory"),  # parent is a file (below)
+    ],
+)
 def test_bad_paths_fail_before_anything_runs(tmp_path, make, message):
     target = tmp_path / "out"
     make(target)
@@ -102,8 +105,19 @@ def test_cli_refuses_an_output_another_run_holds(tmp_path, capsys):
     out = OutputFile(tmp_path / "e.json")
     start = time.perf_counter()
     with claim(out):
-        code = cli.main(["evaluate", "--method", "baseline", "--robots", "3", "--backend", "twin",
-                         "--json", str(tmp_path / "e.json")])
+        code = cli.main(
+            [
+                "evaluate",
+                "--method",
+                "baseline",
+                "--robots",
+                "3",
+                "--backend",
+                "twin",
+                "--json",
+                str(tmp_path / "e.json"),
+            ]
+        )
     assert code == 2 and time.perf_counter() - start < 1.0  # before any episode runs
     assert "being written by another cable-mj run" in capsys.readouterr().err
     assert not (tmp_path / "e.json").exists()
@@ -119,6 +133,7 @@ def test_stale_temp_files_are_removed_by_the_next_claim(tmp_path):
 
 
 # -- directories ------------------------------------------------------------------------------------
+
 
 def test_directory_is_swapped_in_whole_and_keeps_what_the_caller_keeps(tmp_path):
     out = tmp_path / "study"

@@ -37,7 +37,9 @@ def test_license_is_declared():
 
 def _run(args, cwd, env, timeout=600):
     result = subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
-    assert result.returncode == 0, f"{' '.join(map(str, args))} failed:\n{result.stdout[-2000:]}\n{result.stderr[-3000:]}"
+    assert result.returncode == 0, (
+        f"{' '.join(map(str, args))} failed:\n{result.stdout[-2000:]}\n{result.stderr[-3000:]}"
+    )
     return result.stdout
 
 
@@ -46,22 +48,36 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     """Build the wheel, install it (no dependencies) into a fresh venv that borrows this
     environment's installed dependencies, and run the CLI from a directory outside the checkout."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
-    _run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--wheel-dir",
-          tmp_path / "dist", ROOT], cwd=tmp_path, env=env)
+    _run(
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--wheel-dir", tmp_path / "dist", ROOT],
+        cwd=tmp_path,
+        env=env,
+    )
     wheel = next((tmp_path / "dist").glob("cable_mj-*.whl"))
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", "--without-pip", venv], cwd=tmp_path, env=env)
     python = venv / "bin" / "python"
-    _run([sys.executable, "-m", "pip", "--python", python, "install", "--quiet", "--no-deps", wheel],
-         cwd=tmp_path, env=env)
+    _run(
+        [sys.executable, "-m", "pip", "--python", python, "install", "--quiet", "--no-deps", wheel],
+        cwd=tmp_path,
+        env=env,
+    )
     # The dependencies: this environment's site-packages, after the venv's own (which holds the wheel).
     # A .pth line only extends sys.path, so an editable cable_mj here is not picked up.
     own = Path(_run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], tmp_path, env).strip())
     (own / "borrowed-deps.pth").write_text("\n".join(site.getsitepackages()) + "\n")
     work = tmp_path / "elsewhere"
     work.mkdir()
-    where = _run([python, "-c", "import cable_mj, cable_mj.io.package_data as d; print(cable_mj.__file__); "
-                  "print(d.models_dir()); print(d.controllers_dir())"], work, env)
+    where = _run(
+        [
+            python,
+            "-c",
+            "import cable_mj, cable_mj.io.package_data as d; print(cable_mj.__file__); "
+            "print(d.models_dir()); print(d.controllers_dir())",
+        ],
+        work,
+        env,
+    )
     assert all(line.startswith(str(venv)) for line in where.split()), where
     cli = venv / "bin" / "cable-mj"
     out = _run([cli, "evaluate", "--method", "gfs", "--robots", "5", "--backend", "twin"], work, env)

@@ -17,16 +17,19 @@ from cable_mj.reports.crosscheck import actuator_forms_difference
 MODELS = Path(__file__).resolve().parents[1] / "models"
 
 
-@pytest.mark.parametrize("kwargs, words", [
-    ({"n_robots": 2}, "n_robots must be an integer >= 3"),
-    ({"n_robots": 3.5}, "n_robots"),
-    ({"stiffness": 0.0}, "stiffness must be a positive"),
-    ({"mass": -1.0}, "mass must be a positive"),
-    ({"mass": float("nan")}, "mass"),
-    ({"timestep": 0.002}, "at most 1 ms"),
-    ({"control_period": 0.0215}, "whole number"),
-    ({"robot_positions": ((1, 0), (2, 0), (3, 0))}, "surround"),
-])
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"n_robots": 2}, "n_robots must be an integer >= 3"),
+        ({"n_robots": 3.5}, "n_robots"),
+        ({"stiffness": 0.0}, "stiffness must be a positive"),
+        ({"mass": -1.0}, "mass must be a positive"),
+        ({"mass": float("nan")}, "mass"),
+        ({"timestep": 0.002}, "at most 1 ms"),
+        ({"control_period": 0.0215}, "whole number"),
+        ({"robot_positions": ((1, 0), (2, 0), (3, 0))}, "surround"),
+    ],
+)
 def test_bad_parameters_are_one_line_errors(kwargs, words):
     with pytest.raises(CableMJError, match=words) as err:
         CableParams(**kwargs)
@@ -81,8 +84,8 @@ def test_unknown_actuator_form_is_a_one_line_error():
 
 def test_xml_says_why_the_integrator_must_stay_implicit():
     xml = (MODELS / "cable3.xml").read_text()
-    note = xml[:xml.index("<option ")]
-    assert 'Keep integrator="implicitfast"' in note[note.rindex("<!--"):] and "17 us" in note
+    note = xml[: xml.index("<option ")]
+    assert 'Keep integrator="implicitfast"' in note[note.rindex("<!--") :] and "17 us" in note
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED_MODELS))

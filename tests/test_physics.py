@@ -55,7 +55,9 @@ def test_home_is_at_rest(name):
     mujoco.mj_forward(model, data)
     assert np.max(np.abs(data.qacc)) < 1e-9
     np.testing.assert_allclose(data.ten_length, params.initial_cable_length, atol=1e-12)
-    obj_acc, reel_acc = Twin(params).accelerations(Twin(params).home(1), np.full((1, params.n_robots), params.hold_voltage))
+    obj_acc, reel_acc = Twin(params).accelerations(
+        Twin(params).home(1), np.full((1, params.n_robots), params.hold_voltage)
+    )
     assert np.max(np.abs(obj_acc)) < 1e-9 and np.max(np.abs(reel_acc)) < 1e-9
 
 

@@ -76,17 +76,52 @@ def test_a_plugin_is_a_method_like_a_built_in_one(plugin):
 def test_the_command_line_lists_and_scores_a_plugin(plugin):
     """In a fresh process, as a user runs it: the entry point is all it takes."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(plugin), *sys.path])}
-    listed = subprocess.run([sys.executable, "-m", "cable_mj.cli", "methods"], env=env, capture_output=True,
-                            text=True, check=True).stdout
+    listed = subprocess.run(
+        [sys.executable, "-m", "cable_mj.cli", "methods"], env=env, capture_output=True, text=True, check=True
+    ).stdout
     assert any(line.startswith("far-reel ") and "[plugin: far-reel]" in line for line in listed.splitlines())
     out = plugin / "far.json"
-    subprocess.run([sys.executable, "-m", "cable_mj.cli", "evaluate", "--method", "far-reel", "--robots", "3",
-                    "--episodes", "3", "--backend", "twin", "--json", str(out)], env=env, check=True,
-                   capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "cable_mj.cli",
+            "evaluate",
+            "--method",
+            "far-reel",
+            "--robots",
+            "3",
+            "--episodes",
+            "3",
+            "--backend",
+            "twin",
+            "--json",
+            str(out),
+        ],
+        env=env,
+        check=True,
+        capture_output=True,
+    )
     report = json.loads(out.read_text())
     baseline = plugin / "baseline.json"  # the same rule, built in: the same scores
-    assert main(["evaluate", "--method", "baseline", "--robots", "3", "--episodes", "3", "--backend", "twin",
-                 "--json", str(baseline)]) == 0
+    assert (
+        main(
+            [
+                "evaluate",
+                "--method",
+                "baseline",
+                "--robots",
+                "3",
+                "--episodes",
+                "3",
+                "--backend",
+                "twin",
+                "--json",
+                str(baseline),
+            ]
+        )
+        == 0
+    )
     expected = json.loads(baseline.read_text())
     assert report["method"] == "far-reel" and report["n"] == 3
     assert [e["success"] for e in report["episodes"]] == [e["success"] for e in expected["episodes"]]
@@ -94,8 +129,11 @@ def test_the_command_line_lists_and_scores_a_plugin(plugin):
 
 
 def test_a_broken_or_clashing_plugin_is_skipped_with_a_warning(tmp_path, monkeypatch):
-    install(tmp_path, entry="broken = far_reel:NOTHING\nclash = far_reel:CLASH",
-            body=PLUGIN + "\nclass Clash(FarReelMethod):\n    name = 'gfs'\n\n\nCLASH = Clash()\n")
+    install(
+        tmp_path,
+        entry="broken = far_reel:NOTHING\nclash = far_reel:CLASH",
+        body=PLUGIN + "\nclass Clash(FarReelMethod):\n    name = 'gfs'\n\n\nCLASH = Clash()\n",
+    )
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delitem(sys.modules, "far_reel", raising=False)
     methods.registry.cache_clear()

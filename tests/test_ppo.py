@@ -147,8 +147,10 @@ def test_bad_settings_are_one_line_errors(tmp_path, capsys):
         tiny(task="swim")
     assert main(["train", "ppo", "--robots", "2", "--out", str(tmp_path / "x.json")]) == 2
     assert "robots must list" in capsys.readouterr().err
-    (tmp_path / "bad.json").write_text('{"schema": "cable_mj.controller", "schema_version": 2, "kind": "ppo", '
-                                       '"n_robots": null, "controller": {"systems": [{"layers": [{"w": [[1]], "b": [0]}]}]}}')
+    (tmp_path / "bad.json").write_text(
+        '{"schema": "cable_mj.controller", "schema_version": 2, "kind": "ppo", '
+        '"n_robots": null, "controller": {"systems": [{"layers": [{"w": [[1]], "b": [0]}]}]}}'
+    )
     with pytest.raises(CableMJError, match="do not chain"):
         ppo.policy_from_file(tmp_path / "bad.json", CableParams())
 
@@ -157,13 +159,47 @@ def test_the_cli_trains_and_evaluates_ppo(tmp_path, capsys):
     from cable_mj import cli
 
     out = tmp_path / "ppo3.json"
-    argv = ["train", "ppo", "--robots", "3", "--total-env-steps", "192", "--num-envs", "8", "--num-steps", "8",
-            "--minibatch-size", "64", "--eval-every", "2", "--val-targets", "2", "--out", str(out)]  # field order
+    argv = [
+        "train",
+        "ppo",
+        "--robots",
+        "3",
+        "--total-env-steps",
+        "192",
+        "--num-envs",
+        "8",
+        "--num-steps",
+        "8",
+        "--minibatch-size",
+        "64",
+        "--eval-every",
+        "2",
+        "--val-targets",
+        "2",
+        "--out",
+        str(out),
+    ]  # field order
     assert cli.main(argv) == 0
     meta = json.loads(out.read_text())["metadata"]
     assert meta["command"] == "cable-mj " + " ".join(argv[:-2]) + f" --out {out}"
     assert (tmp_path / "ppo3.ckpt.npz").exists()
     report = tmp_path / "eval.json"
-    assert cli.main(["evaluate", "--method", "ppo", "--robots", "3", "--controller", str(out), "--backend", "twin",
-                     "--json", str(report)]) == 0
+    assert (
+        cli.main(
+            [
+                "evaluate",
+                "--method",
+                "ppo",
+                "--robots",
+                "3",
+                "--controller",
+                str(out),
+                "--backend",
+                "twin",
+                "--json",
+                str(report),
+            ]
+        )
+        == 0
+    )
     assert json.loads(report.read_text())["n"] == 100

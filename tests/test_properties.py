@@ -32,15 +32,27 @@ from cable_mj.methods.qlearn import learner as qlearning
 from cable_mj.physics.params import CableParams
 
 SHIPPED = controller_io.SHIPPED_DIR
-FEW = settings(max_examples=30, deadline=None, derandomize=True,
-               suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+FEW = settings(
+    max_examples=30,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 SHORT = ["--set", "episode_s=0.2", "--set", "hold_s=0.1"]
 
-values = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10 ** 6, 10 ** 6), st.booleans(),
-                   st.text(max_size=5), st.none(), st.lists(st.floats(-2, 2), max_size=3))
-json_values = st.recursive(st.none() | st.booleans() | st.floats(allow_nan=True) | st.integers() | st.text(max_size=4),
-                           lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner,
-                                                                                      max_size=3), max_leaves=8)
+values = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(-(10**6), 10**6),
+    st.booleans(),
+    st.text(max_size=5),
+    st.none(),
+    st.lists(st.floats(-2, 2), max_size=3),
+)
+json_values = st.recursive(
+    st.none() | st.booleans() | st.floats(allow_nan=True) | st.integers() | st.text(max_size=4),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner, max_size=3),
+    max_leaves=8,
+)
 
 
 def digest(root: Path) -> dict:
@@ -104,12 +116,31 @@ def test_any_parameter_value_gives_a_valid_system_or_one_line_error(name, value)
 
 
 @FEW
-@given(st.sampled_from(FIELDS + ["colour", "", "n_robots"]),
-       st.one_of(st.text(max_size=8), st.floats(allow_nan=True).map(str), st.integers().map(str)))
+@given(
+    st.sampled_from(FIELDS + ["colour", "", "n_robots"]),
+    st.one_of(st.text(max_size=8), st.floats(allow_nan=True).map(str), st.integers().map(str)),
+)
 def test_cli_set_gives_a_result_recorded_in_the_output_or_one_line_error(key, text):
     with sandbox() as root:
-        code, _, err = run_cli(["evaluate", "--method", "baseline", "--robots", 3, "--backend", "twin", "--targets",
-                                "t.json", *SHORT, "--set", f"{key}={text}", "--json", "out.json"], root)
+        code, _, err = run_cli(
+            [
+                "evaluate",
+                "--method",
+                "baseline",
+                "--robots",
+                3,
+                "--backend",
+                "twin",
+                "--targets",
+                "t.json",
+                *SHORT,
+                "--set",
+                f"{key}={text}",
+                "--json",
+                "out.json",
+            ],
+            root,
+        )
         assert_clean(code, err, root)
         assert (root / "kept.json").read_text() == "kept"
         if code == 0:
@@ -122,13 +153,16 @@ def test_cli_set_gives_a_result_recorded_in_the_output_or_one_line_error(key, te
 
 # -- files ------------------------------------------------------------------------------------------
 
+
 @FEW
 @given(st.one_of(st.binary(max_size=200), json_values.map(lambda v: json.dumps(v).encode())))
 def test_any_targets_file_gives_a_result_or_one_line_error(content):
     with sandbox() as root:
         (root / "x.json").write_bytes(content)
-        code, out, err = run_cli(["evaluate", "--method", "baseline", "--robots", 3, "--backend", "twin",
-                                  "--targets", "x.json", *SHORT], root)
+        code, out, err = run_cli(
+            ["evaluate", "--method", "baseline", "--robots", 3, "--backend", "twin", "--targets", "x.json", *SHORT],
+            root,
+        )
         assert_clean(code, err, root)
         assert code == 2 or "succeed" in out
 
@@ -200,8 +234,11 @@ def test_a_cut_or_scrambled_checkpoint_resumes_exactly_or_fails_in_one_line(meth
             data = data[:cut]
         path.write_bytes(bytes(data))
         try:
-            state = gfs.load_checkpoint(path, cfg, params) if method == "gfs" else \
-                qlearning.load_checkpoint(path, cfg, params)
+            state = (
+                gfs.load_checkpoint(path, cfg, params)
+                if method == "gfs"
+                else qlearning.load_checkpoint(path, cfg, params)
+            )
         except CableMJError as err:
             assert "\n" not in str(err)
             return
@@ -210,16 +247,34 @@ def test_a_cut_or_scrambled_checkpoint_resumes_exactly_or_fails_in_one_line(meth
 
 # -- output paths -----------------------------------------------------------------------------------
 
+
 @FEW
-@given(st.text(alphabet="ab./_ -\n", min_size=0, max_size=12).filter(lambda n: not n.startswith("/") and ".." not in n),
-       st.sampled_from(["", "kept.json", "dir/", "t.json/"]))
+@given(
+    st.text(alphabet="ab./_ -\n", min_size=0, max_size=12).filter(lambda n: not n.startswith("/") and ".." not in n),
+    st.sampled_from(["", "kept.json", "dir/", "t.json/"]),
+)
 def test_any_output_path_is_written_exactly_there_or_refused_in_one_line(name, prefix):
     with sandbox() as root:
         (root / "dir").mkdir()
         before = digest(root)
         target = prefix + name
-        code, _, err = run_cli(["evaluate", "--method", "baseline", "--robots", 3, "--backend", "twin",
-                                "--targets", "t.json", *SHORT, "--json", target], root)
+        code, _, err = run_cli(
+            [
+                "evaluate",
+                "--method",
+                "baseline",
+                "--robots",
+                3,
+                "--backend",
+                "twin",
+                "--targets",
+                "t.json",
+                *SHORT,
+                "--json",
+                target,
+            ],
+            root,
+        )
         assert_clean(code, err, root)
         after = digest(root)
         changed = {k for k in set(before) | set(after) if before.get(k) != after.get(k)}

@@ -22,8 +22,21 @@ def update(q, s, a, r, s_next, terminal=None, beta=ALPHA):
     batch = len(s)
     terminal = np.zeros(batch, bool) if terminal is None else np.asarray(terminal)
     visits, input_sum = np.zeros(q.shape, np.int64), np.zeros(q.shape[:2] + (4,))
-    ql.q_update(q, visits, input_sum, s, a, np.asarray(r, float), s_next, np.ones((batch, 1, 4)),
-                terminal, np.ones(batch, bool), ALPHA, beta, GAMMA)
+    ql.q_update(
+        q,
+        visits,
+        input_sum,
+        s,
+        a,
+        np.asarray(r, float),
+        s_next,
+        np.ones((batch, 1, 4)),
+        terminal,
+        np.ones(batch, bool),
+        ALPHA,
+        beta,
+        GAMMA,
+    )
     return visits
 
 
@@ -83,8 +96,9 @@ def simple_tables(cfg, params):
     > 5 cm; every state visited just enough to count, at its bin centre."""
     edges = ql.bin_edges(cfg, params)
     tables = ql.Tables.empty(cfg, params)
-    grids = np.meshgrid(*[np.convolve(np.concatenate([[-1], e, [1]]), [0.5, 0.5], "valid") for e in edges],
-                        indexing="ij")
+    grids = np.meshgrid(
+        *[np.convolve(np.concatenate([[-1], e, [1]]), [0.5, 0.5], "valid") for e in edges], indexing="ij"
+    )
     centres = np.stack([g.ravel() for g in grids], axis=1)
     offsets = np.asarray(cfg.volt_offsets)
     hold = np.flatnonzero(offsets == 0)[0]
@@ -202,8 +216,26 @@ def test_cli_trains_and_writes_a_loadable_controller(tmp_path, capsys):
     assert main(["train", "qlearn", "--robots", "3", "--episodes", "10", "--scenarios", "2", "--out", str(out)]) == 0
     policy = ql.policy_from_file(out, CableParams())
     assert policy(np.zeros((4, 3, 4))).shape == (4, 3)
-    assert main(["train", "qlearn", "--robots", "3", "--episodes", "10", "--scenarios", "2", "--seed", "1",
-                 "--out", str(out), "--resume"]) == 2
+    assert (
+        main(
+            [
+                "train",
+                "qlearn",
+                "--robots",
+                "3",
+                "--episodes",
+                "10",
+                "--scenarios",
+                "2",
+                "--seed",
+                "1",
+                "--out",
+                str(out),
+                "--resume",
+            ]
+        )
+        == 2
+    )
     assert "different settings" in capsys.readouterr().err
 
 
@@ -221,8 +253,31 @@ def test_the_reward_charges_time_outside_the_radius():
 def test_a_task_trains_on_its_draws(tmp_path):
     """--task reach-random: the run's scenarios carry the task's physics; the metadata says which task."""
     out = tmp_path / "q.json"
-    assert main(["train", "qlearn", "--robots", "3", "--task", "reach-random", "--episodes", "4", "--batch", "2",
-                 "--scenarios", "2", "--validation", "2", "--min-visits", "1", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "qlearn",
+                "--robots",
+                "3",
+                "--task",
+                "reach-random",
+                "--episodes",
+                "4",
+                "--batch",
+                "2",
+                "--scenarios",
+                "2",
+                "--validation",
+                "2",
+                "--min-visits",
+                "1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     meta = json.loads(out.read_text())["metadata"]
     assert meta["task"] == "reach-random" and meta["params"]["workspace_scale"] == 0.9
     assert meta["command"].startswith("cable-mj train qlearn --robots 3 --task reach-random")

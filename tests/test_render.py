@@ -49,8 +49,26 @@ def test_frames_follow_the_fps_clock(trajectory):
 
 def test_cli_writes_a_valid_mp4_and_png(tmp_path, capsys):
     out = tmp_path / "renders" / "short.mp4"
-    code = cli.main(["render", "--robots", "3", "--target", "0.1", "-0.05", "--out", str(out), "--seconds", "1",
-                     "--width", str(SIZE[1]), "--height", str(SIZE[0]), "--camera", "perspective"])
+    code = cli.main(
+        [
+            "render",
+            "--robots",
+            "3",
+            "--target",
+            "0.1",
+            "-0.05",
+            "--out",
+            str(out),
+            "--seconds",
+            "1",
+            "--width",
+            str(SIZE[1]),
+            "--height",
+            str(SIZE[0]),
+            "--camera",
+            "perspective",
+        ]
+    )
     assert code == 0 and "31 frames" in capsys.readouterr().out
     video = read_video(out)
     assert video.shape == (31, *SIZE, 3)
@@ -59,12 +77,15 @@ def test_cli_writes_a_valid_mp4_and_png(tmp_path, capsys):
     assert png.ndim == 3 and min(png.shape[:2]) > 500
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--robots", "2", "--target", "0", "0"], "n_robots must be an integer >= 3"),
-    (["--target", "0.45", "0.3"], "outside the 3-robot workspace"),
-    (["--target", "0", "0", "--width", "161"], "even number of pixels"),
-    (["--target", "0", "0", "--method", "dqn"], "unknown method 'dqn'"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--robots", "2", "--target", "0", "0"], "n_robots must be an integer >= 3"),
+        (["--target", "0.45", "0.3"], "outside the 3-robot workspace"),
+        (["--target", "0", "0", "--width", "161"], "even number of pixels"),
+        (["--target", "0", "0", "--method", "dqn"], "unknown method 'dqn'"),
+    ],
+)
 def test_cli_bad_input_is_one_line(tmp_path, capsys, argv, message):
     assert cli.main(["render", "--out", str(tmp_path / "x.mp4"), *argv]) == 2
     err = capsys.readouterr().err
@@ -74,8 +95,7 @@ def test_cli_bad_input_is_one_line(tmp_path, capsys, argv, message):
 def test_cable_colour_follows_tension():
     breaking = PARAMS.stiffness * (PARAMS.break_length - PARAMS.rest_length)
     home = PARAMS.stiffness * (PARAMS.initial_cable_length - PARAMS.rest_length)
-    np.testing.assert_allclose(cable_colours([0.0, home, breaking, 2 * breaking], PARAMS),
-                               [SLACK, HOME, BREAK, BREAK])
+    np.testing.assert_allclose(cable_colours([0.0, home, breaking, 2 * breaking], PARAMS), [SLACK, HOME, BREAK, BREAK])
     reds = cable_colours(np.linspace(0, breaking, 5), PARAMS)[:, 0]
     assert np.all(np.diff(reds[2:]) > 0)
 

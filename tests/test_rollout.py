@@ -53,8 +53,9 @@ def test_reeling_in_breaks_cables_and_pays_the_penalty(backend):
     ep = run_episodes(params, constant_policy(3), target, backend=backend, record=True)
     assert ep.broken[0] and not ep.success[0] and not ep.arrived[0]
     assert 1.0 < ep.t_end[0] < params.episode_s
-    np.testing.assert_allclose(ep.cost[0], 0.1 * ep.t_end[0] + BREAK_PENALTY * (params.episode_s - ep.t_end[0]),
-                               rtol=1e-9)
+    np.testing.assert_allclose(
+        ep.cost[0], 0.1 * ep.t_end[0] + BREAK_PENALTY * (params.episode_s - ep.t_end[0]), rtol=1e-9
+    )
     np.testing.assert_allclose(ep.sse[0], 0.1, rtol=1e-9)
     after = ep.trajectories["time"] > ep.t_end[0]
     frozen = ep.trajectories["tension"][0, after]
@@ -94,8 +95,9 @@ def test_disabled_robots_get_zero_volts():
     params = CableParams(n_robots=5)
     disabled = np.zeros((2, 5), dtype=bool)
     disabled[0, 1] = disabled[1, 3] = True
-    volts = run_episodes(params, constant_policy(5, 3.0), [[0.0, 0.1], [0.1, 0.0]], dead=disabled,
-                         record=True).trajectories["volts"]
+    volts = run_episodes(
+        params, constant_policy(5, 3.0), [[0.0, 0.1], [0.1, 0.0]], dead=disabled, record=True
+    ).trajectories["volts"]
     assert np.all(volts.transpose(0, 2, 1)[disabled] == 0.0) and np.all(volts.transpose(0, 2, 1)[~disabled] == 3.0)
 
 
@@ -106,7 +108,7 @@ def test_per_episode_layouts_match_single_layout_runs():
     targets = np.array([[0.05, 0.05], [0.05, 0.05]])
     both = run_episodes(params, baseline_policy(params), targets, layouts=robots)
     for row, layout in enumerate((params, skewed)):
-        alone = run_episodes(layout, baseline_policy(layout), targets[row:row + 1])
+        alone = run_episodes(layout, baseline_policy(layout), targets[row : row + 1])
         # an explicit regular layout's home is a geometric median within 1e-16 of the origin
         np.testing.assert_allclose(both.cost[row], alone.cost[0], rtol=1e-9)
         assert both.success[row] == alone.success[0]
@@ -114,14 +116,17 @@ def test_per_episode_layouts_match_single_layout_runs():
     np.testing.assert_allclose(mj.cost, both.cost, rtol=1e-6)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"targets": [[0.45, 0.0]]}, "outside the 3-robot workspace"),
-    ({"targets": [0.1, 0.2, 0.3]}, "targets must be"),
-    ({"backend": "bullet"}, "unknown backend"),
-    ({"layouts": np.zeros((1, 4, 2))}, "layouts must have shape"),
-    ({"dead": np.zeros((1, 3))}, "dead must be a boolean array"),
-    ({"policy": constant_policy(3, np.nan)}, "NaN"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"targets": [[0.45, 0.0]]}, "outside the 3-robot workspace"),
+        ({"targets": [0.1, 0.2, 0.3]}, "targets must be"),
+        ({"backend": "bullet"}, "unknown backend"),
+        ({"layouts": np.zeros((1, 4, 2))}, "layouts must have shape"),
+        ({"dead": np.zeros((1, 3))}, "dead must be a boolean array"),
+        ({"policy": constant_policy(3, np.nan)}, "NaN"),
+    ],
+)
 def test_bad_input_is_a_one_line_error(kwargs, message):
     params = CableParams(n_robots=3)
     args = {"policy": baseline_policy(params), "targets": [[0.1, 0.0]], **kwargs}
@@ -134,16 +139,50 @@ def test_cli_evaluate_writes_json(tmp_path, capsys):
     params = CableParams(n_robots=3)
     save_targets(tmp_path / "t.json", scenario_set(params, "test", 3))
     out = tmp_path / "eval.json"
-    rc = cli.main(["evaluate", "--method", "baseline", "--robots", "3", "--targets", str(tmp_path / "t.json"),
-                   "--backend", "twin", "--json", str(out)])
+    rc = cli.main(
+        [
+            "evaluate",
+            "--method",
+            "baseline",
+            "--robots",
+            "3",
+            "--targets",
+            str(tmp_path / "t.json"),
+            "--backend",
+            "twin",
+            "--json",
+            str(out),
+        ]
+    )
     assert rc == 0
     report = json.loads(out.read_text())
-    for key in ("method", "n_robots", "backend", "n", "successes", "arrivals", "mean_arrival_s", "max_arrival_s",
-                "mean_cost", "mean_sse_m", "max_sse_m", "wall_s"):
+    for key in (
+        "method",
+        "n_robots",
+        "backend",
+        "n",
+        "successes",
+        "arrivals",
+        "mean_arrival_s",
+        "max_arrival_s",
+        "mean_cost",
+        "mean_sse_m",
+        "max_sse_m",
+        "wall_s",
+    ):
         assert key in report
     assert report["n"] == len(report["episodes"]) == 3
-    assert set(report["episodes"][0]) >= {"target", "success", "arrived", "arrival_s", "cost", "sse_m", "broken",
-                                          "t_end", "settling_s"}
+    assert set(report["episodes"][0]) >= {
+        "target",
+        "success",
+        "arrived",
+        "arrival_s",
+        "cost",
+        "sse_m",
+        "broken",
+        "t_end",
+        "settling_s",
+    }
     stdout = capsys.readouterr().out
     assert stdout.count("\n") == 1 and "3/3 arrive" in stdout
 
@@ -154,8 +193,26 @@ def test_cli_evaluate_task_records_each_episodes_draw(tmp_path, capsys):
     params = TASKS["reach-random"].params(n_robots=3)
     save_targets(tmp_path / "t.json", scenario_set(params, "test", 2))
     out = tmp_path / "eval.json"
-    assert cli.main(["evaluate", "--method", "oracle", "--robots", "3", "--task", "reach-random", "--targets",
-                     str(tmp_path / "t.json"), "--backend", "twin", "--json", str(out)]) == 0
+    assert (
+        cli.main(
+            [
+                "evaluate",
+                "--method",
+                "oracle",
+                "--robots",
+                "3",
+                "--task",
+                "reach-random",
+                "--targets",
+                str(tmp_path / "t.json"),
+                "--backend",
+                "twin",
+                "--json",
+                str(out),
+            ]
+        )
+        == 0
+    )
     report = json.loads(out.read_text())
     assert report["task"] == "reach-random" and report["params"]["workspace_scale"] == 0.9
     draws = [row["draw"] for row in report["episodes"]]
@@ -168,18 +225,39 @@ def test_cli_evaluate_task_falls_back_to_the_reach_controller_and_says_so(tmp_pa
     monkeypatch.setattr(controller_io, "SHIPPED_DIR", tmp_path)
     shutil.copy(controllers_dir() / "gfs3.json", tmp_path / "gfs3.json")
     save_targets(tmp_path / "t.json", scenario_set(CableParams(n_robots=3), "test", 1))
-    assert cli.main(["evaluate", "--method", "gfs", "--robots", "3", "--task", "reach-heavy", "--targets",
-                     str(tmp_path / "t.json"), "--backend", "twin", "--json", str(tmp_path / "e.json")]) == 0
+    assert (
+        cli.main(
+            [
+                "evaluate",
+                "--method",
+                "gfs",
+                "--robots",
+                "3",
+                "--task",
+                "reach-heavy",
+                "--targets",
+                str(tmp_path / "t.json"),
+                "--backend",
+                "twin",
+                "--json",
+                str(tmp_path / "e.json"),
+            ]
+        )
+        == 0
+    )
     assert "controller: gfs3.json (trained on reach: none shipped for reach-heavy)" in capsys.readouterr().err
     report = json.loads((tmp_path / "e.json").read_text())
     assert report["trained_on"] == "reach" and report["controller"].endswith("gfs3.json")
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--robots", "2"], "n_robots must be an integer >= 3"),
-    (["--robots", "3", "--disable-robot", "3"], "robot index must be in 0..2"),
-    (["--robots", "3", "--method", "gfs"], "no shipped controller"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--robots", "2"], "n_robots must be an integer >= 3"),
+        (["--robots", "3", "--disable-robot", "3"], "robot index must be in 0..2"),
+        (["--robots", "3", "--method", "gfs"], "no shipped controller"),
+    ],
+)
 def test_cli_evaluate_bad_input(argv, message, capsys, monkeypatch, tmp_path):
     monkeypatch.setattr(controller_io, "SHIPPED_DIR", tmp_path)  # no shipped controllers at all
     argv = ["evaluate", "--method", "baseline", "--backend", "twin", *argv]
@@ -208,11 +286,18 @@ def test_dead_mask_refuses_indices_outside_the_team(robot):
     assert mask.shape == (3, 5) and mask[:, [0, 4]].all() and not mask[:, 1:4].any()
 
 
-@pytest.mark.parametrize("targets, message", [
-    ([[0.1, 0.0, 0.0]], "got shape"), ([[0.1], [0.2]], "got shape"), ([0.1, 0.0], "got shape"),
-    (np.zeros((1, 2, 2)), "got shape"),
-    (np.zeros((0, 2)), "got shape"), ([["a", "b"]], "array of \\[x, y\\] numbers"),
-    ([[0.1], [0.1, 0.2]], "array of \\[x, y\\] numbers")])
+@pytest.mark.parametrize(
+    "targets, message",
+    [
+        ([[0.1, 0.0, 0.0]], "got shape"),
+        ([[0.1], [0.2]], "got shape"),
+        ([0.1, 0.0], "got shape"),
+        (np.zeros((1, 2, 2)), "got shape"),
+        (np.zeros((0, 2)), "got shape"),
+        ([["a", "b"]], "array of \\[x, y\\] numbers"),
+        ([[0.1], [0.1, 0.2]], "array of \\[x, y\\] numbers"),
+    ],
+)
 def test_targets_must_be_a_non_empty_b_by_2_array(targets, message):
     with pytest.raises(CableMJError, match=message):
         _check_shape(targets)
@@ -230,8 +315,9 @@ def test_a_policy_without_the_evaluators_attributes_is_named_in_one_line():
 def test_team_policy_reads_the_whole_team_and_is_labelled_centralised():
     params = CableParams(n_robots=3).with_episode(0.2)
     seen = []
-    policy = TeamPolicy(lambda inputs: seen.append(inputs.shape) or np.full(inputs.shape[:2], params.hold_voltage),
-                        params.n_robots)
+    policy = TeamPolicy(
+        lambda inputs: seen.append(inputs.shape) or np.full(inputs.shape[:2], params.hold_voltage), params.n_robots
+    )
     episodes = run_episodes(params, policy, [[0.05, 0.0], [0.0, 0.05]])
     assert policy.label == "centralised" and seen[0] == (2, 3, 4) and len(episodes.cost) == 2
     with pytest.raises(CableMJError, match="returned voltages of shape"):

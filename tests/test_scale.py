@@ -8,8 +8,20 @@ from cable_mj.cli import main
 
 
 def test_scale_scores_regular_and_irregular_teams(tmp_path):
-    argv = ["--methods", "gfs-shared", "--regular", "7", "--irregular", "4", "--n-test", "3", "--backend", "twin",
-            "--out", str(tmp_path)]
+    argv = [
+        "--methods",
+        "gfs-shared",
+        "--regular",
+        "7",
+        "--irregular",
+        "4",
+        "--n-test",
+        "3",
+        "--backend",
+        "twin",
+        "--out",
+        str(tmp_path),
+    ]
     assert main(["scale", *argv]) == 0
     rows = json.loads((tmp_path / "scale.json").read_text())["rows"]
     assert [(r["layout"], r["n_robots"], r["n"]) for r in rows] == [("regular", 7, 3), ("irregular", 4, 3)]

@@ -36,8 +36,9 @@ def episodes(params, policy, targets, dead=None, **kwargs):
     return rollout.run_episodes(params, policy, targets, dead=dead, **kwargs)
 
 
-def score_distances(params: CableParams, dist: np.ndarray, longest: np.ndarray | None = None,
-                    start: float = 0.1) -> rollout.Episodes:
+def score_distances(
+    params: CableParams, dist: np.ndarray, longest: np.ndarray | None = None, start: float = 0.1
+) -> rollout.Episodes:
     """The evaluator's metrics for one crafted episode: ``dist[j - 1]`` is the object-target
     distance after physics step j (j = 1..n), ``longest`` the longest cable then, ``start`` the
     distance at step 0 (the episode's target lies ``start`` from home)."""
@@ -45,8 +46,17 @@ def score_distances(params: CableParams, dist: np.ndarray, longest: np.ndarray |
     longest = np.full_like(dist, params.initial_cable_length) if longest is None else np.asarray(longest)[None]
     env = BatchEnv(params, 1)
     env.reset([[start, 0.0]])
-    kernels.score_steps(env.rows.constants, dist, longest, np.zeros_like(dist), env.live, np.array([1]),
-                        env.rows.track_from, params.arrival_radius, env.acc)
+    kernels.score_steps(
+        env.rows.constants,
+        dist,
+        longest,
+        np.zeros_like(dist),
+        env.live,
+        np.array([1]),
+        env.rows.track_from,
+        params.arrival_radius,
+        env.acc,
+    )
     return env.episodes()
 
 
@@ -60,9 +70,9 @@ FAR, NEAR = 0.1, 0.01
 def entering_at(step: int, leaving: int | None = None) -> np.ndarray:
     """Distances: far before ``step``, within the radius from it (until ``leaving``)."""
     dist = np.full(N_STEPS, FAR)
-    dist[step - 1:] = NEAR
+    dist[step - 1 :] = NEAR
     if leaving is not None:
-        dist[leaving - 1:] = FAR
+        dist[leaving - 1 :] = FAR
     return dist
 
 
@@ -120,6 +130,7 @@ def test_cost_is_eqn2_integral_of_distance():
 
 # -- observation geometry against hand-computed values -----------------------------------------------
 
+
 def test_inputs_of_robot_0_by_hand():
     """Robot 0 at (0, 0.5), target at the origin, object at (0.1, 0) moving at (0.02, 0.03) m/s.
     robot->target = (0, -0.5), robot->object = (0.1, -0.5): the object is sqrt(0.26) - 0.5 m
@@ -141,8 +152,9 @@ def test_phi_is_negative_when_the_object_is_clockwise_of_the_target():
     to_target, to_object = np.array([math.sqrt(3) / 4 - 0.1, 0.25]), np.array([math.sqrt(3) / 4, 0.25])
     cross = to_target[0] * to_object[1] - to_target[1] * to_object[0]  # = -0.025
     np.testing.assert_allclose(cross, -0.025, atol=1e-15)
-    np.testing.assert_allclose(x[:2], [0.5 - np.linalg.norm(to_target), math.atan2(cross, to_target @ to_object)],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        x[:2], [0.5 - np.linalg.norm(to_target), math.atan2(cross, to_target @ to_object)], atol=1e-12
+    )
     assert x[0] > 0 and x[1] < 0
 
 
@@ -166,8 +178,9 @@ def test_scaled_inputs_divide_by_the_fixed_ranges_and_clip():
     params = CableParams(n_robots=3)
     obj, vel, target = np.array([[0.1, 0.0]]), np.array([[0.5, -0.03]]), np.array([[0.0, 0.0]])
     x = scaled_inputs(params, params.robots, obj, vel, target, frame="world")[0, 0]
-    np.testing.assert_allclose(x, [(math.sqrt(0.26) - 0.5) / 0.5, math.atan2(0.05, 0.25) / (math.pi / 2), 1.0,
-                                   -0.15], atol=1e-12)
+    np.testing.assert_allclose(
+        x, [(math.sqrt(0.26) - 0.5) / 0.5, math.atan2(0.05, 0.25) / (math.pi / 2), 1.0, -0.15], atol=1e-12
+    )
 
 
 @pytest.mark.parametrize("side", [1.0, -1.0])
@@ -182,16 +195,29 @@ def test_phi_of_opposite_directions_is_plus_pi(side):
 def test_robot_frame_faces_the_given_center():
     """Robot at (0.3, 0), center (0, 0.4): radial = (-0.6, 0.8), tangential = (-0.8, -0.6)."""
     robots = np.array([[0.3, 0.0], [-0.5, 0.5], [-0.5, -0.5]])
-    x = raw_inputs(robots, np.zeros((1, 2)), np.array([[0.1, 0.2]]), np.array([[0.0, 0.1]]), frame="robot",
-                   center=np.array([0.0, 0.4]))
+    x = raw_inputs(
+        robots,
+        np.zeros((1, 2)),
+        np.array([[0.1, 0.2]]),
+        np.array([[0.0, 0.1]]),
+        frame="robot",
+        center=np.array([0.0, 0.4]),
+    )
     np.testing.assert_allclose(x[0, 0, 2:], [-0.06 + 0.16, -0.08 - 0.12], atol=1e-12)
-    batched = raw_inputs(robots, np.zeros((2, 2)), np.array([[0.1, 0.2]] * 2), np.array([[0.0, 0.1]] * 2),
-                         frame="robot", center=np.array([[0.0, 0.4], [0.0, 0.0]]))
+    batched = raw_inputs(
+        robots,
+        np.zeros((2, 2)),
+        np.array([[0.1, 0.2]] * 2),
+        np.array([[0.0, 0.1]] * 2),
+        frame="robot",
+        center=np.array([[0.0, 0.4], [0.0, 0.0]]),
+    )
     np.testing.assert_allclose(batched[0], x[0], atol=1e-12)
     np.testing.assert_allclose(batched[1, 0, 2:], [-0.1, -0.2], atol=1e-12)  # center at the origin: axes -x, -y
 
 
 # -- dead motors ------------------------------------------------------------------------------------
+
 
 def test_dead_motor_mask_marks_exactly_the_named_robots():
     mask = rollout.dead_mask(5, [1, 3], 4)
@@ -203,8 +229,9 @@ def test_a_dead_motor_lets_its_cable_creep_out():
     """At 0 V a spool cannot hold the home tension (it needs the hold voltage), so the dead
     robot's cable pays out and the object drifts away from that robot."""
     params = CableParams(n_robots=3).with_episode(2.0)
-    policy = DecentralisedPolicy([type("Hold", (), {"act": lambda self, x: np.full(len(x), params.hold_voltage)})()]
-                                 * 3)
+    policy = DecentralisedPolicy(
+        [type("Hold", (), {"act": lambda self, x: np.full(len(x), params.hold_voltage)})()] * 3
+    )
     dead = rollout.dead_mask(3, [0], 1)
     healthy = episodes(params, policy, [[0.0, 0.0]], record=True).trajectories
     failed = episodes(params, policy, [[0.0, 0.0]], dead=dead, record=True).trajectories
@@ -221,8 +248,20 @@ def test_cli_disable_robot_changes_the_result(tmp_path):
     costs = []
     for extra in ([], ["--disable-robot", "0"]):
         out = tmp_path / f"e{len(extra)}.json"
-        argv = ["evaluate", "--method", "baseline", "--robots", "3", "--backend", "twin", "--targets",
-                str(tmp_path / "t.json"), "--json", str(out), *extra]
+        argv = [
+            "evaluate",
+            "--method",
+            "baseline",
+            "--robots",
+            "3",
+            "--backend",
+            "twin",
+            "--targets",
+            str(tmp_path / "t.json"),
+            "--json",
+            str(out),
+            *extra,
+        ]
         assert cli.main(argv) == 0
         report = json.loads(out.read_text())
         costs.append(report["mean_cost"])
@@ -230,6 +269,7 @@ def test_cli_disable_robot_changes_the_result(tmp_path):
 
 
 # -- the learners -----------------------------------------------------------------------------------
+
 
 def test_tournament_prefers_lower_cost():
     rng = np.random.default_rng(0)
@@ -250,8 +290,9 @@ def test_next_generation_keeps_the_lowest_cost_teams_first():
 def _table_policy(cfg, params, tables):
     actions = ql.greedy_table(cfg, tables)
     edges, levels = ql.bin_edges(cfg, params), ql.volt_levels(cfg, params)
-    return DecentralisedPolicy([ql.TableController(a, edges, levels, params.hold_voltage) for a in actions],
-                               frame=cfg.frame)
+    return DecentralisedPolicy(
+        [ql.TableController(a, edges, levels, params.hold_voltage) for a in actions], frame=cfg.frame
+    )
 
 
 def test_q_learning_improves_over_its_initial_policy():
@@ -273,17 +314,27 @@ def test_q_learning_reward_is_progress_toward_the_target():
     params = CableParams(n_robots=3).with_episode(0.4)
     offsets = np.asarray(ql.QConfig().volt_offsets)
     reel_in = int(np.argmax(offsets))
-    cfg = ql.QConfig(scenarios=1, episodes=2, batch=2, slew=None, eps_start=0.0, eps_end=0.0,
-                     volt_offsets=tuple(offsets), outside_weight=0.0)
+    cfg = ql.QConfig(
+        scenarios=1,
+        episodes=2,
+        batch=2,
+        slew=None,
+        eps_start=0.0,
+        eps_end=0.0,
+        volt_offsets=tuple(offsets),
+        outside_weight=0.0,
+    )
     tables = ql.Tables.empty(cfg, params)
     tables.q[0, :, reel_in] = 1.0  # robot 0's greedy action: reel in at full voltage
     toward = 0.1 * params.robots[0] / np.linalg.norm(params.robots[0])
-    returns = ql.run_batch(cfg, params, tables, BatchEnv(params, 2, frame=cfg.frame), np.stack([toward, -toward]),
-                           eps=0.0)
+    returns = ql.run_batch(
+        cfg, params, tables, BatchEnv(params, 2, frame=cfg.frame), np.stack([toward, -toward]), eps=0.0
+    )
     assert returns[0] > 0.005 and returns[1] < -0.005
 
 
 # -- the shipped controllers still score what the study (and so the README) reports -----------------
+
 
 @pytest.mark.parametrize("method, n", [("gfs", 3), ("qlearn", 3), ("gfs", 5), ("qlearn", 5)])
 def test_shipped_controllers_score_as_the_study_says(method, n):

@@ -30,8 +30,18 @@ from cable_mj.methods import load_policy
 from cable_mj.physics.params import CableParams
 
 DATA = Path(__file__).parent / "data" / "shipped_scores.json"
-CASES = [("baseline", 3), ("baseline", 5), ("gfs", 3), ("gfs", 5), ("gfs-shared", 3), ("gfs-shared", 5),
-         ("qlearn", 3), ("qlearn", 5), ("qlearn-table", 3), ("qlearn-table", 5)]
+CASES = [
+    ("baseline", 3),
+    ("baseline", 5),
+    ("gfs", 3),
+    ("gfs", 5),
+    ("gfs-shared", 3),
+    ("gfs-shared", 5),
+    ("qlearn", 3),
+    ("qlearn", 5),
+    ("qlearn-table", 3),
+    ("qlearn-table", 5),
+]
 #: MuJoCo is ~30x slower: the fast policies only (the twin covers all, and equals MuJoCo).
 MUJOCO_CASES = [("baseline", 5), ("qlearn", 3)]
 #: Compared exactly.
@@ -64,20 +74,29 @@ def calibrate(method: str, n: int, backend: str) -> dict:
     """The reference figures and each one's tolerance (see the module docstring)."""
     reference = score(method, n, backend)
     moved = [score(method, n, backend, k) for k in NUDGES]
-    tolerance = {f: max(FLOORS["relative" if f in RELATIVE else "absolute"],
-                        MARGIN * max(move(f, reference[f], m[f]) for m in moved)) for f in RELATIVE + ABSOLUTE}
+    tolerance = {
+        f: max(
+            FLOORS["relative" if f in RELATIVE else "absolute"],
+            MARGIN * max(move(f, reference[f], m[f]) for m in moved),
+        )
+        for f in RELATIVE + ABSOLUTE
+    }
     counts_moved = sorted({f for m in moved for f in COUNTS if m[f] != reference[f]})
     return {"summary": reference, "tolerance": tolerance, "counts_moved_by_nudges": counts_moved}
 
 
-@pytest.mark.parametrize("method, n, backend", [(m, n, "twin") for m, n in CASES] +
-                         [(m, n, "mujoco") for m, n in MUJOCO_CASES])
+@pytest.mark.parametrize(
+    "method, n, backend", [(m, n, "twin") for m, n in CASES] + [(m, n, "mujoco") for m, n in MUJOCO_CASES]
+)
 def test_shipped_controller_scores_unchanged(method, n, backend):
     expected = json.loads(DATA.read_text())["cases"][f"{method}/{n}/{backend}"]
     got = score(method, n, backend)
     assert {f: got[f] for f in COUNTS} == {f: expected["summary"][f] for f in COUNTS}
-    outside = {f: (expected["summary"][f], got[f], expected["tolerance"][f]) for f in RELATIVE + ABSOLUTE
-               if not move(f, expected["summary"][f], got[f]) <= expected["tolerance"][f]}
+    outside = {
+        f: (expected["summary"][f], got[f], expected["tolerance"][f])
+        for f in RELATIVE + ABSOLUTE
+        if not move(f, expected["summary"][f], got[f]) <= expected["tolerance"][f]
+    }
     assert not outside, f"outside their tolerance (expected, got, tolerance): {outside}"
 
 
@@ -94,9 +113,21 @@ if __name__ == "__main__" and sys.argv[1:] == ["--write"]:
     import mujoco
     import numba
 
-    cases = {f"{m}/{n}/{b}": calibrate(m, n, b) for b, pairs in (("twin", CASES), ("mujoco", MUJOCO_CASES))
-             for m, n in pairs}
-    DATA.write_text(json.dumps({
-        "about": "written by python tests/test_shipped_scores.py --write; tolerances measured as its docstring says",
-        "versions": {"numpy": np.__version__, "numba": numba.__version__, "mujoco": mujoco.__version__},
-        "nudges": list(NUDGES), "margin": MARGIN, "floors": FLOORS, "cases": cases}, indent=1, sort_keys=True) + "\n")
+    cases = {
+        f"{m}/{n}/{b}": calibrate(m, n, b) for b, pairs in (("twin", CASES), ("mujoco", MUJOCO_CASES)) for m, n in pairs
+    }
+    DATA.write_text(
+        json.dumps(
+            {
+                "about": "written by python tests/test_shipped_scores.py --write; tolerances measured as its docstring says",
+                "versions": {"numpy": np.__version__, "numba": numba.__version__, "mujoco": mujoco.__version__},
+                "nudges": list(NUDGES),
+                "margin": MARGIN,
+                "floors": FLOORS,
+                "cases": cases,
+            },
+            indent=1,
+            sort_keys=True,
+        )
+        + "\n"
+    )

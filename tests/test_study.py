@@ -20,9 +20,16 @@ def test_quick_study_is_reproducible(tmp_path, capsys):
     results = [json.loads((tmp_path / run / "study.json").read_text())["results"] for run in ("a", "b")]
     assert results[0] == results[1]
     assert cli.main(["study", "--quick", "--workers", "3", "--out", str(tmp_path / "c")]) == 2  # 1 or 2 processes
-    for section in ("The paper's comparison", "The difficulty ladder", "What the training runs learned",
-                    "One shared controller", "A robot fails", "Sensor noise", "Model error",
-                    "Faults while it runs"):
+    for section in (
+        "The paper's comparison",
+        "The difficulty ladder",
+        "What the training runs learned",
+        "One shared controller",
+        "A robot fails",
+        "Sensor noise",
+        "Model error",
+        "Faults while it runs",
+    ):
         assert section in first
     for row in ("baseline (hand-written)", "knowledge seed (GA generation 0)", "oracle (centralised)"):
         assert f"| {row} | 3 |" in first  # the comparison's rows beyond the paper's two methods

@@ -198,8 +198,13 @@ def test_reward_at_reset_is_zero_and_visualize_reward_steps_and_renders():
 def test_drawn_physics_and_delay_run_as_in_the_batched_env():
     """A task's draws in MuJoCo (the model recompiled per episode, kernels.command's delay queue)
     give the twin's episode under the same physics and delay."""
-    drawn = Task("drawn", "test", overrides=(("episode_s", 1.0),), ranges=(("mass", 0.02, 0.2), ("stiffness", 80.0, 110.0)),
-                 delay=(1, 3))
+    drawn = Task(
+        "drawn",
+        "test",
+        overrides=(("episode_s", 1.0),),
+        ranges=(("mass", 0.02, 0.2), ("stiffness", 80.0, 110.0)),
+        delay=(1, 3),
+    )
     params = drawn.params(n_robots=3)
     env = make_environment(params, targets=[TARGET], random=3, task=drawn)
     policy = baseline_policy(params)
@@ -223,8 +228,9 @@ def test_sensor_noise_reaches_the_robots_inputs_only():
     std = env.task.draw_values["noise"]
     assert 0.005 <= std <= 0.015 and env.task.draw_values["delay"] in (1, 2, 3)
     ph, params = env.physics, env.task.params
-    clean = scaled_inputs(params, ph.robot_positions(), ph.object_position()[None], ph.object_velocity()[None],
-                          ph.target()[None])[0]
+    clean = scaled_inputs(
+        params, ph.robot_positions(), ph.object_position()[None], ph.object_velocity()[None], ph.target()[None]
+    )[0]
     error = ts.observation["inputs"] - clean
     assert 0.3 * std < error.std() < 3 * std
     np.testing.assert_array_equal(ts.observation["object_position"], ph.object_position())

@@ -46,8 +46,23 @@ def test_bad_sweeps_are_one_line_errors():
 def test_a_tiny_sweep_runs_on_the_embedded_cluster_and_resumes(tmp_path, capsys):
     from cable_mj import cli
 
-    argv = ["sweep", "--methods", "ppo", "qlearn", "gfs", "--robots", "3", "--seeds", "2", "--budget", "tiny",
-            "--num-cpus", "2", "--out", str(tmp_path)]
+    argv = [
+        "sweep",
+        "--methods",
+        "ppo",
+        "qlearn",
+        "gfs",
+        "--robots",
+        "3",
+        "--seeds",
+        "2",
+        "--budget",
+        "tiny",
+        "--num-cpus",
+        "2",
+        "--out",
+        str(tmp_path),
+    ]
     assert cli.main(argv) == 0
     runs = sweep.specs(["ppo", "qlearn", "gfs"], [3], ["reach"], 2)
     for spec in runs:
@@ -58,8 +73,11 @@ def test_a_tiny_sweep_runs_on_the_embedded_cluster_and_resumes(tmp_path, capsys)
         assert json.loads((folder / "metrics.json").read_text())["test"]["n"] == sweep.TINY_TEST
     report = json.loads((tmp_path / "sweep.json").read_text())
     rows = report["rows"]
-    assert [(r["method"], r["seeds"], r["n"], r["seed_ids"]) for r in rows] == \
-        [("gfs", 2, 8, [0, 1]), ("ppo", 2, 8, [0, 1]), ("qlearn", 2, 8, [0, 1])]
+    assert [(r["method"], r["seeds"], r["n"], r["seed_ids"]) for r in rows] == [
+        ("gfs", 2, 8, [0, 1]),
+        ("ppo", 2, 8, [0, 1]),
+        ("qlearn", 2, 8, [0, 1]),
+    ]
     assert all(0 <= r["wilson_low"] <= r["success_rate"] <= r["wilson_high"] <= 1 for r in rows)
     assert all(0 <= r["iqm"]["low"] <= r["iqm"]["iqm"] <= r["iqm"]["high"] <= 1 for r in rows)
     # the shipped N = 3 reach controllers are scored on the same 4 episodes and ranked among the seeds
@@ -72,11 +90,13 @@ def test_a_tiny_sweep_runs_on_the_embedded_cluster_and_resumes(tmp_path, capsys)
     episodes = list(csv.DictReader((tmp_path / "episodes.csv").open()))
     assert len(episodes) == 6 * sweep.TINY_TEST and set(episodes[0]) == set(sweep_report.EPISODE_FIELDS)
     seeds = list(csv.DictReader((tmp_path / "seeds.csv").open()))
-    assert sorted((r["method"], r["seed"]) for r in seeds) == sorted((m, str(k)) for m in ("gfs", "ppo", "qlearn")
-                                                                     for k in (0, 1))
+    assert sorted((r["method"], r["seed"]) for r in seeds) == sorted(
+        (m, str(k)) for m in ("gfs", "ppo", "qlearn") for k in (0, 1)
+    )
     assert sum(int(r["successes"]) for r in seeds) == sum(e["success"] == "True" for e in episodes)
     assert len(list(csv.DictReader((tmp_path / "curves.csv").open()))) == sum(
-        len(json.loads((s.folder(tmp_path) / "curve.json").read_text())) for s in runs)
+        len(json.loads((s.folder(tmp_path) / "curve.json").read_text())) for s in runs
+    )
     # a restart: the done runs are skipped (no Ray needed), one lost run is redone
     lost = runs[0].folder(tmp_path) / "metrics.json"
     lost.unlink()
@@ -90,7 +110,9 @@ def test_a_tiny_sweep_runs_on_the_embedded_cluster_and_resumes(tmp_path, capsys)
     assert all(r["shipped"] is None for r in json.loads((tmp_path / "again" / "sweep.json").read_text())["rows"])
     # the report names the command that makes its runs, and a study directory that holds it shows it
     report = json.loads((tmp_path / "study" / "sweep" / "sweep.json").read_text())
-    assert report["command"] == "cable-mj sweep --methods gfs ppo qlearn --robots 3 --tasks reach --seeds 2 --budget tiny"
+    assert (
+        report["command"] == "cable-mj sweep --methods gfs ppo qlearn --robots 3 --tasks reach --seeds 2 --budget tiny"
+    )
     from cable_mj.reports.study import StudyConfig, _sweep_report, sweep_section
 
     shown = _sweep_report(tmp_path / "study")

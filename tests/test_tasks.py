@@ -15,9 +15,15 @@ from cable_mj.envs.target_sets import scenario_set
 from cable_mj.errors import CableMJError
 from cable_mj.physics.params import inside_polygon
 
-WOBBLY = tasks.Task("wobbly", "a test task: every kind of draw", overrides=(("episode_s", 0.4), ("hold_s", 0.2)),
-                    ranges=(("mass", 0.01, 0.05), ("stiffness", 60.0, 120.0)), log_fields=("mass",),
-                    noise=(0.0, 0.02), delay=(0, 2))
+WOBBLY = tasks.Task(
+    "wobbly",
+    "a test task: every kind of draw",
+    overrides=(("episode_s", 0.4), ("hold_s", 0.2)),
+    ranges=(("mass", 0.01, 0.05), ("stiffness", 60.0, 120.0)),
+    log_fields=("mass",),
+    noise=(0.0, 0.02),
+    delay=(0, 2),
+)
 
 
 @pytest.fixture
@@ -51,8 +57,9 @@ def test_vector_env_env_i_is_a_single_env_seeded_i_on_a_varying_task(wobbly, mon
     for i, env in enumerate(singles):
         np.testing.assert_array_equal(env.reset(seed=4 + i)[0], obs[i])
     np.testing.assert_array_equal(envs._teams.batch.delay, [s._teams.batch.delay[0] for s in singles])
-    np.testing.assert_array_equal(envs._teams.batch.rows.constants, np.concatenate(
-        [s._teams.batch.rows.constants for s in singles], axis=1))
+    np.testing.assert_array_equal(
+        envs._teams.batch.rows.constants, np.concatenate([s._teams.batch.rows.constants for s in singles], axis=1)
+    )
 
 
 def test_sensor_noise_repeats_with_the_seed(wobbly):

@@ -75,6 +75,7 @@ def test_mjx_trajectory_equals_c_mujoco():
             def step(dx, volts):
                 new = mjx.step(mx, dx.replace(ctrl=volts))
                 return jax.tree.map(lambda a, b: a.astype(b.dtype), new, dx), new.qpos  # keep scan's carry types
+
             return jax.lax.scan(step, dx, schedule)[1]
 
         qpos = np.asarray(rollout(dx, jax.numpy.asarray(schedule)))

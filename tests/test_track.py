@@ -102,13 +102,30 @@ def test_simulate_records_the_moving_target_for_the_video():
     path = paths.path(p, "circle", 0.06, np.random.default_rng(0))
     traj = simulate(p, baseline_policy(p), None, backend="twin", path=path)
     # the last sample (t_K, the episode's end) shows the target of the last period
-    np.testing.assert_array_equal(traj["target_path"][:-1], path[:len(traj["time"]) - 1])
+    np.testing.assert_array_equal(traj["target_path"][:-1], path[: len(traj["time"]) - 1])
     np.testing.assert_array_equal(traj["target"], path[0])
 
 
 def test_the_comparison_command_writes_its_table(tmp_path, capsys):
-    assert main(["tracking", "--methods", "baseline", "gfs-shared", "--robots", "3", "--n-test", "3", "--videos", "0",
-                          "--out", str(tmp_path)]) == 0
+    assert (
+        main(
+            [
+                "tracking",
+                "--methods",
+                "baseline",
+                "gfs-shared",
+                "--robots",
+                "3",
+                "--n-test",
+                "3",
+                "--videos",
+                "0",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     doc = json.loads((tmp_path / "track.json").read_text())
     assert [(r["method"], r["n_robots"], r["n"]) for r in doc["rows"]] == [("baseline", 3, 3), ("gfs-shared", 3, 3)]
     text = (tmp_path / "track.md").read_text()
@@ -129,7 +146,7 @@ def test_suite_track_moves_the_target_as_the_batched_env_does():
         rewards.append(ts.reward)
         targets.append(ts.observation["target"].copy())
     # what the robots see after period k: the target of period k + 1 (the last: held)
-    np.testing.assert_array_equal(targets[:-1], path[1:len(targets)])
+    np.testing.assert_array_equal(targets[:-1], path[1 : len(targets)])
     batch = BatchEnv(p, 1)
     inputs, batch_rewards = batch.reset(paths=path[None]), []
     while batch.running.any():

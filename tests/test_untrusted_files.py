@@ -38,16 +38,23 @@ def planted(tmp_path, monkeypatch):
         path = tmp_path / name
         path.write_bytes(hostile.pickled_file(kind)(tmp_path))
         return path
+
     yield make
     assert not (tmp_path / hostile.MARKER).exists(), "a loader ran the file's content"
 
 
 def test_no_source_file_can_unpickle_or_evaluate():
-    risky = re.compile(r"import (c?pickle|marshal|shelve|dill|joblib)|from (c?pickle|marshal|shelve) import|"
-                       r"pickle\.loads?\(|torch\.load\(|weights_only\s*=\s*False|allow_pickle\s*=\s*True|"
-                       r"\beval\(|\bexec\(|yaml\.(unsafe_)?load\(|__reduce__")
-    found = [f"{p.relative_to(SRC)}:{n}" for p in SRC.rglob("*.py")
-             for n, line in enumerate(p.read_text().splitlines(), 1) if risky.search(line)]
+    risky = re.compile(
+        r"import (c?pickle|marshal|shelve|dill|joblib)|from (c?pickle|marshal|shelve) import|"
+        r"pickle\.loads?\(|torch\.load\(|weights_only\s*=\s*False|allow_pickle\s*=\s*True|"
+        r"\beval\(|\bexec\(|yaml\.(unsafe_)?load\(|__reduce__"
+    )
+    found = [
+        f"{p.relative_to(SRC)}:{n}"
+        for p in SRC.rglob("*.py")
+        for n, line in enumerate(p.read_text().splitlines(), 1)
+        if risky.search(line)
+    ]
     assert found == []
 
 
@@ -138,6 +145,7 @@ def test_a_ppo_checkpoint_with_nan_weights_is_refused(tmp_path):
 
 # -- the sweep's checks, all before Ray starts ---------------------------------------------------------
 
+
 def test_a_second_sweep_on_a_held_folder_is_refused(tmp_path):
     lock = OutputFile(tmp_path / "sw" / ".sweep", "sweep")
     lock.acquire()
@@ -165,6 +173,7 @@ def test_a_worker_error_is_one_line_naming_the_run():
         def __init__(self, cause):
             super().__init__("Traceback (most recent call last):\n  File ...\n" + str(cause))
             self.cause = cause
+
     spec = RunSpec("ppo", 3, "reach", 1)
     err = sweep._failure(spec, RayTaskError(CableMJError("checkpoint x is truncated")))
     assert str(err) == "run ppo N=3 reach seed 1: checkpoint x is truncated"
@@ -173,6 +182,7 @@ def test_a_worker_error_is_one_line_naming_the_run():
 
 
 # -- a run folder's digests ------------------------------------------------------------------------------
+
 
 def test_a_sound_run_loads_and_any_change_is_caught(tmp_path):
     spec = {"method": "gfs", "n_robots": 3, "task": "reach", "seed": 0}

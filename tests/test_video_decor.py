@@ -22,11 +22,16 @@ def resting_trajectory(params: CableParams, target=(0.2, -0.1)) -> dict:
     home = np.concatenate([params.home_object_position, params.home_reel_lengths])
     tension = params.stiffness * (params.initial_cable_length - params.rest_length)
     obj = np.tile(params.home_object_position, (steps, 1))
-    return {"time": np.arange(steps) * params.control_period, "obj_pos": obj,
-            "dist": np.linalg.norm(obj - np.asarray(target), axis=1),
-            "volts": np.full((steps, params.n_robots), params.hold_voltage),
-            "tension": np.full((steps, params.n_robots), tension), "qpos": np.tile(home, (steps, 1)),
-            "target": np.asarray(target, dtype=float), "break_time": np.nan}
+    return {
+        "time": np.arange(steps) * params.control_period,
+        "obj_pos": obj,
+        "dist": np.linalg.norm(obj - np.asarray(target), axis=1),
+        "volts": np.full((steps, params.n_robots), params.hold_voltage),
+        "tension": np.full((steps, params.n_robots), tension),
+        "qpos": np.tile(home, (steps, 1)),
+        "target": np.asarray(target, dtype=float),
+        "break_time": np.nan,
+    }
 
 
 def test_title_names_method_team_and_target():
@@ -52,7 +57,7 @@ def test_every_robot_is_labelled_with_its_index():
     scene = mujoco.MjvScene(model, maxgeom=1000)
     _decorate(scene, PARAMS, resting_trajectory(PARAMS), 3)
     labels = [scene.geoms[k].label for k in range(scene.ngeom) if scene.geoms[k].type == mujoco.mjtGeom.mjGEOM_LABEL]
-    assert [str(i) for i in range(PARAMS.n_robots)] == labels[:PARAMS.n_robots]
+    assert [str(i) for i in range(PARAMS.n_robots)] == labels[: PARAMS.n_robots]
     del data
 
 

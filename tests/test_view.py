@@ -33,7 +33,7 @@ def test_viewer_opens_at_the_home_keyframe(monkeypatch):
     monkeypatch.setattr(view, "check_window_system", lambda: None)
     monkeypatch.setattr(mujoco.viewer, "launch", lambda model, data: opened.append((model, data)))
     assert cli.main(["view", "--robots", "4"]) == 0
-    (model, data), = opened
+    ((model, data),) = opened
     params = CableParams(n_robots=4)
     assert model.nu == 4
     np.testing.assert_allclose(data.ctrl, params.hold_voltage)

@@ -47,10 +47,15 @@ def compare(method: str, count: int) -> dict:
     """Both backends on the first ``count`` test targets at N = 5: the episodes and the largest gaps."""
     targets = scenario_set(P5, "test", count)
     mj, wp = (run_episodes(P5, load_policy(method, P5), targets, backend=b) for b in ("mujoco", "warp"))
-    return {"mujoco": mj, "warp": wp, "cost": np.max(np.abs(mj.cost - wp.cost)),
-            "relative_cost": np.max(np.abs(mj.cost - wp.cost) / mj.cost),
-            "mean_cost": abs(mj.cost.mean() - wp.cost.mean()) / mj.cost.mean(), "sse": np.max(np.abs(mj.sse - wp.sse)),
-            "arrival_s": np.nanmax(np.abs(mj.arrival_time - wp.arrival_time), initial=0.0)}
+    return {
+        "mujoco": mj,
+        "warp": wp,
+        "cost": np.max(np.abs(mj.cost - wp.cost)),
+        "relative_cost": np.max(np.abs(mj.cost - wp.cost) / mj.cost),
+        "mean_cost": abs(mj.cost.mean() - wp.cost.mean()) / mj.cost.mean(),
+        "sse": np.max(np.abs(mj.sse - wp.sse)),
+        "arrival_s": np.nanmax(np.abs(mj.arrival_time - wp.arrival_time), initial=0.0),
+    }
 
 
 def _same_outcomes(result: dict) -> None:
@@ -158,19 +163,26 @@ def rounded_commands_gap(method: str, count: int) -> dict:
             return policy(inputs).astype(np.float32).astype(np.float64)
 
     exact, rounded = (run_episodes(P5, pol, targets, backend="mujoco") for pol in (policy, Rounded()))
-    return {"relative_cost": np.max(np.abs(exact.cost - rounded.cost) / exact.cost),
-            "arrival_s": np.nanmax(np.abs(exact.arrival_time - rounded.arrival_time), initial=0.0)}
+    return {
+        "relative_cost": np.max(np.abs(exact.cost - rounded.cost) / exact.cost),
+        "arrival_s": np.nanmax(np.abs(exact.arrival_time - rounded.arrival_time), initial=0.0),
+    }
 
 
 if __name__ == "__main__":
     for name in ("baseline", "gfs", "qlearn"):
         r = compare(name, 100)
-        same = all(np.array_equal(getattr(r["mujoco"], f), getattr(r["warp"], f))
-                   for f in ("success", "arrived", "broken"))
-        print(f"{name}: successes mujoco {r['mujoco'].success.sum()} warp {r['warp'].success.sum()}, same "
-              f"successes/arrivals/breaks: {same}; max |d cost| {r['cost']:.2e} ({100 * r['relative_cost']:.2f} %), "
-              f"mean cost {r['mean_cost']:.1e} (relative), max |d sse| {r['sse']:.2e} m, "
-              f"max |d arrival| {r['arrival_s']:.3f} s")
+        same = all(
+            np.array_equal(getattr(r["mujoco"], f), getattr(r["warp"], f)) for f in ("success", "arrived", "broken")
+        )
+        print(
+            f"{name}: successes mujoco {r['mujoco'].success.sum()} warp {r['warp'].success.sum()}, same "
+            f"successes/arrivals/breaks: {same}; max |d cost| {r['cost']:.2e} ({100 * r['relative_cost']:.2f} %), "
+            f"mean cost {r['mean_cost']:.1e} (relative), max |d sse| {r['sse']:.2e} m, "
+            f"max |d arrival| {r['arrival_s']:.3f} s"
+        )
     r = rounded_commands_gap("gfs", 100)
-    print(f"gfs on mujoco, commands rounded to float32: max |d cost| {100 * r['relative_cost']:.2f} %, "
-          f"max |d arrival| {r['arrival_s']:.3f} s")
+    print(
+        f"gfs on mujoco, commands rounded to float32: max |d cost| {100 * r['relative_cost']:.2f} %, "
+        f"max |d arrival| {r['arrival_s']:.3f} s"
+    )

@@ -30,29 +30,69 @@ ROOT = Path(__file__).resolve().parents[1]
 
 #: name -> (module, functions whose mutants count (None: all), tests, fresh numba cache per mutant)
 TARGETS = {
-    "observations": ("src/cable_mj/envs/observations.py", None,
-                     ["tests/test_science.py", "tests/test_suite.py", "tests/test_gfs.py"], False),
+    "observations": (
+        "src/cable_mj/envs/observations.py",
+        None,
+        ["tests/test_science.py", "tests/test_suite.py", "tests/test_gfs.py"],
+        False,
+    ),
     # the per-step scoring and the motor command (kernels.py), the figures made of them (batch.py),
     # the report (rollout.py)
-    "metrics": ("src/cable_mj/physics/kernels.py", ("_score", "score_steps", "score_block", "command", "_power"),
-                ["tests/test_science.py", "tests/test_batch.py", "tests/test_rollout.py"], False),
-    "episodes": ("src/cable_mj/envs/batch.py", ("episodes", "progress_reward", "step", "reset", "_delayed"),
-                 ["tests/test_science.py", "tests/test_batch.py", "tests/test_rollout.py"], False),
-    "report": ("src/cable_mj/envs/rollout.py", ("summarize", "_stat", "dead_mask", "_check_shape"),
-               ["tests/test_science.py", "tests/test_rollout.py"], False),
+    "metrics": (
+        "src/cable_mj/physics/kernels.py",
+        ("_score", "score_steps", "score_block", "command", "_power"),
+        ["tests/test_science.py", "tests/test_batch.py", "tests/test_rollout.py"],
+        False,
+    ),
+    "episodes": (
+        "src/cable_mj/envs/batch.py",
+        ("episodes", "progress_reward", "step", "reset", "_delayed"),
+        ["tests/test_science.py", "tests/test_batch.py", "tests/test_rollout.py"],
+        False,
+    ),
+    "report": (
+        "src/cable_mj/envs/rollout.py",
+        ("summarize", "_stat", "dead_mask", "_check_shape"),
+        ["tests/test_science.py", "tests/test_rollout.py"],
+        False,
+    ),
     # every kernel lives in kernels.py, so a mutant there invalidates its own numba cache
-    "physics": ("src/cable_mj/physics/kernels.py", ("_tension", "_reel_force", "_limit_acceleration", "_advance_chunk",
-                                             "accelerations", "geometry"),
-                ["tests/test_physics.py", "tests/test_science.py"], False),
-    "constants": ("src/cable_mj/physics/twin.py", ("pack_constants", "cable_lengths"),
-                  ["tests/test_physics.py", "tests/test_science.py", "tests/test_batch.py"], False),
-    "ga": ("src/cable_mj/methods/gfs/ga.py", ("tournament", "crossover", "mutate", "next_generation", "final_pick",
-                                    "knowledge_seed", "make_scenarios"),
-           ["tests/test_gfs.py", "tests/test_science.py"], False),
-    "qlearning": ("src/cable_mj/methods/qlearn/learner.py", ("q_update", "bin_edges", "state_index", "volt_levels", "greedy",
-                                                 "hold_first", "epsilon", "explore", "run_batch", "greedy_table",
-                                                 "dataset"),
-                  ["tests/test_qlearning.py", "tests/test_science.py"], False),
+    "physics": (
+        "src/cable_mj/physics/kernels.py",
+        ("_tension", "_reel_force", "_limit_acceleration", "_advance_chunk", "accelerations", "geometry"),
+        ["tests/test_physics.py", "tests/test_science.py"],
+        False,
+    ),
+    "constants": (
+        "src/cable_mj/physics/twin.py",
+        ("pack_constants", "cable_lengths"),
+        ["tests/test_physics.py", "tests/test_science.py", "tests/test_batch.py"],
+        False,
+    ),
+    "ga": (
+        "src/cable_mj/methods/gfs/ga.py",
+        ("tournament", "crossover", "mutate", "next_generation", "final_pick", "knowledge_seed", "make_scenarios"),
+        ["tests/test_gfs.py", "tests/test_science.py"],
+        False,
+    ),
+    "qlearning": (
+        "src/cable_mj/methods/qlearn/learner.py",
+        (
+            "q_update",
+            "bin_edges",
+            "state_index",
+            "volt_levels",
+            "greedy",
+            "hold_first",
+            "epsilon",
+            "explore",
+            "run_batch",
+            "greedy_table",
+            "dataset",
+        ),
+        ["tests/test_qlearning.py", "tests/test_science.py"],
+        False,
+    ),
 }
 COPIED = ("src", "tests", "controllers", "renders", "models", "pyproject.toml", "README.md")
 
@@ -63,8 +103,12 @@ def run_tests(tests: list[str], fresh_cache: bool) -> int:
     with tempfile.TemporaryDirectory() as cache:
         if fresh_cache:
             env["NUMBA_CACHE_DIR"] = cache
-        return subprocess.call([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
-                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return subprocess.call(
+            [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
 
 
 def annotation_spans(path: Path) -> list[tuple[int, int, int, int]]:
@@ -91,18 +135,22 @@ def mutate(name: str, work: Path, timeout: float) -> dict:
 
     module, functions, tests, fresh = TARGETS[name]
     config, session = work / f"{name}.toml", work / f"{name}.sqlite"
-    command = " ".join([sys.executable, str(Path(__file__).resolve()), "--run-tests", *(["--fresh-cache"] if fresh
-                                                                                         else []), *tests])
-    config.write_text(f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout}\nexcluded-modules = []\n'
-                      f"test-command = {command!r}\n\n[cosmic-ray.distributor]\nname = \"local\"\n")
+    command = " ".join(
+        [sys.executable, str(Path(__file__).resolve()), "--run-tests", *(["--fresh-cache"] if fresh else []), *tests]
+    )
+    config.write_text(
+        f'[cosmic-ray]\nmodule-path = "{module}"\ntimeout = {timeout}\nexcluded-modules = []\n'
+        f'test-command = {command!r}\n\n[cosmic-ray.distributor]\nname = "local"\n'
+    )
     cosmic = [sys.executable, "-m", "cosmic_ray.cli"]
     subprocess.run([*cosmic, "init", str(config), str(session), "--force"], cwd=work, check=True)
     annotations = annotation_spans(work / module)
     with use_db(str(session), WorkDB.Mode.open) as db:
         for item in list(db.pending_work_items):
             spec = item.mutations[0]
-            if (functions is not None and spec.definition_name not in functions) or \
-                    in_annotation(annotations, spec.start_pos):
+            if (functions is not None and spec.definition_name not in functions) or in_annotation(
+                annotations, spec.start_pos
+            ):
                 db.set_result(item.job_id, WorkResult(worker_outcome=WorkerOutcome.SKIPPED, output="not a target"))
     subprocess.run([*cosmic, "exec", str(config), str(session)], cwd=work, check=True)
     tally = {"killed": 0, "survived": 0, "timeout": 0, "survivors": []}
@@ -113,8 +161,9 @@ def mutate(name: str, work: Path, timeout: float) -> dict:
             spec = item.mutations[0]
             if result.test_outcome == TestOutcome.SURVIVED:
                 tally["survived"] += 1
-                tally["survivors"].append(f"{module}:{spec.start_pos[0]} {spec.definition_name}: "
-                                          f"{spec.operator_name} #{spec.occurrence}")
+                tally["survivors"].append(
+                    f"{module}:{spec.start_pos[0]} {spec.definition_name}: {spec.operator_name} #{spec.occurrence}"
+                )
             elif result.output == "timeout":
                 tally["timeout"] += 1
             else:
@@ -142,8 +191,11 @@ def main() -> int:
             t = mutate(name, work, args.timeout)
             total = t["killed"] + t["survived"] + t["timeout"]
             score = (t["killed"] + t["timeout"]) / total if total else float("nan")
-            print(f"{name}: {total} mutants, {t['killed']} killed, {t['timeout']} timed out, {t['survived']} survived: "
-                  f"score {100 * score:.1f}%", flush=True)
+            print(
+                f"{name}: {total} mutants, {t['killed']} killed, {t['timeout']} timed out, {t['survived']} survived: "
+                f"score {100 * score:.1f}%",
+                flush=True,
+            )
             for survivor in t["survivors"]:
                 print(f"  survived: {survivor}", flush=True)
     return 0

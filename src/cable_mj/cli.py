@@ -16,10 +16,23 @@ import sys
 from cable_mj.errors import CableMJError
 
 #: Command name -> the module under cable_mj.commands that registers it, in ``--help`` order.
-COMMANDS = {"build-models": "models", "crosscheck": "crosscheck", "render": "render", "evaluate": "evaluate",
-            "train": "train", "sweep": "sweep", "sweep-report": "sweep", "show": "show", "study": "study",
-            "ladder": "ladder", "tracking": "tracking", "scale": "scale", "faults": "faults", "methods": "methods",
-            "view": "view"}
+COMMANDS = {
+    "build-models": "models",
+    "crosscheck": "crosscheck",
+    "render": "render",
+    "evaluate": "evaluate",
+    "train": "train",
+    "sweep": "sweep",
+    "sweep-report": "sweep",
+    "show": "show",
+    "study": "study",
+    "ladder": "ladder",
+    "tracking": "tracking",
+    "scale": "scale",
+    "faults": "faults",
+    "methods": "methods",
+    "view": "view",
+}
 
 
 class Parser(argparse.ArgumentParser):
@@ -49,8 +62,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cable-mj {args.command}: error: {' '.join(str(err).split())}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"cable-mj {args.command}: interrupted; outputs are as they were before this run "
-              "(a training run continues with --resume)", file=sys.stderr)
+        print(
+            f"cable-mj {args.command}: interrupted; outputs are as they were before this run "
+            "(a training run continues with --resume)",
+            file=sys.stderr,
+        )
         return 130
 
 

@@ -40,8 +40,9 @@ def settle_backend() -> None:
 def check_rendering() -> None:
     """Raise a one-line :class:`CableMJError` unless MuJoCo can render a frame here."""
     if REJECTED is not None:
-        raise CableMJError(f"MUJOCO_GL={REJECTED!r} is not an OpenGL backend; use one of {', '.join(BACKENDS)} "
-                           "(egl: headless)")
+        raise CableMJError(
+            f"MUJOCO_GL={REJECTED!r} is not an OpenGL backend; use one of {', '.join(BACKENDS)} (egl: headless)"
+        )
     backend = os.environ.get("MUJOCO_GL", "").lower().strip()
     if backend in OFF:
         raise CableMJError(f"rendering is switched off (MUJOCO_GL={backend}); set MUJOCO_GL=egl to render headless")
@@ -54,8 +55,10 @@ def check_rendering() -> None:
             with mujoco.Renderer(model, 16, 16) as renderer:
                 renderer.render()
     except Exception as err:  # every GL backend fails its own way (FatalError, NullFunctionError, ...)
-        hint = " (no display: DISPLAY is not set)" if backend in ON + ("glfw",) and not os.environ.get("DISPLAY") \
-            else ""
+        hint = (
+            " (no display: DISPLAY is not set)" if backend in ON + ("glfw",) and not os.environ.get("DISPLAY") else ""
+        )
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise CableMJError(f"cannot render with MUJOCO_GL={backend or 'glfw'}{hint}: {first[:160]}; "
-                           "MUJOCO_GL=egl renders headless") from None
+        raise CableMJError(
+            f"cannot render with MUJOCO_GL={backend or 'glfw'}{hint}: {first[:160]}; MUJOCO_GL=egl renders headless"
+        ) from None

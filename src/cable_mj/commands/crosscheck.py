@@ -4,8 +4,10 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    p = sub.add_parser("crosscheck", help="MuJoCo vs the analytic twin vs the paper's Eqn 1, and the affine vs "
-                                          "the dcmotor actuator: worst errors")
+    p = sub.add_parser(
+        "crosscheck",
+        help="MuJoCo vs the analytic twin vs the paper's Eqn 1, and the affine vs the dcmotor actuator: worst errors",
+    )
     p.set_defaults(func=run)
 
 
@@ -18,9 +20,13 @@ def run(args) -> int:
         report,  # builds MuJoCo models: imported when the command runs, not for --help
     )
 
-    print("layout       states  slack  taut  acc twin-vs-mujoco  acc eqn1-vs-mujoco  2 s trajectories (m)"
-          "  affine-vs-dcmotor")
+    print(
+        "layout       states  slack  taut  acc twin-vs-mujoco  acc eqn1-vs-mujoco  2 s trajectories (m)"
+        "  affine-vs-dcmotor"
+    )
     for r in report():
-        print(f"{r['layout']:<12} {r['states']:>6} {r['slack']:>6} {r['taut']:>5} {_sci(r['twin_vs_mujoco']):>20} "
-              f"{_sci(r['eqn1_vs_mujoco']):>19} {_sci(r['trajectory_m']):>21} {_sci(r['affine_vs_dcmotor']):>18}")
+        print(
+            f"{r['layout']:<12} {r['states']:>6} {r['slack']:>6} {r['taut']:>5} {_sci(r['twin_vs_mujoco']):>20} "
+            f"{_sci(r['eqn1_vs_mujoco']):>19} {_sci(r['trajectory_m']):>21} {_sci(r['affine_vs_dcmotor']):>18}"
+        )
     return 0

@@ -13,8 +13,10 @@ from cable_mj.errors import CableMJError
 
 
 def register(sub) -> None:
-    p = sub.add_parser("faults", help="the fault scorecard: every decentralised method under mid-episode "
-                                      "perturbations, and mixed teams (twin)")
+    p = sub.add_parser(
+        "faults",
+        help="the fault scorecard: every decentralised method under mid-episode perturbations, and mixed teams (twin)",
+    )
     p.add_argument("--out", type=Path, required=True, help="folder for faults.md and faults.json")
     p.add_argument("--episodes", type=int, default=100, metavar="K", help="test episodes per cell (default 100)")
     p.add_argument("--teams", type=int, nargs="+", default=[3, 5], metavar="N", help="team sizes (default 3 5)")
@@ -34,8 +36,9 @@ def run(args) -> int:
     card = faults.scorecard(tuple(args.teams), n_test=args.episodes, seed=args.seed)
     matrix = faults.mixed_matrix(n_test=args.episodes)
     command = "cable-mj faults " + " ".join(args.argv[1:])
-    text = "\n".join([f"Regenerate with `{command}` (twin).", "", faults.tables(card, matrix),
-                      *faults.why_list()]) + "\n"
+    text = (
+        "\n".join([f"Regenerate with `{command}` (twin).", "", faults.tables(card, matrix), *faults.why_list()]) + "\n"
+    )
     args.out.mkdir(parents=True, exist_ok=True)
     publish(args.out, "faults", command, text, card + matrix)
     print(f"{time.perf_counter() - start:.1f} s", file=sys.stderr)

@@ -11,11 +11,19 @@ from cable_mj.io.outputs import OutputFile, claim
 
 
 def register(sub) -> None:
-    p = sub.add_parser("ladder", help="every method on every level of the difficulty ladder (strict success, "
-                                      "arrival against the oracle, effort)")
-    p.add_argument("--methods", nargs="+", default=None, metavar="ROW",
-                   help="rows: methods or METHOD@TASK (default: every method, then METHOD@reach-random for each "
-                        "learned method shipped for reach-random, then the oracle)")
+    p = sub.add_parser(
+        "ladder",
+        help="every method on every level of the difficulty ladder (strict success, "
+        "arrival against the oracle, effort)",
+    )
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=None,
+        metavar="ROW",
+        help="rows: methods or METHOD@TASK (default: every method, then METHOD@reach-random for each "
+        "learned method shipped for reach-random, then the oracle)",
+    )
     p.add_argument("--levels", nargs="+", default=list(LADDER), choices=list(LADDER))
     p.add_argument("--robots", nargs="+", type=int, default=[3, 5])
     p.add_argument("--backend", choices=BACKEND_NAMES, default="twin")

@@ -23,8 +23,11 @@ def shipped(method: methods.Method) -> str:
     per_task = []
     for task in TASKS:
         pattern = re.escape(task_file_name(method.stem, task)).replace(re.escape("{n}"), r"(\d+)")
-        teams = sorted(int(m.group(1)) if method.per_team else 0
-                       for f in SHIPPED_DIR.glob("*.json") if (m := re.fullmatch(pattern, f.name)))
+        teams = sorted(
+            int(m.group(1)) if method.per_team else 0
+            for f in SHIPPED_DIR.glob("*.json")
+            if (m := re.fullmatch(pattern, f.name))
+        )
         if teams:
             per_task.append(f"{task}: " + ("N=" + ",".join(map(str, teams)) if method.per_team else "any N"))
     return "; ".join(per_task) or "-"

@@ -22,10 +22,16 @@ BACKEND_NAMES = ("twin", "mujoco", "warp")
 
 # -- --set key=value -------------------------------------------------------------------------------
 
+
 def add_set_option(parser: argparse.ArgumentParser) -> None:
     names = ", ".join(f.name for f in dataclasses.fields(CableParams) if f.name != "n_robots")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help=f"override a physical parameter (repeatable; recorded in the output): {names}")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help=f"override a physical parameter (repeatable; recorded in the output): {names}",
+    )
 
 
 def _parse_value(key: str, text: str, kind) -> object:
@@ -70,11 +76,16 @@ def params_from_args(n_robots: int, settings: list[str], task: str = "reach") ->
 
 
 def add_task_option(parser: argparse.ArgumentParser, what: str) -> None:
-    parser.add_argument("--task", choices=tuple(TASKS), default="reach",
-                        help=f"{what} (default: reach, the paper's operating point; see cable_mj.envs.tasks)")
+    parser.add_argument(
+        "--task",
+        choices=tuple(TASKS),
+        default="reach",
+        help=f"{what} (default: reach, the paper's operating point; see cable_mj.envs.tasks)",
+    )
 
 
 # -- --threads ---------------------------------------------------------------------------------------
+
 
 def check_threads(threads: int | None) -> int | None:
     """``threads`` in 1..the machine's numba threads (None: all of them)."""
@@ -87,6 +98,7 @@ def check_threads(threads: int | None) -> int | None:
 
 
 # -- options from a config dataclass ---------------------------------------------------------------
+
 
 def field_help(cls) -> dict[str, str]:
     """Each field's ``#:`` comment block (the lines right above it), joined into one line."""
@@ -112,6 +124,7 @@ def _option_type(hint):
 
         def maybe(text):
             return None if text.lower() == "none" else inner(text)
+
         maybe.__name__ = inner.__name__
         return {"type": maybe, "metavar": f"{inner.__name__.upper()}|none"}
     if typing.get_origin(hint) is tuple:
@@ -132,8 +145,13 @@ def add_config_options(parser: argparse.ArgumentParser, cls, defaults, skip: tup
         kwargs = _option_type(hints[f.name])
         if "choices" in f.metadata:
             kwargs["choices"] = f.metadata["choices"]
-        group.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, default=argparse.SUPPRESS,
-                           help=f"{notes.get(f.name, '')} (default: {shown})".strip(), **kwargs)
+        group.add_argument(
+            f"--{f.name.replace('_', '-')}",
+            dest=f.name,
+            default=argparse.SUPPRESS,
+            help=f"{notes.get(f.name, '')} (default: {shown})".strip(),
+            **kwargs,
+        )
 
 
 def config_settings(cls, args: argparse.Namespace) -> dict:

@@ -18,21 +18,32 @@ from cable_mj.methods.training import params_record
 
 
 def register(sub) -> None:
-    p = sub.add_parser("render", help="render one episode to an mp4 and a PNG of path, distance and voltages",
-                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = sub.add_parser(
+        "render",
+        help="render one episode to an mp4 and a PNG of path, distance and voltages",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("--robots", type=int, default=3, help="team size N >= 3")
-    p.add_argument("--method", default="baseline", help="team policy: a method of `cable-mj methods` (default: baseline)")
+    p.add_argument(
+        "--method", default="baseline", help="team policy: a method of `cable-mj methods` (default: baseline)"
+    )
     p.add_argument("--controller", type=Path, default=None, help="controller file (if not given: the shipped one)")
-    p.add_argument("--target", type=float, nargs=2, metavar=("X", "Y"), required=True, default=argparse.SUPPRESS,
-                   help="target, m")
-    p.add_argument("--out", type=Path, required=True, default=argparse.SUPPRESS,
-                   help="video path, .mp4 (the PNG goes next to it)")
+    p.add_argument(
+        "--target", type=float, nargs=2, metavar=("X", "Y"), required=True, default=argparse.SUPPRESS, help="target, m"
+    )
+    p.add_argument(
+        "--out", type=Path, required=True, default=argparse.SUPPRESS, help="video path, .mp4 (the PNG goes next to it)"
+    )
     p.add_argument("--camera", default="top", help="camera of the model: top or perspective")
     p.add_argument("--fps", type=int, default=30, help="video frames per second")
     p.add_argument("--width", type=int, default=640, help="video width, pixels")
     p.add_argument("--height", type=int, default=480, help="video height, pixels")
-    p.add_argument("--seconds", type=float, default=None,
-                   help="episode length, s (if not given: the 20 s episode); a shorter one also shortens hold_s to it")
+    p.add_argument(
+        "--seconds",
+        type=float,
+        default=None,
+        help="episode length, s (if not given: the 20 s episode); a shorter one also shortens hold_s to it",
+    )
     add_set_option(p)
     p.set_defaults(func=run)
 
@@ -64,16 +75,28 @@ def run(args) -> int:
     with claim(video, png):
         start = time.perf_counter()
         traj = simulate(params, policy, target)
-        ending = f"cable broke at {traj['break_time']:.3f} s" if traj["break_time"] == traj["break_time"] else \
-            f"final distance {100 * traj['dist'][-1]:.2f} cm"
+        ending = (
+            f"cable broke at {traj['break_time']:.3f} s"
+            if traj["break_time"] == traj["break_time"]
+            else f"final distance {100 * traj['dist'][-1]:.2f} cm"
+        )
         print(f"{args.method} N={params.n_robots} to ({target[0]:g}, {target[1]:g}): {ending}")
         with video.staged() as path:
-            frames = render_video(params, traj, path, camera=args.camera, fps=args.fps, width=args.width,
-                                  height=args.height, method=args.method)
+            frames = render_video(
+                params,
+                traj,
+                path,
+                camera=args.camera,
+                fps=args.fps,
+                width=args.width,
+                height=args.height,
+                method=args.method,
+            )
         buf = io.BytesIO()
         note = json.dumps({"method": args.method, "target": target.tolist(), "params": params_record(params)})
-        episode_figure([traj], [args.method], params).savefig(buf, format="png", dpi=120,
-                                                              metadata={"Description": note})
+        episode_figure([traj], [args.method], params).savefig(
+            buf, format="png", dpi=120, metadata={"Description": note}
+        )
         png.write_bytes(buf.getvalue())
     print(f"wrote {show(video.path)} ({frames} frames) and {show(png.path)} in {time.perf_counter() - start:.1f} s")
     return 0

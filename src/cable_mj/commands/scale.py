@@ -10,8 +10,12 @@ from cable_mj.reports.parts import command_line
 
 def register(sub) -> None:
     p = sub.add_parser("scale", help="shared controllers on large and irregular teams")
-    p.add_argument("--methods", nargs="+", default=["gfs-shared", "ppo-shared"],
-                   help="shared controllers (a per-team method works at its shipped team sizes)")
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        default=["gfs-shared", "ppo-shared"],
+        help="shared controllers (a per-team method works at its shipped team sizes)",
+    )
     p.add_argument("--regular", type=int, nargs="*", default=[3, 5, 10, 25, 50, 100], help="regular team sizes")
     p.add_argument("--irregular", type=int, nargs="*", default=[3, 5, 8], help="irregular team sizes")
     p.add_argument("--backend", choices=("mujoco", "twin"), default="mujoco")

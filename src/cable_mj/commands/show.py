@@ -16,8 +16,12 @@ from cable_mj.io.outputs import OutputFile, claim, show
 def register(sub) -> None:
     p = sub.add_parser("show", help="plot a trained GFS (membership functions, rule table) or export .fis")
     p.add_argument("name", help="shipped controller name (gfs3, gfs5, gfs-shared) or a path to a controller file")
-    p.add_argument("--out", type=Path, default=None, help="PNG to write (default: runs/NAME_fis.png; "
-                   "never a tracked file unless named here)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="PNG to write (default: runs/NAME_fis.png; never a tracked file unless named here)",
+    )
     p.add_argument("--fis", type=Path, default=None, metavar="OUT_DIR", help="write one MATLAB .fis per robot here")
     p.set_defaults(func=run)
 
@@ -36,12 +40,16 @@ def run(args) -> int:
 
     kind = read_controller(path)["kind"]
     if kind not in fuzzy.KINDS:
-        raise CableMJError(f"{show(path)} holds a {kind!r} controller; show draws fuzzy ones ({', '.join(fuzzy.KINDS)})")
+        raise CableMJError(
+            f"{show(path)} holds a {kind!r} controller; show draws fuzzy ones ({', '.join(fuzzy.KINDS)})"
+        )
     genes, frame, _ = fuzzy.load_team(path, kind=kind)
     stem = path.stem
     if args.fis is not None:
-        files = [(OutputFile(args.fis / f"{stem}_robot{i}.fis", "--fis file"), g, f"{stem}_robot{i}")
-                 for i, g in enumerate(genes)]
+        files = [
+            (OutputFile(args.fis / f"{stem}_robot{i}.fis", "--fis file"), g, f"{stem}_robot{i}")
+            for i, g in enumerate(genes)
+        ]
         with claim(*(out for out, _, _ in files)):
             for out, g, name in files:
                 out.write_text(to_matlab_fis(g, name, frame))
@@ -55,41 +63,72 @@ def run(args) -> int:
 
 # -- MATLAB .fis export ------------------------------------------------------------------------
 
+
 def _num(v: float) -> str:
     return f"{v:.17g}"
 
 
 def _mf_lines(names, triangles) -> list[str]:
-    return [f"MF{k + 1}='{n}':'trimf',[{' '.join(_num(v) for v in tri)}]" for k, (n, tri) in
-            enumerate(zip(names, triangles))]
+    return [
+        f"MF{k + 1}='{n}':'trimf',[{' '.join(_num(v) for v in tri)}]"
+        for k, (n, tri) in enumerate(zip(names, triangles))
+    ]
 
 
 def to_matlab_fis(genes: np.ndarray, name: str, frame: str = "world") -> str:
     """One FIS in MATLAB's text format (Version 2.0, mamdani, min/max/min/max/centroid)."""
     from cable_mj.methods.gfs import fuzzy
 
-    lines = ["[System]", f"Name='{name}'", "Type='mamdani'", "Version=2.0", f"NumInputs={fuzzy.N_INPUTS}",
-             "NumOutputs=1", f"NumRules={fuzzy.N_RULES}", "AndMethod='min'", "OrMethod='max'", "ImpMethod='min'",
-             "AggMethod='max'", "DefuzzMethod='centroid'", ""]
+    lines = [
+        "[System]",
+        f"Name='{name}'",
+        "Type='mamdani'",
+        "Version=2.0",
+        f"NumInputs={fuzzy.N_INPUTS}",
+        "NumOutputs=1",
+        f"NumRules={fuzzy.N_RULES}",
+        "AndMethod='min'",
+        "OrMethod='max'",
+        "ImpMethod='min'",
+        "AggMethod='max'",
+        "DefuzzMethod='centroid'",
+        "",
+    ]
     for i, (n, sets) in enumerate(zip(fuzzy.INPUT_NAMES[frame], fuzzy.input_sets(genes))):
-        lines += [f"[Input{i + 1}]", f"Name='{n}'", "Range=[-1 1]", f"NumMFs={fuzzy.N_INPUT_SETS}",
-                  *_mf_lines([f"mf{k + 1}" for k in range(fuzzy.N_INPUT_SETS)], sets), ""]
+        lines += [
+            f"[Input{i + 1}]",
+            f"Name='{n}'",
+            "Range=[-1 1]",
+            f"NumMFs={fuzzy.N_INPUT_SETS}",
+            *_mf_lines([f"mf{k + 1}" for k in range(fuzzy.N_INPUT_SETS)], sets),
+            "",
+        ]
     r = fuzzy.OUTPUT_RANGE
-    lines += ["[Output1]", "Name='volts'", f"Range=[{_num(-r)} {_num(r)}]", f"NumMFs={fuzzy.N_OUTPUT_SETS}",
-              *_mf_lines([f"out{j + 1}" for j in range(fuzzy.N_OUTPUT_SETS)], fuzzy.output_sets(genes)), "",
-              "[Rules]"]
-    lines += [f"{' '.join(str(k + 1) for k in a)}, {c + 1} (1) : 1"
-              for a, c in zip(fuzzy.RULE_ANTECEDENTS, fuzzy.consequents(genes))]
+    lines += [
+        "[Output1]",
+        "Name='volts'",
+        f"Range=[{_num(-r)} {_num(r)}]",
+        f"NumMFs={fuzzy.N_OUTPUT_SETS}",
+        *_mf_lines([f"out{j + 1}" for j in range(fuzzy.N_OUTPUT_SETS)], fuzzy.output_sets(genes)),
+        "",
+        "[Rules]",
+    ]
+    lines += [
+        f"{' '.join(str(k + 1) for k in a)}, {c + 1} (1) : 1"
+        for a, c in zip(fuzzy.RULE_ANTECEDENTS, fuzzy.consequents(genes))
+    ]
     return "\n".join(lines) + "\n"
 
 
 # -- plot ----------------------------------------------------------------------------------------
+
 
 def plot_team(genes: np.ndarray, frame: str, title: str) -> bytes:
     """One row per robot: the four inputs' sets, the output sets, the 9 x 9 rule table (PNG bytes)."""
     import matplotlib
 
     from cable_mj.methods.gfs import fuzzy
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

@@ -16,12 +16,21 @@ def register(sub) -> None:
     p.add_argument("--out", type=Path, default=Path("renders"), help="output directory (default renders/)")
     p.add_argument("--quick", action="store_true", help="a reduced study (8 targets, twin backend, no videos)")
     p.add_argument("--no-figures", action="store_true", help="tables only: skip plots and videos")
-    p.add_argument("--workers", type=int, default=2, metavar="K",
-                   help="processes: with 2 (the default) the MuJoCo comparison and the videos run beside the other "
-                        "parts; 1 runs everything in this process")
-    p.add_argument("--compare", type=Path, metavar="OLD/study.json",
-                   help="afterwards, list every number that moved against this earlier study (e.g. the committed "
-                        "renders/study.json, read before the new one replaces it)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        metavar="K",
+        help="processes: with 2 (the default) the MuJoCo comparison and the videos run beside the other "
+        "parts; 1 runs everything in this process",
+    )
+    p.add_argument(
+        "--compare",
+        type=Path,
+        metavar="OLD/study.json",
+        help="afterwards, list every number that moved against this earlier study (e.g. the committed "
+        "renders/study.json, read before the new one replaces it)",
+    )
     p.set_defaults(func=run)
 
 

@@ -28,8 +28,10 @@ from cable_mj.io.controller_files import task_file_name
 from cable_mj.io.outputs import OutputFile, claim, show
 from cable_mj.reports.parts import command_line
 
-THREADS_HELP = ("numba threads (default 1: a rollout is ~10^4 short parallel regions, and on a shared machine each "
-                "waits for a descheduled thread, 10-20x slower; run trainings side by side)")
+THREADS_HELP = (
+    "numba threads (default 1: a rollout is ~10^4 short parallel regions, and on a shared machine each "
+    "waits for a descheduled thread, 10-20x slower; run trainings side by side)"
+)
 
 
 def trainers() -> dict[str, str]:
@@ -51,10 +53,15 @@ def register(sub) -> None:
         if "robots" not in {f.name for f in dataclasses.fields(trainer.config_class)}:
             q.add_argument("--robots", type=int, default=3, help="team size N (default: 3)")
         add_config_options(q, trainer.config_class, trainer.config({}, {}), skip=trainer.skip)
-        q.add_argument("--out", type=Path, default=None,
-                       help="controller file (default: runs/<the method's file name>, e.g. runs/gfs3.json)")
-        q.add_argument("--checkpoint", type=Path, default=None, help="checkpoint file (default: OUT with suffix "
-                                                                     ".ckpt.npz)")
+        q.add_argument(
+            "--out",
+            type=Path,
+            default=None,
+            help="controller file (default: runs/<the method's file name>, e.g. runs/gfs3.json)",
+        )
+        q.add_argument(
+            "--checkpoint", type=Path, default=None, help="checkpoint file (default: OUT with suffix .ckpt.npz)"
+        )
         q.add_argument("--resume", action="store_true", help="continue from the checkpoint")
         q.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
         add_set_option(q)
@@ -74,24 +81,36 @@ def run(args) -> int:
     robots = settings.get("robots", 3)
     first = robots if isinstance(robots, int) else robots[0]
     params = params_from_args(first, args.set, cfg.task)
-    out = OutputFile(args.out if args.out is not None else
-                     Path("runs") / task_file_name((method.stem or method.name).format(n=first), cfg.task), "controller file",
-                     suffix=".json")
-    checkpoint = OutputFile(args.checkpoint if args.checkpoint is not None else out.path.with_suffix(".ckpt.npz"),
-                            "checkpoint")
+    out = OutputFile(
+        args.out
+        if args.out is not None
+        else Path("runs") / task_file_name((method.stem or method.name).format(n=first), cfg.task),
+        "controller file",
+        suffix=".json",
+    )
+    checkpoint = OutputFile(
+        args.checkpoint if args.checkpoint is not None else out.path.with_suffix(".ckpt.npz"), "checkpoint"
+    )
     import numba  # a second to import: after the settings and paths
 
     numba.set_num_threads(check_threads(args.threads) or numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     with claim(out, checkpoint):
-        result = trainer.train(cfg, params, checkpoint=checkpoint, resume=args.resume, progress=True,
-                               command=command_line(args.argv) if getattr(args, "argv", None) else None)
+        result = trainer.train(
+            cfg,
+            params,
+            checkpoint=checkpoint,
+            resume=args.resume,
+            progress=True,
+            command=command_line(args.argv) if getattr(args, "argv", None) else None,
+        )
         print(result.summary)
         try:  # if the controller cannot be written, the finished run is still in the final checkpoint
             result.write(out)
         except CableMJError as err:
             if checkpoint.real.exists():
-                raise CableMJError(f"{err}; the finished run is in {show(checkpoint.path)}: rerun with --resume to "
-                                   "write it") from None
+                raise CableMJError(
+                    f"{err}; the finished run is in {show(checkpoint.path)}: rerun with --resume to write it"
+                ) from None
             raise
     print(f"wrote {show(out.path)}")
     return 0

@@ -51,16 +51,19 @@ def check_window_system() -> None:
         ready = glfw.init()
     if not ready:
         where = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or "the display"
-        raise CableMJError(f"cannot open a window on {where} (GLFW could not connect); "
-                           "headless, use `cable-mj render` for a video instead")
+        raise CableMJError(
+            f"cannot open a window on {where} (GLFW could not connect); "
+            "headless, use `cable-mj render` for a video instead"
+        )
     glfw.terminate()
 
 
 def run(args) -> int:
     params = CableParams(n_robots=args.robots)
     if not has_display():
-        raise CableMJError("no display to open a window on (DISPLAY is not set); "
-                           "use `cable-mj render` for a video instead")
+        raise CableMJError(
+            "no display to open a window on (DISPLAY is not set); use `cable-mj render` for a video instead"
+        )
     check_window_system()
     model, data = at_home(params)
     import mujoco.viewer

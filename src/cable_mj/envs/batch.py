@@ -56,8 +56,17 @@ MAX_DELAY = 10
 #: the trajectories): a typo in a batch size is an error, not an exhausted machine.
 MAX_BATCH_BYTES = 4 * 2**30
 #: What a row's physics may not change: the team and the time base every row shares.
-SHARED_FIELDS = ("n_robots", "timestep", "control_period", "episode_s", "arrival_radius", "hold_s", "rho_scale",
-                 "phi_scale", "velocity_scale")
+SHARED_FIELDS = (
+    "n_robots",
+    "timestep",
+    "control_period",
+    "episode_s",
+    "arrival_radius",
+    "hold_s",
+    "rho_scale",
+    "phi_scale",
+    "velocity_scale",
+)
 
 
 def progress_reward(dist_before: np.ndarray, dist_after: np.ndarray) -> np.ndarray:
@@ -95,8 +104,17 @@ class BatchEnv:
     control-rate trajectory of every row (``episodes().trajectories``); the tracking metrics
     count physics steps from ``track_from_s`` on."""
 
-    def __init__(self, params: CableParams, batch: int, *, backend: str = "twin", frame: str = "world",
-                 threads: int | None = None, record: bool = False, track_from_s: float = 0.0):
+    def __init__(
+        self,
+        params: CableParams,
+        batch: int,
+        *,
+        backend: str = "twin",
+        frame: str = "world",
+        threads: int | None = None,
+        record: bool = False,
+        track_from_s: float = 0.0,
+    ):
         if backend not in BACKENDS:
             raise CableMJError(f"unknown backend {backend!r}; expected one of {tuple(BACKENDS)}")
         if not isinstance(batch, (int, np.integer)) or isinstance(batch, bool) or batch < 1:
@@ -105,8 +123,10 @@ class BatchEnv:
             raise CableMJError(f"threads must be a positive integer, got {threads!r}")
         needed = batch_bytes(params, int(batch), record)
         if needed > MAX_BATCH_BYTES:
-            raise CableMJError(f"a batch of {batch} episodes of {params.n_robots} robots{' recorded' if record else ''} "
-                               f"needs ~{needed / 2**30:.1f} GiB; at most {MAX_BATCH_BYTES / 2**30:.0f} GiB")
+            raise CableMJError(
+                f"a batch of {batch} episodes of {params.n_robots} robots{' recorded' if record else ''} "
+                f"needs ~{needed / 2**30:.1f} GiB; at most {MAX_BATCH_BYTES / 2**30:.0f} GiB"
+            )
         self.params, self.batch, self.frame = params, int(batch), frame
         n, b = params.n_robots, self.batch
         self.robot_frame = check_frames(frame, (b, n))  # (B, N): which inputs are in the robot's frame
@@ -124,9 +144,9 @@ class BatchEnv:
         self.moving = np.zeros(b, dtype=bool)
         self.queue = np.zeros((MAX_DELAY + 1, b, n))  # commands by period k mod (MAX_DELAY + 1)
         self.acc = np.zeros((kernels.N_ACCUMULATORS, b))
-        self.live = np.zeros(b, dtype=bool)   # running in the physics (reset, not broken, not timed out)
+        self.live = np.zeros(b, dtype=bool)  # running in the physics (reset, not broken, not timed out)
         self.steps = np.zeros(b, dtype=np.int64)  # control periods done in the current episode
-        self.applied = np.zeros((n, b))       # the voltage in effect now, (N, B) as the kernels read it
+        self.applied = np.zeros((n, b))  # the voltage in effect now, (N, B) as the kernels read it
         self.abs_dv = np.zeros(b)
         self.ripple_ref, self.ripple_sum, self.ripple_sq = np.zeros((b, n)), np.zeros((b, n)), np.zeros((b, n))
         self.rng = np.random.default_rng()
@@ -154,8 +174,10 @@ class BatchEnv:
             return arr[rows]
         if arr.shape == (len(rows),) + shape:
             return arr
-        raise CableMJError(f"{name} must have shape ({self.batch}, {', '.join(map(str, shape))}) or one row per "
-                           f"reset episode, got {arr.shape}")
+        raise CableMJError(
+            f"{name} must have shape ({self.batch}, {', '.join(map(str, shape))}) or one row per "
+            f"reset episode, got {arr.shape}"
+        )
 
     def _row_params(self, rows: np.ndarray, layouts, physics) -> list:
         """The system each reset row runs: explicit ``physics`` rows, ``layouts`` on the env's params, or the env's."""
@@ -170,8 +192,9 @@ class BatchEnv:
             return [self.params] * len(rows)
         physics = list(physics)
         if len(physics) not in (self.batch, len(rows)):
-            raise CableMJError(f"physics must list one CableParams per episode ({self.batch} or {len(rows)}), "
-                               f"got {len(physics)}")
+            raise CableMJError(
+                f"physics must list one CableParams per episode ({self.batch} or {len(rows)}), got {len(physics)}"
+            )
         if len(physics) == self.batch:
             physics = [physics[b] for b in rows]
         for p in {id(p): p for p in physics}.values():
@@ -182,8 +205,20 @@ class BatchEnv:
                 raise CableMJError(f"an episode's physics may not change {', '.join(differ)} (shared by the batch)")
         return physics
 
-    def reset(self, targets=None, *, paths=None, layouts=None, physics=None, dead=None, delay=None, noise=None,
-              faults: Faults | None = None, seed=None, mask=None) -> np.ndarray:
+    def reset(
+        self,
+        targets=None,
+        *,
+        paths=None,
+        layouts=None,
+        physics=None,
+        dead=None,
+        delay=None,
+        noise=None,
+        faults: Faults | None = None,
+        seed=None,
+        mask=None,
+    ) -> np.ndarray:
         """Start new episodes at home in the rows of ``mask`` (default: all) and return every
         row's inputs (B, N, 4). Per-row arguments have B rows or one per reset row: ``targets``
         (., 2), or ``paths`` (., K + 1, 2) for a moving target: its position at each control time
@@ -208,8 +243,9 @@ class BatchEnv:
         if paths is None:
             _check_workspace(row_params, targets, rows)
         else:
-            _check_workspace([p for p in row_params for _ in range(k_end + 1)], paths.reshape(-1, 2),
-                             np.repeat(rows, k_end + 1))
+            _check_workspace(
+                [p for p in row_params for _ in range(k_end + 1)], paths.reshape(-1, 2), np.repeat(rows, k_end + 1)
+            )
             if self.paths is None:
                 self.paths = np.zeros((self.batch, k_end + 1, 2))
             self.paths[rows] = paths
@@ -258,15 +294,17 @@ class BatchEnv:
             raise CableMJError(f"faults must be a cable_mj.envs.perturbations.Faults, got {type(faults).__name__}")
         faults.check(self.params.n_robots)
         if faults.batch not in (self.batch, len(rows)):
-            raise CableMJError(f"faults must have {self.batch} rows or one per reset episode ({len(rows)}), "
-                               f"got {faults.batch}")
+            raise CableMJError(
+                f"faults must have {self.batch} rows or one per reset episode ({len(rows)}), got {faults.batch}"
+            )
         faults = faults.take(rows if faults.batch == self.batch else np.arange(len(rows)))  # a copy: dead is added
         unsupported = faults.mujoco_unsupported if self.backend.name != "twin" else []
         if (faults.push_at < NEVER).any() and not hasattr(self.backend, "kick"):
             unsupported.append("push")
         if unsupported:
-            raise CableMJError(f"backend {self.backend.name!r} does not model a {' or '.join(unsupported)}; "
-                               "run it on --backend twin")
+            raise CableMJError(
+                f"backend {self.backend.name!r} does not model a {' or '.join(unsupported)}; run it on --backend twin"
+            )
         return faults
 
     def _strike(self) -> None:
@@ -280,8 +318,9 @@ class BatchEnv:
         if len(landed):
             mass = self.rows.constants[kernels.MASS, landed]
             for b in landed:  # once per episode: the twin's constants of the heavier object
-                self.rows.constants[:, b] = pack_constants(self.rows.params[b].replace(
-                    mass=self.rows.params[b].mass + f.payload_kg[b]))
+                self.rows.constants[:, b] = pack_constants(
+                    self.rows.params[b].replace(mass=self.rows.params[b].mass + f.payload_kg[b])
+                )
             self.backend.kick(landed, np.zeros((len(landed), 2)), mass / self.rows.constants[kernels.MASS, landed])
         if (f.snap < NEVER).any():
             self.rows.intact[:] = f.snap.T > k
@@ -321,14 +360,28 @@ class BatchEnv:
         window_from = p.n_control_steps - round(p.hold_s / p.control_period)
         self._strike()
         dead = self.faults.motor_off <= self.steps[:, None]
-        kernels.command(command, self.rows.constants[kernels.V_MAX], dead, self.delay, self.queue, self.steps,
-                        self.live, self.rows.hold, window_from, self.applied, self.abs_dv, self.ripple_ref,
-                        self.ripple_sum, self.ripple_sq)
+        kernels.command(
+            command,
+            self.rows.constants[kernels.V_MAX],
+            dead,
+            self.delay,
+            self.queue,
+            self.steps,
+            self.live,
+            self.rows.hold,
+            window_from,
+            self.applied,
+            self.abs_dv,
+            self.ripple_ref,
+            self.ripple_sum,
+            self.ripple_sq,
+        )
         if self.recorder:
             self.recorder.sample(ran, self.steps, self.backend.state(), self.rows, self.applied.T)
         before, inside_before = self.acc[kernels.DIST].copy(), self.acc[kernels.IN_AFTER].copy()
-        self.backend.advance(self.applied, self.live, self.steps * p.substeps + 1, p.substeps, p.arrival_radius,
-                             self.acc)
+        self.backend.advance(
+            self.applied, self.live, self.steps * p.substeps + 1, p.substeps, p.arrival_radius, self.acc
+        )
         self.steps += ran
         reward = np.where(ran, progress_reward(before, self.acc[kernels.DIST]), 0.0)  # before a moving target moves on
         broken = ran & ~self.live
@@ -371,9 +424,24 @@ class BatchEnv:
         frames = [f for f in (False, True) if (self.robot_frame == f).any()]
         for robot_frame in frames:  # a mixed team: both frames, each robot's own kept
             both = out if len(frames) == 1 else np.empty_like(out)
-            kernels.observe(r.rx, r.ry, x, y, vx, vy, r.tx, r.ty, np.ascontiguousarray(r.home_obj[:, 0]),
-                            np.ascontiguousarray(r.home_obj[:, 1]), robot_frame, p.rho_scale, p.velocity_scale,
-                            both, cross, dot)
+            kernels.observe(
+                r.rx,
+                r.ry,
+                x,
+                y,
+                vx,
+                vy,
+                r.tx,
+                r.ty,
+                np.ascontiguousarray(r.home_obj[:, 0]),
+                np.ascontiguousarray(r.home_obj[:, 1]),
+                robot_frame,
+                p.rho_scale,
+                p.velocity_scale,
+                both,
+                cross,
+                dot,
+            )
             if len(frames) > 1:
                 out[self.robot_frame == robot_frame] = both[self.robot_frame == robot_frame]
         phi = np.arctan2(cross, dot)
@@ -434,7 +502,9 @@ class BatchEnv:
             n_after = acc[kernels.N_AFTER]
             return Episodes(
                 cost=acc[kernels.COST] + BREAK_PENALTY * (p.episode_s - t_end),
-                t_end=t_end, broken=broken, arrived=arrived,
+                t_end=t_end,
+                broken=broken,
+                arrived=arrived,
                 arrival_time=np.where(arrived, acc[kernels.ARRIVE] * h, np.nan),
                 success=success,
                 settling_time=np.where(success, acc[kernels.SETTLE] * h, np.nan),
@@ -446,7 +516,8 @@ class BatchEnv:
                 max_error=np.where(n_after > 0, acc[kernels.MAX_AFTER], np.nan),
                 inside_fraction=acc[kernels.IN_AFTER] / n_after,
                 recovery_s=self._recovery(broken),
-                trajectories=self.recorder.data if self.recorder else None)
+                trajectories=self.recorder.data if self.recorder else None,
+            )
 
     def _recovery(self, broken: np.ndarray) -> np.ndarray:
         """(B,) s from each row's first perturbation to the start of its final stretch within the
@@ -504,10 +575,16 @@ class _Recorder:
 
     def __init__(self, params: CableParams, batch: int):
         n, s = params.n_robots, params.n_control_steps + 1
-        self.data = {"time": np.arange(s) * params.control_period, "obj_pos": np.zeros((batch, s, 2)),
-                     "dist": np.zeros((batch, s)), "volts": np.zeros((batch, s, n)),
-                     "tension": np.zeros((batch, s, n)), "qpos": np.zeros((batch, s, 2 + n)),
-                     "target": np.zeros((batch, 2)), "target_path": np.zeros((batch, s, 2))}
+        self.data = {
+            "time": np.arange(s) * params.control_period,
+            "obj_pos": np.zeros((batch, s, 2)),
+            "dist": np.zeros((batch, s)),
+            "volts": np.zeros((batch, s, n)),
+            "tension": np.zeros((batch, s, n)),
+            "qpos": np.zeros((batch, s, 2 + n)),
+            "target": np.zeros((batch, 2)),
+            "target_path": np.zeros((batch, s, 2)),
+        }
 
     def start(self, rows: np.ndarray, targets: np.ndarray) -> None:
         self.data["target"][rows] = targets
@@ -522,8 +599,9 @@ class _Recorder:
         d["obj_pos"][b, kb], d["target_path"][b, kb] = state.obj_pos[b], target
         d["dist"][b, kb] = np.linalg.norm(state.obj_pos[b] - target, axis=1)
         d["volts"][b, kb] = volts[b]
-        d["tension"][b, kb] = (c[kernels.K][:, None] * np.maximum(lengths - c[kernels.L0][:, None], 0.0)
-                               * tables.intact[:, b].T)
+        d["tension"][b, kb] = (
+            c[kernels.K][:, None] * np.maximum(lengths - c[kernels.L0][:, None], 0.0) * tables.intact[:, b].T
+        )
         d["qpos"][b, kb] = np.concatenate([state.obj_pos[b], state.reel_pos[b]], axis=1)
 
     def finish(self, rows: np.ndarray, k: np.ndarray, state: TwinState, tables: Rows, volts: np.ndarray) -> None:
@@ -531,4 +609,4 @@ class _Recorder:
         self.sample(rows, k, state, tables, volts)
         for b in np.flatnonzero(rows):
             for key in ("obj_pos", "dist", "volts", "tension", "qpos", "target_path"):
-                self.data[key][b, k[b]:] = self.data[key][b, k[b]]
+                self.data[key][b, k[b] :] = self.data[key][b, k[b]]

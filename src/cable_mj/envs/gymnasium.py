@@ -60,8 +60,12 @@ def team_params(task: Task, n_robots: int = 3, robot_positions=None, **param_fie
 
 def check_reward_scale(scale) -> float:
     """``reward_scale`` as a float: a positive finite number (a one-line error otherwise)."""
-    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.integer, np.floating)) \
-            or not np.isfinite(scale) or scale <= 0:
+    if (
+        isinstance(scale, bool)
+        or not isinstance(scale, (int, float, np.integer, np.floating))
+        or not np.isfinite(scale)
+        or scale <= 0
+    ):
         raise CableMJError(f"reward_scale must be a positive finite number, got {scale!r}")
     return float(scale)
 
@@ -81,8 +85,17 @@ class _Teams:
     """B teams on a :class:`BatchEnv`, each with its own episode counter and generator (targets
     and the task's draws of env i come from generator i)."""
 
-    def __init__(self, num_envs: int, frame: str, backend: str, targets, params: CableParams, task: Task,
-                 reward_scale: float = 1.0, fault: str | None = None):
+    def __init__(
+        self,
+        num_envs: int,
+        frame: str,
+        backend: str,
+        targets,
+        params: CableParams,
+        task: Task,
+        reward_scale: float = 1.0,
+        fault: str | None = None,
+    ):
         self.params, self.task = params, task
         self.fault = None if fault is None else get_perturbation(fault)
         self.reward_scale = check_reward_scale(reward_scale)
@@ -110,8 +123,9 @@ class _Teams:
         self.started[rows] = time.perf_counter()
         mask = np.zeros(self.batch.batch, dtype=bool)
         mask[rows] = True
-        faults = None if self.fault is None else Faults.concat([self.fault.draw(self.params, 1, self.rngs[i])
-                                                                for i in rows])
+        faults = (
+            None if self.fault is None else Faults.concat([self.fault.draw(self.params, 1, self.rngs[i]) for i in rows])
+        )
         if not self.task.varies:
             return self.batch.reset(new, mask=mask, seed=seed, faults=faults)
         draws = [self.task.draw(self.params, 1, self.rngs[i]) for i in rows]
@@ -119,8 +133,9 @@ class _Teams:
         delay = None if draws[0].delay is None else np.concatenate([d.delay for d in draws])
         noise = None if draws[0].noise is None else np.concatenate([d.noise for d in draws])
         paths = None if draws[0].paths is None else np.concatenate([d.paths for d in draws])
-        return self.batch.reset(new, paths=paths, mask=mask, physics=physics, delay=delay, noise=noise, seed=seed,
-                                faults=faults)
+        return self.batch.reset(
+            new, paths=paths, mask=mask, physics=physics, delay=delay, noise=noise, seed=seed, faults=faults
+        )
 
     def step(self, volts) -> tuple:
         obs, reward, done, info = self.batch.step(volts)
@@ -133,9 +148,16 @@ class _Teams:
         ``RecordEpisodeStatistics`` over a ``SyncVectorEnv`` gives it: return "r", length "l",
         wall time "t", and our scores, each key with its "_key" mask."""
         ep = self.batch.episodes()
-        stats = {"r": self.returns.copy(), "l": self.batch.steps.copy(),
-                 "t": np.round(time.perf_counter() - self.started, 6), "success": ep.success,
-                 "arrived": ep.arrived, "cost": ep.cost, "arrival_s": ep.arrival_time, "rms_error": ep.rms_error}
+        stats = {
+            "r": self.returns.copy(),
+            "l": self.batch.steps.copy(),
+            "t": np.round(time.perf_counter() - self.started, 6),
+            "success": ep.success,
+            "arrived": ep.arrived,
+            "cost": ep.cost,
+            "arrival_s": ep.arrival_time,
+            "rms_error": ep.rms_error,
+        }
         episode = {}
         for key, values in stats.items():
             episode[key], episode[f"_{key}"] = np.where(done, values, np.zeros_like(values)), done.copy()
@@ -148,10 +170,22 @@ class CableEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
-    def __init__(self, task: str = "reach", n_robots: int = 3, robot_positions=None, frame: str = "world",
-                 backend: str = "twin", targets=None, render_mode: str | None = None, width: int = 480,
-                 height: int = 360, camera: str = "top", reward_scale: float = 1.0, fault: str | None = None,
-                 **param_fields):
+    def __init__(
+        self,
+        task: str = "reach",
+        n_robots: int = 3,
+        robot_positions=None,
+        frame: str = "world",
+        backend: str = "twin",
+        targets=None,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 360,
+        camera: str = "top",
+        reward_scale: float = 1.0,
+        fault: str | None = None,
+        **param_fields,
+    ):
         if render_mode not in (None, "rgb_array"):
             raise CableMJError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
         for name, size in (("width", width), ("height", height)):
@@ -181,8 +215,11 @@ class CableEnv(gymnasium.Env):
             raise CableMJError("step after the episode ended (terminated or truncated): call reset() first")
         obs, reward, terminated, truncated, done = self._teams.step(np.asarray(action)[None])
         self._ended = bool(done[0])
-        info = {k: v[0] for k, v in self._teams.episode_info(done)["episode"].items()
-                if not k.startswith("_")} if done[0] else {}
+        info = (
+            {k: v[0] for k, v in self._teams.episode_info(done)["episode"].items() if not k.startswith("_")}
+            if done[0]
+            else {}
+        )
         return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self):
@@ -218,10 +255,20 @@ class CableEnv(gymnasium.Env):
 class CableVectorEnv(VectorEnv):
     """``num_envs`` teams stepped as one batch (see the module docstring)."""
 
-    def __init__(self, num_envs: int = 1, task: str = "reach", n_robots: int = 3, robot_positions=None,
-                 frame: str = "world", backend: str = "twin", targets=None,
-                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, reward_scale: float = 1.0,
-                 fault: str | None = None, **param_fields):
+    def __init__(
+        self,
+        num_envs: int = 1,
+        task: str = "reach",
+        n_robots: int = 3,
+        robot_positions=None,
+        frame: str = "world",
+        backend: str = "twin",
+        targets=None,
+        autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        reward_scale: float = 1.0,
+        fault: str | None = None,
+        **param_fields,
+    ):
         self.task = get_task(task)
         self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
@@ -231,8 +278,9 @@ class CableVectorEnv(VectorEnv):
         try:
             self.autoreset_mode = AutoresetMode(autoreset_mode)
         except ValueError:
-            raise CableMJError(f"unknown autoreset_mode {autoreset_mode!r}; expected one of "
-                               f"{[m.value for m in AutoresetMode]}") from None
+            raise CableMJError(
+                f"unknown autoreset_mode {autoreset_mode!r}; expected one of {[m.value for m in AutoresetMode]}"
+            ) from None
         self.metadata = {"autoreset_mode": self.autoreset_mode}
         n, v = self.params.n_robots, self.params.max_voltage
         self.single_observation_space = gymnasium.spaces.Box(-1.0, 1.0, (n, 4), dtype=np.float64)
@@ -257,8 +305,10 @@ class CableVectorEnv(VectorEnv):
 
     def step(self, actions):
         if self.autoreset_mode == AutoresetMode.DISABLED and self._pending.any():
-            raise CableMJError(f"envs {np.flatnonzero(self._pending).tolist()[:8]} ended; with autoreset_mode "
-                               "Disabled, reset them (options={'reset_mask': ...}) before the next step")
+            raise CableMJError(
+                f"envs {np.flatnonzero(self._pending).tolist()[:8]} ended; with autoreset_mode "
+                "Disabled, reset them (options={'reset_mask': ...}) before the next step"
+            )
         obs, reward, terminated, truncated, done = self._teams.step(actions)
         info = self._teams.episode_info(done) if done.any() else {}
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._pending.any():

@@ -61,8 +61,9 @@ class CableParallelEnv(ParallelEnv):
         self.possible_agents = [f"robot_{i}" for i in range(self.team.params.n_robots)]
         self.agents: list[str] = []
         v = self.team.params.max_voltage
-        self.observation_spaces = {a: gymnasium.spaces.Box(-1.0, 1.0, (4,), dtype=np.float64)
-                                   for a in self.possible_agents}
+        self.observation_spaces = {
+            a: gymnasium.spaces.Box(-1.0, 1.0, (4,), dtype=np.float64) for a in self.possible_agents
+        }
         self.action_spaces = {a: gymnasium.spaces.Box(-v, v, (1,), dtype=np.float64) for a in self.possible_agents}
 
     def observation_space(self, agent):
@@ -89,8 +90,10 @@ class CableParallelEnv(ParallelEnv):
         if missing:
             raise CableMJError(f"no action for {sorted(missing)}; every live robot must act each step")
         if unknown:
-            raise CableMJError(f"actions for unknown agents {sorted(map(str, unknown))[:8]}; the agents are "
-                               f"{self.agents[0]}..{self.agents[-1]}")
+            raise CableMJError(
+                f"actions for unknown agents {sorted(map(str, unknown))[:8]}; the agents are "
+                f"{self.agents[0]}..{self.agents[-1]}"
+            )
         volts = [np.asarray(actions[a]) for a in self.possible_agents]
         for agent, volt in zip(self.possible_agents, volts):
             if volt.size != 1 or volt.ndim > 1:
@@ -99,8 +102,13 @@ class CableParallelEnv(ParallelEnv):
         obs, reward, terminated, truncated, info = self.team.step(volts)
         agents = self.agents
         self.agents = [] if terminated or truncated else agents
-        return ({a: row.copy() for a, row in zip(agents, obs)}, {a: reward for a in agents},
-                {a: terminated for a in agents}, {a: truncated for a in agents}, {a: dict(info) for a in agents})
+        return (
+            {a: row.copy() for a, row in zip(agents, obs)},
+            {a: reward for a in agents},
+            {a: terminated for a in agents},
+            {a: truncated for a in agents},
+            {a: dict(info) for a in agents},
+        )
 
     def render(self):
         return self.team.render()

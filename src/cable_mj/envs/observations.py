@@ -31,8 +31,10 @@ def _robot_axes(vel: np.ndarray, robots: np.ndarray, center: np.ndarray):
     inward = center[..., None, :] - robots
     inward = inward / np.linalg.norm(inward, axis=-1, keepdims=True)
     tangent = np.stack([-inward[..., 1], inward[..., 0]], axis=-1)
-    return (np.einsum("bnk,bnk->bn", vel, np.broadcast_to(inward, vel.shape)),
-            np.einsum("bnk,bnk->bn", vel, np.broadcast_to(tangent, vel.shape)))
+    return (
+        np.einsum("bnk,bnk->bn", vel, np.broadcast_to(inward, vel.shape)),
+        np.einsum("bnk,bnk->bn", vel, np.broadcast_to(tangent, vel.shape)),
+    )
 
 
 #: Input frame -> the two velocity components it gives each robot.
@@ -56,15 +58,23 @@ def check_frames(frame, shape: tuple[int, int]) -> np.ndarray:
         return np.full(shape, check_frame(frame) == "robot")
     frames = np.asarray(frame, dtype=object)
     if frames.shape not in (shape, shape[1:]):
-        raise CableMJError(f"frames must be one frame, one per robot ({shape[1]}) or one per robot and episode "
-                           f"{shape}, got shape {frames.shape}")
+        raise CableMJError(
+            f"frames must be one frame, one per robot ({shape[1]}) or one per robot and episode "
+            f"{shape}, got shape {frames.shape}"
+        )
     for f in set(frames.reshape(-1)):
         check_frame(f)
     return np.broadcast_to(frames == "robot", shape).copy()
 
 
-def raw_inputs(robots: np.ndarray, obj_pos: np.ndarray, obj_vel: np.ndarray, target: np.ndarray,
-               frame: str = "world", center=(0.0, 0.0)) -> np.ndarray:
+def raw_inputs(
+    robots: np.ndarray,
+    obj_pos: np.ndarray,
+    obj_vel: np.ndarray,
+    target: np.ndarray,
+    frame: str = "world",
+    center=(0.0, 0.0),
+) -> np.ndarray:
     """Unscaled inputs, shape (B, N, 4): rho [m], phi [rad], two velocity components [m/s].
 
     ``robots`` is (N, 2) or (B, N, 2); ``obj_pos``, ``obj_vel``, ``target`` are (B, 2);
@@ -97,9 +107,11 @@ def input_scales(params: CableParams) -> np.ndarray:
     return np.array([params.rho_scale, params.phi_scale, params.velocity_scale, params.velocity_scale])
 
 
-def scaled_inputs(params: CableParams, robots, obj_pos, obj_vel, target, frame: str = "world",
-                  center=None) -> np.ndarray:
+def scaled_inputs(
+    params: CableParams, robots, obj_pos, obj_vel, target, frame: str = "world", center=None
+) -> np.ndarray:
     """Inputs scaled to [-1, 1] (clipped), shape (B, N, 4): what a controller receives."""
-    raw = raw_inputs(robots, obj_pos, obj_vel, target, frame=frame,
-                     center=params.home_object_position if center is None else center)
+    raw = raw_inputs(
+        robots, obj_pos, obj_vel, target, frame=frame, center=params.home_object_position if center is None else center
+    )
     return np.clip(raw / input_scales(params), -1.0, 1.0)

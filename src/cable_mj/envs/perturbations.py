@@ -53,8 +53,16 @@ class Faults:
     @classmethod
     def none(cls, batch: int, n_robots: int) -> Faults:
         never = np.full((batch, n_robots), NEVER, dtype=np.int64)
-        return cls(never.copy(), never.copy(), np.full(batch, NEVER, dtype=np.int64), np.zeros((batch, 2)),
-                   np.full(batch, NEVER, dtype=np.int64), np.zeros(batch), never.copy(), never.copy())
+        return cls(
+            never.copy(),
+            never.copy(),
+            np.full(batch, NEVER, dtype=np.int64),
+            np.zeros((batch, 2)),
+            np.full(batch, NEVER, dtype=np.int64),
+            np.zeros(batch),
+            never.copy(),
+            never.copy(),
+        )
 
     @property
     def batch(self) -> int:
@@ -77,31 +85,56 @@ class Faults:
     def check(self, n_robots: int) -> None:
         """A one-line error for arrays of the wrong shape or impossible values."""
         b = self.batch
-        shapes = {"motor_off": (b, n_robots), "snap": (b, n_robots), "push_at": (b,), "impulse": (b, 2),
-                  "payload_at": (b,), "payload_kg": (b,), "freeze_from": (b, n_robots), "freeze_to": (b, n_robots)}
+        shapes = {
+            "motor_off": (b, n_robots),
+            "snap": (b, n_robots),
+            "push_at": (b,),
+            "impulse": (b, 2),
+            "payload_at": (b,),
+            "payload_kg": (b,),
+            "freeze_from": (b, n_robots),
+            "freeze_to": (b, n_robots),
+        }
         for name, shape in shapes.items():
             value = getattr(self, name)
             if not isinstance(value, np.ndarray) or value.shape != shape:
-                raise CableMJError(f"faults.{name} must be an array of shape {shape}, got "
-                                   f"{getattr(value, 'shape', type(value).__name__)}")
+                raise CableMJError(
+                    f"faults.{name} must be an array of shape {shape}, got "
+                    f"{getattr(value, 'shape', type(value).__name__)}"
+                )
         for name in ("motor_off", "snap", "push_at", "payload_at", "freeze_from", "freeze_to"):
             value = getattr(self, name)
             if value.dtype.kind not in "iu" or (value < 0).any():
                 raise CableMJError(f"faults.{name} must be whole control periods >= 0")
-        if not (np.isfinite(self.impulse).all() and np.isfinite(self.payload_kg).all() and (self.payload_kg >= 0).all()):
+        if not (
+            np.isfinite(self.impulse).all() and np.isfinite(self.payload_kg).all() and (self.payload_kg >= 0).all()
+        ):
             raise CableMJError("faults: impulses must be finite and payloads finite masses >= 0 kg")
 
     @property
     def onset(self) -> np.ndarray:
         """(B,) the first period any perturbation strikes (``NEVER``: none)."""
-        return np.minimum.reduce([self.motor_off.min(axis=1), self.snap.min(axis=1), self.push_at, self.payload_at,
-                                  self.freeze_from.min(axis=1)])
+        return np.minimum.reduce(
+            [
+                self.motor_off.min(axis=1),
+                self.snap.min(axis=1),
+                self.push_at,
+                self.payload_at,
+                self.freeze_from.min(axis=1),
+            ]
+        )
 
     @property
     def mujoco_unsupported(self) -> list[str]:
         """The perturbations only the twin models (MuJoCo's model has no per-episode cut or mass change)."""
-        return [name for name, hit in (("cable snap", (self.snap < NEVER).any()),
-                                       ("payload change", (self.payload_at < NEVER).any())) if hit]
+        return [
+            name
+            for name, hit in (
+                ("cable snap", (self.snap < NEVER).any()),
+                ("payload change", (self.payload_at < NEVER).any()),
+            )
+            if hit
+        ]
 
     def records(self, period: float) -> list[dict]:
         """One JSON-ready dict per episode: what strikes, when (s) and how hard (SI units)."""
@@ -142,11 +175,13 @@ def _when(params: CableParams, count: int, rng: np.random.Generator) -> np.ndarr
 
 def _one_robot(field: str):
     """A draw that sets ``field`` of one robot per episode (drawn) to the fault period."""
+
     def draw(params: CableParams, count: int, rng: np.random.Generator) -> Faults:
         faults = Faults.none(count, params.n_robots)
         robot, when = rng.integers(0, params.n_robots, size=count), _when(params, count, rng)
         getattr(faults, field)[np.arange(count), robot] = when
         return faults
+
     return draw
 
 
@@ -181,33 +216,54 @@ def _dropout(params: CableParams, count: int, rng: np.random.Generator) -> Fault
     return faults
 
 
-PERTURBATIONS = {p.name: p for p in (
-    Perturbation("motor-fails", "one robot's motor drops to 0 V at a drawn time",
-                 "A motor driver's fuse blows or a connector works loose: the spool is no longer driven and "
-                 "the cable pays out against the motor's back-EMF (the 0 V the paper's --disable-robot holds "
-                 f"all episode, here from a time drawn in {WINDOW_S[0]:g}-{WINDOW_S[1]:g} s; which robot is drawn).",
-                 _one_robot("motor_off")),
-    Perturbation("cable-snaps", "one robot's cable snaps at a drawn time",
-                 "A worn cable or a knot gives way: from a time drawn in "
-                 f"{WINDOW_S[0]:g}-{WINDOW_S[1]:g} s that cable pulls no more (its spring force is gone) and the "
-                 "others carry the object; which robot is drawn. At N = 3 two cables cannot hold a point in "
-                 "the plane against the table: the oracle's row shows it.", _one_robot("snap")),
-    Perturbation("push", "an impulse on the object at a drawn time, of drawn size and direction",
-                 f"A bump of the table or a hand that brushes the object: {PUSH_NS[0]:g}-{PUSH_NS[1]:g} N s "
-                 "(a 1 N tap for 2-10 ms; on the 10 g object 0.2-1 m/s, about the motors' 0.1 m/s reel speed "
-                 "times 2-10) in a uniform direction, at a time drawn in "
-                 f"{WINDOW_S[0]:g}-{WINDOW_S[1]:g} s.", _push),
-    Perturbation("payload", "mass added to the object at a drawn time",
-                 f"Something dropped onto it: {1000 * PAYLOAD_KG[0]:g}-{1000 * PAYLOAD_KG[1]:g} g (a coin to a AA "
-                 "battery) lands on the 10 g object, 1.5-3 x its mass, at a time drawn in "
-                 f"{WINDOW_S[0]:g}-{WINDOW_S[1]:g} s; it lands vertically, so the horizontal momentum is kept.",
-                 _payload),
-    Perturbation("dropout", "one robot's inputs freeze for a drawn number of control periods",
-                 f"The overhead camera loses the object for that robot (an occlusion, dropped frames): its four "
-                 f"inputs hold their last value for {DROPOUT_PERIODS[0]}-{DROPOUT_PERIODS[1]} control periods "
-                 "(0.2-1 s at 50 Hz) from a time drawn in "
-                 f"{WINDOW_S[0]:g}-{WINDOW_S[1]:g} s; which robot is drawn.", _dropout),
-)}
+PERTURBATIONS = {
+    p.name: p
+    for p in (
+        Perturbation(
+            "motor-fails",
+            "one robot's motor drops to 0 V at a drawn time",
+            "A motor driver's fuse blows or a connector works loose: the spool is no longer driven and "
+            "the cable pays out against the motor's back-EMF (the 0 V the paper's --disable-robot holds "
+            f"all episode, here from a time drawn in {WINDOW_S[0]:g}-{WINDOW_S[1]:g} s; which robot is drawn).",
+            _one_robot("motor_off"),
+        ),
+        Perturbation(
+            "cable-snaps",
+            "one robot's cable snaps at a drawn time",
+            "A worn cable or a knot gives way: from a time drawn in "
+            f"{WINDOW_S[0]:g}-{WINDOW_S[1]:g} s that cable pulls no more (its spring force is gone) and the "
+            "others carry the object; which robot is drawn. At N = 3 two cables cannot hold a point in "
+            "the plane against the table: the oracle's row shows it.",
+            _one_robot("snap"),
+        ),
+        Perturbation(
+            "push",
+            "an impulse on the object at a drawn time, of drawn size and direction",
+            f"A bump of the table or a hand that brushes the object: {PUSH_NS[0]:g}-{PUSH_NS[1]:g} N s "
+            "(a 1 N tap for 2-10 ms; on the 10 g object 0.2-1 m/s, about the motors' 0.1 m/s reel speed "
+            "times 2-10) in a uniform direction, at a time drawn in "
+            f"{WINDOW_S[0]:g}-{WINDOW_S[1]:g} s.",
+            _push,
+        ),
+        Perturbation(
+            "payload",
+            "mass added to the object at a drawn time",
+            f"Something dropped onto it: {1000 * PAYLOAD_KG[0]:g}-{1000 * PAYLOAD_KG[1]:g} g (a coin to a AA "
+            "battery) lands on the 10 g object, 1.5-3 x its mass, at a time drawn in "
+            f"{WINDOW_S[0]:g}-{WINDOW_S[1]:g} s; it lands vertically, so the horizontal momentum is kept.",
+            _payload,
+        ),
+        Perturbation(
+            "dropout",
+            "one robot's inputs freeze for a drawn number of control periods",
+            f"The overhead camera loses the object for that robot (an occlusion, dropped frames): its four "
+            f"inputs hold their last value for {DROPOUT_PERIODS[0]}-{DROPOUT_PERIODS[1]} control periods "
+            "(0.2-1 s at 50 Hz) from a time drawn in "
+            f"{WINDOW_S[0]:g}-{WINDOW_S[1]:g} s; which robot is drawn.",
+            _dropout,
+        ),
+    )
+}
 
 
 def failing_from(dead: np.ndarray, at_s: float, params: CableParams, faults: Faults | None = None) -> Faults:

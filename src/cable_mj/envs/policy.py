@@ -64,8 +64,9 @@ class TeamPolicy:
             raise CableMJError(f"team policy for {self.n_robots} robots got inputs of shape {inputs.shape}")
         volts = np.asarray(self.act(inputs), dtype=float)
         if volts.shape != inputs.shape[:2]:
-            raise CableMJError(f"team policy {self.name!r} returned voltages of shape {volts.shape}, "
-                               f"expected {inputs.shape[:2]}")
+            raise CableMJError(
+                f"team policy {self.name!r} returned voltages of shape {volts.shape}, expected {inputs.shape[:2]}"
+            )
         return volts
 
 
@@ -75,8 +76,10 @@ def check_policy(policy) -> None:
     if not callable(policy):
         raise CableMJError(f"policy {policy!r} is not callable; a team policy maps inputs (B, N, 4) to volts (B, N)")
     if not hasattr(policy, "frame"):
-        raise CableMJError(f"policy {type(policy).__name__} has no attribute 'frame' (\"world\" or \"robot\"), "
-                           "which the evaluator needs; wrap it in cable_mj.envs.policy.TeamPolicy or DecentralisedPolicy")
+        raise CableMJError(
+            f'policy {type(policy).__name__} has no attribute \'frame\' ("world" or "robot"), '
+            "which the evaluator needs; wrap it in cable_mj.envs.policy.TeamPolicy or DecentralisedPolicy"
+        )
     if isinstance(policy.frame, str):
         check_frame(policy.frame)
 

@@ -12,13 +12,20 @@ import gymnasium
 from cable_mj.envs.tasks import TASKS
 
 #: id -> keyword arguments of :class:`cable_mj.envs.gymnasium.CableEnv` / :class:`cable_mj.envs.gymnasium.CableVectorEnv`.
-IDS = {f"cable_mj/{task.camel()}{n}-v0": {"task": task.name, **({"n_robots": n} if n else {})}
-       for task in TASKS.values() for n in ("", 3, 5)}
+IDS = {
+    f"cable_mj/{task.camel()}{n}-v0": {"task": task.name, **({"n_robots": n} if n else {})}
+    for task in TASKS.values()
+    for n in ("", 3, 5)
+}
 
 
 def register_envs() -> None:
     """Register every id with Gymnasium (idempotent)."""
     for env_id, kwargs in IDS.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point="cable_mj.envs.gymnasium:CableEnv",
-                               vector_entry_point="cable_mj.envs.gymnasium:CableVectorEnv", kwargs=kwargs)
+            gymnasium.register(
+                id=env_id,
+                entry_point="cable_mj.envs.gymnasium:CableEnv",
+                vector_entry_point="cable_mj.envs.gymnasium:CableVectorEnv",
+                kwargs=kwargs,
+            )

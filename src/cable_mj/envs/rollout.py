@@ -39,10 +39,25 @@ def _check_shape(targets) -> np.ndarray:
     return targets
 
 
-def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin", layouts=None, dead=None,
-                 physics=None, delay=None, noise=None, seed=None, record: bool = False,
-                 progress: bool = False, threads: int | None = None, paths=None,
-                 track_from_s: float = 0.0, faults=None) -> Episodes:
+def run_episodes(
+    params: CableParams,
+    policy,
+    targets,
+    *,
+    backend: str = "twin",
+    layouts=None,
+    dead=None,
+    physics=None,
+    delay=None,
+    noise=None,
+    seed=None,
+    record: bool = False,
+    progress: bool = False,
+    threads: int | None = None,
+    paths=None,
+    track_from_s: float = 0.0,
+    faults=None,
+) -> Episodes:
     """Run one closed-loop episode per target row from home and score it.
 
     ``layouts`` (B, N, 2) or ``physics`` (a CableParams per episode) give per-episode systems,
@@ -62,14 +77,21 @@ def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin",
         raise CableMJError("give targets or target paths, not both")
     goal = {"paths": paths} if paths is not None else {"targets": _check_shape(targets)}
     count = len(next(iter(goal.values())))
-    env = BatchEnv(params, count, backend=backend, frame=policy.frame, threads=threads, record=record,
-                   track_from_s=track_from_s)
+    env = BatchEnv(
+        params, count, backend=backend, frame=policy.frame, threads=threads, record=record, track_from_s=track_from_s
+    )
     centralised = getattr(policy, "centralised", False)
     try:
-        inputs = env.reset(**goal, layouts=layouts, physics=physics, dead=dead, delay=delay, noise=noise, seed=seed,
-                           faults=faults)
-        for _ in tqdm(range(params.n_control_steps), disable=not progress, file=sys.stderr, unit="step",
-                      desc=f"{backend} x{count}"):
+        inputs = env.reset(
+            **goal, layouts=layouts, physics=physics, dead=dead, delay=delay, noise=noise, seed=seed, faults=faults
+        )
+        for _ in tqdm(
+            range(params.n_control_steps),
+            disable=not progress,
+            file=sys.stderr,
+            unit="step",
+            desc=f"{backend} x{count}",
+        ):
             inputs, *_ = env.step(policy(env) if centralised else policy(inputs))
             if not env.running.any():
                 break
@@ -79,6 +101,7 @@ def run_episodes(params: CableParams, policy, targets, *, backend: str = "twin",
 
 
 # -- reporting ---------------------------------------------------------------------------------
+
 
 def _stat(values: np.ndarray, fn) -> float | None:
     """``fn`` over the finite values, None when there are none (JSON has no NaN)."""
@@ -113,8 +136,12 @@ def summarize_recovery(episodes: Episodes) -> dict:
     struck = ~np.isnan(recovery)
     if not struck.any():
         return {"faulted": 0, "recovered": None, "mean_recovery_s": None, "max_recovery_s": None}
-    return {"faulted": int(struck.sum()), "recovered": int(np.isfinite(recovery).sum()),
-            "mean_recovery_s": _stat(recovery, np.mean), "max_recovery_s": _stat(recovery, np.max)}
+    return {
+        "faulted": int(struck.sum()),
+        "recovered": int(np.isfinite(recovery).sum()),
+        "mean_recovery_s": _stat(recovery, np.mean),
+        "max_recovery_s": _stat(recovery, np.max),
+    }
 
 
 def _recovery(episodes: Episodes) -> np.ndarray:
@@ -124,14 +151,26 @@ def _recovery(episodes: Episodes) -> np.ndarray:
 
 def episode_rows(episodes: Episodes, targets: np.ndarray) -> list[dict]:
     """One JSON-ready dict per episode (NaN -> None)."""
+
     def num(x) -> float | None:
         return float(x) if np.isfinite(x) else None
 
     recovery = _recovery(episodes)
-    return [{"target": [float(t[0]), float(t[1])], "success": bool(episodes.success[b]),
-             "arrived": bool(episodes.arrived[b]), "arrival_s": num(episodes.arrival_time[b]),
-             "cost": num(episodes.cost[b]), "sse_m": num(episodes.sse[b]), "broken": bool(episodes.broken[b]),
-             "t_end": num(episodes.t_end[b]), "settling_s": num(episodes.settling_time[b]),
-             "energy_j": num(episodes.energy_j[b]), "mean_abs_dv_v": num(episodes.mean_abs_dv[b]),
-             "ripple_v": num(episodes.ripple_v[b]), "recovery_s": num(recovery[b])}
-            for b, t in enumerate(np.asarray(targets))]
+    return [
+        {
+            "target": [float(t[0]), float(t[1])],
+            "success": bool(episodes.success[b]),
+            "arrived": bool(episodes.arrived[b]),
+            "arrival_s": num(episodes.arrival_time[b]),
+            "cost": num(episodes.cost[b]),
+            "sse_m": num(episodes.sse[b]),
+            "broken": bool(episodes.broken[b]),
+            "t_end": num(episodes.t_end[b]),
+            "settling_s": num(episodes.settling_time[b]),
+            "energy_j": num(episodes.energy_j[b]),
+            "mean_abs_dv_v": num(episodes.mean_abs_dv[b]),
+            "ripple_v": num(episodes.ripple_v[b]),
+            "recovery_s": num(recovery[b]),
+        }
+        for b, t in enumerate(np.asarray(targets))
+    ]

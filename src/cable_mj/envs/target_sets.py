@@ -62,7 +62,8 @@ def check_targets(params: CableParams, targets) -> np.ndarray:
         k = int(np.argmax(outside))
         raise CableMJError(
             f"target {k} at ({arr[k, 0]:.3f}, {arr[k, 1]:.3f}) m is outside the {params.n_robots}-robot workspace "
-            f"(the robot polygon shrunk by {params.workspace_scale})")
+            f"(the robot polygon shrunk by {params.workspace_scale})"
+        )
     return arr
 
 
@@ -79,10 +80,14 @@ def load_targets(path: str | Path, params: CableParams) -> np.ndarray:
     if not isinstance(data, list) or not data:
         raise CableMJError(f"targets file {show(path)} must hold a non-empty list of [x, y] pairs")
     for k, t in enumerate(data):
-        if not (isinstance(t, list) and len(t) == 2
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in t)):
-            raise CableMJError(f"targets file {show(path)}: target {k} must be [x, y] with two numbers, "
-                               f"got {json.dumps(t)[:60]}")
+        if not (
+            isinstance(t, list)
+            and len(t) == 2
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in t)
+        ):
+            raise CableMJError(
+                f"targets file {show(path)}: target {k} must be [x, y] with two numbers, got {json.dumps(t)[:60]}"
+            )
     try:
         return check_targets(params, data)
     except (TypeError, ValueError, OverflowError) as err:
@@ -110,6 +115,10 @@ def irregular_layouts(n_robots: int, count: int, seed: int) -> np.ndarray:
 def irregular_scenarios(n_robots: int, count: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Random layouts and one target in each layout's own workspace (target k drawn with seed + k)."""
     layouts = irregular_layouts(n_robots, count, seed)
-    targets = np.array([sample_targets(CableParams(robot_positions=tuple(map(tuple, r))), 1, seed=seed + k)[0]
-                        for k, r in enumerate(layouts)]).reshape(-1, 2)
+    targets = np.array(
+        [
+            sample_targets(CableParams(robot_positions=tuple(map(tuple, r))), 1, seed=seed + k)[0]
+            for k, r in enumerate(layouts)
+        ]
+    ).reshape(-1, 2)
     return layouts, targets

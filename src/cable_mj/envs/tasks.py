@@ -58,17 +58,26 @@ class EpisodeDraw:
         have in the full draw."""
         if count is None:
             return self
+
         def cut(a):
             return None if a is None else a[:count]
 
-        return dataclasses.replace(self, physics=cut(self.physics), delay=cut(self.delay), noise=cut(self.noise),
-                                   values={k: v[:count] for k, v in self.values.items()}, paths=cut(self.paths))
+        return dataclasses.replace(
+            self,
+            physics=cut(self.physics),
+            delay=cut(self.delay),
+            noise=cut(self.noise),
+            values={k: v[:count] for k, v in self.values.items()},
+            paths=cut(self.paths),
+        )
 
     def rows(self) -> list[dict]:
         """Episode k's drawn values, JSON-ready (empty dicts when nothing is drawn)."""
         count = len(next(iter(self.values.values()))) if self.values else 0
-        return [{name: float(v[k]) if v.dtype.kind == "f" else int(v[k]) for name, v in self.values.items()}
-                for k in range(count)]
+        return [
+            {name: float(v[k]) if v.dtype.kind == "f" else int(v[k]) for name, v in self.values.items()}
+            for k in range(count)
+        ]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -112,8 +121,9 @@ class Task:
                 values[name] = np.exp(rng.uniform(np.log(low), np.log(high), count))
             else:
                 values[name] = rng.uniform(low, high, count)
-        physics = [params.replace(**{n: float(v[k]) for n, v in values.items()}) for k in range(count)] \
-            if values else None
+        physics = (
+            [params.replace(**{n: float(v[k]) for n, v in values.items()}) for k in range(count)] if values else None
+        )
         delay = noise = None
         if self.delay != (0, 0):
             delay = values["delay"] = rng.integers(self.delay[0], self.delay[1] + 1, count)
@@ -151,53 +161,80 @@ class Task:
 
 
 #: Every task, by name: ``reach`` is the paper's operating point, then the ladder.
-TASKS = {task.name: task for task in (
-    Task("reach", "the paper's operating point: the 20 s reach of docs/protocol.md"),
-    Task("reach-fast", "fast motors: 2.5 m/s no-load cable speed (25x the paper's), same 300 N stall force",
-         overrides=(("noload_speed", 2.5),),
-         why="The paper's motor is a 195 rpm gear motor on a 12.5 mm spool (0.1 m/s). A 12 V motor "
-             "behind a ~1:3 gearbox instead turns ~3800 rpm, 2.5 m/s at the cable; keeping the 300 N "
-             "stall force makes it a ~190 W (peak mechanical power F v / 4) motor, the size of an RS-775 "
-             "class brushed motor. Its back-EMF damping drops 25x (120 N s/m), so every volt of "
-             "error moves the reel 0.2 m/s: a 20 ms control period is long."),
-    Task("reach-heavy", "a heavy object: 0.5 kg instead of 10 g",
-         overrides=(("mass", 0.5),),
-         why="A 0.5 kg payload (a full mug, a tool, a small parcel) on a low-friction table; the cables "
-             "and motors are unchanged, and 0.5 kg needs ~1 N of the ~48 N cable tension to accelerate "
-             "at 2 m/s^2. The object's mode on its cables drops from ~27 Hz (N = 3; above the 25 Hz "
-             "Nyquist rate of the 50 Hz control, where it can only be left alone) to ~4 Hz, inside the "
-             "controllers' band, where a law without velocity damping pumps it up."),
-    Task("reach-edge", "targets out to the workspace edge: the ring between 0.8 and 0.9 of the robot polygon",
-         overrides=(("workspace_scale", 0.9),), target_inner_scale=0.8,
-         why="The paper draws targets in the polygon shrunk by 0.8; the robots' bodies (3 cm) and the "
-             "object (1.5 cm) still clear each other out to 0.9 (5 cm from a pulley at a vertex). In "
-             "this ring one cable pulls nearly against another and the far cables must go nearly "
-             "slack (N = 3, edge midpoint: the far tension is 0.12 of the near ones), so the reels "
-             "travel far and controllers meet inputs they never saw in the 0.8 workspace."),
-    Task("reach-noisy", "sensor noise (std 0.005-0.015 per scaled input) and a 1-3 period control delay",
-         noise=(0.005, 0.015), delay=(1, 3),
-         why="The robots localise the object with an overhead camera: a few pixels of a VGA camera "
-             "over a 1.2 m table, with motion blur, is 2.5-7.5 mm std in rho (0.005-0.015 of its 0.5 m "
-             "scale; the same std on the scaled angle and velocities), and exposure, "
-             "image processing and the radio link to the motor drivers add 20-60 ms of latency (1-3 "
-             "control periods) between the scene and the voltage."),
-    Task("reach-random", "domain randomisation: mass, motor speed, cable stiffness, noise, delay drawn "
-                         "per episode, targets out to the edge",
-         overrides=(("workspace_scale", 0.9),),
-         ranges=(("mass", 0.01, 0.5), ("noload_speed", 0.1, 2.5), ("stiffness", 76.4, 114.6)),
-         log_fields=("mass", "noload_speed"), noise=(0.0, 0.015), delay=(0, 3),
-         why="One controller for every robot of the ladder: mass (log-uniform 10 g - 0.5 kg) and "
-             "motor speed (log-uniform 0.1 - 2.5 m/s) span reach, reach-heavy and reach-fast; the "
-             "stiffness +-20 % of 95.5 N/m (cable batches and wear); noise and delay span reach and "
-             "reach-noisy; targets anywhere in the 0.9 workspace, edge ring included. Log-uniform "
-             "because mass and speed act through ratios (frequencies, time constants)."),
-    Task("track", "a moving target: circle, figure-eight or random waypoints, at 20-80 % of the motors' "
-                  "speed limit; tracking error scored after 5 s", paths=("circle", "figure-eight", "waypoints"),
-         speed=(0.2, 0.8), settle_s=5.0,
-         why="the speed limit is the one spool that reels straight in at 12 V against the home tension "
-             "(cable_mj.envs.moving_targets); 80 % of it leaves headroom for the higher tension off centre, and 5 s is "
-             "the time a reach from the centre to the path takes at the shipped controllers' pace"),
-)}
+TASKS = {
+    task.name: task
+    for task in (
+        Task("reach", "the paper's operating point: the 20 s reach of docs/protocol.md"),
+        Task(
+            "reach-fast",
+            "fast motors: 2.5 m/s no-load cable speed (25x the paper's), same 300 N stall force",
+            overrides=(("noload_speed", 2.5),),
+            why="The paper's motor is a 195 rpm gear motor on a 12.5 mm spool (0.1 m/s). A 12 V motor "
+            "behind a ~1:3 gearbox instead turns ~3800 rpm, 2.5 m/s at the cable; keeping the 300 N "
+            "stall force makes it a ~190 W (peak mechanical power F v / 4) motor, the size of an RS-775 "
+            "class brushed motor. Its back-EMF damping drops 25x (120 N s/m), so every volt of "
+            "error moves the reel 0.2 m/s: a 20 ms control period is long.",
+        ),
+        Task(
+            "reach-heavy",
+            "a heavy object: 0.5 kg instead of 10 g",
+            overrides=(("mass", 0.5),),
+            why="A 0.5 kg payload (a full mug, a tool, a small parcel) on a low-friction table; the cables "
+            "and motors are unchanged, and 0.5 kg needs ~1 N of the ~48 N cable tension to accelerate "
+            "at 2 m/s^2. The object's mode on its cables drops from ~27 Hz (N = 3; above the 25 Hz "
+            "Nyquist rate of the 50 Hz control, where it can only be left alone) to ~4 Hz, inside the "
+            "controllers' band, where a law without velocity damping pumps it up.",
+        ),
+        Task(
+            "reach-edge",
+            "targets out to the workspace edge: the ring between 0.8 and 0.9 of the robot polygon",
+            overrides=(("workspace_scale", 0.9),),
+            target_inner_scale=0.8,
+            why="The paper draws targets in the polygon shrunk by 0.8; the robots' bodies (3 cm) and the "
+            "object (1.5 cm) still clear each other out to 0.9 (5 cm from a pulley at a vertex). In "
+            "this ring one cable pulls nearly against another and the far cables must go nearly "
+            "slack (N = 3, edge midpoint: the far tension is 0.12 of the near ones), so the reels "
+            "travel far and controllers meet inputs they never saw in the 0.8 workspace.",
+        ),
+        Task(
+            "reach-noisy",
+            "sensor noise (std 0.005-0.015 per scaled input) and a 1-3 period control delay",
+            noise=(0.005, 0.015),
+            delay=(1, 3),
+            why="The robots localise the object with an overhead camera: a few pixels of a VGA camera "
+            "over a 1.2 m table, with motion blur, is 2.5-7.5 mm std in rho (0.005-0.015 of its 0.5 m "
+            "scale; the same std on the scaled angle and velocities), and exposure, "
+            "image processing and the radio link to the motor drivers add 20-60 ms of latency (1-3 "
+            "control periods) between the scene and the voltage.",
+        ),
+        Task(
+            "reach-random",
+            "domain randomisation: mass, motor speed, cable stiffness, noise, delay drawn "
+            "per episode, targets out to the edge",
+            overrides=(("workspace_scale", 0.9),),
+            ranges=(("mass", 0.01, 0.5), ("noload_speed", 0.1, 2.5), ("stiffness", 76.4, 114.6)),
+            log_fields=("mass", "noload_speed"),
+            noise=(0.0, 0.015),
+            delay=(0, 3),
+            why="One controller for every robot of the ladder: mass (log-uniform 10 g - 0.5 kg) and "
+            "motor speed (log-uniform 0.1 - 2.5 m/s) span reach, reach-heavy and reach-fast; the "
+            "stiffness +-20 % of 95.5 N/m (cable batches and wear); noise and delay span reach and "
+            "reach-noisy; targets anywhere in the 0.9 workspace, edge ring included. Log-uniform "
+            "because mass and speed act through ratios (frequencies, time constants).",
+        ),
+        Task(
+            "track",
+            "a moving target: circle, figure-eight or random waypoints, at 20-80 % of the motors' "
+            "speed limit; tracking error scored after 5 s",
+            paths=("circle", "figure-eight", "waypoints"),
+            speed=(0.2, 0.8),
+            settle_s=5.0,
+            why="the speed limit is the one spool that reels straight in at 12 V against the home tension "
+            "(cable_mj.envs.moving_targets); 80 % of it leaves headroom for the higher tension off centre, and 5 s is "
+            "the time a reach from the centre to the path takes at the shipped controllers' pace",
+        ),
+    )
+}
 
 
 #: The difficulty ladder: the fixed-target tasks (``track`` scores tracking, not arrival).
@@ -230,8 +267,9 @@ def standard_targets(task: Task, params: CableParams, split: str, count: int | N
     return task.sample_targets(params, count, standard_rng(task, params.n_robots, split, stream=1))
 
 
-def episode_draw(task: Task, params: CableParams, count: int, split: str = "test", seed: int | None = None
-                 ) -> EpisodeDraw:
+def episode_draw(
+    task: Task, params: CableParams, count: int, split: str = "test", seed: int | None = None
+) -> EpisodeDraw:
     """A task's per-episode draws (physics, delay, sensor noise, paths) for ``count`` episodes,
     every one a function of a stated seed: ``seed`` None gives the split's standard draws (what
     every method of a study meets, the noise seeded by the split), an int draws of its own, the
@@ -244,8 +282,9 @@ def episode_draw(task: Task, params: CableParams, count: int, split: str = "test
     return dataclasses.replace(draw, seed=noise_seed if draw.noise is not None else None)
 
 
-def standard_episodes(task: Task, params: CableParams, split: str, count: int | None = None
-                      ) -> tuple[np.ndarray, EpisodeDraw]:
+def standard_episodes(
+    task: Task, params: CableParams, split: str, count: int | None = None
+) -> tuple[np.ndarray, EpisodeDraw]:
     """The targets and draws every method of a study meets on a task's split."""
     targets = standard_targets(task, params, split, count)
     return targets, episode_draw(task, params, len(targets), split)

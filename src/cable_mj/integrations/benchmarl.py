@@ -86,8 +86,10 @@ class CableTaskClass(TaskClass):
         if not done.any():
             return {}
         episode = batch.get(("next", "episode"))
-        return {f"cable/{key}": episode.get(key).squeeze(-1)[done].float().mean().item()
-                for key in ("success", "arrived", "cost")}
+        return {
+            f"cable/{key}": episode.get(key).squeeze(-1)[done].float().mean().item()
+            for key in ("success", "arrived", "cost")
+        }
 
     @staticmethod
     def env_name() -> str:
@@ -106,5 +108,9 @@ class CableTask(Task):
 
     def get_task(self, config: dict | None = None) -> TaskClass:
         """This task with ``config`` over its defaults (no YAML file: the defaults live here)."""
-        defaults = {"n_robots": TEAM_SIZES[self.name], "frame": "robot", "reward_scale": unit_reward_scale(CableParams())}
+        defaults = {
+            "n_robots": TEAM_SIZES[self.name],
+            "frame": "robot",
+            "reward_scale": unit_reward_scale(CableParams()),
+        }
         return self.associated_class()(name=self.name, config={**defaults, **(config or {})})

@@ -85,8 +85,9 @@ class CableSB3VecEnv(VecEnv):
     def step_wait(self):
         obs, reward, terminated, truncated, info = self.envs.step(self._actions)
         dones = terminated | truncated
-        infos: list[dict[str, Any]] = [{"TimeLimit.truncated": bool(truncated[i] and not terminated[i])}
-                                       for i in range(self.num_envs)]
+        infos: list[dict[str, Any]] = [
+            {"TimeLimit.truncated": bool(truncated[i] and not terminated[i])} for i in range(self.num_envs)
+        ]
         if dones.any():
             episode = info["episode"]
             keys = [k for k in episode if not k.startswith("_")]
@@ -114,8 +115,9 @@ class CableSB3VecEnv(VecEnv):
         setattr(self.envs, attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-        raise CableMJError(f"env_method({method_name!r}): the envs are rows of one batched environment, "
-                           "with no per-env methods")
+        raise CableMJError(
+            f"env_method({method_name!r}): the envs are rows of one batched environment, with no per-env methods"
+        )
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         return [False] * len(self._indices(indices))

@@ -34,8 +34,13 @@ from cable_mj.envs.gymnasium import CableVectorEnv
 from cable_mj.errors import CableMJError
 
 #: The per-episode scores under ``"episode"``: name -> torch dtype.
-EPISODE_KEYS = {"return": torch.float32, "length": torch.int64, "success": torch.bool, "arrived": torch.bool,
-                "cost": torch.float32}
+EPISODE_KEYS = {
+    "return": torch.float32,
+    "length": torch.int64,
+    "success": torch.bool,
+    "arrived": torch.bool,
+    "cost": torch.float32,
+}
 #: Where each sits in the vector env's ``info["episode"]``.
 _INFO_KEYS = {"return": "r", "length": "l", "success": "success", "arrived": "arrived", "cost": "cost"}
 
@@ -69,19 +74,29 @@ class CableTorchRLEnv(EnvBase):
             return Categorical(2, shape=flag, dtype=torch.bool, device=self.device)
 
         self.observation_spec = Composite(
-            agents=Composite(observation=Bounded(-1.0, 1.0, shape=(b, n, 4), dtype=torch.float32, device=self.device),
-                             shape=agents),
+            agents=Composite(
+                observation=Bounded(-1.0, 1.0, shape=(b, n, 4), dtype=torch.float32, device=self.device), shape=agents
+            ),
             state=Unbounded(shape=(b, 6 + 3 * n), dtype=torch.float32, device=self.device),
-            episode=Composite({k: bools() if dtype is torch.bool else Unbounded(shape=flag, dtype=dtype, device=self.device)
-                               for k, dtype in EPISODE_KEYS.items()}, shape=team),
-            shape=team)
+            episode=Composite(
+                {
+                    k: bools() if dtype is torch.bool else Unbounded(shape=flag, dtype=dtype, device=self.device)
+                    for k, dtype in EPISODE_KEYS.items()
+                },
+                shape=team,
+            ),
+            shape=team,
+        )
         self.action_spec = Composite(
-            agents=Composite(action=Bounded(-v, v, shape=(b, n, 1), dtype=torch.float32, device=self.device),
-                             shape=agents),
-            shape=team)
+            agents=Composite(
+                action=Bounded(-v, v, shape=(b, n, 1), dtype=torch.float32, device=self.device), shape=agents
+            ),
+            shape=team,
+        )
         self.reward_spec = Composite(
             agents=Composite(reward=Unbounded(shape=(b, n, 1), dtype=torch.float32, device=self.device), shape=agents),
-            shape=team)
+            shape=team,
+        )
         self.done_spec = Composite(done=bools(), terminated=bools(), truncated=bools(), shape=team)
 
     def _tensor(self, values: np.ndarray, dtype=torch.float32) -> torch.Tensor:
@@ -90,12 +105,15 @@ class CableTorchRLEnv(EnvBase):
     def _observation(self, obs: np.ndarray, episode: dict | None) -> dict:
         """The observation leaves: the agents' inputs, the state, the ended episodes' scores."""
         b = self.envs.num_envs
-        scores = {k: self._tensor(np.zeros(b) if episode is None else episode[_INFO_KEYS[k]], dtype).reshape(b, 1)
-                  for k, dtype in EPISODE_KEYS.items()}
-        return {"agents": TensorDict({"observation": self._tensor(obs)}, batch_size=(b, self.n_agents),
-                                     device=self.device),
-                "state": self._tensor(self.envs.state()),
-                "episode": TensorDict(scores, batch_size=(b,), device=self.device)}
+        scores = {
+            k: self._tensor(np.zeros(b) if episode is None else episode[_INFO_KEYS[k]], dtype).reshape(b, 1)
+            for k, dtype in EPISODE_KEYS.items()
+        }
+        return {
+            "agents": TensorDict({"observation": self._tensor(obs)}, batch_size=(b, self.n_agents), device=self.device),
+            "state": self._tensor(self.envs.state()),
+            "episode": TensorDict(scores, batch_size=(b,), device=self.device),
+        }
 
     def _reset(self, tensordict=None, **kwargs):
         b = self.envs.num_envs
@@ -105,19 +123,28 @@ class CableTorchRLEnv(EnvBase):
         obs, _ = self.envs.reset(seed=self._seed, options=None if mask is None else {"reset_mask": mask})
         self._seed = None
         no = torch.zeros((b, 1), dtype=torch.bool, device=self.device)
-        return TensorDict({**self._observation(obs, None), "done": no, "terminated": no.clone(),
-                           "truncated": no.clone()}, batch_size=self.batch_size, device=self.device)
+        return TensorDict(
+            {**self._observation(obs, None), "done": no, "terminated": no.clone(), "truncated": no.clone()},
+            batch_size=self.batch_size,
+            device=self.device,
+        )
 
     def _step(self, tensordict):
         b, n = self.envs.num_envs, self.n_agents
         volts = tensordict.get(("agents", "action")).reshape(b, n).detach().cpu().numpy().astype(np.float64)
         obs, reward, terminated, truncated, info = self.envs.step(volts)
         team_reward = self._tensor(reward).reshape(b, 1, 1).expand(b, n, 1).clone()
-        term, trunc = self._tensor(terminated, torch.bool).reshape(b, 1), self._tensor(truncated, torch.bool).reshape(b, 1)
+        term, trunc = (
+            self._tensor(terminated, torch.bool).reshape(b, 1),
+            self._tensor(truncated, torch.bool).reshape(b, 1),
+        )
         out = self._observation(obs, info.get("episode"))
         out["agents"].set("reward", team_reward)
-        return TensorDict({**out, "done": term | trunc, "terminated": term, "truncated": trunc},
-                          batch_size=self.batch_size, device=self.device)
+        return TensorDict(
+            {**out, "done": term | trunc, "terminated": term, "truncated": trunc},
+            batch_size=self.batch_size,
+            device=self.device,
+        )
 
     def _set_seed(self, seed: int | None) -> None:
         """Seed the next reset: team i with ``seed + i``, as the vector env does."""

@@ -31,8 +31,14 @@ SHIPPED_DIR = controllers_dir()
 
 def save_controller(out, kind: str, n_robots: int | None, controller: dict, metadata: dict) -> Path:
     """Write a controller file (``out``: a path or a claimed :class:`~cable_mj.io.outputs.OutputFile`)."""
-    doc = {"schema": SCHEMA, "schema_version": SCHEMA_VERSION, "kind": kind, "n_robots": n_robots,
-           "metadata": metadata, "controller": controller}
+    doc = {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
+        "kind": kind,
+        "n_robots": n_robots,
+        "metadata": metadata,
+        "controller": controller,
+    }
     return as_output(out, "controller file").write_text(json.dumps(doc, indent=1) + "\n")
 
 
@@ -92,8 +98,13 @@ def task_file_name(stem: str, task: str = "reach") -> str:
 def git_commit() -> str:
     """The commit the code runs at (recorded in controller metadata), or 'unknown'."""
     try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent,
-                             capture_output=True, text=True, timeout=5)
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=Path(__file__).parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
         return out.stdout.strip() or "unknown"
     except (OSError, subprocess.SubprocessError):
         return "unknown"

@@ -108,8 +108,9 @@ class _Output:
             except FileExistsError:
                 continue
             except OSError as err:
-                raise CableMJError(f"{self.what} {show(self.path)}: cannot create {show(directory)} "
-                                   f"({err.strerror})") from None
+                raise CableMJError(
+                    f"{self.what} {show(self.path)}: cannot create {show(directory)} ({err.strerror})"
+                ) from None
             self._created.append(directory)
 
     def acquire(self) -> None:
@@ -122,15 +123,18 @@ class _Output:
             try:
                 fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
             except OSError as err:
-                raise CableMJError(f"{self.what} {show(self.path)}: cannot create its lock file "
-                                   f"({err.strerror})") from None
+                raise CableMJError(
+                    f"{self.what} {show(self.path)}: cannot create its lock file ({err.strerror})"
+                ) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
                 os.close(fd)
-                raise CableMJError(f"{self.what} {show(self.path)} is being written by another cable-mj run "
-                                   f"(pid {holder}); wait for it to finish or choose another path") from None
+                raise CableMJError(
+                    f"{self.what} {show(self.path)} is being written by another cable-mj run "
+                    f"(pid {holder}); wait for it to finish or choose another path"
+                ) from None
             try:  # the holder we waited for may have removed the file: lock the one at the path
                 same = os.stat(lock).st_ino == os.fstat(fd).st_ino
             except FileNotFoundError:
@@ -236,8 +240,9 @@ class OutputFile(_Output):
         stage.mkdir()
         try:
             yield stage / self.real.name
-            self.write_bytes((stage / self.real.name).read_bytes()) if self.special else \
-                self._publish_staged(stage / self.real.name)
+            self.write_bytes((stage / self.real.name).read_bytes()) if self.special else self._publish_staged(
+                stage / self.real.name
+            )
         finally:
             shutil.rmtree(stage, ignore_errors=True)
 
@@ -281,16 +286,19 @@ class OutputDir(_Output):
             raise CableMJError(f"{what} {show(self.path)} exists and is not a directory")
         cwd = Path.cwd().resolve()
         if self.real == cwd or self.real in cwd.parents:
-            raise CableMJError(f"{what} {show(self.path)} is the current directory or holds it; "
-                               "choose a directory inside it")
+            raise CableMJError(
+                f"{what} {show(self.path)} is the current directory or holds it; choose a directory inside it"
+            )
         if self.real.is_dir():
             try:
                 entries = os.listdir(self.real)
             except OSError as err:
                 raise CableMJError(f"{what} {show(self.path)}: {err.strerror}") from None
             if entries and marker is not None and marker not in entries:
-                raise CableMJError(f"{what} {show(self.path)} exists and was not written by this command "
-                                   f"(no {marker}); choose a new or empty directory")
+                raise CableMJError(
+                    f"{what} {show(self.path)} exists and was not written by this command "
+                    f"(no {marker}); choose a new or empty directory"
+                )
         _check_parent(self.real, what)
 
     def _old(self) -> Path:

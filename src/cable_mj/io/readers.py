@@ -41,8 +41,9 @@ def read_text(path, what: str) -> str:
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise CableMJError(f"{what} {show(path)} is not UTF-8 text (byte 0x{data[err.start]:02x} at offset "
-                           f"{err.start})") from None
+        raise CableMJError(
+            f"{what} {show(path)} is not UTF-8 text (byte 0x{data[err.start]:02x} at offset {err.start})"
+        ) from None
 
 
 def read_json(path, what: str):
@@ -50,8 +51,9 @@ def read_json(path, what: str):
     try:
         return json.loads(text)
     except json.JSONDecodeError as err:
-        raise CableMJError(f"{what} {show(path)} is not valid JSON ({err.msg} at line {err.lineno} "
-                           f"column {err.colno})") from None
+        raise CableMJError(
+            f"{what} {show(path)} is not valid JSON ({err.msg} at line {err.lineno} column {err.colno})"
+        ) from None
     except RecursionError:
         raise CableMJError(f"{what} {show(path)} is JSON nested too deeply to be a cable_mj file") from None
 
@@ -68,14 +70,18 @@ def read_npz(path, what: str, keys: tuple[str, ...]) -> dict[str, np.ndarray]:
         raise CableMJError(f"{what} not found: {show(path)}") from None
     except ValueError as err:
         if "pickle" not in str(err):
-            raise CableMJError(f"{what} {show(path)} is truncated or corrupt ({' '.join(str(err).split())[:160]})") \
-                from None
-        raise CableMJError(f"{what} {show(path)} is truncated or corrupt (not an npz archive of arrays; cable_mj "
-                           "never unpickles a file, which could run code)") from None
+            raise CableMJError(
+                f"{what} {show(path)} is truncated or corrupt ({' '.join(str(err).split())[:160]})"
+            ) from None
+        raise CableMJError(
+            f"{what} {show(path)} is truncated or corrupt (not an npz archive of arrays; cable_mj "
+            "never unpickles a file, which could run code)"
+        ) from None
     except Exception as err:  # noqa: BLE001 - numpy reports damaged bytes in a dozen ways (BadZipFile,
         # EOFError, zlib.error, SyntaxError and tokenize.TokenError from the header, ...): all mean "corrupt"
-        raise CableMJError(f"{what} {show(path)} is truncated or corrupt ({type(err).__name__}: "
-                           f"{' '.join(str(err).split())[:160]})") from None
+        raise CableMJError(
+            f"{what} {show(path)} is truncated or corrupt ({type(err).__name__}: {' '.join(str(err).split())[:160]})"
+        ) from None
     missing = [k for k in keys if k not in found]
     if missing:
         raise CableMJError(f"{what} {show(path)} lacks {', '.join(missing)}; not a cable_mj file")

@@ -34,7 +34,18 @@ from typing import Any
 from cable_mj.envs.tasks import get_task
 from cable_mj.errors import CableMJError
 
-__all__ = ["CENTRALISED", "DECENTRALISED", "CableMJError", "Method", "controller_for", "get", "load_policy", "names", "registry", "resolve"]
+__all__ = [
+    "CENTRALISED",
+    "DECENTRALISED",
+    "CableMJError",
+    "Method",
+    "controller_for",
+    "get",
+    "load_policy",
+    "names",
+    "registry",
+    "resolve",
+]
 from cable_mj.io.controller_files import shipped_path, task_file_name
 from cable_mj.io.outputs import show
 from cable_mj.physics.params import CableParams
@@ -137,8 +148,14 @@ def as_method(obj, plugin: str | None = None) -> Method:
             raise CableMJError(f"method {obj.name!r} takes no controller file")
         return obj.policy(params, task)
 
-    return Method(obj.name, policy, label=getattr(obj, "label", ""), kind=getattr(obj, "kind", DECENTRALISED),
-                  summary=getattr(obj, "summary", "") or (obj.__doc__ or "").strip().split("\n")[0], plugin=plugin)
+    return Method(
+        obj.name,
+        policy,
+        label=getattr(obj, "label", ""),
+        kind=getattr(obj, "kind", DECENTRALISED),
+        summary=getattr(obj, "summary", "") or (obj.__doc__ or "").strip().split("\n")[0],
+        plugin=plugin,
+    )
 
 
 def _plugins(taken: set[str]) -> list[Method]:
@@ -151,8 +168,10 @@ def _plugins(taken: set[str]) -> list[Method]:
             warnings.warn(f"cable_mj: method plugin {ep.name!r} ({where}) not loaded: {err}", stacklevel=2)
             continue
         if method.name in taken:
-            warnings.warn(f"cable_mj: method plugin {ep.name!r} ({where}) not loaded: the name {method.name!r} "
-                          "is taken", stacklevel=2)
+            warnings.warn(
+                f"cable_mj: method plugin {ep.name!r} ({where}) not loaded: the name {method.name!r} is taken",
+                stacklevel=2,
+            )
             continue
         taken.add(method.name)
         found.append(method)
@@ -199,8 +218,10 @@ def controller_for(method: str, n_robots: int, task: str = "reach") -> tuple[Pat
     team = f" for {n_robots} robots" if spec.per_team else ""
     names_ = ", ".join(spec.shipped_file(n_robots, t).name for t in fallback_tasks(task))
     hint = spec.train_hint.format(n=n_robots) + ("" if task == "reach" else f" --task {task}")
-    raise CableMJError(f"method {method!r} has no shipped controller{team} (controllers/{names_} missing)"
-                       + (f"; train one with `{hint}`" if spec.train_hint else ""))
+    raise CableMJError(
+        f"method {method!r} has no shipped controller{team} (controllers/{names_} missing)"
+        + (f"; train one with `{hint}`" if spec.train_hint else "")
+    )
 
 
 def load_policy(method: str, params: CableParams, path: str | Path | None = None, task: str = "reach"):
@@ -216,6 +237,7 @@ def load_policy(method: str, params: CableParams, path: str | Path | None = None
             raise CableMJError(f"controller file not found: {show(path)}")
     policy = spec.make_policy(params, task, None if path is None else Path(path))
     if getattr(policy, "n_robots", params.n_robots) != params.n_robots:
-        raise CableMJError(f"{show(path) if path else method} gives a policy for {policy.n_robots} robots, "
-                           f"not {params.n_robots}")
+        raise CableMJError(
+            f"{show(path) if path else method} gives a policy for {policy.n_robots} robots, not {params.n_robots}"
+        )
     return policy

@@ -13,5 +13,10 @@ def _policy(params, task, path):
     return baseline_policy(params)
 
 
-METHOD = Method("baseline", _policy, label="baseline (hand-written)", tracking=True,
-                summary="hand-written distance servo: reel in by how much farther the object is than the target")
+METHOD = Method(
+    "baseline",
+    _policy,
+    label="baseline (hand-written)",
+    tracking=True,
+    summary="hand-written distance servo: reel in by how much farther the object is than the target",
+)

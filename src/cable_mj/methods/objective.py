@@ -45,12 +45,17 @@ def outside_share(episodes: Episodes, params: CableParams) -> np.ndarray:
     return 1.0 - inside
 
 
-def episode_objective(episodes: Episodes, params: CableParams, outside_weight: float, failure_weight: float,
-                      effort_weight: float) -> np.ndarray:
+def episode_objective(
+    episodes: Episodes, params: CableParams, outside_weight: float, failure_weight: float, effort_weight: float
+) -> np.ndarray:
     """(B,) the GA's objective J of each episode (lower is better); see the module docstring."""
     effort = np.nan_to_num(episodes.mean_abs_dv)
-    return (episodes.cost + outside_weight * outside_share(episodes, params)
-            + failure_weight * (~episodes.success) + effort_weight * effort)
+    return (
+        episodes.cost
+        + outside_weight * outside_share(episodes, params)
+        + failure_weight * (~episodes.success)
+        + effort_weight * effort
+    )
 
 
 def step_reward(progress: np.ndarray, inside: np.ndarray, params: CableParams, outside_weight: float) -> np.ndarray:

@@ -31,11 +31,17 @@ class MixedTeam:
         self.assignment = np.asarray(assignment, dtype=np.int64)
         for policy in self.policies:
             if getattr(policy, "centralised", False) or not hasattr(policy, "controllers"):
-                raise CableMJError(f"a team member must be a decentralised policy, not {getattr(policy, 'name', policy)!r}")
+                raise CableMJError(
+                    f"a team member must be a decentralised policy, not {getattr(policy, 'name', policy)!r}"
+                )
         n = self.policies[0].n_robots
-        if any(p.n_robots != n for p in self.policies) or self.assignment.shape[-1:] != (n,) \
-                or self.assignment.ndim > 2 or not (0 <= self.assignment).all() \
-                or not (self.assignment < len(self.policies)).all():
+        if (
+            any(p.n_robots != n for p in self.policies)
+            or self.assignment.shape[-1:] != (n,)
+            or self.assignment.ndim > 2
+            or not (0 <= self.assignment).all()
+            or not (self.assignment < len(self.policies)).all()
+        ):
             raise CableMJError(f"a team assigns one of its {len(self.policies)} policies to each of {n} robots")
         self.n_robots = n
         frames = np.array([p.frame for p in self.policies], dtype=object)[self.assignment]

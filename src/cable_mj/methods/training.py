@@ -51,19 +51,23 @@ def load_checkpoint(path, config: dict, names: tuple[str, ...]) -> tuple[dict[st
         raise CableMJError(f"checkpoint {show(path)} has no readable run record; not a cable_mj checkpoint") from None
     if saved != config:
         diff = sorted(k for k in set(saved) | set(config) if saved.get(k) != config.get(k))
-        raise CableMJError(f"checkpoint {show(path)} is from a run with different settings ({', '.join(diff)}); "
-                           "rerun without --resume or with the same settings")
+        raise CableMJError(
+            f"checkpoint {show(path)} is from a run with different settings ({', '.join(diff)}); "
+            "rerun without --resume or with the same settings"
+        )
     return data, progress
 
 
-def check_array(path, name: str, array: np.ndarray, shape: tuple, kind: str = "f",
-                allow_nan: bool = False) -> np.ndarray:
+def check_array(
+    path, name: str, array: np.ndarray, shape: tuple, kind: str = "f", allow_nan: bool = False
+) -> np.ndarray:
     """A checkpoint array of the expected shape (-1: any length) and dtype kind ("f", "i"),
     finite (``allow_nan``: NaN allowed, as "none", never infinity)."""
     ok = array.ndim == len(shape) and all(want in (-1, got) for want, got in zip(shape, array.shape))
     if not ok or array.dtype.kind != kind:
-        raise CableMJError(f"checkpoint {show(path)}: {name} has shape {array.shape} ({array.dtype}), "
-                           f"expected {shape} ({kind})")
+        raise CableMJError(
+            f"checkpoint {show(path)}: {name} has shape {array.shape} ({array.dtype}), expected {shape} ({kind})"
+        )
     if array.dtype.kind == "f" and not np.all(np.isfinite(array) | (allow_nan & np.isnan(array))):
         raise CableMJError(f"checkpoint {show(path)}: {name} holds NaN or infinity")
     return array
@@ -82,9 +86,11 @@ def learning_curve(x_name: str, x, sizes: dict[str, int], **series) -> dict:
     what each series is (``train_eqn2``: the mean Eqn 2 cost on the training episodes;
     ``validation_successes``: strict successes on the validation set; ...); ``sizes`` gives the
     episodes behind a count (``{"train": 20, "validation": 50}``), so any curve plots as shares."""
+
     def num(v):
         v = float(v)
         return None if not np.isfinite(v) else round(v, 6)
+
     curve = {"x": x_name, x_name: [int(v) for v in x], "sizes": {k: int(v) for k, v in sizes.items()}}
     for name, values in series.items():
         if len(values) != len(x):
@@ -93,18 +99,39 @@ def learning_curve(x_name: str, x, sizes: dict[str, int], **series) -> dict:
     return curve
 
 
-def training_metadata(method: str, config: dict, params: CableParams, *, commit: str, train_scenarios: int,
-                      wall_s: float, cpu_s: float | None, result: dict, curve: dict | None = None,
-                      task: str = "reach") -> dict:
+def training_metadata(
+    method: str,
+    config: dict,
+    params: CableParams,
+    *,
+    commit: str,
+    train_scenarios: int,
+    wall_s: float,
+    cpu_s: float | None,
+    result: dict,
+    curve: dict | None = None,
+    task: str = "reach",
+) -> dict:
     """The metadata of a finished training run, the same schema for every method: what ran
     (method, task, config, parameters, code; ``command`` is filled in by the command line that
     ran it, None for a library call), what it cost (wall and CPU time, the
     machine's load average), the method's own results and its learning curve."""
-    return {"schema": METADATA_SCHEMA, "method": method, "task": task, "config": config,
-            "params": params_record(params), "commit": commit, "command": None, "backend": "twin",
-            "train_scenarios": int(train_scenarios), "training_wall_s": round(float(wall_s), 1),
-            "training_cpu_s": None if cpu_s is None else round(float(cpu_s), 1), "load_average": load_average(),
-            "result": result, "learning_curve": curve}
+    return {
+        "schema": METADATA_SCHEMA,
+        "method": method,
+        "task": task,
+        "config": config,
+        "params": params_record(params),
+        "commit": commit,
+        "command": None,
+        "backend": "twin",
+        "train_scenarios": int(train_scenarios),
+        "training_wall_s": round(float(wall_s), 1),
+        "training_cpu_s": None if cpu_s is None else round(float(cpu_s), 1),
+        "load_average": load_average(),
+        "result": result,
+        "learning_curve": curve,
+    }
 
 
 def load_average() -> list[float] | None:
@@ -119,8 +146,11 @@ def load_average() -> list[float] | None:
 def training_summary(metadata: dict) -> dict:
     """Training scenarios, wall and CPU time of any controller's metadata, this schema or the
     first one (GFS: config fields at the top level; Q-learning: ``scenarios``)."""
-    return {"train_scenarios": metadata.get("train_scenarios", metadata.get("scenarios")),
-            "train_wall_s": metadata.get("training_wall_s"), "train_cpu_s": metadata.get("training_cpu_s")}
+    return {
+        "train_scenarios": metadata.get("train_scenarios", metadata.get("scenarios")),
+        "train_wall_s": metadata.get("training_wall_s"),
+        "train_cpu_s": metadata.get("training_cpu_s"),
+    }
 
 
 # -- the trainer protocol ----------------------------------------------------------------------------
@@ -159,7 +189,8 @@ class Trainer(Protocol):
     def method(self, config) -> str:
         """The registered method whose controller file the run makes."""
 
-    def train(self, config, params: CableParams, *, checkpoint, resume: bool, progress: bool,
-              command: str | None) -> TrainingRun:
+    def train(
+        self, config, params: CableParams, *, checkpoint, resume: bool, progress: bool, command: str | None
+    ) -> TrainingRun:
         """Train (``params``: the physics of the first team size; ``checkpoint`` written as it
         goes, continued with ``resume``)."""

@@ -26,9 +26,12 @@ from cable_mj.physics.model import build_spec, to_xml
 from cable_mj.physics.params import CableParams
 
 IMPLICIT = (mujoco.mjtIntegrator.mjINT_IMPLICIT, mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
-_MJCF_INTEGRATORS = {"Euler": mujoco.mjtIntegrator.mjINT_EULER, "RK4": mujoco.mjtIntegrator.mjINT_RK4,
-                     "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-                     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+_MJCF_INTEGRATORS = {
+    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
 #: MuJoCo's default step, for a dm_control scene that does not set one.
 DEFAULT_TIMESTEP = 0.002
 
@@ -40,8 +43,9 @@ def scene_options(integrator: int, timestep: float, params: CableParams) -> tupl
     return integrator, min(timestep, params.timestep)
 
 
-def attach_team(scene: mujoco.MjSpec, params: CableParams | None = None, prefix: str = "team/",
-                pos=(0.0, 0.0, 0.0)) -> mujoco.MjsFrame:
+def attach_team(
+    scene: mujoco.MjSpec, params: CableParams | None = None, prefix: str = "team/", pos=(0.0, 0.0, 0.0)
+) -> mujoco.MjsFrame:
     """Attach a team (``build_spec(params)``) into ``scene`` at ``pos``, names prefixed by
     ``prefix``, after setting the scene's integrator and step (:func:`scene_options`); returns
     the frame it hangs from. The team's table, robots, cameras and light come along."""
@@ -87,21 +91,28 @@ def mjcf_team(arena, params: CableParams | None = None, name: str | None = None,
     frame = arena.attach(team)
     frame.pos = list(pos)
     moved = mjcf.from_xml_string(f"<mujoco><worldbody>{target_xml}</worldbody></mujoco>").find("body", "target")
-    new = arena.worldbody.add("body", name=f"{team.model}_target", mocap=True,
-                              pos=np.asarray(moved.pos) + np.asarray(pos))
+    new = arena.worldbody.add(
+        "body", name=f"{team.model}_target", mocap=True, pos=np.asarray(moved.pos) + np.asarray(pos)
+    )
     for geom in moved.find_all("geom"):
         new.add("geom", **{**geom.get_attributes(), "name": f"{team.model}_{geom.name}"})
     return frame
 
 
-def reset_team(model: mujoco.MjModel, data: mujoco.MjData, prefix: str, params: CableParams | None = None,
-               target_body: str | None = None) -> None:
+def reset_team(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    prefix: str,
+    params: CableParams | None = None,
+    target_body: str | None = None,
+) -> None:
     """Put the team named ``prefix...`` at ``home``: cables 1.5 m, at rest, motors at the hold
     voltage; its mocap target (default ``{prefix}target``) at the start point."""
     params = params or CableParams()
     home = params.home_object_position
-    joints = [("object_x", home[0]), ("object_y", home[1])] + \
-        [(f"reel{i}", p) for i, p in enumerate(params.home_reel_lengths)]
+    joints = [("object_x", home[0]), ("object_y", home[1])] + [
+        (f"reel{i}", p) for i, p in enumerate(params.home_reel_lengths)
+    ]
     for joint, value in joints:
         j = model.joint(prefix + joint)
         data.qpos[j.qposadr[0]], data.qvel[j.dofadr[0]] = value, 0.0

@@ -45,8 +45,27 @@ import numpy as np
 from numba import uint64
 
 # Rows of the per-episode constant table (NC, B).
-(K, L0, MASS, TABLE_C, REEL_M, GAIN, BEMF, P_MIN, P_MAX, LIM_D, LIM_K, LIM_B, H, V_MAX, L_BREAK,
- SCALE_OBJ, SCALE_REEL, EMF_K, INV_R) = range(19)
+(
+    K,
+    L0,
+    MASS,
+    TABLE_C,
+    REEL_M,
+    GAIN,
+    BEMF,
+    P_MIN,
+    P_MAX,
+    LIM_D,
+    LIM_K,
+    LIM_B,
+    H,
+    V_MAX,
+    L_BREAK,
+    SCALE_OBJ,
+    SCALE_REEL,
+    EMF_K,
+    INV_R,
+) = range(19)
 N_CONSTANTS = 19
 
 # Rows of the per-episode accumulator (NA, B). Step indices are stored as exact floats; -1 means
@@ -59,6 +78,7 @@ CHUNK = 64
 
 
 # -- the physics law, one system at a time (inlined into the loops below) -----------------------
+
 
 @numba.njit(inline="always", error_model="numpy")
 def _tension(k, l0, ell):
@@ -117,6 +137,7 @@ def _score(acc, b, j, dist, longest, broke_at, radius, h, track_from, run):
 
 # -- the batched step ---------------------------------------------------------------------------
 
+
 @numba.njit(error_model="numpy", cache=True)
 def geometry(rx, ry, x, y, dx, dy, reach):
     """dx, dy, reach (N, B) of the cables' outer segments at positions x, y: what the next step's
@@ -132,8 +153,35 @@ def geometry(rx, ry, x, y, dx, dy, reach):
 
 
 @numba.njit(error_model="numpy", inline="always")
-def _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, intact, live, step0, track_from,
-                   substeps, radius, acc, fx, fy, longest, lo, hi):
+def _advance_chunk(
+    c,
+    rx,
+    ry,
+    tx,
+    ty,
+    x,
+    y,
+    vx,
+    vy,
+    p,
+    v,
+    dx,
+    dy,
+    reach,
+    volts,
+    intact,
+    live,
+    step0,
+    track_from,
+    substeps,
+    radius,
+    acc,
+    fx,
+    fy,
+    longest,
+    lo,
+    hi,
+):
     """``substeps`` physics steps of the live episodes lo..hi-1, scored after each step. Inlined
     into the parallel loop of :func:`advance`, whose arrays numba marks as not aliasing each
     other: called as a function, LLVM would need more runtime overlap checks than it allows."""
@@ -149,8 +197,9 @@ def _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, 
                 fx[b] += t * dx[i, b] / reach[i, b]
                 fy[b] += t * dy[i, b] / reach[i, b]
                 a_free = _reel_force(c[GAIN, b], c[BEMF, b], c[V_MAX, b], volts[i, b], v[i, b], t) / c[REEL_M, b]
-                a = _limit_acceleration(c[LIM_D, b], c[LIM_K, b], c[LIM_B, b], c[P_MIN, b], c[P_MAX, b], p[i, b],
-                                        v[i, b], a_free)
+                a = _limit_acceleration(
+                    c[LIM_D, b], c[LIM_K, b], c[LIM_B, b], c[P_MIN, b], c[P_MAX, b], p[i, b], v[i, b], a_free
+                )
                 v_new = v[i, b] + c[SCALE_REEL, b] * a
                 p_new = p[i, b] + c[H, b] * v_new
                 run = live[b]
@@ -181,13 +230,48 @@ def _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, 
         for b in range(ulo, uhi):
             ex = x[b] - tx[b]
             ey = y[b] - ty[b]
-            live[b] = _score(acc, b, float(step0[b] + s), np.sqrt(ex * ex + ey * ey), longest[b], c[L_BREAK, b],
-                             radius, c[H, b], track_from[b], live[b])
+            live[b] = _score(
+                acc,
+                b,
+                float(step0[b] + s),
+                np.sqrt(ex * ex + ey * ey),
+                longest[b],
+                c[L_BREAK, b],
+                radius,
+                c[H, b],
+                track_from[b],
+                live[b],
+            )
 
 
 @numba.njit(error_model="numpy", cache=True, parallel=True)
-def advance(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, intact, live, step0, track_from, substeps,
-            radius, acc, fx, fy, longest):
+def advance(
+    c,
+    rx,
+    ry,
+    tx,
+    ty,
+    x,
+    y,
+    vx,
+    vy,
+    p,
+    v,
+    dx,
+    dy,
+    reach,
+    volts,
+    intact,
+    live,
+    step0,
+    track_from,
+    substeps,
+    radius,
+    acc,
+    fx,
+    fy,
+    longest,
+):
     """One control period (``substeps`` physics steps at held ``volts``) of every live episode,
     in place; an episode whose cable breaks stops at that step (``live`` goes False). ``intact``
     (N, B) is 1.0 for a cable and 0.0 for one that snapped (a fault: it pulls no more and no
@@ -195,8 +279,35 @@ def advance(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, intact,
     as before."""
     batch = x.shape[0]
     for chunk in numba.prange((batch + CHUNK - 1) // CHUNK):
-        _advance_chunk(c, rx, ry, tx, ty, x, y, vx, vy, p, v, dx, dy, reach, volts, intact, live, step0, track_from,
-                       substeps, radius, acc, fx, fy, longest, chunk * CHUNK, min(batch, (chunk + 1) * CHUNK))
+        _advance_chunk(
+            c,
+            rx,
+            ry,
+            tx,
+            ty,
+            x,
+            y,
+            vx,
+            vy,
+            p,
+            v,
+            dx,
+            dy,
+            reach,
+            volts,
+            intact,
+            live,
+            step0,
+            track_from,
+            substeps,
+            radius,
+            acc,
+            fx,
+            fy,
+            longest,
+            chunk * CHUNK,
+            min(batch, (chunk + 1) * CHUNK),
+        )
 
 
 @numba.njit(error_model="numpy", cache=True)
@@ -214,8 +325,9 @@ def accelerations(c, rx, ry, x, y, vx, vy, p, v, volts, obj_acc, reel_acc):
             fx += t * ddx / r
             fy += t * ddy / r
             a_free = _reel_force(c[GAIN, b], c[BEMF, b], c[V_MAX, b], volts[i, b], v[i, b], t) / c[REEL_M, b]
-            reel_acc[i, b] = _limit_acceleration(c[LIM_D, b], c[LIM_K, b], c[LIM_B, b], c[P_MIN, b], c[P_MAX, b],
-                                                 p[i, b], v[i, b], a_free)
+            reel_acc[i, b] = _limit_acceleration(
+                c[LIM_D, b], c[LIM_K, b], c[LIM_B, b], c[P_MIN, b], c[P_MAX, b], p[i, b], v[i, b], a_free
+            )
         obj_acc[0, b] = fx / c[MASS, b]
         obj_acc[1, b] = fy / c[MASS, b]
 
@@ -252,17 +364,29 @@ def score_steps(c, dist, longest, energy, live, step0, track_from, radius, acc):
             continue
         for s in range(steps):
             acc[ENERGY, b] += energy[b, s]
-            if not _score(acc, b, float(step0[b] + s), dist[b, s], longest[b, s], c[L_BREAK, b], radius, c[H, b],
-                          track_from[b], True):
+            if not _score(
+                acc,
+                b,
+                float(step0[b] + s),
+                dist[b, s],
+                longest[b, s],
+                c[L_BREAK, b],
+                radius,
+                c[H, b],
+                track_from[b],
+                True,
+            ):
                 live[b] = False
                 break
 
 
 # -- the command a motor gets ------------------------------------------------------------------
 
+
 @numba.njit(error_model="numpy", cache=True)
-def command(volts, v_max, dead, delay, queue, steps, live, hold, window_from, applied, abs_dv, ripple_ref,
-            ripple_sum, ripple_sq):
+def command(
+    volts, v_max, dead, delay, queue, steps, live, hold, window_from, applied, abs_dv, ripple_ref, ripple_sum, ripple_sq
+):
     """The voltage each running motor gets this period, into ``applied`` (N, B): the command
     ``volts`` (B, N) clipped to the motor range, issued ``delay`` periods ago (``queue`` holds
     the last commands by period modulo its length; the home hold voltage before the first), 0 V
@@ -293,6 +417,7 @@ def command(volts, v_max, dead, delay, queue, steps, live, hold, window_from, ap
 
 
 # -- what the robots see -----------------------------------------------------------------------
+
 
 @numba.njit(error_model="numpy", cache=True)
 def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, out, cross, dot):

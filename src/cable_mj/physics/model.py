@@ -79,7 +79,7 @@ Parameters (SI units):
 
 _ACTUATOR_FORMS = {
     "affine": 'general gaintype="fixed" gainprm="{gain:g}" biastype="affine" biasprm="0 0 -{damping:g}"\n'
-              '                    (a dcmotor without inductance: {gain:g} N/V = stall/Vmax, {damping:g} N s/m = stall/no-load)',
+    "                    (a dcmotor without inductance: {gain:g} N/V = stall/Vmax, {damping:g} N s/m = stall/no-load)",
     "dcmotor": 'MuJoCo\'s native dcmotor, nominal="{max_voltage:g} {stall_force:g} {noload_speed:g}" (MuJoCo 3.7+)',
 }
 
@@ -95,8 +95,13 @@ def build_spec(params: CableParams, actuator: str = "affine") -> mujoco.MjSpec:
     spec.modelname = f"cable{n}"
     form = _ACTUATOR_FORMS[actuator].format(gain=params.motor_gain, damping=params.motor_damping, **params.to_dict())
     spec.comment = _HEADER.format(
-        n=n, robots=np.round(params.robots, 6).tolist(), hold_voltage=params.hold_voltage, actuator_form=form,
-        mujoco_version=mujoco.__version__, **params.to_dict())
+        n=n,
+        robots=np.round(params.robots, 6).tolist(),
+        hold_voltage=params.hold_voltage,
+        actuator_form=form,
+        mujoco_version=mujoco.__version__,
+        **params.to_dict(),
+    )
     spec.option.timestep = params.timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.gravity = [0.0, 0.0, 0.0]
@@ -110,43 +115,97 @@ def build_spec(params: CableParams, actuator: str = "affine") -> mujoco.MjSpec:
     world = spec.worldbody
     _add_lights(spec)
     half = 1.25 * max(params.radius, float(np.abs(params.robots).max()))
-    world.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[half, half, 0.01],
-                   pos=[0, 0, -TABLE_DEPTH - 0.01], material="table", contype=0, conaffinity=0)
+    world.add_geom(
+        name="table",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[half, half, 0.01],
+        pos=[0, 0, -TABLE_DEPTH - 0.01],
+        material="table",
+        contype=0,
+        conaffinity=0,
+    )
     top_height = 1.1 * half / math.tan(math.radians(22.5))
     world.add_camera(name="top", pos=[0, 0, top_height], xyaxes=[1, 0, 0, 0, 1, 0])
-    world.add_camera(name="perspective", pos=[0, -1.6 * half, 1.3 * half],
-                     xyaxes=[1, 0, 0, 0, 0.63, 0.77], fovy=50)
+    world.add_camera(name="perspective", pos=[0, -1.6 * half, 1.3 * half], xyaxes=[1, 0, 0, 0, 0.63, 0.77], fovy=50)
 
     home = params.home_object_position
     obj = world.add_body(name="object", pos=[0, 0, 0])
     for axis, name in (([1, 0, 0], "object_x"), ([0, 1, 0], "object_y")):
         obj.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis, damping=params.table_damping)
-    obj.add_geom(name="object", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.015, 0, 0], material="object",
-                 contype=0, conaffinity=0, mass=params.mass)
+    obj.add_geom(
+        name="object",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[0.015, 0, 0],
+        material="object",
+        contype=0,
+        conaffinity=0,
+        mass=params.mass,
+    )
     obj.add_site(name="object", size=[0.004, 0, 0])
 
     target = world.add_body(name="target", mocap=True, pos=[home[0], home[1], 0.0005 - TABLE_DEPTH])
-    target.add_geom(name="target", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[params.arrival_radius, 0.0005, 0],
-                    rgba=[0.9, 0.2, 0.2, 0.5], contype=0, conaffinity=0, mass=0)
-    target.add_geom(name="target_dot", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.004, 0, 0],
-                    rgba=[0.9, 0.1, 0.1, 1], contype=0, conaffinity=0, mass=0)
+    target.add_geom(
+        name="target",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[params.arrival_radius, 0.0005, 0],
+        rgba=[0.9, 0.2, 0.2, 0.5],
+        contype=0,
+        conaffinity=0,
+        mass=0,
+    )
+    target.add_geom(
+        name="target_dot",
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[0.004, 0, 0],
+        rgba=[0.9, 0.1, 0.1, 1],
+        contype=0,
+        conaffinity=0,
+        mass=0,
+    )
 
     for i, (x, y) in enumerate(params.robots):
         robot = world.add_body(name=f"robot{i}", pos=[x, y, -TABLE_DEPTH])
-        robot.add_geom(name=f"robot{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.03, 0.03, 0], pos=[0, 0, 0.03],
-                       material="robot", contype=0, conaffinity=0)
+        robot.add_geom(
+            name=f"robot{i}",
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[0.03, 0.03, 0],
+            pos=[0, 0, 0.03],
+            material="robot",
+            contype=0,
+            conaffinity=0,
+        )
         robot.add_site(name=f"pulley{i}", pos=[0, 0, TABLE_DEPTH], size=[0.006, 0, 0])
         p_home = float(params.home_reel_lengths[i])
         reel = world.add_body(name=f"reel{i}", pos=[x, y, -p_home])
-        reel.add_joint(name=f"reel{i}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, -1], ref=p_home,
-                       range=[params.reel_min, params.reel_max], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                       solref_limit=list(REEL_LIMIT_SOLREF), solimp_limit=list(REEL_LIMIT_SOLIMP))
-        reel.add_geom(name=f"reel{i}", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.02, 0.01, 0], material="reel",
-                      contype=0, conaffinity=0, mass=params.reel_mass)
+        reel.add_joint(
+            name=f"reel{i}",
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=[0, 0, -1],
+            ref=p_home,
+            range=[params.reel_min, params.reel_max],
+            limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+            solref_limit=list(REEL_LIMIT_SOLREF),
+            solimp_limit=list(REEL_LIMIT_SOLIMP),
+        )
+        reel.add_geom(
+            name=f"reel{i}",
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[0.02, 0.01, 0],
+            material="reel",
+            contype=0,
+            conaffinity=0,
+            mass=params.reel_mass,
+        )
         reel.add_site(name=f"reel{i}", size=[0.004, 0, 0])
 
-        cable = spec.add_tendon(name=f"cable{i}", stiffness=params.stiffness, damping=0.0,
-                                springlength=[0.0, params.rest_length], width=0.004, rgba=[0.2, 0.2, 0.2, 1])
+        cable = spec.add_tendon(
+            name=f"cable{i}",
+            stiffness=params.stiffness,
+            damping=0.0,
+            springlength=[0.0, params.rest_length],
+            width=0.004,
+            rgba=[0.2, 0.2, 0.2, 1],
+        )
         cable.wrap_site("object")
         cable.wrap_site(f"pulley{i}")
         cable.wrap_site(f"reel{i}")
@@ -168,8 +227,9 @@ def dcmotor_supported() -> bool:
 
 def _set_motor(motor: mujoco.MjsActuator, params: CableParams, actuator: str) -> None:
     if actuator == "dcmotor":
-        motor.set_to_dcmotor(motorconst=[0.0, 0.0], resistance=0.0,
-                             nominal=[params.max_voltage, params.stall_force, params.noload_speed])
+        motor.set_to_dcmotor(
+            motorconst=[0.0, 0.0], resistance=0.0, nominal=[params.max_voltage, params.stall_force, params.noload_speed]
+        )
         return
     motor.gaintype = mujoco.mjtGain.mjGAIN_FIXED
     motor.gainprm[0] = params.motor_gain
@@ -182,17 +242,38 @@ def _add_lights(spec: mujoco.MjSpec) -> None:
     table's checker but well short of white, with or without shadows. (A light tilted off the
     vertical shows shadow-map acne on the flat table; MuJoCo's default light set-up saturates
     the table once shadows are on.) Specular highlights are kept small for the same reason."""
-    spec.worldbody.add_light(name="sun", type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, pos=[0, 0, 3], dir=[0, 0, -1],
-                             diffuse=[0.5, 0.5, 0.5], specular=[0.1, 0.1, 0.1], castshadow=True)
+    spec.worldbody.add_light(
+        name="sun",
+        type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+        pos=[0, 0, 3],
+        dir=[0, 0, -1],
+        diffuse=[0.5, 0.5, 0.5],
+        specular=[0.1, 0.1, 0.1],
+        castshadow=True,
+    )
     headlight = spec.visual.headlight
     headlight.ambient, headlight.diffuse, headlight.specular = [0.3] * 3, [0.2] * 3, [0.0] * 3
 
 
 def _add_assets(spec: mujoco.MjSpec) -> None:
-    spec.add_texture(name="backdrop", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
-                     rgb1=[0.97, 0.97, 1.0], rgb2=[0.75, 0.8, 0.88], width=256, height=256)
-    spec.add_texture(name="grid", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
-                     rgb1=[0.93, 0.93, 0.9], rgb2=[0.86, 0.86, 0.83], width=512, height=512)
+    spec.add_texture(
+        name="backdrop",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.97, 0.97, 1.0],
+        rgb2=[0.75, 0.8, 0.88],
+        width=256,
+        height=256,
+    )
+    spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.93, 0.93, 0.9],
+        rgb2=[0.86, 0.86, 0.83],
+        width=512,
+        height=512,
+    )
     table = spec.add_material(name="table", texrepeat=[8, 8], reflectance=0.0)
     table.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
     spec.add_material(name="robot", rgba=[0.25, 0.4, 0.75, 1])
@@ -210,8 +291,9 @@ def to_xml(params: CableParams, actuator: str = "affine") -> str:
     spec.compile()
     xml = spec.to_xml()
     tau_us = 1e6 * params.reel_mass / params.motor_damping
-    note = INTEGRATOR_NOTE.format(damping=params.motor_damping, reel_mass=params.reel_mass, tau_us=tau_us,
-                                  timestep=params.timestep)
+    note = INTEGRATOR_NOTE.format(
+        damping=params.motor_damping, reel_mass=params.reel_mass, tau_us=tau_us, timestep=params.timestep
+    )
     note = "".join(f"    {line}\n" if line else "\n" for line in note.strip("\n").splitlines())
     return xml.replace("  <option ", f"  <!--\n{note}  -->\n  <option ", 1)
 

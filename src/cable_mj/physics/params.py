@@ -76,17 +76,41 @@ class CableParams:
         if self.robot_positions is not None:
             object.__setattr__(self, "robot_positions", _positions(self.robot_positions))
             object.__setattr__(self, "n_robots", len(self.robot_positions))
-        if not isinstance(self.n_robots, (int, np.integer)) or isinstance(self.n_robots, bool) \
-                or not 3 <= self.n_robots <= MAX_ROBOTS:
+        if (
+            not isinstance(self.n_robots, (int, np.integer))
+            or isinstance(self.n_robots, bool)
+            or not 3 <= self.n_robots <= MAX_ROBOTS
+        ):
             raise CableMJError(f"n_robots must be an integer >= 3 and at most {MAX_ROBOTS}, got {self.n_robots!r}")
         object.__setattr__(self, "n_robots", int(self.n_robots))
-        positive = ("radius", "mass", "stiffness", "rest_length", "break_length", "max_voltage", "stall_force",
-                    "noload_speed", "reel_mass", "reel_min", "reel_max", "timestep", "control_period", "episode_s",
-                    "arrival_radius", "workspace_scale", "rho_scale", "phi_scale", "velocity_scale")
+        positive = (
+            "radius",
+            "mass",
+            "stiffness",
+            "rest_length",
+            "break_length",
+            "max_voltage",
+            "stall_force",
+            "noload_speed",
+            "reel_mass",
+            "reel_min",
+            "reel_max",
+            "timestep",
+            "control_period",
+            "episode_s",
+            "arrival_radius",
+            "workspace_scale",
+            "rho_scale",
+            "phi_scale",
+            "velocity_scale",
+        )
         for name in positive + ("initial_cable_length", "table_damping", "hold_s"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
-                    and math.isfinite(value)):
+            if not (
+                isinstance(value, (int, float, np.floating, np.integer))
+                and not isinstance(value, bool)
+                and math.isfinite(value)
+            ):
                 raise CableMJError(f"{name} must be a finite number, got {value!r}")
             object.__setattr__(self, name, float(value))
         for name in positive:
@@ -101,7 +125,8 @@ class CableParams:
         if not self.rest_length < self.initial_cable_length < self.break_length:
             raise CableMJError(
                 f"initial_cable_length must lie between rest_length and break_length, got "
-                f"{self.initial_cable_length} not in ({self.rest_length}, {self.break_length})")
+                f"{self.initial_cable_length} not in ({self.rest_length}, {self.break_length})"
+            )
         if self.timestep > 0.001:
             raise CableMJError(f"timestep must be at most 1 ms, got {self.timestep}")
         _whole(self.control_period, self.timestep, "control_period", "timesteps")
@@ -119,8 +144,10 @@ class CableParams:
         if not np.all(np.isfinite(reels)) or np.any(reels <= self.reel_min):
             raise CableMJError("a robot is too far from the start point for a 1.5 m cable; bring the robots closer")
         if np.any(self.home_reel_lengths >= self.reel_max):
-            raise CableMJError(f"at home a spool would hold {self.home_reel_lengths.max():.3f} m of cable, beyond "
-                               f"reel_max {self.reel_max}; raise reel_max or move the robots out")
+            raise CableMJError(
+                f"at home a spool would hold {self.home_reel_lengths.max():.3f} m of cable, beyond "
+                f"reel_max {self.reel_max}; raise reel_max or move the robots out"
+            )
 
     # -- derived quantities -------------------------------------------------------------------
     @cached_property
@@ -213,8 +240,10 @@ MIN_CLEARANCE = 0.05
 
 def _positions(value) -> tuple[tuple[float, float], ...]:
     """Explicit robot positions as a tuple of (x, y) floats, or a one-line error."""
+
     def number(v):
         return isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool)
+
     try:
         rows = [tuple(p) for p in value]
     except TypeError:
@@ -239,18 +268,22 @@ def _check_layout(robots: np.ndarray, home: np.ndarray, regular: bool) -> None:
     """Reject degenerate layouts by the criterion stated at MIN_ROBOT_SPACING."""
     gaps = np.linalg.norm(robots[:, None] - robots[None], axis=-1)[np.triu_indices(len(robots), 1)]
     if gaps.min() < MIN_ROBOT_SPACING:
-        raise CableMJError(f"two robots stand {gaps.min():.4f} m apart; robots must be at least "
-                           f"{MIN_ROBOT_SPACING} m apart")
+        raise CableMJError(
+            f"two robots stand {gaps.min():.4f} m apart; robots must be at least {MIN_ROBOT_SPACING} m apart"
+        )
     if not regular and not _surrounds(robots, home):
         raise CableMJError("robot_positions must surround the object's start point (their convex hull must contain it)")
     hull = _convex_hull(robots)
-    edge = (np.roll(hull, -1, axis=0) - hull)
+    edge = np.roll(hull, -1, axis=0) - hull
     normal = np.stack([edge[:, 1], -edge[:, 0]], axis=1) / np.linalg.norm(edge, axis=1, keepdims=True)
-    clearance = min(float(np.min(-np.einsum("kj,kj->k", home - hull, normal))),
-                    float(np.linalg.norm(robots - home, axis=1).min()))
+    clearance = min(
+        float(np.min(-np.einsum("kj,kj->k", home - hull, normal))), float(np.linalg.norm(robots - home, axis=1).min())
+    )
     if clearance < MIN_CLEARANCE:
-        raise CableMJError(f"the object's start point is {clearance:.4f} m from a robot or from the line between two "
-                           f"robots; the layout must leave at least {MIN_CLEARANCE} m all round")
+        raise CableMJError(
+            f"the object's start point is {clearance:.4f} m from a robot or from the line between two "
+            f"robots; the layout must leave at least {MIN_CLEARANCE} m all round"
+        )
 
 
 def _convex_hull(points: np.ndarray) -> np.ndarray:

@@ -143,8 +143,15 @@ class Twin:
         volts = check_volts(volts, (b, n))
         c, rx, ry = self._columns(b, robots)
         obj_acc, reel_acc = np.empty((2, b)), np.empty((n, b))
-        kernels.accelerations(c, rx, ry, *_soa(state), np.ascontiguousarray(volts.T), obj_acc,  # type: ignore[call-arg]
-                              reel_acc)  # (a numba dispatcher: its signature is the kernel's)
+        kernels.accelerations(
+            c,
+            rx,
+            ry,
+            *_soa(state),
+            np.ascontiguousarray(volts.T),
+            obj_acc,  # type: ignore[call-arg]
+            reel_acc,
+        )  # (a numba dispatcher: its signature is the kernel's)
         return obj_acc.T.copy(), reel_acc.T.copy()
 
     def step(self, state: TwinState, volts, nsteps: int = 1, robots=None) -> TwinState:
@@ -162,9 +169,33 @@ class Twin:
         acc[kernels.END] = -1.0
         zeros = np.zeros(b, dtype=np.int64)
         with kernel_threads(b):
-            kernels.advance(c, rx, ry, np.zeros(b), np.zeros(b), x, y, vx, vy, p, v, dx, dy, reach,
-                            np.ascontiguousarray(volts.T), np.ones((n, b)), live, zeros, zeros, int(nsteps), 0.0, acc,
-                            np.empty(b), np.empty(b), np.empty(b))
+            kernels.advance(
+                c,
+                rx,
+                ry,
+                np.zeros(b),
+                np.zeros(b),
+                x,
+                y,
+                vx,
+                vy,
+                p,
+                v,
+                dx,
+                dy,
+                reach,
+                np.ascontiguousarray(volts.T),
+                np.ones((n, b)),
+                live,
+                zeros,
+                zeros,
+                int(nsteps),
+                0.0,
+                acc,
+                np.empty(b),
+                np.empty(b),
+                np.empty(b),
+            )
         state.obj_pos[:] = np.stack([x, y], axis=1)
         state.obj_vel[:] = np.stack([vx, vy], axis=1)
         state.reel_pos[:], state.reel_vel[:] = p.T, v.T
@@ -174,6 +205,11 @@ class Twin:
 
 def _soa(state: TwinState) -> tuple[np.ndarray, ...]:
     """The state as the kernels' contiguous rows: x, y, vx, vy (B,), p, v (N, B) (copies)."""
-    return (np.ascontiguousarray(state.obj_pos[:, 0]), np.ascontiguousarray(state.obj_pos[:, 1]),
-            np.ascontiguousarray(state.obj_vel[:, 0]), np.ascontiguousarray(state.obj_vel[:, 1]),
-            np.ascontiguousarray(state.reel_pos.T), np.ascontiguousarray(state.reel_vel.T))
+    return (
+        np.ascontiguousarray(state.obj_pos[:, 0]),
+        np.ascontiguousarray(state.obj_pos[:, 1]),
+        np.ascontiguousarray(state.obj_vel[:, 0]),
+        np.ascontiguousarray(state.obj_vel[:, 1]),
+        np.ascontiguousarray(state.reel_pos.T),
+        np.ascontiguousarray(state.reel_vel.T),
+    )

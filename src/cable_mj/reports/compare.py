@@ -65,8 +65,12 @@ def compare(old: dict, new: dict) -> dict:
     other: list[dict] = []
     for path in sorted(a.keys() & b.keys()):
         x, y = a[path], b[path]
-        if isinstance(x, bool) or isinstance(y, bool) or not isinstance(x, (int, float)) or \
-                not isinstance(y, (int, float)):
+        if (
+            isinstance(x, bool)
+            or isinstance(y, bool)
+            or not isinstance(x, (int, float))
+            or not isinstance(y, (int, float))
+        ):
             if x != y:
                 other.append({"cell": path, "old": x, "new": y})
         elif isinstance(x, int) and isinstance(y, int):
@@ -75,16 +79,24 @@ def compare(old: dict, new: dict) -> dict:
         elif _relative(float(x), float(y)) > RELATIVE:
             floats.append({"cell": path, "old": x, "new": y, "change": y - x, "relative": _relative(x, y)})
     floats.sort(key=lambda r: -r["relative"])
-    return {"cells": len(a.keys() & b.keys()), "counts": counts, "floats": floats, "other": other,
-            "only_old": sorted(a.keys() - b.keys()), "only_new": sorted(b.keys() - a.keys())}
+    return {
+        "cells": len(a.keys() & b.keys()),
+        "counts": counts,
+        "floats": floats,
+        "other": other,
+        "only_old": sorted(a.keys() - b.keys()),
+        "only_new": sorted(b.keys() - a.keys()),
+    }
 
 
 def report(diff: dict, most: int = 60) -> str:
     """A plain-text summary: one line of totals, then the moved cells (counts first)."""
     moved = len(diff["counts"]) + len(diff["floats"]) + len(diff["other"])
-    lines = [f"compared {diff['cells']} cells: {moved} moved ({len(diff['counts'])} counts, {len(diff['floats'])} "
-             f"floats beyond {RELATIVE:g} relative, {len(diff['other'])} other); {len(diff['only_old'])} only in the "
-             f"old study, {len(diff['only_new'])} only in the new"]
+    lines = [
+        f"compared {diff['cells']} cells: {moved} moved ({len(diff['counts'])} counts, {len(diff['floats'])} "
+        f"floats beyond {RELATIVE:g} relative, {len(diff['other'])} other); {len(diff['only_old'])} only in the "
+        f"old study, {len(diff['only_new'])} only in the new"
+    ]
     rows = [f"  count {r['cell']}: {r['old']} -> {r['new']} ({r['change']:+d})" for r in diff["counts"]]
     rows += [f"  {r['cell']}: {r['old']!r} -> {r['new']!r}" for r in diff["other"]]
     rows += [f"  {r['cell']}: {r['old']:.6g} -> {r['new']:.6g} ({100 * r['relative']:.2g} %)" for r in diff["floats"]]

@@ -36,8 +36,13 @@ def random_states(params: CableParams, count: int, rng: np.random.Generator) -> 
     n = params.n_robots
     obj = sample_targets(params, count, seed=int(rng.integers(1 << 30)))
     reel = rng.uniform(params.reel_min - 0.01, 1.6, size=(count, n))
-    return TwinState(obj_pos=obj, obj_vel=rng.normal(scale=0.3, size=(count, 2)), reel_pos=reel,
-                     reel_vel=rng.normal(scale=0.1, size=(count, n)), broken=np.zeros(count, bool))
+    return TwinState(
+        obj_pos=obj,
+        obj_vel=rng.normal(scale=0.3, size=(count, 2)),
+        reel_pos=reel,
+        reel_vel=rng.normal(scale=0.1, size=(count, n)),
+        broken=np.zeros(count, bool),
+    )
 
 
 def acceleration_errors(params: CableParams, count: int = 1000, seed: int = 0) -> dict:
@@ -64,7 +69,7 @@ def acceleration_errors(params: CableParams, count: int = 1000, seed: int = 0) -
             out["taut"] += 1
             u = params.robots - state.obj_pos[b]
             u /= np.linalg.norm(u, axis=1, keepdims=True)
-            literal = (k * ((state.reel_pos[b] - params.rest_length)[:, None] * u).sum(0) - k * n * state.obj_pos[b])
+            literal = k * ((state.reel_pos[b] - params.rest_length)[:, None] * u).sum(0) - k * n * state.obj_pos[b]
             err = float(np.max(np.abs(literal / params.mass - data.qacc[:2]) / scale[:2]))
             out["eqn1_vs_mujoco"] = max(out["eqn1_vs_mujoco"] or 0.0, err)
     return out
@@ -83,8 +88,11 @@ def run_both(params: CableParams, volt_schedule: np.ndarray, state0: TwinState |
         data.ctrl[:] = volts
         mujoco.mj_step(model, data)
         twin.step(state, volts[None])
-        err = max(err, float(np.max(np.abs(data.qpos[:2] - state.obj_pos[0]))),
-                  float(np.max(np.abs(data.qpos[2:] - state.reel_pos[0]))))
+        err = max(
+            err,
+            float(np.max(np.abs(data.qpos[:2] - state.obj_pos[0]))),
+            float(np.max(np.abs(data.qpos[2:] - state.reel_pos[0]))),
+        )
         mujoco.mj_fwdPosition(model, data)  # mj_step leaves ten_length at the pre-step state
         if break_mj is None and np.any(data.ten_length > params.break_length):
             break_mj = step

@@ -39,16 +39,26 @@ MIXED_N, SPLIT = 5, 3
 
 def condition_faults(params: CableParams, count: int, seed: int = FAULT_SEED) -> Faults:
     """The episodes of every condition, one block of ``count`` after another."""
-    return Faults.concat([Faults.none(count, params.n_robots) if c == "none" else draw_faults(c, params, count, seed)
-                          for c in CONDITIONS])
+    return Faults.concat(
+        [
+            Faults.none(count, params.n_robots) if c == "none" else draw_faults(c, params, count, seed)
+            for c in CONDITIONS
+        ]
+    )
 
 
 def _row(method: str, n: int, condition: str, success, recovery) -> dict:
     recovered = np.isfinite(recovery)
-    return {"method": method, "n_robots": n, "condition": condition, "n": int(len(success)),
-            "successes": int(success.sum()), "recovered": int(recovered.sum()) if condition != "none" else None,
-            "mean_recovery_s": float(recovery[recovered].mean()) if condition != "none" and recovered.any() else None,
-            "max_recovery_s": float(recovery[recovered].max()) if condition != "none" and recovered.any() else None}
+    return {
+        "method": method,
+        "n_robots": n,
+        "condition": condition,
+        "n": int(len(success)),
+        "successes": int(success.sum()),
+        "recovered": int(recovered.sum()) if condition != "none" else None,
+        "mean_recovery_s": float(recovery[recovered].mean()) if condition != "none" and recovered.any() else None,
+        "max_recovery_s": float(recovery[recovered].max()) if condition != "none" and recovered.any() else None,
+    }
 
 
 def _batch(params: CableParams, methods, per_row: np.ndarray, targets, faults: Faults):
@@ -83,18 +93,33 @@ def mixed_matrix(methods=METHODS, n_test: int = 100) -> list[dict]:
     pairs = [(a, b) for a in range(len(methods)) for b in range(len(methods)) if a != b]
     team = np.array([[a] * SPLIT + [b] * (MIXED_N - SPLIT) for a, b in pairs])
     targets = scenario_set(params, "test", n_test)
-    ep = _batch(params, methods, np.repeat(team, n_test, axis=0), np.tile(targets, (len(pairs), 1)),
-                Faults.none(len(pairs) * n_test, MIXED_N))
-    return [{"three": methods[a], "two": methods[b], "n_robots": MIXED_N, "n": n_test,
-             "successes": int(ep.success[k * n_test:(k + 1) * n_test].sum()),
-             "broken": int(ep.broken[k * n_test:(k + 1) * n_test].sum())} for k, (a, b) in enumerate(pairs)]
+    ep = _batch(
+        params,
+        methods,
+        np.repeat(team, n_test, axis=0),
+        np.tile(targets, (len(pairs), 1)),
+        Faults.none(len(pairs) * n_test, MIXED_N),
+    )
+    return [
+        {
+            "three": methods[a],
+            "two": methods[b],
+            "n_robots": MIXED_N,
+            "n": n_test,
+            "successes": int(ep.success[k * n_test : (k + 1) * n_test].sum()),
+            "broken": int(ep.broken[k * n_test : (k + 1) * n_test].sum()),
+        }
+        for k, (a, b) in enumerate(pairs)
+    ]
 
 
 def best_and_worst(rows: list[dict], condition: str = SHOWN, n: int = 5) -> tuple[str, str]:
     """The decentralised methods with the most and the fewest successes under ``condition`` (a tie: the
     last listed of the best, the first of the worst, so two methods are shown whenever there are two)."""
-    scored = sorted((r for r in rows if r["condition"] == condition and r["n_robots"] == n and r["method"] != "oracle"),
-                    key=lambda r: r["successes"])
+    scored = sorted(
+        (r for r in rows if r["condition"] == condition and r["n_robots"] == n and r["method"] != "oracle"),
+        key=lambda r: r["successes"],
+    )
     return scored[-1]["method"], scored[0]["method"]
 
 
@@ -114,8 +139,10 @@ def shown_episode(card: list[dict], n_test: int, n: int):
     best, worst = best_and_worst(card, SHOWN, n)
     params = CableParams(n_robots=n)
     targets, faults = scenario_set(params, "test", n_test), draw_faults(SHOWN, params, n_test)
-    runs = [run_episodes(params, load_policy(m, params), targets, backend="twin", faults=faults, record=True)
-            for m in (best, worst)]
+    runs = [
+        run_episodes(params, load_policy(m, params), targets, backend="twin", faults=faults, record=True)
+        for m in (best, worst)
+    ]
     differ = np.flatnonzero(runs[0].success & ~runs[1].success)
     b = int(differ[0]) if len(differ) else 0
     return params, (best, worst), runs, b, faults.take([b])
@@ -140,11 +167,19 @@ def write_media(out, config, results: dict, label=lambda m: m) -> None:
 
         target = scenario_set(params, "test", config.n_test)[b]
         traj = simulate(params, load_policy(methods[0], params), target, backend="twin", faults=fault)
-        render_video(params, traj, out / f"fault_{methods[0]}{n}.mp4", fps=25, width=480, height=360,
-                     title=f"{label(methods[0])}: robot {int(np.argmin(fault.motor_off[0]))} fails at {at:.2f} s")
+        render_video(
+            params,
+            traj,
+            out / f"fault_{methods[0]}{n}.mp4",
+            fps=25,
+            width=480,
+            height=360,
+            title=f"{label(methods[0])}: robot {int(np.argmin(fault.motor_off[0]))} fails at {at:.2f} s",
+        )
 
 
 # -- report ------------------------------------------------------------------------------------
+
 
 def _cell(r: dict) -> str:
     if r["condition"] == "none":
@@ -159,18 +194,32 @@ def tables(card: list[dict], matrix: list[dict], label=lambda m: m) -> str:
     for n in sorted({r["n_robots"] for r in card}):
         methods = list(dict.fromkeys(r["method"] for r in card if r["n_robots"] == n))
         cells = {(r["method"], r["condition"]): r for r in card if r["n_robots"] == n}
-        parts += [f"**N = {n}**: strict successes (mean recovery time)", "",
-                  "| method | " + " | ".join(CONDITIONS) + " |", "|---|" + "---|" * len(CONDITIONS)]
+        parts += [
+            f"**N = {n}**: strict successes (mean recovery time)",
+            "",
+            "| method | " + " | ".join(CONDITIONS) + " |",
+            "|---|" + "---|" * len(CONDITIONS),
+        ]
         parts += ["| " + label(m) + " | " + " | ".join(_cell(cells[m, c]) for c in CONDITIONS) + " |" for m in methods]
         parts.append("")
     if matrix:
         methods = list(dict.fromkeys([r["three"] for r in matrix] + [r["two"] for r in matrix]))
         cells = {(r["three"], r["two"]): r for r in matrix}
-        parts += [f"**Mixed teams, N = {MIXED_N}**: strict successes of {SPLIT} robots on the row's method (robots "
-                  f"0-{SPLIT - 1}) and {MIXED_N - SPLIT} on the column's", "",
-                  "| 3 \\ 2 | " + " | ".join(methods) + " |", "|---|" + "---|" * len(methods)]
-        parts += ["| " + a + " | " + " | ".join("—" if a == b else f"{cells[a, b]['successes']}/{cells[a, b]['n']}"
-                                              for b in methods) + " |" for a in methods]
+        parts += [
+            f"**Mixed teams, N = {MIXED_N}**: strict successes of {SPLIT} robots on the row's method (robots "
+            f"0-{SPLIT - 1}) and {MIXED_N - SPLIT} on the column's",
+            "",
+            "| 3 \\ 2 | " + " | ".join(methods) + " |",
+            "|---|" + "---|" * len(methods),
+        ]
+        parts += [
+            "| "
+            + a
+            + " | "
+            + " | ".join("—" if a == b else f"{cells[a, b]['successes']}/{cells[a, b]['n']}" for b in methods)
+            + " |"
+            for a in methods
+        ]
         parts.append("")
     return "\n".join(parts)
 
@@ -180,18 +229,33 @@ def study_section(config, results: dict, label=lambda m: m) -> list[str]:
     part = results["scorecard"]
     n = max(config.scorecard_teams)
     best, worst = best_and_worst(part["card"], SHOWN, n)
-    film = [f"Video: [{label(best)} through a mid-episode motor failure](fault_{best}{n}.mp4) (the twin's "
-            "trajectory replayed in MuJoCo).", ""] if config.video_teams else []
-    return ["## Faults while it runs (scorecard)", "",
-            f"Every decentralised method against a perturbation that strikes mid-episode, on the {config.n_test} test "
-            f"targets (twin), each drawn per episode from seed {FAULT_SEED}, the same for every method. Cells: strict "
-            "successes and, in brackets, the mean recovery time: from the fault to the start of the final stretch "
-            "within 2 cm, over the episodes that got back for good. The oracle plans once, at the start, and does "
-            "not replan after a fault: its row is a plan that ignores the fault, not a bound. Alone: "
-            "`cable-mj faults --out DIR`; one cell: `cable-mj evaluate --backend twin --fault NAME` "
-            "(`--team M1,...,MN` for a mixed team).", "", *why_list(), "", tables(part["card"], part["matrix"], label),
-            f"![the object's path through a motor failure, {label(best)} and {label(worst)}](fig_fault_path.png)", "",
-            *film]
+    film = (
+        [
+            f"Video: [{label(best)} through a mid-episode motor failure](fault_{best}{n}.mp4) (the twin's "
+            "trajectory replayed in MuJoCo).",
+            "",
+        ]
+        if config.video_teams
+        else []
+    )
+    return [
+        "## Faults while it runs (scorecard)",
+        "",
+        f"Every decentralised method against a perturbation that strikes mid-episode, on the {config.n_test} test "
+        f"targets (twin), each drawn per episode from seed {FAULT_SEED}, the same for every method. Cells: strict "
+        "successes and, in brackets, the mean recovery time: from the fault to the start of the final stretch "
+        "within 2 cm, over the episodes that got back for good. The oracle plans once, at the start, and does "
+        "not replan after a fault: its row is a plan that ignores the fault, not a bound. Alone: "
+        "`cable-mj faults --out DIR`; one cell: `cable-mj evaluate --backend twin --fault NAME` "
+        "(`--team M1,...,MN` for a mixed team).",
+        "",
+        *why_list(),
+        "",
+        tables(part["card"], part["matrix"], label),
+        f"![the object's path through a motor failure, {label(best)} and {label(worst)}](fig_fault_path.png)",
+        "",
+        *film,
+    ]
 
 
 def why_list() -> list[str]:

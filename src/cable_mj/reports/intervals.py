@@ -53,7 +53,8 @@ def iqm(rates) -> dict:
     scores = np.asarray(rates, dtype=float).reshape(-1, 1)
     with seeded():
         point, interval = library.get_interval_estimates(
-            {"x": scores}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=REPS)
+            {"x": scores}, lambda s: np.array([metrics.aggregate_iqm(s)]), reps=REPS
+        )
     return {"iqm": float(point["x"][0]), "low": float(interval["x"][0, 0]), "high": float(interval["x"][1, 0])}
 
 
@@ -64,9 +65,13 @@ def improvement(rates_x, rates_y) -> dict:
     y = np.asarray(rates_y, dtype=float).reshape(-1, 1)
     with seeded():
         point, interval = library.get_interval_estimates(
-            {"xy": [x, y]}, lambda a, b: np.array([metrics.probability_of_improvement(a, b)]), reps=REPS)
-    return {"probability": float(point["xy"][0]), "low": float(interval["xy"][0, 0]),
-            "high": float(interval["xy"][1, 0])}
+            {"xy": [x, y]}, lambda a, b: np.array([metrics.probability_of_improvement(a, b)]), reps=REPS
+        )
+    return {
+        "probability": float(point["xy"][0]),
+        "low": float(interval["xy"][0, 0]),
+        "high": float(interval["xy"][1, 0]),
+    }
 
 
 def profile(rates_by_task: dict[str, list[float]]) -> dict:
@@ -77,5 +82,11 @@ def profile(rates_by_task: dict[str, list[float]]) -> dict:
     scores = np.array([list(r)[:seeds] for r in rates_by_task.values()], dtype=float).T  # (runs, tasks)
     with seeded():
         points, bands = library.create_performance_profile({"x": scores}, TAUS, reps=REPS)
-    return {"tasks": list(rates_by_task), "seeds": seeds, "tau": TAUS.tolist(), "fraction": points["x"].tolist(),
-            "low": bands["x"][0].tolist(), "high": bands["x"][1].tolist()}
+    return {
+        "tasks": list(rates_by_task),
+        "seeds": seeds,
+        "tau": TAUS.tolist(),
+        "fraction": points["x"].tolist(),
+        "low": bands["x"][0].tolist(),
+        "high": bands["x"][1].tolist(),
+    }

@@ -39,8 +39,11 @@ def default_rows(teams=TEAMS) -> tuple[str, ...]:
     centralised ones."""
     registry = methods.registry()
     rows = [m for m in methods.names(ladder=True) if registry[m].kind != methods.CENTRALISED]
-    randomised = [f"{m}@reach-random" for m in rows if registry[m].takes_file
-                  and all(registry[m].shipped_file(n, "reach-random").exists() for n in teams)]
+    randomised = [
+        f"{m}@reach-random"
+        for m in rows
+        if registry[m].takes_file and all(registry[m].shipped_file(n, "reach-random").exists() for n in teams)
+    ]
     return (*rows, *randomised, *methods.names(kind=methods.CENTRALISED))
 
 
@@ -53,8 +56,10 @@ def parse_row(row: str) -> tuple[str, str | None]:
     method, _, trained_on = row.partition("@")
     known = methods.registry()
     if method not in known or (trained_on and not known[method].takes_file):
-        raise CableMJError(f"unknown ladder row {row!r}; expected one of {', '.join(known)} or METHOD@TASK "
-                           "(a method with controller files)")
+        raise CableMJError(
+            f"unknown ladder row {row!r}; expected one of {', '.join(known)} or METHOD@TASK "
+            "(a method with controller files)"
+        )
     if trained_on:
         get_task(trained_on)
     return method, trained_on or None
@@ -75,8 +80,15 @@ def cell_controller(row: str, level: str, n_robots: int) -> tuple[str | None, st
     return path.name, trained_on
 
 
-def measure(row: str, level: str, n_robots: int, backend: str = "twin", count: int | None = None,
-            threads: int | None = None, arrival_times: bool = False) -> dict:
+def measure(
+    row: str,
+    level: str,
+    n_robots: int,
+    backend: str = "twin",
+    count: int | None = None,
+    threads: int | None = None,
+    arrival_times: bool = False,
+) -> dict:
     """One cell of the ladder: ``row`` on ``level``'s standard test episodes for N robots (with
     each episode's arrival time, None if it never arrived, when ``arrival_times``)."""
     method, _ = parse_row(row)
@@ -87,16 +99,31 @@ def measure(row: str, level: str, n_robots: int, backend: str = "twin", count: i
     policy = load_policy(method, params, None if name is None else shipped_path(name), task=level)
     start, cpu = time.perf_counter(), time.process_time()
     episodes = run_episodes(params, policy, targets, backend=backend, threads=threads, **draw.episode_kwargs())
-    cell = {"method": row, "level": level, "n_robots": n_robots, "backend": backend, "controller": name,
-            "trained_on": trained_on, **summarize(episodes), "wall_s": round(time.perf_counter() - start, 2),
-            "cpu_s": round(time.process_time() - cpu, 2)}
+    cell = {
+        "method": row,
+        "level": level,
+        "n_robots": n_robots,
+        "backend": backend,
+        "controller": name,
+        "trained_on": trained_on,
+        **summarize(episodes),
+        "wall_s": round(time.perf_counter() - start, 2),
+        "cpu_s": round(time.process_time() - cpu, 2),
+    }
     if arrival_times:
         cell["arrival_times"] = [None if np.isnan(t) else float(t) for t in episodes.arrival_time]
     return cell
 
 
-def ladder(methods=METHODS, levels=LADDER, teams=TEAMS, backend: str = "twin", count: int | None = None,
-           threads: int | None = None, progress: bool = True) -> list[dict]:
+def ladder(
+    methods=METHODS,
+    levels=LADDER,
+    teams=TEAMS,
+    backend: str = "twin",
+    count: int | None = None,
+    threads: int | None = None,
+    progress: bool = True,
+) -> list[dict]:
     """Every cell, teams x levels x rows, in that order. Rows that run the same controller on a
     level (``gfs-shared`` and ``gfs-shared@reach-random`` on reach-random) are scored once."""
     for row in methods:
@@ -128,8 +155,7 @@ def arrival_ratios(rows: list[dict]) -> list[dict]:
 
 #: How a cell marks a controller scored on a level it was not trained on.
 MARKS = {"reach-random": "†", "reach": "‡"}
-LEGEND = ("† the controller trained on reach-random (none shipped for this level); "
-          "‡ the one trained on reach")
+LEGEND = "† the controller trained on reach-random (none shipped for this level); ‡ the one trained on reach"
 
 
 def mark(cell: dict) -> str:
@@ -146,8 +172,7 @@ def _fmt(x, digits=2) -> str:
 
 
 def success_cell(c: dict) -> str:
-    return (f"{c['successes']}/{c['n']}{mark(c)} ({_fmt(c['mean_arrival_s'])} s, "
-            f"x{_fmt(c.get('arrival_vs_oracle'))})")
+    return f"{c['successes']}/{c['n']}{mark(c)} ({_fmt(c['mean_arrival_s'])} s, x{_fmt(c.get('arrival_vs_oracle'))})"
 
 
 def effort_cell(c: dict) -> str:
@@ -177,8 +202,13 @@ def tables(rows: list[dict], labels: dict | None = None) -> list[tuple[int, str,
 def markdown(rows: list[dict]) -> str:
     out = []
     for n, success, effort in tables(rows):
-        out += [f"N = {n}: strict successes / n (mean arrival s, x oracle)\n", success,
-                f"\nN = {n}: effort: energy J / mean |dV| V / ripple V\n", effort, ""]
+        out += [
+            f"N = {n}: strict successes / n (mean arrival s, x oracle)\n",
+            success,
+            f"\nN = {n}: effort: energy J / mean |dV| V / ripple V\n",
+            effort,
+            "",
+        ]
     if any(mark(r) for r in rows):
         out.append(LEGEND)
     return "\n".join(out)

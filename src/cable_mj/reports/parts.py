@@ -17,5 +17,7 @@ def command_line(argv: list[str]) -> str:
 
 def publish(out: Path, name: str, command: str, text: str, rows: list[dict]) -> None:
     OutputFile(Path(out) / f"{name}.md", "report").write_text(text)
-    OutputFile(Path(out) / f"{name}.json", "report").write_text(json.dumps({"command": command, "rows": rows}, indent=1) + "\n")
+    OutputFile(Path(out) / f"{name}.json", "report").write_text(
+        json.dumps({"command": command, "rows": rows}, indent=1) + "\n"
+    )
     print(text)

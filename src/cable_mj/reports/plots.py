@@ -67,7 +67,9 @@ def plot_voltages(ax, traj: dict, params: CableParams) -> None:
     ax.legend(fontsize=7, loc="lower right", ncol=min(params.n_robots, 3))
 
 
-def plot_episode(axes: Sequence | np.ndarray, traj: dict, params: CableParams, letters: str = "abc", label: str = "") -> None:
+def plot_episode(
+    axes: Sequence | np.ndarray, traj: dict, params: CableParams, letters: str = "abc", label: str = ""
+) -> None:
     """The three panels of one episode on ``axes`` (top to bottom), titled "(a) label" etc."""
     names = ("path", "distance", "voltages")
     for ax, draw, letter, name in zip(axes, (plot_path, plot_distance, plot_voltages), letters, names):
@@ -81,7 +83,7 @@ def episode_figure(trajectories: Sequence[dict], labels: Sequence[str], params: 
     fig = Figure(figsize=(4.6 * len(trajectories), 11), layout="constrained")
     axes = fig.subplots(3, len(trajectories), squeeze=False)
     for col, (traj, label) in enumerate(zip(trajectories, labels)):
-        plot_episode(axes[:, col], traj, params, string.ascii_lowercase[3 * col:3 * col + 3], label)
+        plot_episode(axes[:, col], traj, params, string.ascii_lowercase[3 * col : 3 * col + 3], label)
     return fig
 
 
@@ -102,11 +104,20 @@ def learning_curve_figure(curves: Sequence[tuple[str, dict]]) -> Figure:
     axes = fig.subplots(len(curves), 2, squeeze=False)
     for (label, curve), (ax_cost, ax_ok) in zip(curves, axes):
         x = np.array(curve[curve["x"]], dtype=float)
-        for name, style in (("train_eqn2", "-"), ("validation_eqn2", "-"), ("train_objective", "--"),
-                            ("validation_objective", "--")):
+        for name, style in (
+            ("train_eqn2", "-"),
+            ("validation_eqn2", "-"),
+            ("train_objective", "--"),
+            ("validation_objective", "--"),
+        ):
             if name in curve:
-                ax_cost.plot(x, np.array(curve[name], dtype=float), style, lw=1.0,
-                             label=name.replace("_eqn2", " Eqn 2").replace("_", " "))
+                ax_cost.plot(
+                    x,
+                    np.array(curve[name], dtype=float),
+                    style,
+                    lw=1.0,
+                    label=name.replace("_eqn2", " Eqn 2").replace("_", " "),
+                )
         ax_cost.set_yscale("log")
         ax_cost.set_ylabel("mean cost")
         ax_cost.set_title(f"{label}: cost", fontsize=9)
@@ -114,8 +125,14 @@ def learning_curve_figure(curves: Sequence[tuple[str, dict]]) -> Figure:
         for split in ("train", "validation"):
             share = success_share(curve, split)
             if share is not None:
-                ax_ok.plot(x, 100 * share, lw=1.0, label=f"{split} ({curve['sizes'][split]} episodes)"
-                           if curve["sizes"][split] > 1 else f"{split} (the block's episodes, exploring)")
+                ax_ok.plot(
+                    x,
+                    100 * share,
+                    lw=1.0,
+                    label=f"{split} ({curve['sizes'][split]} episodes)"
+                    if curve["sizes"][split] > 1
+                    else f"{split} (the block's episodes, exploring)",
+                )
         ax_ok.set_ylim(-3, 103)
         ax_ok.set_ylabel("strict successes [%]")
         ax_ok.set_title(f"{label}: successes", fontsize=9)

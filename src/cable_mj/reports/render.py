@@ -42,8 +42,9 @@ TRAIL_SEGMENTS = 120
 ROBOT_LABEL_OFFSET = 0.07
 
 
-def simulate(params: CableParams, policy: DecentralisedPolicy, target, backend: str = "mujoco",
-             path=None, faults=None) -> dict:
+def simulate(
+    params: CableParams, policy: DecentralisedPolicy, target, backend: str = "mujoco", path=None, faults=None
+) -> dict:
     """Run one ``params.episode_s`` episode on the batched environment, recorded at every control step.
 
     Returns a dict of arrays over S samples (t_k = k * control period, up to the end or the
@@ -61,9 +62,13 @@ def simulate(params: CableParams, policy: DecentralisedPolicy, target, backend: 
     assert done.trajectories is not None  # recorded: record=True
     last = int(env.steps[0]) + 1
     traj = {key: value[:last] for key, value in episode(done.trajectories, 0).items() if key != "target"}
-    return {**traj, "qpos": done.trajectories["qpos"][0, :last], "target": done.trajectories["target"][0],
-            "target_path": done.trajectories["target_path"][0, :last],
-            "break_time": float(done.t_end[0]) if done.broken[0] else np.nan}
+    return {
+        **traj,
+        "qpos": done.trajectories["qpos"][0, :last],
+        "target": done.trajectories["target"][0],
+        "target_path": done.trajectories["target_path"][0, :last],
+        "break_time": float(done.t_end[0]) if done.broken[0] else np.nan,
+    }
 
 
 def cable_colours(tension: np.ndarray, params: CableParams) -> np.ndarray:
@@ -94,16 +99,28 @@ def _add_polyline(scene: mujoco.MjvScene, points: np.ndarray, z: float, rgba, wi
         geom = _add_geom(scene)
         if geom is None:
             return
-        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
-                            np.asarray(rgba, dtype=np.float32))
+        mujoco.mjv_initGeom(
+            geom,
+            mujoco.mjtGeom.mjGEOM_LINE,
+            np.zeros(3),
+            np.zeros(3),
+            np.eye(3).ravel(),
+            np.asarray(rgba, dtype=np.float32),
+        )
         mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, width, np.r_[a, z], np.r_[b, z])
 
 
 def _add_label(scene: mujoco.MjvScene, text: str, pos) -> None:
     geom = _add_geom(scene)
     if geom is not None:
-        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LABEL, np.zeros(3), np.asarray(pos, dtype=float),
-                            np.eye(3).ravel(), np.ones(4, dtype=np.float32))
+        mujoco.mjv_initGeom(
+            geom,
+            mujoco.mjtGeom.mjGEOM_LABEL,
+            np.zeros(3),
+            np.asarray(pos, dtype=float),
+            np.eye(3).ravel(),
+            np.ones(4, dtype=np.float32),
+        )
         geom.label = text
 
 
@@ -122,7 +139,7 @@ def _decorate(scene, params: CableParams, traj: dict, s: int) -> None:
 
 
 def video_title(params: CableParams, traj: dict, method: str | None = None) -> str:
-    """"gfs, N=5, target (+0.20, -0.10) m": what the video shows, in one line."""
+    """ "gfs, N=5, target (+0.20, -0.10) m": what the video shows, in one line."""
     x, y = traj["target"]
     return ", ".join([*([method] if method else []), f"N={params.n_robots}", f"target ({x:+.2f}, {y:+.2f}) m"])
 
@@ -137,16 +154,24 @@ def overlay(params: CableParams, title: str, width: int, height: int) -> np.ndar
     canvas = FigureCanvasAgg(fig)
     fig.patch.set_alpha(0.0)
     size = max(6.0, min(width, 1.5 * height) / 60)  # points: ~8 at 480 x 360
-    fig.text(0.01, 0.985, title, ha="left", va="top", fontsize=size,
-             bbox=dict(facecolor="white", alpha=0.75, edgecolor="none", pad=2))
+    fig.text(
+        0.01,
+        0.985,
+        title,
+        ha="left",
+        va="top",
+        fontsize=size,
+        bbox=dict(facecolor="white", alpha=0.75, edgecolor="none", pad=2),
+    )
     breaking = params.stiffness * (params.break_length - params.rest_length)
     home = params.stiffness * (params.initial_cable_length - params.rest_length)
     ax = fig.add_axes((0.89, 0.3, 0.022, 0.4))
     tension = np.linspace(0.0, breaking, 64)
     ax.imshow(cable_colours(tension, params)[::-1, None, :], aspect="auto", extent=(0, 1, 0, breaking))
     ax.set_xticks([])
-    ax.set_yticks([0.0, home, breaking], ["slack", f"home\n{home:.0f} N", f"break\n{breaking:.0f} N"],
-                  fontsize=0.85 * size)
+    ax.set_yticks(
+        [0.0, home, breaking], ["slack", f"home\n{home:.0f} N", f"break\n{breaking:.0f} N"], fontsize=0.85 * size
+    )
     ax.yaxis.tick_right()
     ax.set_title("cable", fontsize=0.85 * size)
     canvas.draw()
@@ -158,8 +183,16 @@ def _lay_over(image: np.ndarray, layer: np.ndarray) -> np.ndarray:
     return (image * (1.0 - alpha) + 255.0 * layer[..., :3] * alpha).round().astype(np.uint8)
 
 
-def frames(params: CableParams, traj: dict, camera: str = "top", fps: int = 30, width: int = 640, height: int = 480,
-           method: str | None = None, title: str | None = None) -> Iterator[np.ndarray]:
+def frames(
+    params: CableParams,
+    traj: dict,
+    camera: str = "top",
+    fps: int = 30,
+    width: int = 640,
+    height: int = 480,
+    method: str | None = None,
+    title: str | None = None,
+) -> Iterator[np.ndarray]:
     """The video frames of ``traj`` (H, W, 3) uint8 at ``fps``, one recorded state replayed into
     MuJoCo per frame: what :func:`render_video` encodes and a notebook shows inline
     (``mediapy.show_video(list(frames(...)), fps=...)``). ``title`` defaults to
@@ -171,8 +204,9 @@ def frames(params: CableParams, traj: dict, camera: str = "top", fps: int = 30, 
     return _replay(params, traj, model, camera, fps, layer)
 
 
-def _replay(params: CableParams, traj: dict, model: mujoco.MjModel, camera: str, fps: int,
-            layer: np.ndarray) -> Iterator[np.ndarray]:
+def _replay(
+    params: CableParams, traj: dict, model: mujoco.MjModel, camera: str, fps: int, layer: np.ndarray
+) -> Iterator[np.ndarray]:
     data = mujoco.MjData(model)
     data.mocap_pos[0, :2] = traj["target"]
     height, width = layer.shape[:2]
@@ -189,9 +223,19 @@ def _replay(params: CableParams, traj: dict, model: mujoco.MjModel, camera: str,
             yield _lay_over(renderer.render(), layer)
 
 
-def render_video(params: CableParams, traj: dict, out: str | Path, camera: str = "top", fps: int = 30,
-                 width: int = 640, height: int = 480, still: str | Path | None = None,
-                 still_time: float | None = None, method: str | None = None, title: str | None = None) -> int:
+def render_video(
+    params: CableParams,
+    traj: dict,
+    out: str | Path,
+    camera: str = "top",
+    fps: int = 30,
+    width: int = 640,
+    height: int = 480,
+    still: str | Path | None = None,
+    still_time: float | None = None,
+    method: str | None = None,
+    title: str | None = None,
+) -> int:
     """Write ``traj`` as an H.264 mp4 at ``fps`` (ffmpeg from imageio-ffmpeg); returns the frame count.
 
     The video appears only when complete (written beside ``out``, then renamed). With ``still``,

@@ -28,8 +28,14 @@ def score(method: str, params: CableParams, targets, backend: str, layouts=None)
     """One evaluation row: the summary, the layout kind and how long it took."""
     start = time.perf_counter()
     summary = summarize(run_episodes(params, load_policy(method, params), targets, backend=backend, layouts=layouts))
-    return {"method": method, "layout": "regular" if layouts is None else "irregular", "n_robots": params.n_robots,
-            "backend": backend, **summary, "wall_s": round(time.perf_counter() - start, 1)}
+    return {
+        "method": method,
+        "layout": "regular" if layouts is None else "irregular",
+        "n_robots": params.n_robots,
+        "backend": backend,
+        **summary,
+        "wall_s": round(time.perf_counter() - start, 1),
+    }
 
 
 def run(methods, regular, irregular, backend: str = "mujoco", n_test: int = 100, seed: int = 0) -> list[dict]:
@@ -52,15 +58,22 @@ def run(methods, regular, irregular, backend: str = "mujoco", n_test: int = 100,
 
 def table(rows: list[dict]) -> str:
     """The rows as a markdown table."""
+
     def fmt(x, scale=1.0):
         return "—" if x is None else f"{x * scale:.2f}"
 
-    lines = ["| method | layout | N | backend | success | arrive | broken | arrival mean / max (s) | mean cost (Eqn 2) | "
-             "SSE max (cm) | mean abs dV (V) | ripple (V) | eval wall (s) |", "|" + "---|" * 13]
-    lines += [f"| {r['method']} | {r['layout']} | {r['n_robots']} | {r['backend']} | {r['successes']}/{r['n']} | "
-              f"{r['arrivals']}/{r['n']} | {r['broken']} | {fmt(r['mean_arrival_s'])} / {fmt(r['max_arrival_s'])} | "
-              f"{fmt(r['mean_cost'])} | {fmt(r['max_sse_m'], 100)} | {fmt(r['mean_abs_dv_v'])} | "
-              f"{fmt(r['mean_ripple_v'])} | {r['wall_s']:.0f} |" for r in rows]
+    lines = [
+        "| method | layout | N | backend | success | arrive | broken | arrival mean / max (s) | mean cost (Eqn 2) | "
+        "SSE max (cm) | mean abs dV (V) | ripple (V) | eval wall (s) |",
+        "|" + "---|" * 13,
+    ]
+    lines += [
+        f"| {r['method']} | {r['layout']} | {r['n_robots']} | {r['backend']} | {r['successes']}/{r['n']} | "
+        f"{r['arrivals']}/{r['n']} | {r['broken']} | {fmt(r['mean_arrival_s'])} / {fmt(r['max_arrival_s'])} | "
+        f"{fmt(r['mean_cost'])} | {fmt(r['max_sse_m'], 100)} | {fmt(r['mean_abs_dv_v'])} | "
+        f"{fmt(r['mean_ripple_v'])} | {r['wall_s']:.0f} |"
+        for r in rows
+    ]
     return "\n".join(lines)
 
 

@@ -108,11 +108,22 @@ class StudyConfig:
     command: str = "cable-mj study   # or: make demo"
 
 
-QUICK = StudyConfig(n_test=8, shared_teams=(10,), irregular_teams=(4,), fault_teams=(5,),
-                    noise_levels=(0.0, 0.05), track_methods=("baseline", "gfs-shared"),
-                    model_errors=(("stiffness", 1.2),), backend="twin", video_teams=(),
-                    ladder_levels=("reach-heavy",), scorecard_teams=(3,), scorecard_methods=("baseline", "gfs-shared"),
-                    mixed_methods=("baseline", "gfs-shared"), command="cable-mj study --quick")
+QUICK = StudyConfig(
+    n_test=8,
+    shared_teams=(10,),
+    irregular_teams=(4,),
+    fault_teams=(5,),
+    noise_levels=(0.0, 0.05),
+    track_methods=("baseline", "gfs-shared"),
+    model_errors=(("stiffness", 1.2),),
+    backend="twin",
+    video_teams=(),
+    ladder_levels=("reach-heavy",),
+    scorecard_teams=(3,),
+    scorecard_methods=("baseline", "gfs-shared"),
+    mixed_methods=("baseline", "gfs-shared"),
+    command="cable-mj study --quick",
+)
 
 
 def _extra_methods(config: StudyConfig) -> list[str]:
@@ -141,8 +152,12 @@ def comparison(config: StudyConfig, bar) -> list[dict]:
     rows = []
     for n in config.teams:
         for row in config.ladder_methods:
-            rows.append({**_cell(ladder.measure(row, "reach", n, config.backend, config.n_test, arrival_times=True)),
-                         **_training_info(row, n)})
+            rows.append(
+                {
+                    **_cell(ladder.measure(row, "reach", n, config.backend, config.n_test, arrival_times=True)),
+                    **_training_info(row, n),
+                }
+            )
             bar.update()
     return rows
 
@@ -152,8 +167,9 @@ def ladder_part(config: StudyConfig, bar) -> list[dict]:
     sweep backend."""
     rows = []
     for n in config.teams:
-        rows += ladder.ladder(config.ladder_methods, config.ladder_levels, (n,), config.sweep_backend,
-                              count=config.n_test, progress=False)
+        rows += ladder.ladder(
+            config.ladder_methods, config.ladder_levels, (n,), config.sweep_backend, count=config.n_test, progress=False
+        )
         bar.update()
     return [_cell(r) for r in rows]
 
@@ -167,16 +183,40 @@ def shipped_training() -> list[dict]:
         meta = doc.get("metadata", {})
         if meta.get("schema") != METADATA_SCHEMA:  # older GA / Q-learning files and PPO's own metadata
             best = meta.get("validation") if isinstance(meta.get("validation"), dict) else {}
-            result = ({"validation_successes": f"{best['successes']}/{best['of']}",
-                       "picked_generation": f"update {meta.get('picked_update')}"} if "successes" in best else {})
-            rows.append({"file": path.name, "kind": doc["kind"], "n_robots": doc.get("n_robots"),
-                         "task": meta.get("task", "reach"), "command": meta.get("command"), "learning_curve": None,
-                         "result": result, **training_summary(meta)})
+            result = (
+                {
+                    "validation_successes": f"{best['successes']}/{best['of']}",
+                    "picked_generation": f"update {meta.get('picked_update')}",
+                }
+                if "successes" in best
+                else {}
+            )
+            rows.append(
+                {
+                    "file": path.name,
+                    "kind": doc["kind"],
+                    "n_robots": doc.get("n_robots"),
+                    "task": meta.get("task", "reach"),
+                    "command": meta.get("command"),
+                    "learning_curve": None,
+                    "result": result,
+                    **training_summary(meta),
+                }
+            )
             continue
-        rows.append({"file": path.name, "kind": doc["kind"], "n_robots": doc.get("n_robots"),
-                     "task": meta.get("task", "reach"), "command": meta.get("command"),
-                     "load_average": meta.get("load_average"), "result": meta.get("result", {}),
-                     "learning_curve": meta.get("learning_curve"), **training_summary(meta)})
+        rows.append(
+            {
+                "file": path.name,
+                "kind": doc["kind"],
+                "n_robots": doc.get("n_robots"),
+                "task": meta.get("task", "reach"),
+                "command": meta.get("command"),
+                "load_average": meta.get("load_average"),
+                "result": meta.get("result", {}),
+                "learning_curve": meta.get("learning_curve"),
+                **training_summary(meta),
+            }
+        )
     return rows
 
 
@@ -201,8 +241,15 @@ def shared_controller(config: StudyConfig, bar) -> list[dict]:
             layouts, targets = irregular_scenarios(n, config.n_test, config.seed)
             params = CableParams(robot_positions=tuple(map(tuple, layouts[0])))
         for method in config.shared_methods:
-            rows.append({"method": method, "layout": layout, "n_robots": n, "backend": backend,
-                         **_score(params, load_policy(method, params), targets, backend, layouts=layouts)})
+            rows.append(
+                {
+                    "method": method,
+                    "layout": layout,
+                    "n_robots": n,
+                    "backend": backend,
+                    **_score(params, load_policy(method, params), targets, backend, layouts=layouts),
+                }
+            )
             bar.update()
     return rows
 
@@ -213,9 +260,16 @@ def track_part(config: StudyConfig, bar) -> list[dict]:
     for n in config.teams:
         params = CableParams(n_robots=n)
         for method in config.track_methods:
-            rows.append({"method": method, "n_robots": n, "backend": config.sweep_backend,
-                         **tracking.evaluate(params, load_policy(method, params), config.n_test,
-                                             backend=config.sweep_backend)})
+            rows.append(
+                {
+                    "method": method,
+                    "n_robots": n,
+                    "backend": config.sweep_backend,
+                    **tracking.evaluate(
+                        params, load_policy(method, params), config.n_test, backend=config.sweep_backend
+                    ),
+                }
+            )
             bar.update()
     return rows
 
@@ -234,9 +288,18 @@ def fault_tolerance(config: StudyConfig, bar) -> list[dict]:
                 mask = dead_mask(n, [dead], len(targets))
                 per_robot.append(_score(params, policy, targets, config.sweep_backend, dead=mask)["successes"])
             healthy = _score(params, policy, targets, config.sweep_backend)["successes"]
-            rows.append({"method": method, "n_robots": n, "n": len(targets), "healthy": healthy,
-                         "dead_robot_successes": per_robot, "mean": float(np.mean(per_robot)),
-                         "worst": int(np.min(per_robot)), "best": int(np.max(per_robot))})
+            rows.append(
+                {
+                    "method": method,
+                    "n_robots": n,
+                    "n": len(targets),
+                    "healthy": healthy,
+                    "dead_robot_successes": per_robot,
+                    "mean": float(np.mean(per_robot)),
+                    "worst": int(np.min(per_robot)),
+                    "best": int(np.max(per_robot)),
+                }
+            )
             bar.update()
     return rows
 
@@ -250,18 +313,31 @@ def robustness(config: StudyConfig, bar) -> dict:
         for method in list(config.methods) + _extra_methods(config):
             policy = load_policy(method, nominal)
             for k, sigma in enumerate(config.noise_levels):
-                noise.append({"method": method, "n_robots": n, "sigma": sigma,
-                              **_score(nominal, policy, targets, config.sweep_backend, noise=sigma,
-                                       seed=config.seed + k)})
+                noise.append(
+                    {
+                        "method": method,
+                        "n_robots": n,
+                        "sigma": sigma,
+                        **_score(nominal, policy, targets, config.sweep_backend, noise=sigma, seed=config.seed + k),
+                    }
+                )
             for name, factor in config.model_errors:
                 actual = nominal.replace(**{name: getattr(nominal, name) * factor})
-                model.append({"method": method, "n_robots": n, "parameter": name, "factor": factor,
-                              **_score(actual, policy, targets, config.sweep_backend)})
+                model.append(
+                    {
+                        "method": method,
+                        "n_robots": n,
+                        "parameter": name,
+                        "factor": factor,
+                        **_score(actual, policy, targets, config.sweep_backend),
+                    }
+                )
             bar.update()
     return {"noise": noise, "model": model}
 
 
 # -- report ------------------------------------------------------------------------------------
+
 
 def _fmt(value, digits: int = 2, scale: float = 1.0) -> str:
     return "—" if value is None else f"{value * scale:.{digits}f}"
@@ -280,24 +356,53 @@ def _over_seeds(seeds: dict, method: str, n: int) -> str:
         return "—"
     if r["seeds"] == 1:
         return f"{100 * r['iqm']['iqm']:.1f} %, one seed (no interval)"
-    return f"{100 * r['iqm']['iqm']:.1f} % ({100 * r['iqm']['low']:.1f}-{100 * r['iqm']['high']:.1f}), {r['seeds']} seeds"
+    return (
+        f"{100 * r['iqm']['iqm']:.1f} % ({100 * r['iqm']['low']:.1f}-{100 * r['iqm']['high']:.1f}), {r['seeds']} seeds"
+    )
 
 
 def comparison_table(rows: list[dict], sweep: dict | None = None) -> str:
     """The comparison; with the study's sweep report, each learned recipe's IQM success over its
     training seeds (95 % bootstrap interval) beside the shipped file's."""
-    seeds = {(r["method"], r["n_robots"]): r for r in (sweep or {}).get("rows", [])
-             if r.get("task") == "reach" and "iqm" in r}
-    header = ["method", "N", "success", "arrive", "arrival mean / max (s)", "mean cost (Eqn 2)",
-              "SSE mean / max (cm)", "energy (J)", "mean abs dV (V)", "ripple (V)", "train scenarios",
-              "train wall / CPU (s)", "papers (success)"] + (["recipe over seeds (IQM, 95 % CI)"] if seeds else [])
-    body = [[label(r["method"]), str(r["n_robots"]), f"{r['successes']}/{r['n']}", f"{r['arrivals']}/{r['n']}",
-             f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}", _fmt(r["mean_cost"]),
-             f"{_fmt(r['mean_sse_m'], 2, 100)} / {_fmt(r['max_sse_m'], 2, 100)}", _fmt(r["mean_energy_j"], 0),
-             _fmt(r["mean_abs_dv_v"], 3), _fmt(r["mean_ripple_v"], 3),
-             str(r.get("train_scenarios") or "—"), f"{_fmt(r.get('train_wall_s'), 0)} / {_fmt(r.get('train_cpu_s'), 0)}",
-             PAPERS.get((r["method"], r["n_robots"]), "—")] + ([_over_seeds(seeds, r["method"], r["n_robots"])]
-                                                                if seeds else []) for r in rows]
+    seeds = {
+        (r["method"], r["n_robots"]): r
+        for r in (sweep or {}).get("rows", [])
+        if r.get("task") == "reach" and "iqm" in r
+    }
+    header = [
+        "method",
+        "N",
+        "success",
+        "arrive",
+        "arrival mean / max (s)",
+        "mean cost (Eqn 2)",
+        "SSE mean / max (cm)",
+        "energy (J)",
+        "mean abs dV (V)",
+        "ripple (V)",
+        "train scenarios",
+        "train wall / CPU (s)",
+        "papers (success)",
+    ] + (["recipe over seeds (IQM, 95 % CI)"] if seeds else [])
+    body = [
+        [
+            label(r["method"]),
+            str(r["n_robots"]),
+            f"{r['successes']}/{r['n']}",
+            f"{r['arrivals']}/{r['n']}",
+            f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}",
+            _fmt(r["mean_cost"]),
+            f"{_fmt(r['mean_sse_m'], 2, 100)} / {_fmt(r['max_sse_m'], 2, 100)}",
+            _fmt(r["mean_energy_j"], 0),
+            _fmt(r["mean_abs_dv_v"], 3),
+            _fmt(r["mean_ripple_v"], 3),
+            str(r.get("train_scenarios") or "—"),
+            f"{_fmt(r.get('train_wall_s'), 0)} / {_fmt(r.get('train_cpu_s'), 0)}",
+            PAPERS.get((r["method"], r["n_robots"]), "—"),
+        ]
+        + ([_over_seeds(seeds, r["method"], r["n_robots"])] if seeds else [])
+        for r in rows
+    ]
     return _table(header, body)
 
 
@@ -335,82 +440,161 @@ def comparison_section(config: StudyConfig, results: dict) -> list[str]:
 def ladder_section(config: StudyConfig, results: dict) -> list[str]:
     rows = [{k: v for k, v in r.items() if k != "arrival_times"} for r in results["comparison"]] + results["ladder"]
     papers = {m: " / ".join(PAPERS.get((m, n), "—") for n in config.teams) for m in methods.names()}
-    parts = ["## The difficulty ladder", "",
-             "Every method on every level (`src/cable_mj/envs/tasks.py` says why each level's numbers are physically "
-             f"plausible for a cable-and-spool robot), on each level's {config.n_test} standard test episodes (its "
-             "targets and seeded per-episode draws of physics, delay and noise): `reach` is the comparison above "
-             f"(backend `{config.backend}`), the other levels run on `{config.sweep_backend}`. A learned row runs the "
-             "controller trained on that level; a `trained on reach-random` row runs the one domain-randomised "
-             "controller on every level. Cells: strict successes (mean arrival s, x the oracle's mean arrival). "
-             "The same table on the twin alone: `cable-mj ladder`.", ""]
+    parts = [
+        "## The difficulty ladder",
+        "",
+        "Every method on every level (`src/cable_mj/envs/tasks.py` says why each level's numbers are physically "
+        f"plausible for a cable-and-spool robot), on each level's {config.n_test} standard test episodes (its "
+        "targets and seeded per-episode draws of physics, delay and noise): `reach` is the comparison above "
+        f"(backend `{config.backend}`), the other levels run on `{config.sweep_backend}`. A learned row runs the "
+        "controller trained on that level; a `trained on reach-random` row runs the one domain-randomised "
+        "controller on every level. Cells: strict successes (mean arrival s, x the oracle's mean arrival). "
+        "The same table on the twin alone: `cable-mj ladder`.",
+        "",
+    ]
     for n, success, effort in ladder.tables(rows, {m: label(m) for m in config.ladder_methods}):
-        parts += [f"**N = {n}**: strict successes", "", success, "",
-                  f"**N = {n}**: effort, energy J / mean abs dV V / ripple V", "", effort, ""]
+        parts += [
+            f"**N = {n}**: strict successes",
+            "",
+            success,
+            "",
+            f"**N = {n}**: effort, energy J / mean abs dV V / ripple V",
+            "",
+            effort,
+            "",
+        ]
     if any(ladder.mark(r) for r in rows):
         parts += [ladder.LEGEND, ""]
-    parts += ["The papers report the paper's task only (`reach`, N = " +
-              " / ".join(map(str, config.teams)) + "): " +
-              "; ".join(f"{label(m)} {papers[m]}" for m in methods.names() if m in config.ladder_methods
-                        and papers[m].strip(" /—")) + ".", ""]
+    parts += [
+        "The papers report the paper's task only (`reach`, N = "
+        + " / ".join(map(str, config.teams))
+        + "): "
+        + "; ".join(
+            f"{label(m)} {papers[m]}" for m in methods.names() if m in config.ladder_methods and papers[m].strip(" /—")
+        )
+        + ".",
+        "",
+    ]
     return parts
 
 
 def _training_row(r: dict) -> list[str]:
     res = r["result"]
     seed = res.get("seed") or {}
-    learned = (f"{res.get('validation_successes', '—')} ({_fmt(res.get('validation_arrival_s'))} s)"
-               if "validation_successes" in res else "—")
-    versus = (f"{seed['validation_successes']} ({_fmt(seed.get('validation_arrival_s'))} s)" if seed else "—")
-    return [r["file"], r["task"], learned, versus, str(res.get("picked_generation", "—")),
-            f"{_fmt(r.get('train_wall_s'), 0)} / {_fmt(r.get('train_cpu_s'), 0)}",
-            "—" if not r.get("load_average") else f"{r['load_average'][-1]:.1f}",
-            f"`{r['command']}`" if r.get("command") else "—"]
+    learned = (
+        f"{res.get('validation_successes', '—')} ({_fmt(res.get('validation_arrival_s'))} s)"
+        if "validation_successes" in res
+        else "—"
+    )
+    versus = f"{seed['validation_successes']} ({_fmt(seed.get('validation_arrival_s'))} s)" if seed else "—"
+    return [
+        r["file"],
+        r["task"],
+        learned,
+        versus,
+        str(res.get("picked_generation", "—")),
+        f"{_fmt(r.get('train_wall_s'), 0)} / {_fmt(r.get('train_cpu_s'), 0)}",
+        "—" if not r.get("load_average") else f"{r['load_average'][-1]:.1f}",
+        f"`{r['command']}`" if r.get("command") else "—",
+    ]
 
 
 def training_section(config: StudyConfig, results: dict) -> list[str]:
     rows = results["training"]
     curves = [r for r in rows if r.get("learning_curve")]
-    parts = ["## What the training runs learned", "",
-             "Every shipped controller, from its metadata: validation strict successes and mean arrival of the "
-             "controller shipped (for a GA run: the generation picked) and of the GA's knowledge seed on the same "
-             "validation episodes, training wall / CPU time, the 15-minute load average at the end (two cores, "
-             "shared), and the command that trained it. The GA minimises Eqn 2 plus the share of the episode "
-             "outside the 2 cm radius (x 2), a failed strict success (1) and the mean |ΔV| per period (x 0.05 "
-             "per V; `src/cable_mj/methods/objective.py`); Q-learning's reward is Eqn 3 (the same outside term per period is "
-             "an option, off by default: it made Q-learning learn less). Files without a learning curve predate it.", "",
-             _table(["file", "task", "validation (arrival)", "knowledge seed (arrival)", "picked generation",
-                     "train wall / CPU (s)", "load", "command"], [_training_row(r) for r in rows]), ""]
+    parts = [
+        "## What the training runs learned",
+        "",
+        "Every shipped controller, from its metadata: validation strict successes and mean arrival of the "
+        "controller shipped (for a GA run: the generation picked) and of the GA's knowledge seed on the same "
+        "validation episodes, training wall / CPU time, the 15-minute load average at the end (two cores, "
+        "shared), and the command that trained it. The GA minimises Eqn 2 plus the share of the episode "
+        "outside the 2 cm radius (x 2), a failed strict success (1) and the mean |ΔV| per period (x 0.05 "
+        "per V; `src/cable_mj/methods/objective.py`); Q-learning's reward is Eqn 3 (the same outside term per period is "
+        "an option, off by default: it made Q-learning learn less). Files without a learning curve predate it.",
+        "",
+        _table(
+            [
+                "file",
+                "task",
+                "validation (arrival)",
+                "knowledge seed (arrival)",
+                "picked generation",
+                "train wall / CPU (s)",
+                "load",
+                "command",
+            ],
+            [_training_row(r) for r in rows],
+        ),
+        "",
+    ]
     if curves:
         parts += ["![learning curves](fig_learning_curves.png)", ""]
     return parts
 
 
 def shared_section(config: StudyConfig, results: dict) -> list[str]:
-    compared = [{**r, "layout": "regular", "backend": config.backend} for r in results["comparison"]
-                if r["method"] in config.shared_methods]
+    compared = [
+        {**r, "layout": "regular", "backend": config.backend}
+        for r in results["comparison"]
+        if r["method"] in config.shared_methods
+    ]
     rows = sorted(compared, key=lambda r: r["n_robots"]) + results["shared"]
-    return ["## One shared controller for any team (Frontiers)", "",
-            "The controllers that serve any team size, on the test targets of regular teams up to 100 robots and "
-            "on random irregular layouts. Effort columns as in the comparison.", "",
-            _table(["method", "layout", "N", "backend", "success", "arrive", "arrival mean / max (s)", "SSE max (cm)",
-                    "mean abs dV (V)", "paper"],
-                   [[label(r["method"]), r["layout"], str(r["n_robots"]), r["backend"], f"{r['successes']}/{r['n']}",
-                     f"{r['arrivals']}/{r['n']}", f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}",
-                     _fmt(r["max_sse_m"], 2, 100), _fmt(r["mean_abs_dv_v"], 3),
-                     PAPERS.get((r["method"], r["n_robots"]), "—") if r["layout"] == "regular" else "—"]
-                    for r in rows]),
-            "", "Irregular layouts: robots at random bearings and 0.4-0.6 m from the origin, one layout and "
-            "one target per episode. The largest teams in MuJoCo: `cable-mj scale`.", ""]
+    return [
+        "## One shared controller for any team (Frontiers)",
+        "",
+        "The controllers that serve any team size, on the test targets of regular teams up to 100 robots and "
+        "on random irregular layouts. Effort columns as in the comparison.",
+        "",
+        _table(
+            [
+                "method",
+                "layout",
+                "N",
+                "backend",
+                "success",
+                "arrive",
+                "arrival mean / max (s)",
+                "SSE max (cm)",
+                "mean abs dV (V)",
+                "paper",
+            ],
+            [
+                [
+                    label(r["method"]),
+                    r["layout"],
+                    str(r["n_robots"]),
+                    r["backend"],
+                    f"{r['successes']}/{r['n']}",
+                    f"{r['arrivals']}/{r['n']}",
+                    f"{_fmt(r['mean_arrival_s'])} / {_fmt(r['max_arrival_s'])}",
+                    _fmt(r["max_sse_m"], 2, 100),
+                    _fmt(r["mean_abs_dv_v"], 3),
+                    PAPERS.get((r["method"], r["n_robots"]), "—") if r["layout"] == "regular" else "—",
+                ]
+                for r in rows
+            ],
+        ),
+        "",
+        "Irregular layouts: robots at random bearings and 0.4-0.6 m from the origin, one layout and "
+        "one target per episode. The largest teams in MuJoCo: `cable-mj scale`.",
+        "",
+    ]
 
 
 def track_section(config: StudyConfig, results: dict) -> list[str]:
     rows = [{**r, "method": label(r["method"])} for r in results["track"]]
-    return ["## Moving targets (task `track`)", "",
-            f"The target runs along a circle, a figure-eight or random waypoints at 20-80 % of the motors' speed "
-            f"limit; the robots see only the object and where the target is now. Tracking error after a 5 s "
-            f"settle, {config.n_test} standard test paths per team, backend `{config.sweep_backend}`; every "
-            "controller here was trained on still targets. Videos: `cable-mj tracking`.", "",
-            tracking.table(rows), ""]
+    return [
+        "## Moving targets (task `track`)",
+        "",
+        f"The target runs along a circle, a figure-eight or random waypoints at 20-80 % of the motors' speed "
+        f"limit; the robots see only the object and where the target is now. Tracking error after a 5 s "
+        f"settle, {config.n_test} standard test paths per team, backend `{config.sweep_backend}`; every "
+        "controller here was trained on still targets. Videos: `cable-mj tracking`.",
+        "",
+        tracking.table(rows),
+        "",
+    ]
 
 
 def sweep_section(config: StudyConfig, results: dict) -> list[str]:
@@ -419,58 +603,128 @@ def sweep_section(config: StudyConfig, results: dict) -> list[str]:
     report = results.get("sweep")
     if not report:
         return []
-    return ["## Seeds and intervals", "",
-            f"Every learned method retrained from several seeds (`{report['command']}`, then "
-            "`cable-mj sweep-report`): [sweep/sweep.md](sweep/sweep.md), learning curves in "
-            "[sweep/fig_curves.png](sweep/fig_curves.png).", "", report["text"], ""]
+    return [
+        "## Seeds and intervals",
+        "",
+        f"Every learned method retrained from several seeds (`{report['command']}`, then "
+        "`cable-mj sweep-report`): [sweep/sweep.md](sweep/sweep.md), learning curves in "
+        "[sweep/fig_curves.png](sweep/fig_curves.png).",
+        "",
+        report["text"],
+        "",
+    ]
 
 
 def faults_section(config: StudyConfig, results: dict) -> list[str]:
-    return ["## A robot fails (dead motor, 0 V all episode)", "",
-            _table(["method", "N", "healthy", "one dead: mean", "worst robot", "best robot", "per robot"],
-                   [[label(r["method"]), str(r["n_robots"]), f"{r['healthy']}/{r['n']}",
-                     f"{r['mean']:.1f}/{r['n']}", str(r["worst"]), str(r["best"]),
-                     " ".join(map(str, r["dead_robot_successes"]))] for r in results["faults"]]), ""]
+    return [
+        "## A robot fails (dead motor, 0 V all episode)",
+        "",
+        _table(
+            ["method", "N", "healthy", "one dead: mean", "worst robot", "best robot", "per robot"],
+            [
+                [
+                    label(r["method"]),
+                    str(r["n_robots"]),
+                    f"{r['healthy']}/{r['n']}",
+                    f"{r['mean']:.1f}/{r['n']}",
+                    str(r["worst"]),
+                    str(r["best"]),
+                    " ".join(map(str, r["dead_robot_successes"])),
+                ]
+                for r in results["faults"]
+            ],
+        ),
+        "",
+    ]
 
 
 def robustness_section(config: StudyConfig, results: dict) -> list[str]:
     noise = results["robustness"]["noise"]
     sigmas = sorted({r["sigma"] for r in noise})
     keys = sorted({(r["method"], r["n_robots"]) for r in noise}, key=lambda k: (k[1], k[0]))
-    parts = ["## Sensor noise", "",
-             "Gaussian noise of standard deviation σ on every scaled input (range [-1, 1]; σ = 0.02 is 1 cm "
-             "of ρ, 1.8° of φ, 4 mm/s of velocity), drawn independently per robot and step. Successes:", "",
-             _table(["method", "N"] + [f"σ = {s:g}" for s in sigmas],
-                    [[label(m), str(n)] + [str(next(r["successes"] for r in noise if
-                                                    (r["method"], r["n_robots"], r["sigma"]) == (m, n, s)))
-                                           for s in sigmas] for m, n in keys]), ""]
+    parts = [
+        "## Sensor noise",
+        "",
+        "Gaussian noise of standard deviation σ on every scaled input (range [-1, 1]; σ = 0.02 is 1 cm "
+        "of ρ, 1.8° of φ, 4 mm/s of velocity), drawn independently per robot and step. Successes:",
+        "",
+        _table(
+            ["method", "N"] + [f"σ = {s:g}" for s in sigmas],
+            [
+                [label(m), str(n)]
+                + [
+                    str(next(r["successes"] for r in noise if (r["method"], r["n_robots"], r["sigma"]) == (m, n, s)))
+                    for s in sigmas
+                ]
+                for m, n in keys
+            ],
+        ),
+        "",
+    ]
     model = results["robustness"]["model"]
     errs = [(r["parameter"], r["factor"]) for r in model if (r["method"], r["n_robots"]) == keys[0]]
-    parts += ["## Model error", "", "The true cable stiffness or object mass differs from the one trained on. "
-              "Successes:", "",
-              _table(["method", "N"] + [f"{p} × {f:g}" for p, f in errs],
-                     [[label(m), str(n)] + [str(next(r["successes"] for r in model if
-                                                     (r["method"], r["n_robots"], r["parameter"], r["factor"]) ==
-                                                     (m, n, p, f))) for p, f in errs] for m, n in keys]), ""]
+    parts += [
+        "## Model error",
+        "",
+        "The true cable stiffness or object mass differs from the one trained on. Successes:",
+        "",
+        _table(
+            ["method", "N"] + [f"{p} × {f:g}" for p, f in errs],
+            [
+                [label(m), str(n)]
+                + [
+                    str(
+                        next(
+                            r["successes"]
+                            for r in model
+                            if (r["method"], r["n_robots"], r["parameter"], r["factor"]) == (m, n, p, f)
+                        )
+                    )
+                    for p, f in errs
+                ]
+                for m, n in keys
+            ],
+        ),
+        "",
+    ]
     return parts
 
 
 def videos_section(config: StudyConfig, results: dict) -> list[str]:
     if not config.video_teams:
         return []
-    return ["## Videos", ""] + [f"- [{label(m)}, {n} robots]({m}{n}.mp4)" for n in config.video_teams
-                                for m in config.methods] + [""]
+    return (
+        ["## Videos", ""]
+        + [f"- [{label(m)}, {n} robots]({m}{n}.mp4)" for n in config.video_teams for m in config.methods]
+        + [""]
+    )
 
 
 #: The parts of a study, in order: name -> ``part(config, bar)`` (its results under that name).
-PARTS = {"comparison": comparison, "ladder": ladder_part, "training": training_part, "shared": shared_controller,
-         "track": track_part, "faults": fault_tolerance, "robustness": robustness, "scorecard": scorecard.study_part}
+PARTS = {
+    "comparison": comparison,
+    "ladder": ladder_part,
+    "training": training_part,
+    "shared": shared_controller,
+    "track": track_part,
+    "faults": fault_tolerance,
+    "robustness": robustness,
+    "scorecard": scorecard.study_part,
+}
 #: The sections of study.md, in order: (the part whose results it needs, ``section(config, results)``).
-SECTIONS = (("comparison", header_section), ("comparison", comparison_section), ("ladder", ladder_section),
-            ("training", training_section), ("sweep", sweep_section), ("shared", shared_section),
-            ("track", track_section), ("faults", faults_section), ("robustness", robustness_section),
-            ("scorecard", lambda config, results: scorecard.study_section(config, results, label)),
-            ("comparison", videos_section))
+SECTIONS = (
+    ("comparison", header_section),
+    ("comparison", comparison_section),
+    ("ladder", ladder_section),
+    ("training", training_section),
+    ("sweep", sweep_section),
+    ("shared", shared_section),
+    ("track", track_section),
+    ("faults", faults_section),
+    ("robustness", robustness_section),
+    ("scorecard", lambda config, results: scorecard.study_section(config, results, label)),
+    ("comparison", videos_section),
+)
 
 
 def write_report(out: Path, config: StudyConfig, results: dict) -> str:
@@ -495,8 +749,9 @@ def write_media(out: Path, config: StudyConfig) -> None:
         if n in config.video_teams:
             for m, traj in zip(config.methods, trajs):
                 still = out / f"still_{m}{n}.png"
-                render_video(params, traj, out / f"{m}{n}.mp4", fps=25, width=480, height=360, still=still,
-                             still_time=2.0)
+                render_video(
+                    params, traj, out / f"{m}{n}.mp4", fps=25, width=480, height=360, still=still, still_time=2.0
+                )
 
 
 def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
@@ -507,8 +762,11 @@ def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
     from cable_mj.reports.plots import learning_curve_figure
 
     comparison_rows = results["comparison"]
-    curves = [(f"{r['file']} ({r['task']})", r["learning_curve"]) for r in results.get("training", [])
-              if r.get("learning_curve")]
+    curves = [
+        (f"{r['file']} ({r['task']})", r["learning_curve"])
+        for r in results.get("training", [])
+        if r.get("learning_curve")
+    ]
     if curves:
         learning_curve_figure(curves).savefig(out / "fig_learning_curves.png", dpi=80)
     if "scorecard" in results:
@@ -517,8 +775,13 @@ def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
     ax_bar, ax_hist = fig.subplots(1, 2)
     names = [f"{r['method']}\nN={r['n_robots']}" for r in comparison_rows]
     ax_bar.bar(names, [r["successes"] for r in comparison_rows], color="tab:green", label="success (strict)")
-    ax_bar.bar(names, [r["arrivals"] - r["successes"] for r in comparison_rows],
-               bottom=[r["successes"] for r in comparison_rows], color="tab:olive", label="arrived, not held")
+    ax_bar.bar(
+        names,
+        [r["arrivals"] - r["successes"] for r in comparison_rows],
+        bottom=[r["successes"] for r in comparison_rows],
+        color="tab:olive",
+        label="arrived, not held",
+    )
     ax_bar.set_ylabel(f"episodes of {config.n_test}")
     ax_bar.legend(loc="lower right")
     ax_bar.set_title("outcomes on the test targets")
@@ -526,8 +789,12 @@ def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
         if r["method"] not in (*config.methods, "knowledge-seed", "oracle"):
             continue
         times = [t for t in r["arrival_times"] if t is not None]
-        ax_hist.hist(times, bins=np.linspace(0, 20, 41), histtype="step",
-                     label=f"{label(r['method']).split(' (')[0]}, N={r['n_robots']}")
+        ax_hist.hist(
+            times,
+            bins=np.linspace(0, 20, 41),
+            histtype="step",
+            label=f"{label(r['method']).split(' (')[0]}, N={r['n_robots']}",
+        )
     ax_hist.set_xlabel("arrival time (s)")
     ax_hist.set_ylabel("episodes")
     ax_hist.set_title("arrival times")
@@ -541,10 +808,12 @@ STUDY_FILES = ("study.md", "study.json", "fig_*.png", "still_*.png", "*.mp4")
 
 def _keep(old_manifest: list[str] | None):
     """Which entries of the old directory a new study carries over: those no study wrote."""
+
     def keep(name: str) -> bool:
         if old_manifest is not None:
             return name not in old_manifest
         return not any(fnmatch.fnmatch(name, pattern) for pattern in STUDY_FILES)
+
     return keep
 
 
@@ -559,11 +828,16 @@ def _old_manifest(directory: Path) -> list[str] | None:
 def _part_sizes(config: StudyConfig) -> dict[str, int]:
     """How many progress steps each part reports."""
     extra = len(_extra_methods(config))
-    return {"comparison": len(config.teams) * len(config.ladder_methods), "ladder": len(config.teams),
-            "training": 1, "track": len(config.teams) * len(config.track_methods),
-            "shared": len(config.shared_methods) * (len(config.shared_teams) + len(config.irregular_teams)),
-            "faults": sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams),
-            "robustness": len(config.teams) * (len(config.methods) + extra), "scorecard": 2}
+    return {
+        "comparison": len(config.teams) * len(config.ladder_methods),
+        "ladder": len(config.teams),
+        "training": 1,
+        "track": len(config.teams) * len(config.track_methods),
+        "shared": len(config.shared_methods) * (len(config.shared_teams) + len(config.irregular_teams)),
+        "faults": sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams),
+        "robustness": len(config.teams) * (len(config.methods) + extra),
+        "scorecard": 2,
+    }
 
 
 def _sweep_report(directory: Path) -> dict | None:
@@ -607,8 +881,11 @@ def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True, wo
     results, timing = {}, {}
     with claim(out):
         keep = _keep(_old_manifest(out.real))
-        with out.staged(keep) as stage, _pool(workers) as pool, \
-                tqdm(total=sum(sizes[name] for name in parts), desc="study", unit="part") as bar:
+        with (
+            out.staged(keep) as stage,
+            _pool(workers) as pool,
+            tqdm(total=sum(sizes[name] for name in parts), desc="study", unit="part") as bar,
+        ):
             start = time.perf_counter()
             remote = {name: pool.submit(_run_part, name, config) for name in parts if pool and name in WORKER_PARTS}
             media = pool.submit(write_media, stage, config) if pool and figures else None
@@ -634,8 +911,13 @@ def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True, wo
                 timing["figures"] = round(time.perf_counter() - start, 2)  # from the start, like the workers' parts
             write_report(stage, config, results)
             files = sorted({p.name for p in stage.iterdir()} | {"study.json"})
-            (stage / "study.json").write_text(json.dumps({"config": dataclasses.asdict(config), "results": results,
-                                                          "wall_s": timing, "files": files}, indent=1) + "\n")
+            (stage / "study.json").write_text(
+                json.dumps(
+                    {"config": dataclasses.asdict(config), "results": results, "wall_s": timing, "files": files},
+                    indent=1,
+                )
+                + "\n"
+            )
     return results
 
 
@@ -670,8 +952,9 @@ def _pool(workers: int):
     before = os.environ.get("NUMBA_CACHE_DIR")
     os.environ["NUMBA_CACHE_DIR"] = os.path.join(base, "study-worker")
     try:
-        pool = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_die_with_parent)
+        pool = ProcessPoolExecutor(
+            max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_die_with_parent
+        )
         pool.submit(int).result()  # starts the worker now, with this environment
     finally:
         if before is None:

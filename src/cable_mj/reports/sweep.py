@@ -79,11 +79,22 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     params = task.params(n_robots=spec.n_robots)
     method = methods.get(spec.method)
     trainer = method.training()
-    settings = {"robots": spec.n_robots, **dict(method.train_settings), **trainer.budgets.get(budget, {}),
-                "task": spec.task, "seed": spec.seed}  # the sweep's team size, task and seed win
+    settings = {
+        "robots": spec.n_robots,
+        **dict(method.train_settings),
+        **trainer.budgets.get(budget, {}),
+        "task": spec.task,
+        "seed": spec.seed,
+    }  # the sweep's team size, task and seed win
     ckpt = folder / "checkpoint.npz"
-    trained = trainer.train(trainer.config(settings, {}), params, checkpoint=ckpt, resume=ckpt.exists(),
-                            progress=False, command=f"sweep {spec}")
+    trained = trainer.train(
+        trainer.config(settings, {}),
+        params,
+        checkpoint=ckpt,
+        resume=ckpt.exists(),
+        progress=False,
+        command=f"sweep {spec}",
+    )
     trained.write(folder / "controller.json")
     targets, draw = standard_episodes(task, params, "test", TINY_TEST if budget == "tiny" else None)
     policy = load_policy(spec.method, params, folder / "controller.json")
@@ -92,11 +103,23 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     rows = episode_rows(episodes, targets if draw.paths is None else draw.paths[:, 0])
     OutputFile(folder / "episodes.json", "test episodes").write_text(json.dumps(rows, indent=1) + "\n")
     OutputFile(folder / "curve.json", "learning curve").write_text(json.dumps(trained.curve, indent=1) + "\n")
-    OutputFile(folder / "config.json", "run config").write_text(json.dumps(
-        {"spec": dataclasses.asdict(spec), "budget": budget, "config": trained.config, "commit": trained.commit},
-        indent=1) + "\n")
-    return write_metrics(folder, {"spec": dataclasses.asdict(spec), "test": summary, "env_steps": trained.env_steps,
-                                  "wall_s": trained.wall_s, "cpu_s": trained.cpu_s})
+    OutputFile(folder / "config.json", "run config").write_text(
+        json.dumps(
+            {"spec": dataclasses.asdict(spec), "budget": budget, "config": trained.config, "commit": trained.commit},
+            indent=1,
+        )
+        + "\n"
+    )
+    return write_metrics(
+        folder,
+        {
+            "spec": dataclasses.asdict(spec),
+            "test": summary,
+            "env_steps": trained.env_steps,
+            "wall_s": trained.wall_s,
+            "cpu_s": trained.cpu_s,
+        },
+    )
 
 
 # -- the sweep ---------------------------------------------------------------------------------
@@ -146,11 +169,13 @@ def check_gcs(address: str, timeout: float = GCS_TIMEOUT_S) -> None:
     """A Ray cluster answers at ``address`` (HOST:PORT of its GCS): asked in a child process
     with a deadline, since Ray's connection retries cannot be cut short in this one."""
     try:
-        done = subprocess.run([sys.executable, "-c", _GCS_PROBE, address], capture_output=True, text=True,
-                              timeout=timeout)
+        done = subprocess.run(
+            [sys.executable, "-c", _GCS_PROBE, address], capture_output=True, text=True, timeout=timeout
+        )
     except subprocess.TimeoutExpired:
-        raise CableMJError(f"the Ray cluster at {show(address)} does not answer (no reply within {timeout:g} s)") \
-            from None
+        raise CableMJError(
+            f"the Ray cluster at {show(address)} does not answer (no reply within {timeout:g} s)"
+        ) from None
     if done.returncode == 3:
         reason = (done.stderr.strip().splitlines() or ["no reason given"])[-1][:200]
         raise CableMJError(f"no Ray cluster answers at {show(address)} ({reason})")
@@ -187,8 +212,10 @@ def _failure(spec: RunSpec, err: Exception) -> CableMJError:
 @contextlib.contextmanager
 def _terminate_as_interrupt():
     """SIGTERM ends the sweep as Ctrl-C does, so the embedded cluster is shut down with it."""
+
     def interrupt(signum, frame):
         raise KeyboardInterrupt
+
     try:
         previous = signal.signal(signal.SIGTERM, interrupt)
     except ValueError:  # not the main thread: leave signals alone
@@ -215,8 +242,14 @@ def _wait_all(ray, pending: dict, bar) -> None:
             bar.set_postfix_str(spec.label)
 
 
-def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", address: str | None = None,
-              num_cpus: int | None = None, progress: bool = True) -> list[dict]:
+def run_sweep(
+    runs: list[RunSpec],
+    out: str | Path,
+    budget: str = "default",
+    address: str | None = None,
+    num_cpus: int | None = None,
+    progress: bool = True,
+) -> list[dict]:
     """Every unfinished run as a Ray task (one CPU each); one progress bar; the metrics of all.
     Arguments are checked before Ray starts; one sweep at a time holds ``out``."""
     lock = check_sweep(out, budget, address, num_cpus)
@@ -233,15 +266,27 @@ def run_sweep(runs: list[RunSpec], out: str | Path, budget: str = "default", add
             started = not ray.is_initialized()
             if started:
                 try:
-                    ray.init(address=address, num_cpus=None if address else num_cpus, include_dashboard=False,
-                             log_to_driver=False, configure_logging=False)
+                    ray.init(
+                        address=address,
+                        num_cpus=None if address else num_cpus,
+                        include_dashboard=False,
+                        log_to_driver=False,
+                        configure_logging=False,
+                    )
                 except ConnectionError as err:
-                    raise CableMJError(f"cannot join the Ray cluster at {show(address)} "
-                                       f"({' '.join(str(err).split())[:200]})") from None
+                    raise CableMJError(
+                        f"cannot join the Ray cluster at {show(address)} ({' '.join(str(err).split())[:200]})"
+                    ) from None
             remote = ray.remote(num_cpus=1)(run_one)
             pending = {remote.remote(s, str(out.resolve()), budget): s for s in todo}
-            bar = tqdm(total=len(runs), initial=len(runs) - len(todo), disable=not progress, unit="run",
-                       desc="sweep", file=sys.stderr)
+            bar = tqdm(
+                total=len(runs),
+                initial=len(runs) - len(todo),
+                disable=not progress,
+                unit="run",
+                desc="sweep",
+                file=sys.stderr,
+            )
             try:
                 with _terminate_as_interrupt():  # after ray.init, which installs its own SIGTERM handler
                     _wait_all(ray, pending, bar)

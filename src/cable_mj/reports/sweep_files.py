@@ -90,8 +90,12 @@ def _whole(value, low: int, high: float = math.inf) -> bool:
 def _real(value, low: float = 0.0, high: float = math.inf, optional: bool = False) -> bool:
     if value is None:
         return optional
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) \
+    return (
+        isinstance(value, (int, float))
+        and not isinstance(value, bool)
+        and math.isfinite(value)
         and low <= value <= high
+    )
 
 
 def check_spec(doc, methods: tuple[str, ...]) -> RunSpec:
@@ -115,9 +119,14 @@ def _read(folder: Path, name: str):
 
 
 def _episode_row(row) -> bool:
-    return isinstance(row, dict) and isinstance(row.get("target"), list) and len(row["target"]) == 2 \
-        and all(_real(v, -math.inf) for v in row["target"]) and all(isinstance(row.get(f), bool) for f in EPISODE_FLAGS) \
+    return (
+        isinstance(row, dict)
+        and isinstance(row.get("target"), list)
+        and len(row["target"]) == 2
+        and all(_real(v, -math.inf) for v in row["target"])
+        and all(isinstance(row.get(f), bool) for f in EPISODE_FLAGS)
         and all(_real(row.get(f, math.nan), -math.inf, optional=True) for f in EPISODE_NUMBERS)
+    )
 
 
 def load_run(folder: Path, out: Path, methods: tuple[str, ...], budgets: tuple[str, ...]) -> dict:
@@ -127,8 +136,10 @@ def load_run(folder: Path, out: Path, methods: tuple[str, ...], budgets: tuple[s
     _require(isinstance(metrics, dict), "metrics.json is not an object")
     spec = check_spec(metrics.get("spec"), methods)
     _require(spec.folder(out) == folder, "metrics.json names another run than its folder")
-    _require(isinstance(metrics.get("files"), dict) and isinstance(metrics.get("digest"), str),
-             "metrics.json carries no digest (not written by a sweep)")
+    _require(
+        isinstance(metrics.get("files"), dict) and isinstance(metrics.get("digest"), str),
+        "metrics.json carries no digest (not written by a sweep)",
+    )
     _require(metrics["digest"] == _body_digest(metrics), "metrics.json does not match its digest (edited)")
     for name in RUN_FILES:
         try:
@@ -139,20 +150,39 @@ def load_run(folder: Path, out: Path, methods: tuple[str, ...], budgets: tuple[s
     config, curve, episodes = _read(folder, "config.json"), _read(folder, "curve.json"), _read(folder, "episodes.json")
     _require(isinstance(config, dict) and config.get("spec") == metrics["spec"], "config.json names another run")
     _require(config.get("budget") in budgets, "config.json names an unknown budget")
-    _require(isinstance(config.get("commit"), str) and bool(re.fullmatch(r"[0-9a-f]{4,40}|unknown", config["commit"])),
-             "config.json names no commit")
+    _require(
+        isinstance(config.get("commit"), str) and bool(re.fullmatch(r"[0-9a-f]{4,40}|unknown", config["commit"])),
+        "config.json names no commit",
+    )
     test = metrics.get("test")
-    _require(isinstance(test, dict) and _whole(test.get("n"), 1) and _whole(test.get("successes"), 0, test["n"]),
-             "its test counts are missing or impossible")
-    _require(_real(test.get("mean_arrival_s"), optional=True) and _real(test.get("mean_cost"), optional=True),
-             "its mean arrival time or cost is not a number")
-    _require(isinstance(episodes, list) and len(episodes) == test["n"] and all(map(_episode_row, episodes))
-             and sum(row["success"] for row in episodes) == test["successes"],
-             "episodes.json does not hold the test episodes its metrics count")
-    _require(_real(metrics.get("env_steps")) and _real(metrics.get("wall_s"))
-             and _real(metrics.get("cpu_s"), optional=True), "its training cost is missing or not a number")
-    _require(isinstance(curve, list) and all(isinstance(p, dict) and _real(p.get("env_steps"))
-                                             and _real(p.get("wall_s"), optional=True)
-                                             and _real(p.get("success"), 0.0, 1.0) for p in curve),
-             "curve.json is not a learning curve")
+    _require(
+        isinstance(test, dict) and _whole(test.get("n"), 1) and _whole(test.get("successes"), 0, test["n"]),
+        "its test counts are missing or impossible",
+    )
+    _require(
+        _real(test.get("mean_arrival_s"), optional=True) and _real(test.get("mean_cost"), optional=True),
+        "its mean arrival time or cost is not a number",
+    )
+    _require(
+        isinstance(episodes, list)
+        and len(episodes) == test["n"]
+        and all(map(_episode_row, episodes))
+        and sum(row["success"] for row in episodes) == test["successes"],
+        "episodes.json does not hold the test episodes its metrics count",
+    )
+    _require(
+        _real(metrics.get("env_steps")) and _real(metrics.get("wall_s")) and _real(metrics.get("cpu_s"), optional=True),
+        "its training cost is missing or not a number",
+    )
+    _require(
+        isinstance(curve, list)
+        and all(
+            isinstance(p, dict)
+            and _real(p.get("env_steps"))
+            and _real(p.get("wall_s"), optional=True)
+            and _real(p.get("success"), 0.0, 1.0)
+            for p in curve
+        ),
+        "curve.json is not a learning curve",
+    )
     return {**metrics, "config": config, "curve": curve, "episodes": episodes}

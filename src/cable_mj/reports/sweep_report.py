@@ -33,12 +33,51 @@ from cable_mj.io.outputs import OutputFile, claim, show
 from cable_mj.reports import intervals
 from cable_mj.reports.sweep_files import DamagedRun, load_run, safe_text
 
-EPISODE_FIELDS = ("method", "n_robots", "task", "seed", "episode", "target_x", "target_y", "success", "arrived",
-                  "arrival_s", "cost", "sse_m", "broken", "settling_s", "energy_j", "mean_abs_dv_v", "ripple_v")
-SEED_FIELDS = ("method", "n_robots", "task", "seed", "successes", "n", "success_rate", "mean_arrival_s",
-               "mean_cost", "env_steps", "train_wall_s", "train_cpu_s", "commit", "budget")
+EPISODE_FIELDS = (
+    "method",
+    "n_robots",
+    "task",
+    "seed",
+    "episode",
+    "target_x",
+    "target_y",
+    "success",
+    "arrived",
+    "arrival_s",
+    "cost",
+    "sse_m",
+    "broken",
+    "settling_s",
+    "energy_j",
+    "mean_abs_dv_v",
+    "ripple_v",
+)
+SEED_FIELDS = (
+    "method",
+    "n_robots",
+    "task",
+    "seed",
+    "successes",
+    "n",
+    "success_rate",
+    "mean_arrival_s",
+    "mean_cost",
+    "env_steps",
+    "train_wall_s",
+    "train_cpu_s",
+    "commit",
+    "budget",
+)
 #: Every file the report writes.
-REPORT_FILES = ("sweep.md", "sweep.json", "episodes.csv", "seeds.csv", "curves.csv", "fig_curves.png", "fig_profiles.png")
+REPORT_FILES = (
+    "sweep.md",
+    "sweep.json",
+    "episodes.csv",
+    "seeds.csv",
+    "curves.csv",
+    "fig_curves.png",
+    "fig_profiles.png",
+)
 CURVE_FIELDS = ("method", "n_robots", "task", "seed", "point", "env_steps", "wall_s", "validation_success")
 
 
@@ -99,8 +138,9 @@ def shipped_score(method: str, n: int, task: str, count: int) -> dict | None:
     spec = get_task(task)
     params = spec.params(n_robots=n)
     targets, draw = standard_episodes(spec, params, "test", count)
-    episodes = run_episodes(params, load_policy(method, params, path), None if draw.paths is not None else targets,
-                            **draw.episode_kwargs())
+    episodes = run_episodes(
+        params, load_policy(method, params, path), None if draw.paths is not None else targets, **draw.episode_kwargs()
+    )
     return {"file": path.name, "successes": int(episodes.success.sum()), "n": count}
 
 
@@ -118,14 +158,25 @@ def summary_rows(groups: dict[tuple, list], shipped: bool = True) -> list[dict]:
         arrivals = [r["test"]["mean_arrival_s"] for r in runs if r["test"]["mean_arrival_s"] is not None]
         cpu = [r["cpu_s"] for r in runs if r["cpu_s"] is not None]
         per_seed = [r["test"]["successes"] for r in runs]
-        row = {"method": method, "n_robots": n, "task": task, "seeds": len(runs),
-               "seed_ids": [r["spec"]["seed"] for r in runs], "per_seed": per_seed,
-               "iqm": intervals.iqm([_rate(r) for r in runs]), "successes": k, "n": total,
-               "success_rate": k / total, "wilson_low": low, "wilson_high": high,
-               "mean_arrival_s": float(np.mean(arrivals)) if arrivals else None,
-               "wall_s": float(np.mean([r["wall_s"] for r in runs])),
-               "cpu_s": float(np.mean(cpu)) if cpu else None,
-               "env_steps": float(np.mean([r["env_steps"] for r in runs])), "shipped": None}
+        row = {
+            "method": method,
+            "n_robots": n,
+            "task": task,
+            "seeds": len(runs),
+            "seed_ids": [r["spec"]["seed"] for r in runs],
+            "per_seed": per_seed,
+            "iqm": intervals.iqm([_rate(r) for r in runs]),
+            "successes": k,
+            "n": total,
+            "success_rate": k / total,
+            "wilson_low": low,
+            "wilson_high": high,
+            "mean_arrival_s": float(np.mean(arrivals)) if arrivals else None,
+            "wall_s": float(np.mean([r["wall_s"] for r in runs])),
+            "cpu_s": float(np.mean(cpu)) if cpu else None,
+            "env_steps": float(np.mean([r["env_steps"] for r in runs])),
+            "shipped": None,
+        }
         if shipped and len({r["test"]["n"] for r in runs}) == 1:
             score = shipped_score(method, n, task, runs[0]["test"]["n"])
             if score is not None:
@@ -142,9 +193,16 @@ def improvements(groups: dict[tuple, list]) -> list[dict]:
     rows = []
     for (n, task), by_method in sorted(cells.items()):
         for x, y in itertools.combinations(sorted(by_method), 2):
-            rows.append({"n_robots": n, "task": task, "x": x, "y": y,
-                         "seeds": [len(by_method[x]), len(by_method[y])],
-                         **intervals.improvement(by_method[x], by_method[y])})
+            rows.append(
+                {
+                    "n_robots": n,
+                    "task": task,
+                    "x": x,
+                    "y": y,
+                    "seeds": [len(by_method[x]), len(by_method[y])],
+                    **intervals.improvement(by_method[x], by_method[y]),
+                }
+            )
     return rows
 
 
@@ -153,8 +211,11 @@ def profiles(groups: dict[tuple, list]) -> list[dict]:
     by_team: dict[tuple, dict] = {}
     for (method, n, task), runs in groups.items():
         by_team.setdefault((method, n), {})[task] = [_rate(r) for r in runs]
-    return [{"method": method, "n_robots": n, **intervals.profile(dict(sorted(tasks.items())))}
-            for (method, n), tasks in sorted(by_team.items()) if len(tasks) >= 2]
+    return [
+        {"method": method, "n_robots": n, **intervals.profile(dict(sorted(tasks.items())))}
+        for (method, n), tasks in sorted(by_team.items())
+        if len(tasks) >= 2
+    ]
 
 
 def sweep_command(groups: dict[tuple, list]) -> str:
@@ -164,9 +225,12 @@ def sweep_command(groups: dict[tuple, list]) -> str:
 
     def values(key):
         return " ".join(map(str, sorted({r["spec"][key] for r in runs})))
+
     budget = "/".join(sorted({r["config"]["budget"] for r in runs}))
-    return (f"cable-mj sweep --methods {values('method')} --robots {values('n_robots')} --tasks {values('task')} "
-            f"--seeds {max(r['spec']['seed'] for r in runs) + 1} --budget {budget}")
+    return (
+        f"cable-mj sweep --methods {values('method')} --robots {values('n_robots')} --tasks {values('task')} "
+        f"--seeds {max(r['spec']['seed'] for r in runs) + 1} --budget {budget}"
+    )
 
 
 def _pct(x: float) -> str:
@@ -174,30 +238,46 @@ def _pct(x: float) -> str:
 
 
 def markdown(command: str, rows: list[dict], pairs: list[dict], left_out: tuple | list = ()) -> str:
-    lines = [f"Finished runs of `{command}`. A training run (seed) is one sample: IQM of the per-seed strict "
-             f"success rates with a stratified-bootstrap 95 % interval over seeds (rliable, {intervals.REPS} "
-             f"resamples, seed {intervals.BOOTSTRAP_SEED}); per-seed successes beside it, then the count pooled "
-             "over seeds x test episodes with its Wilson interval (narrower than the spread between seeds). "
-             "Shipped: the shipped controller for the cell on the same episodes, and its rank among the seeds "
-             "(1 = best; ties share the better rank). Training cost per run, mean over seeds.", "",
-             "| method | N | task | seeds | IQM success % (95 % CI) | per seed | pooled (Wilson 95 %) | shipped "
-             "(rank) | arrival mean (s) | train wall (s) | train CPU (s) | env-steps |", "|" + "---|" * 12]
+    lines = [
+        f"Finished runs of `{command}`. A training run (seed) is one sample: IQM of the per-seed strict "
+        f"success rates with a stratified-bootstrap 95 % interval over seeds (rliable, {intervals.REPS} "
+        f"resamples, seed {intervals.BOOTSTRAP_SEED}); per-seed successes beside it, then the count pooled "
+        "over seeds x test episodes with its Wilson interval (narrower than the spread between seeds). "
+        "Shipped: the shipped controller for the cell on the same episodes, and its rank among the seeds "
+        "(1 = best; ties share the better rank). Training cost per run, mean over seeds.",
+        "",
+        "| method | N | task | seeds | IQM success % (95 % CI) | per seed | pooled (Wilson 95 %) | shipped "
+        "(rank) | arrival mean (s) | train wall (s) | train CPU (s) | env-steps |",
+        "|" + "---|" * 12,
+    ]
     for r in rows:
         cpu = "—" if r["cpu_s"] is None else f"{r['cpu_s']:.0f}"
         arrival = "—" if r["mean_arrival_s"] is None else f"{r['mean_arrival_s']:.2f}"
         s = r["shipped"]
         shipped = "—" if s is None else f"{s['successes']}/{s['n']} ({s['rank']} of {s['of']})"
-        interval = f"({_pct(r['iqm']['low'])}-{_pct(r['iqm']['high'])})" if r["seeds"] > 1 else "(one seed: no interval)"
-        lines.append(f"| {r['method']} | {r['n_robots']} | {r['task']} | {r['seeds']} | {_pct(r['iqm']['iqm'])} "
-                     f"{interval} | {' '.join(map(str, r['per_seed']))} | "
-                     f"{r['successes']}/{r['n']} ({_pct(r['wilson_low'])}-{_pct(r['wilson_high'])}) | {shipped} | "
-                     f"{arrival} | {r['wall_s']:.0f} | {cpu} | {r['env_steps'] / 1e6:.2f} M |")
+        interval = (
+            f"({_pct(r['iqm']['low'])}-{_pct(r['iqm']['high'])})" if r["seeds"] > 1 else "(one seed: no interval)"
+        )
+        lines.append(
+            f"| {r['method']} | {r['n_robots']} | {r['task']} | {r['seeds']} | {_pct(r['iqm']['iqm'])} "
+            f"{interval} | {' '.join(map(str, r['per_seed']))} | "
+            f"{r['successes']}/{r['n']} ({_pct(r['wilson_low'])}-{_pct(r['wilson_high'])}) | {shipped} | "
+            f"{arrival} | {r['wall_s']:.0f} | {cpu} | {r['env_steps'] / 1e6:.2f} M |"
+        )
     if pairs:
-        lines += ["", "Probability of improvement: P(a run of X scores higher than a run of Y on the same test "
-                  "episodes; ties count half), 95 % bootstrap interval over seeds.", "",
-                  "| N | task | X | Y | seeds (X, Y) | P(X > Y) (95 % CI) |", "|---|---|---|---|---|---|"]
-        lines += [f"| {p['n_robots']} | {p['task']} | {p['x']} | {p['y']} | {p['seeds'][0]}, {p['seeds'][1]} | "
-                  f"{p['probability']:.2f} ({p['low']:.2f}-{p['high']:.2f}) |" for p in pairs]
+        lines += [
+            "",
+            "Probability of improvement: P(a run of X scores higher than a run of Y on the same test "
+            "episodes; ties count half), 95 % bootstrap interval over seeds.",
+            "",
+            "| N | task | X | Y | seeds (X, Y) | P(X > Y) (95 % CI) |",
+            "|---|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {p['n_robots']} | {p['task']} | {p['x']} | {p['y']} | {p['seeds'][0]}, {p['seeds'][1]} | "
+            f"{p['probability']:.2f} ({p['low']:.2f}-{p['high']:.2f}) |"
+            for p in pairs
+        ]
     if left_out:
         lines += ["", f"Left out ({len(left_out)} run folders that do not check out):", ""]
         lines += [f"- {folder}: {why}" for folder, why in left_out]
@@ -219,18 +299,46 @@ def tidy(groups: dict[tuple, list]) -> dict[str, str]:
         for run in runs:
             key = {"method": method, "n_robots": n, "task": task, "seed": run["spec"]["seed"]}
             test = run["test"]
-            seeds.append({**key, "successes": test["successes"], "n": test["n"], "success_rate": _rate(run),
-                          "mean_arrival_s": test["mean_arrival_s"], "mean_cost": test["mean_cost"],
-                          "env_steps": run["env_steps"], "train_wall_s": run["wall_s"], "train_cpu_s": run["cpu_s"],
-                          "commit": run["config"]["commit"], "budget": run["config"]["budget"]})
+            seeds.append(
+                {
+                    **key,
+                    "successes": test["successes"],
+                    "n": test["n"],
+                    "success_rate": _rate(run),
+                    "mean_arrival_s": test["mean_arrival_s"],
+                    "mean_cost": test["mean_cost"],
+                    "env_steps": run["env_steps"],
+                    "train_wall_s": run["wall_s"],
+                    "train_cpu_s": run["cpu_s"],
+                    "commit": run["config"]["commit"],
+                    "budget": run["config"]["budget"],
+                }
+            )
             for k, point in enumerate(run["curve"]):
-                curves.append({**key, "point": k, "env_steps": point["env_steps"], "wall_s": point["wall_s"],
-                               "validation_success": point["success"]})
+                curves.append(
+                    {
+                        **key,
+                        "point": k,
+                        "env_steps": point["env_steps"],
+                        "wall_s": point["wall_s"],
+                        "validation_success": point["success"],
+                    }
+                )
             for k, e in enumerate(run["episodes"] or []):
-                episodes.append({**key, "episode": k, "target_x": e["target"][0], "target_y": e["target"][1],
-                                 **{f: e[f] for f in EPISODE_FIELDS[7:]}})
-    return {"episodes.csv": _csv(EPISODE_FIELDS, episodes), "seeds.csv": _csv(SEED_FIELDS, seeds),
-            "curves.csv": _csv(CURVE_FIELDS, curves)}
+                episodes.append(
+                    {
+                        **key,
+                        "episode": k,
+                        "target_x": e["target"][0],
+                        "target_y": e["target"][1],
+                        **{f: e[f] for f in EPISODE_FIELDS[7:]},
+                    }
+                )
+    return {
+        "episodes.csv": _csv(EPISODE_FIELDS, episodes),
+        "seeds.csv": _csv(SEED_FIELDS, seeds),
+        "curves.csv": _csv(CURVE_FIELDS, curves),
+    }
 
 
 def report(out: str | Path, to: str | Path | None = None, shipped: bool = True) -> dict:
@@ -245,10 +353,20 @@ def report(out: str | Path, to: str | Path | None = None, shipped: bool = True) 
     text = markdown(command, rows, pairs, left_out)
     with claim(*outputs.values()):
         outputs["sweep.md"].write_text(text)
-        outputs["sweep.json"].write_text(json.dumps(
-            {"command": command, "rows": rows, "improvement": pairs, "profiles": profile_rows,
-             "bootstrap": {"reps": intervals.REPS, "seed": intervals.BOOTSTRAP_SEED},
-             "left_out": [{"folder": f, "reason": w} for f, w in left_out]}, indent=1) + "\n")
+        outputs["sweep.json"].write_text(
+            json.dumps(
+                {
+                    "command": command,
+                    "rows": rows,
+                    "improvement": pairs,
+                    "profiles": profile_rows,
+                    "bootstrap": {"reps": intervals.REPS, "seed": intervals.BOOTSTRAP_SEED},
+                    "left_out": [{"folder": f, "reason": w} for f, w in left_out],
+                },
+                indent=1,
+            )
+            + "\n"
+        )
         for name, table in tidy(groups).items():
             outputs[name].write_text(table)
         _curves(outputs["fig_curves.png"], groups)

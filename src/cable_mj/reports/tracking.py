@@ -36,28 +36,47 @@ def standard_paths(params: CableParams, count: int = 100, split: str = "test", t
 def summarize_tracking(episodes: Episodes, draw: EpisodeDraw, task: str = "track") -> dict:
     """Mean RMS and max error (m), mean fraction of time within the radius, broken episodes;
     the same per path shape (``by_shape``)."""
+
     def block(rows: np.ndarray) -> dict:
-        return {"n": int(rows.sum()), "broken": int(episodes.broken[rows].sum()),
-                "mean_rms_error_m": float(np.nanmean(episodes.rms_error[rows])),
-                "mean_max_error_m": float(np.nanmean(episodes.max_error[rows])),
-                "mean_inside_fraction": float(np.nanmean(episodes.inside_fraction[rows]))}
+        return {
+            "n": int(rows.sum()),
+            "broken": int(episodes.broken[rows].sum()),
+            "mean_rms_error_m": float(np.nanmean(episodes.rms_error[rows])),
+            "mean_max_error_m": float(np.nanmean(episodes.max_error[rows])),
+            "mean_inside_fraction": float(np.nanmean(episodes.inside_fraction[rows])),
+        }
 
     shape = draw.values["shape"]
     shapes = get_task(task).paths
-    return {**block(np.ones(len(shape), bool)),
-            "by_shape": {shapes[k]: block(shape == k) for k in range(len(shapes)) if (shape == k).any()}}
+    return {
+        **block(np.ones(len(shape), bool)),
+        "by_shape": {shapes[k]: block(shape == k) for k in range(len(shapes)) if (shape == k).any()},
+    }
 
 
-def evaluate(params: CableParams, policy: DecentralisedPolicy, count: int = 100, split: str = "test",
-             backend: str = "twin", task: str = "track") -> dict:
+def evaluate(
+    params: CableParams,
+    policy: DecentralisedPolicy,
+    count: int = 100,
+    split: str = "test",
+    backend: str = "twin",
+    task: str = "track",
+) -> dict:
     """``policy`` on the standard paths: :func:`summarize_tracking` of the episodes."""
     draw = standard_paths(params, count, split, task)
     episodes = run_episodes(params, policy, None, backend=backend, **draw.episode_kwargs())
     return summarize_tracking(episodes, draw, task)
 
 
-def video(params: CableParams, policy: DecentralisedPolicy, out: str | Path, index: int = 0, split: str = "test",
-          task: str = "track", **render_options) -> dict:
+def video(
+    params: CableParams,
+    policy: DecentralisedPolicy,
+    out: str | Path,
+    index: int = 0,
+    split: str = "test",
+    task: str = "track",
+    **render_options,
+) -> dict:
     """Film standard episode ``index`` in MuJoCo (the target marker follows its path, the title
     names the path); returns the recorded trajectory."""
     from cable_mj.reports.render import render_video, simulate
@@ -71,7 +90,6 @@ def video(params: CableParams, policy: DecentralisedPolicy, out: str | Path, ind
     return traj
 
 
-
 # -- the comparison ------------------------------------------------------------------------------
 #: What the comparison runs by default: the registry's methods marked ``tracking``.
 METHODS = methods.names(tracking=True)
@@ -80,19 +98,21 @@ METHODS = methods.names(tracking=True)
 def table(rows: list[dict]) -> str:
     """Markdown: one row per method and team, the error in cm, per shape the RMS error."""
     shapes = get_task("track").paths
-    head = ["method", "N", "RMS error (cm)", "max error (cm)", "time within 2 cm", "broken"] + \
-        [f"RMS {s} (cm)" for s in shapes]
+    head = ["method", "N", "RMS error (cm)", "max error (cm)", "time within 2 cm", "broken"] + [
+        f"RMS {s} (cm)" for s in shapes
+    ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         per = [f"{100 * r['by_shape'][s]['mean_rms_error_m']:.2f}" if s in r["by_shape"] else "—" for s in shapes]
-        lines.append(f"| {r['method']} | {r['n_robots']} | {100 * r['mean_rms_error_m']:.2f} | "
-                     f"{100 * r['mean_max_error_m']:.2f} | {100 * r['mean_inside_fraction']:.0f} % | "
-                     f"{r['broken']}/{r['n']} | " + " | ".join(per) + " |")
+        lines.append(
+            f"| {r['method']} | {r['n_robots']} | {100 * r['mean_rms_error_m']:.2f} | "
+            f"{100 * r['mean_max_error_m']:.2f} | {100 * r['mean_inside_fraction']:.0f} % | "
+            f"{r['broken']}/{r['n']} | " + " | ".join(per) + " |"
+        )
     return "\n".join(lines)
 
 
-def report(methods, robots, n_test: int, backend: str, videos: int, video_path: int, out: Path,
-           command: str) -> None:
+def report(methods, robots, n_test: int, backend: str, videos: int, video_path: int, out: Path, command: str) -> None:
     """Every method on ``n_test`` standard test paths per team, the table and (``videos``: that
     team size, 0 for none) one video per method of test path ``video_path``, published in ``out``."""
     rows = []
@@ -102,14 +122,22 @@ def report(methods, robots, n_test: int, backend: str, videos: int, video_path: 
             result = evaluate(params, load_policy(method, params), n_test, backend=backend)
             rows.append({"method": method, "n_robots": n, "backend": backend, **result})
     draw = standard_paths(CableParams(n_robots=videos or 3), video_path + 1)
-    lines = [f"Regenerate with `{command}`. Task `track`: {get_task('track').summary}; {n_test} standard test "
-             f"paths per team, backend `{backend}`; the motors' speed limit is "
-             f"{speed_limit(CableParams()):.3f} m/s (cable_mj.envs.moving_targets).", "", table(rows), ""]
+    lines = [
+        f"Regenerate with `{command}`. Task `track`: {get_task('track').summary}; {n_test} standard test "
+        f"paths per team, backend `{backend}`; the motors' speed limit is "
+        f"{speed_limit(CableParams()):.3f} m/s (cable_mj.envs.moving_targets).",
+        "",
+        table(rows),
+        "",
+    ]
     if videos:
         params = CableParams(n_robots=videos)
         shape = get_task("track").paths[int(draw.values["shape"][video_path])]
-        lines += [f"Videos (MuJoCo, {videos} robots, test path {video_path}: a {shape} at "
-                  f"{draw.values['speed_ms'][video_path]:.3f} m/s):", ""]
+        lines += [
+            f"Videos (MuJoCo, {videos} robots, test path {video_path}: a {shape} at "
+            f"{draw.values['speed_ms'][video_path]:.3f} m/s):",
+            "",
+        ]
         for method in methods:
             name = f"track_{method}{videos}.mp4"
             video(params, load_policy(method, params), out / name, index=video_path, fps=25, width=480, height=360)

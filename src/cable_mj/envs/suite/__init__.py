@@ -11,8 +11,11 @@ from cable_mj.errors import CableMJError
 
 def _get_tasks(tag: str | None) -> tuple[tuple[str, str], ...]:
     """(domain, task) pairs, all of them or those carrying ``tag``."""
-    return tuple((domain, task) for domain in sorted(DOMAINS)
-                 for task in (DOMAINS[domain] if tag is None else DOMAINS[domain].tagged(tag)))
+    return tuple(
+        (domain, task)
+        for domain in sorted(DOMAINS)
+        for task in (DOMAINS[domain] if tag is None else DOMAINS[domain].tagged(tag))
+    )
 
 
 ALL_TASKS = _get_tasks(None)

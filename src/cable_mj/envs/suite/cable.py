@@ -227,9 +227,22 @@ class Reach(base.Task):
         volts = check_volts(action, (self.params.n_robots,))
         self._dist_before = physics.distance_to_target()
         n, unused = self.params.n_robots, np.zeros(1)
-        kernels.command(volts[None], np.array([self.params.max_voltage]), np.zeros((1, n), dtype=bool), self._delay,
-                        self._queue, self._steps, np.ones(1, dtype=bool), self._hold, self.params.n_control_steps + 1,
-                        self._applied, unused, np.zeros((1, n)), np.zeros((1, n)), np.zeros((1, n)))
+        kernels.command(
+            volts[None],
+            np.array([self.params.max_voltage]),
+            np.zeros((1, n), dtype=bool),
+            self._delay,
+            self._queue,
+            self._steps,
+            np.ones(1, dtype=bool),
+            self._hold,
+            self.params.n_control_steps + 1,
+            self._applied,
+            unused,
+            np.zeros((1, n)),
+            np.zeros((1, n)),
+            np.zeros((1, n)),
+        )
         self._steps += 1
         physics.set_control(self._applied[:, 0])
 
@@ -259,8 +272,9 @@ class Reach(base.Task):
         if self._path is not None:
             physics.set_target(self._path[min(int(self._steps[0]), len(self._path) - 1)])
         if self.visualize_reward:
-            close = rewards.tolerance(physics.distance_to_target(), bounds=(0.0, self.params.arrival_radius),
-                                      margin=0.1, sigmoid="linear")
+            close = rewards.tolerance(
+                physics.distance_to_target(), bounds=(0.0, self.params.arrival_radius), margin=0.1, sigmoid="linear"
+            )
             rgba = physics.named.model.mat_rgba
             if self._object_rgba is None:
                 self._object_rgba = rgba["object"].copy()
@@ -270,8 +284,14 @@ class Reach(base.Task):
         return 0.0 if physics.broken() else None
 
 
-def make_environment(params: CableParams, targets=None, time_limit=None, random=None,
-                     environment_kwargs=None, task: Task = TASKS["reach"]) -> control.Environment:
+def make_environment(
+    params: CableParams,
+    targets=None,
+    time_limit=None,
+    random=None,
+    environment_kwargs=None,
+    task: Task = TASKS["reach"],
+) -> control.Environment:
     """A ``task`` environment for any :class:`CableParams` (the task's nominal system);
     every domain factory ends here. ``time_limit`` (s) must be a positive whole number of control
     periods (dm_control would otherwise round it silently)."""
@@ -279,12 +299,19 @@ def make_environment(params: CableParams, targets=None, time_limit=None, random=
         try:
             params.with_episode(time_limit)
         except (CableMJError, TypeError):
-            raise CableMJError(f"time_limit must be a positive whole number of {params.control_period} s control "
-                               f"periods, got {time_limit!r}") from None
+            raise CableMJError(
+                f"time_limit must be a positive whole number of {params.control_period} s control "
+                f"periods, got {time_limit!r}"
+            ) from None
     physics = Physics.from_params(params)
     task = Reach(params, targets=targets, random=random, task=task)
-    return control.Environment(physics, task, time_limit=params.episode_s if time_limit is None else time_limit,
-                               control_timestep=params.control_period, **(environment_kwargs or {}))
+    return control.Environment(
+        physics,
+        task,
+        time_limit=params.episode_s if time_limit is None else time_limit,
+        control_timestep=params.control_period,
+        **(environment_kwargs or {}),
+    )
 
 
 def _params(task: Task, **fields) -> CableParams:
@@ -298,22 +325,33 @@ def _fixed_team_factory(n_robots: int, task: Task):
     def factory(targets=None, time_limit=None, random=None, environment_kwargs=None, **param_fields):
         fixed = {"n_robots", "robot_positions"} & param_fields.keys()
         if fixed:
-            raise CableMJError(f"domain 'cable{n_robots}' has {n_robots} robots; use domain 'cable' to set "
-                               f"{', '.join(sorted(fixed))}")
-        return make_environment(_params(task, n_robots=n_robots, **param_fields), targets, time_limit, random,
-                                environment_kwargs, task)
+            raise CableMJError(
+                f"domain 'cable{n_robots}' has {n_robots} robots; use domain 'cable' to set {', '.join(sorted(fixed))}"
+            )
+        return make_environment(
+            _params(task, n_robots=n_robots, **param_fields), targets, time_limit, random, environment_kwargs, task
+        )
 
     factory.__doc__ = f"The paper's regular {n_robots}-robot team, {task.name}: {task.summary}."
     return factory
 
 
 def _any_team_factory(task: Task):
-    def factory(n_robots=3, robot_positions=None, targets=None, time_limit=None, random=None,
-                environment_kwargs=None, **param_fields):
+    def factory(
+        n_robots=3,
+        robot_positions=None,
+        targets=None,
+        time_limit=None,
+        random=None,
+        environment_kwargs=None,
+        **param_fields,
+    ):
         params = _params(task, n_robots=n_robots, robot_positions=robot_positions, **param_fields)
         return make_environment(params, targets, time_limit, random, environment_kwargs, task)
 
-    factory.__doc__ = f"Any team (``n_robots`` on a regular polygon, or ``robot_positions``), {task.name}: {task.summary}."
+    factory.__doc__ = (
+        f"Any team (``n_robots`` on a regular polygon, or ``robot_positions``), {task.name}: {task.summary}."
+    )
     return factory
 
 
@@ -329,6 +367,8 @@ def _domain(make, tags: tuple[str, ...]) -> containers.TaggedTasks:
 
 #: domain name -> its tasks, in the shape of ``dm_control.suite``'s per-module ``SUITE``. The
 #: paper's teams are the benchmark: every level of the ladder at N = 3 and N = 5.
-DOMAINS = {"cable": _domain(_any_team_factory, ()),
-           "cable3": _domain(lambda task: _fixed_team_factory(3, task), ("benchmarking",)),
-           "cable5": _domain(lambda task: _fixed_team_factory(5, task), ("benchmarking",))}
+DOMAINS = {
+    "cable": _domain(_any_team_factory, ()),
+    "cable3": _domain(lambda task: _fixed_team_factory(3, task), ("benchmarking",)),
+    "cable5": _domain(lambda task: _fixed_team_factory(5, task), ("benchmarking",)),
+}

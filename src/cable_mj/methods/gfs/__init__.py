@@ -32,14 +32,31 @@ def _shared(params, task, path):
 
 
 METHODS = (
-    Method("knowledge-seed", _seed, label="knowledge seed (GA generation 0)",
-           summary="the GA's knowledge-seeded fuzzy rule base, untrained"),
-    Method("gfs", _per_robot, label="GFS (one per robot)", stem="gfs{n}", trainer=TRAINER,
-           train_hint="cable-mj train gfs --robots {n}",
-           summary="one genetic fuzzy system per robot (paper §4.1), GA-tuned on the twin"),
-    Method("gfs-shared", _shared, label="GFS shared (any N)", stem="gfs-shared", trainer=TRAINER,
-           train_settings=(("shared", True),), tracking=True,
-           train_hint="cable-mj train gfs --shared --robots 5 --irregular 5 --generations 50 "
-                      "--out controllers/gfs-shared.json",
-           summary="one robot-frame fuzzy system shared by every robot of any team"),
+    Method(
+        "knowledge-seed",
+        _seed,
+        label="knowledge seed (GA generation 0)",
+        summary="the GA's knowledge-seeded fuzzy rule base, untrained",
+    ),
+    Method(
+        "gfs",
+        _per_robot,
+        label="GFS (one per robot)",
+        stem="gfs{n}",
+        trainer=TRAINER,
+        train_hint="cable-mj train gfs --robots {n}",
+        summary="one genetic fuzzy system per robot (paper §4.1), GA-tuned on the twin",
+    ),
+    Method(
+        "gfs-shared",
+        _shared,
+        label="GFS shared (any N)",
+        stem="gfs-shared",
+        trainer=TRAINER,
+        train_settings=(("shared", True),),
+        tracking=True,
+        train_hint="cable-mj train gfs --shared --robots 5 --irregular 5 --generations 50 "
+        "--out controllers/gfs-shared.json",
+        summary="one robot-frame fuzzy system shared by every robot of any team",
+    ),
 )

@@ -67,17 +67,26 @@ class GAConfig:
         for f in dataclasses.fields(self):
             if f.type in ("str", str) or f.name == "more_robots":
                 continue
-            value, kind = getattr(self, f.name), bool if f.type in ("bool", bool) else \
-                float if f.type in ("float", float) else int
-            ok = isinstance(value, bool) if kind is bool else \
-                isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) \
+            value, kind = (
+                getattr(self, f.name),
+                bool if f.type in ("bool", bool) else float if f.type in ("float", float) else int,
+            )
+            ok = (
+                isinstance(value, bool)
+                if kind is bool
+                else isinstance(value, (int, float))
+                and not isinstance(value, bool)
+                and math.isfinite(value)
                 and (kind is float or float(value).is_integer())
+            )
             if not ok:
                 raise CableMJError(f"GA setting {f.name} must be a finite {kind.__name__}, got {value!r}")
         if self.robots < 3:
             raise CableMJError(f"robots must be an integer >= 3, got {self.robots}")
         if self.population < self.elite + 2 or self.population < self.tournament:
-            raise CableMJError(f"population must be at least {max(self.elite + 2, self.tournament)}, got {self.population}")
+            raise CableMJError(
+                f"population must be at least {max(self.elite + 2, self.tournament)}, got {self.population}"
+            )
         for name in ("scenarios", "validation", "generations", "tournament", "checkpoint_every"):
             if getattr(self, name) < 1:
                 raise CableMJError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -91,8 +100,9 @@ class GAConfig:
             if getattr(self, name) < 0:
                 raise CableMJError(f"{name} must be >= 0, got {getattr(self, name)}")
         more = self.more_robots
-        if not isinstance(more, tuple) or not all(isinstance(n, int) and not isinstance(n, bool) and n >= 3
-                                                   for n in more):
+        if not isinstance(more, tuple) or not all(
+            isinstance(n, int) and not isinstance(n, bool) and n >= 3 for n in more
+        ):
             raise CableMJError(f"more_robots must be team sizes >= 3, got {more!r}")
         if more and (not self.shared or len(set(more) | {self.robots}) != len(more) + 1):
             raise CableMJError("more_robots needs --shared (one system for every team) and sizes other than robots")
@@ -126,9 +136,10 @@ class GATrainer:
     help = "train one genetic fuzzy system per robot, or one shared by all (GA on the twin)"
     config_class = GAConfig
     skip = ()
-    budgets = {"tiny": {"population": 4, "generations": 2, "scenarios": 2, "validation": 2, "elite": 1,
-                        "tournament": 2},
-               "laptop": {"generations": 20}}
+    budgets = {
+        "tiny": {"population": 4, "generations": 2, "scenarios": 2, "validation": 2, "elite": 1, "tournament": 2},
+        "laptop": {"generations": 20},
+    }
 
     def config(self, settings: dict, physics: dict) -> GAConfig:
         return GAConfig.for_team(**{"robots": 3, **settings})
@@ -136,26 +147,39 @@ class GATrainer:
     def method(self, cfg: GAConfig) -> str:
         return cfg.kind
 
-    def train(self, cfg: GAConfig, params: CableParams, *, checkpoint, resume: bool, progress: bool,
-              command: str | None) -> TrainingRun:
+    def train(
+        self, cfg: GAConfig, params: CableParams, *, checkpoint, resume: bool, progress: bool, command: str | None
+    ) -> TrainingRun:
         from cable_mj.methods.gfs import ga  # numba/torch: only when it trains
 
         genes, state, meta = ga.train(cfg, checkpoint, resume, progress=progress, params=params)
         meta["command"] = command
         per_generation = meta["train_scenarios"] * params.n_control_steps
-        used = np.cumsum([cfg.population * per_generation]
-                         + [(cfg.population - cfg.elite) * per_generation] * (cfg.generations - 1))
-        curve = [{"env_steps": int(used[g]), "wall_s": None, "success": float(ok) / cfg.validation}
-                 for g, ok in enumerate(state.curve["validation_successes"])]
+        used = np.cumsum(
+            [cfg.population * per_generation] + [(cfg.population - cfg.elite) * per_generation] * (cfg.generations - 1)
+        )
+        curve = [
+            {"env_steps": int(used[g]), "wall_s": None, "success": float(ok) / cfg.validation}
+            for g, ok in enumerate(state.curve["validation_successes"])
+        ]
         result, seed = meta["result"], meta["result"]["seed"]
-        summary = (f"{cfg.kind} N={cfg.robots} {cfg.task}: generation {result['picked_generation']}, validation "
-                   f"{result['validation_successes']} held, mean arrival {result['validation_arrival_s']} s, "
-                   f"objective {result['validation_objective']} (knowledge seed: {seed['validation_successes']}, "
-                   f"{seed['validation_arrival_s']} s, {seed['validation_objective']}), "
-                   f"{meta['training_wall_s']:.0f} s")
-        return TrainingRun(summary, dataclasses.asdict(cfg), int(used[-1]), meta["training_wall_s"],
-                                    meta["training_cpu_s"], curve, meta["commit"],
-                                    lambda out: ga.save_team(out, genes, meta, cfg.frame, cfg.kind))
+        summary = (
+            f"{cfg.kind} N={cfg.robots} {cfg.task}: generation {result['picked_generation']}, validation "
+            f"{result['validation_successes']} held, mean arrival {result['validation_arrival_s']} s, "
+            f"objective {result['validation_objective']} (knowledge seed: {seed['validation_successes']}, "
+            f"{seed['validation_arrival_s']} s, {seed['validation_objective']}), "
+            f"{meta['training_wall_s']:.0f} s"
+        )
+        return TrainingRun(
+            summary,
+            dataclasses.asdict(cfg),
+            int(used[-1]),
+            meta["training_wall_s"],
+            meta["training_cpu_s"],
+            curve,
+            meta["commit"],
+            lambda out: ga.save_team(out, genes, meta, cfg.frame, cfg.kind),
+        )
 
 
 TRAINER = GATrainer()

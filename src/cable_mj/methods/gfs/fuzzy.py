@@ -58,7 +58,7 @@ from cable_mj.io.outputs import show
 from cable_mj.physics.params import CableParams
 
 N_INPUTS, N_INPUT_SETS, N_OUTPUT_SETS = 4, 3, 5
-N_RULES = N_INPUT_SETS ** N_INPUTS
+N_RULES = N_INPUT_SETS**N_INPUTS
 #: The gene layout, defined here only: 5 points per input, 3 vertices per output set, 1 gene per rule.
 POINTS_PER_INPUT, VERTICES_PER_SET = 5, 3
 N_REAL_GENES = N_INPUTS * POINTS_PER_INPUT + N_OUTPUT_SETS * VERTICES_PER_SET
@@ -72,9 +72,11 @@ REAL_LOW = np.r_[np.full(INPUT_POINTS.stop, -1.0), np.full(N_REAL_GENES - INPUT_
 REAL_HIGH = -REAL_LOW
 #: Block of each gene, the unit crossover copies whole: an input's points, an output set's
 #: vertices, one rule.
-GENE_BLOCKS = np.r_[np.repeat(np.arange(N_INPUTS), POINTS_PER_INPUT),
-                    N_INPUTS + np.repeat(np.arange(N_OUTPUT_SETS), VERTICES_PER_SET),
-                    N_INPUTS + N_OUTPUT_SETS + np.arange(N_RULES)]
+GENE_BLOCKS = np.r_[
+    np.repeat(np.arange(N_INPUTS), POINTS_PER_INPUT),
+    N_INPUTS + np.repeat(np.arange(N_OUTPUT_SETS), VERTICES_PER_SET),
+    N_INPUTS + N_OUTPUT_SETS + np.arange(N_RULES),
+]
 UNIVERSE_SIZE = 201
 UNIVERSE = np.linspace(-OUTPUT_RANGE, OUTPUT_RANGE, UNIVERSE_SIZE)
 INPUT_NAMES = {"world": ("rho", "phi", "vx", "vy"), "robot": ("rho", "phi", "vr", "vt")}
@@ -83,6 +85,7 @@ RULE_ANTECEDENTS = np.array(list(itertools.product(range(N_INPUT_SETS), repeat=N
 
 
 # -- genome <-> sets ------------------------------------------------------------------------------
+
 
 def canonical(genes: np.ndarray) -> np.ndarray:
     """Genes in canonical form: points clipped to their ranges, p2 <= p3 <= p4, each output
@@ -94,13 +97,21 @@ def canonical(genes: np.ndarray) -> np.ndarray:
     if genes.shape[-1] != N_GENES:
         raise CableMJError(f"a fuzzy system has {N_GENES} genes, got {genes.shape[-1]}")
     rules = genes[..., RULE_GENES]
-    if not np.all(np.isfinite(genes)) or np.any(rules != np.round(rules)) or np.any(rules < 0) \
-            or np.any(rules >= N_OUTPUT_SETS):  # np.any: an empty batch (no random teams) is valid
+    if (
+        not np.all(np.isfinite(genes))
+        or np.any(rules != np.round(rules))
+        or np.any(rules < 0)
+        or np.any(rules >= N_OUTPUT_SETS)
+    ):  # np.any: an empty batch (no random teams) is valid
         raise CableMJError(f"fuzzy genes must be finite and rule consequents integers 0..{N_OUTPUT_SETS - 1}")
     pts = np.clip(genes[..., INPUT_POINTS].reshape(genes.shape[:-1] + (N_INPUTS, POINTS_PER_INPUT)), -1.0, 1.0)
     pts[..., 1:4] = np.sort(pts[..., 1:4], axis=-1)
-    out = np.sort(np.clip(genes[..., OUTPUT_POINTS], -OUTPUT_RANGE, OUTPUT_RANGE)
-                  .reshape(genes.shape[:-1] + (N_OUTPUT_SETS, VERTICES_PER_SET)), axis=-1)
+    out = np.sort(
+        np.clip(genes[..., OUTPUT_POINTS], -OUTPUT_RANGE, OUTPUT_RANGE).reshape(
+            genes.shape[:-1] + (N_OUTPUT_SETS, VERTICES_PER_SET)
+        ),
+        axis=-1,
+    )
     order = np.argsort(out[..., 1], axis=-1, kind="stable")
     out = np.take_along_axis(out, order[..., None], axis=-2)
     rank = np.argsort(order, axis=-1)  # new index of each old set
@@ -130,15 +141,16 @@ def consequents(genes: np.ndarray) -> np.ndarray:
 
 # -- inference kernel -----------------------------------------------------------------------------
 
+
 class CompiledFIS(NamedTuple):
     """What the kernel reads, precomputed once per parameter set (a controller's lifetime)."""
 
-    points: np.ndarray      # (..., 4, 5) input points
-    sampled: np.ndarray     # (..., U, 5) output set memberships on UNIVERSE
-    support: np.ndarray     # (..., 5, 2) first/last grid interval where each set is nonzero
+    points: np.ndarray  # (..., 4, 5) input points
+    sampled: np.ndarray  # (..., U, 5) output set memberships on UNIVERSE
+    support: np.ndarray  # (..., 5, 2) first/last grid interval where each set is nonzero
     consequent: np.ndarray  # (..., 81) int64
-    universe: np.ndarray    # (U,) output universe
-    no_fire: float          # output where no rule fires
+    universe: np.ndarray  # (U,) output universe
+    no_fire: float  # output where no rule fires
 
 
 def sample_triangles(tri: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -162,8 +174,14 @@ def compile_fis(genes: np.ndarray, no_fire_volts: float, universe: np.ndarray = 
     last = np.where(nonzero.any(-1), size - 1 - np.argmax(nonzero[..., ::-1], axis=-1), -1)
     support = np.stack([np.maximum(first, 0), np.minimum(last, size - 2)], -1).astype(np.int64)
     points = np.ascontiguousarray(genes[..., INPUT_POINTS].reshape(genes.shape[:-1] + (N_INPUTS, POINTS_PER_INPUT)))
-    return CompiledFIS(points, np.ascontiguousarray(np.swapaxes(sampled, -1, -2)), support, consequents(genes),
-                       np.asarray(universe, dtype=np.float64), float(no_fire_volts))
+    return CompiledFIS(
+        points,
+        np.ascontiguousarray(np.swapaxes(sampled, -1, -2)),
+        support,
+        consequents(genes),
+        np.asarray(universe, dtype=np.float64),
+        float(no_fire_volts),
+    )
 
 
 @numba.njit(cache=True, inline="always")
@@ -306,6 +324,7 @@ def team_policy(genes: np.ndarray, params: CableParams, frame: str = "world", na
 
 # -- human-readable form ---------------------------------------------------------------------------
 
+
 def _rule_text(names, antecedent, consequent) -> str:
     lhs = " & ".join(f"{n}=mf{i + 1}" for n, i in zip(names, antecedent))
     return f"{lhs} -> out{consequent + 1}"
@@ -325,8 +344,11 @@ def fis_to_dict(genes: np.ndarray, frame: str = "world") -> dict:
 
 def _triangle(doc: dict, key: str, where: str) -> list[float]:
     tri = doc.get(key)
-    if not (isinstance(tri, list) and len(tri) == 3
-            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in tri)):
+    if not (
+        isinstance(tri, list)
+        and len(tri) == 3
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in tri)
+    ):
         raise CableMJError(f"{where}: {key} must be a triangle [a, b, c], got {tri!r}")
     return [float(v) for v in tri]
 
@@ -345,11 +367,13 @@ def fis_from_dict(doc: dict, frame: str = "world") -> np.ndarray:
         mf1, mf2, mf3 = (_triangle(ins[n], f"mf{k}", f"input {n}") for k in (1, 2, 3))
         if mf1[:2] != [-1.0, -1.0] or mf3[1:] != [1.0, 1.0]:
             raise CableMJError(f"input {n}: mf1 must start (-1, -1, .) and mf3 end (., 1, 1)")
-        genes[INPUT_POINTS][POINTS_PER_INPUT * i:POINTS_PER_INPUT * (i + 1)] = [mf1[2], *mf2, mf3[0]]
+        genes[INPUT_POINTS][POINTS_PER_INPUT * i : POINTS_PER_INPUT * (i + 1)] = [mf1[2], *mf2, mf3[0]]
     if not isinstance(outs, dict):
         raise CableMJError("fuzzy system: 'output' must map out1..out5 to triangles")
     for j in range(N_OUTPUT_SETS):
-        genes[OUTPUT_POINTS][VERTICES_PER_SET * j:VERTICES_PER_SET * (j + 1)] = _triangle(outs, f"out{j + 1}", "output")
+        genes[OUTPUT_POINTS][VERTICES_PER_SET * j : VERTICES_PER_SET * (j + 1)] = _triangle(
+            outs, f"out{j + 1}", "output"
+        )
     expected = [_rule_text(names, a, 0).rsplit(" -> ", 1)[0] for a in RULE_ANTECEDENTS]
     if not isinstance(rules, list) or len(rules) != N_RULES:
         raise CableMJError(f"fuzzy system must list {N_RULES} rules")

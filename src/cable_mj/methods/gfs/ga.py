@@ -70,12 +70,19 @@ from cable_mj.physics.params import CableParams
 
 # -- genome ---------------------------------------------------------------------------------------
 
+
 def knowledge_seed(params: CableParams) -> np.ndarray:
     """Hand-written FIS (116,): the output follows rho only, out1 let out fast .. out3 hold
     (the home holding voltage) .. out5 reel in fast; rho sets narrow around 0."""
     hold = params.hold_voltage
     inputs = [[-0.02, -0.04, 0.0, 0.04, 0.02]] + [[0.0, -0.5, 0.0, 0.5, 0.0]] * 3
-    outputs: list[list[float]] = [[-12, -12, -6], [-6, hold - 3, hold], [hold - 1, hold, hold + 1], [hold, hold + 3, 8], [6, 12, 12]]
+    outputs: list[list[float]] = [
+        [-12, -12, -6],
+        [-6, hold - 3, hold],
+        [hold - 1, hold, hold + 1],
+        [hold, hold + 3, 8],
+        [6, 12, 12],
+    ]
     rules = [{0: 0, 1: 2, 2: 4}[a[0]] for a in fuzzy.RULE_ANTECEDENTS]
     return fuzzy.canonical(np.r_[np.ravel(inputs), np.ravel(outputs), rules])
 
@@ -104,6 +111,7 @@ def initial_population(cfg: GAConfig, params: CableParams, rng: np.random.Genera
 
 # -- variation ------------------------------------------------------------------------------------
 
+
 def tournament(costs: np.ndarray, rng: np.random.Generator, count: int, size: int) -> np.ndarray:
     """Indices of ``count`` winners of ``size``-way tournaments (lowest cost wins)."""
     entrants = rng.integers(0, len(costs), (count, size))
@@ -124,7 +132,7 @@ def mutate(genes: np.ndarray, rng: np.random.Generator, rate: float, rule_rate: 
     genes step to a neighbouring output set (sets are ordered by peak, so that is a small
     change of action), clipped to 0..4."""
     genes = genes.copy()
-    real, rules = genes[..., :fuzzy.N_REAL_GENES], genes[..., fuzzy.RULE_GENES]
+    real, rules = genes[..., : fuzzy.N_REAL_GENES], genes[..., fuzzy.RULE_GENES]
     low, high = fuzzy.REAL_LOW, fuzzy.REAL_HIGH
     hit = rng.random(real.shape) < rate
     step = (high - low) * 10.0 ** rng.uniform(-3.0, -0.5, real.shape) * rng.standard_normal(real.shape)
@@ -141,10 +149,11 @@ def next_generation(pop: np.ndarray, costs: np.ndarray, cfg: GAConfig, rng: np.r
     mums = pop[tournament(costs, rng, n_children, cfg.tournament)]
     dads = pop[tournament(costs, rng, n_children, cfg.tournament)]
     children = mutate(crossover(mums, dads, rng, cfg.crossover_rate), rng, cfg.mutation_rate, cfg.rule_mutation_rate)
-    return np.concatenate([pop[order[:cfg.elite]], children])
+    return np.concatenate([pop[order[: cfg.elite]], children])
 
 
 # -- scenarios and fitness ------------------------------------------------------------------------
+
 
 class Scenarios(NamedTuple):
     """Training or validation episodes of one team size: its nominal system ``params``, targets
@@ -162,10 +171,18 @@ class Scenarios(NamedTuple):
 
     def tiled(self, reps: int) -> dict:
         """``run_episodes`` arguments for ``reps`` individuals x these K scenarios."""
+
         def tile(a):
             return None if a is None else np.tile(a, (reps,) + (1,) * (a.ndim - 1))
-        return {"targets": tile(self.targets), "physics": None if self.physics is None else self.physics * reps,
-                "dead": tile(self.dead), "delay": tile(self.delay), "noise": tile(self.noise), "seed": self.seed}
+
+        return {
+            "targets": tile(self.targets),
+            "physics": None if self.physics is None else self.physics * reps,
+            "dead": tile(self.dead),
+            "delay": tile(self.delay),
+            "noise": tile(self.noise),
+            "seed": self.seed,
+        }
 
 
 #: Seeds of the random layouts per split, far from the study's test layouts (seed 0).
@@ -204,8 +221,15 @@ def _team_scenarios(cfg: GAConfig, params: CableParams, split: str) -> Scenarios
     if d or cfg.irregular:
         dead = np.zeros((total, n), dtype=bool)
         dead[k + np.arange(d), np.arange(d) % n] = True
-    return Scenarios(params, np.concatenate([targets, targets[np.arange(d) % k], extra.reshape(-1, 2)]), physics,
-                     dead, draw.delay, draw.noise, SPLIT_SEEDS[split] if draw.noise is not None else None)
+    return Scenarios(
+        params,
+        np.concatenate([targets, targets[np.arange(d) % k], extra.reshape(-1, 2)]),
+        physics,
+        dead,
+        draw.delay,
+        draw.noise,
+        SPLIT_SEEDS[split] if draw.noise is not None else None,
+    )
 
 
 def size(split: tuple[Scenarios, ...]) -> int:
@@ -231,16 +255,26 @@ def scores(cfg: GAConfig, teams: np.ndarray, split: tuple[Scenarios, ...]) -> np
         k = len(scen.targets)
         policy = fuzzy.team_policy(np.repeat(teams, k, axis=0), scen.params, cfg.frame)
         episodes = run_episodes(scen.params, policy, backend="twin", **scen.tiled(p))
-        objective.append(episode_objective(episodes, scen.params, cfg.outside_weight, cfg.failure_weight,
-                                           cfg.effort_weight).reshape(p, k))
+        objective.append(
+            episode_objective(episodes, scen.params, cfg.outside_weight, cfg.failure_weight, cfg.effort_weight).reshape(
+                p, k
+            )
+        )
         eqn2.append(episodes.cost.reshape(p, k))
         success.append(episodes.success.reshape(p, k))
         arrival_parts.append(episodes.arrival_time.reshape(p, k))
     arrival = np.concatenate(arrival_parts, axis=1)
     arrived = np.isfinite(arrival).sum(axis=1)
     mean_arrival = np.where(arrived > 0, np.nansum(arrival, axis=1) / np.maximum(arrived, 1), np.nan)
-    return np.stack([np.concatenate(objective, axis=1).mean(axis=1), np.concatenate(eqn2, axis=1).mean(axis=1),
-                     np.concatenate(success, axis=1).sum(axis=1), mean_arrival], axis=1)
+    return np.stack(
+        [
+            np.concatenate(objective, axis=1).mean(axis=1),
+            np.concatenate(eqn2, axis=1).mean(axis=1),
+            np.concatenate(success, axis=1).sum(axis=1),
+            mean_arrival,
+        ],
+        axis=1,
+    )
 
 
 # -- training loop --------------------------------------------------------------------------------
@@ -255,14 +289,14 @@ CURVE = tuple(f"{split}_{m}" for split in ("train", "validation") for m in METRI
 class RunState:
     """Everything a checkpoint holds: enough to continue exactly where the run stopped."""
 
-    generation: int             # generations completed
-    population: np.ndarray      # (P, F, 116), evaluated
-    metrics: np.ndarray         # (P, 4) the population's METRICS on the training scenarios
-    best: np.ndarray            # (G_done, F, 116) each generation's best team
-    curve: dict                 # CURVE name -> (G_done,)
+    generation: int  # generations completed
+    population: np.ndarray  # (P, F, 116), evaluated
+    metrics: np.ndarray  # (P, 4) the population's METRICS on the training scenarios
+    best: np.ndarray  # (G_done, F, 116) each generation's best team
+    curve: dict  # CURVE name -> (G_done,)
     rng_state: Mapping
     wall_s: float
-    cpu_s: float                # process CPU time: on a shared machine wall time mostly measures the others
+    cpu_s: float  # process CPU time: on a shared machine wall time mostly measures the others
 
     @property
     def costs(self) -> np.ndarray:
@@ -282,8 +316,12 @@ def _checkpoint_config(cfg: GAConfig, params: CableParams) -> dict:
 
 def save_checkpoint(out, cfg: GAConfig, params: CableParams, state: RunState) -> None:
     """Atomic npz: a crash mid-write leaves the previous checkpoint."""
-    progress = {"generation": state.generation, "rng_state": state.rng_state, "wall_s": state.wall_s,
-                "cpu_s": state.cpu_s}
+    progress = {
+        "generation": state.generation,
+        "rng_state": state.rng_state,
+        "wall_s": state.wall_s,
+        "cpu_s": state.cpu_s,
+    }
     arrays = {"population": state.population, "metrics": state.metrics, "best": state.best, **state.curve}
     training.save_checkpoint(out, _checkpoint_config(cfg, params), arrays, progress)
 
@@ -301,14 +339,19 @@ def load_checkpoint(path, cfg: GAConfig, params: CableParams) -> RunState:
     if not 0 < generation <= cfg.generations:
         raise CableMJError(f"checkpoint {path}: generation {generation} is not in 1..{cfg.generations}")
     team = (cfg.n_systems, fuzzy.N_GENES)
-    shapes = {"population": (cfg.population, *team), "metrics": (cfg.population, len(METRICS)),
-              "best": (generation, *team)}
+    shapes = {
+        "population": (cfg.population, *team),
+        "metrics": (cfg.population, len(METRICS)),
+        "best": (generation, *team),
+    }
     for name in _ARRAYS:  # a mean arrival is NaN where no episode arrived
-        training.check_array(path, name, arrays[name], shapes.get(name, (generation,)),
-                             allow_nan="arrival" in name or name == "metrics")
+        training.check_array(
+            path, name, arrays[name], shapes.get(name, (generation,)), allow_nan="arrival" in name or name == "metrics"
+        )
     curve = {name: arrays[name] for name in CURVE}
-    return RunState(generation, arrays["population"], arrays["metrics"], arrays["best"], curve, rng_state, wall_s,
-                    cpu_s)
+    return RunState(
+        generation, arrays["population"], arrays["metrics"], arrays["best"], curve, rng_state, wall_s, cpu_s
+    )
 
 
 def _validate(cfg, best, validation, state: RunState) -> np.ndarray:
@@ -327,8 +370,16 @@ def _record(state: RunState, best, train: np.ndarray, validation: np.ndarray) ->
 def _start(cfg: GAConfig, params: CableParams, scen) -> tuple[RunState, np.random.Generator]:
     rng = np.random.default_rng(cfg.seed)
     pop = initial_population(cfg, params, rng)
-    state = RunState(0, pop, scores(cfg, pop, scen), np.zeros((0,) + pop.shape[1:]),
-                     {name: np.zeros(0) for name in CURVE}, rng.bit_generator.state, 0.0, 0.0)
+    state = RunState(
+        0,
+        pop,
+        scores(cfg, pop, scen),
+        np.zeros((0,) + pop.shape[1:]),
+        {name: np.zeros(0) for name in CURVE},
+        rng.bit_generator.state,
+        0.0,
+        0.0,
+    )
     return state, rng
 
 
@@ -341,13 +392,17 @@ def final_pick(state: RunState) -> int:
 
 def learning_curve(state: RunState, scen, validation) -> dict:
     """The run's learning curve for the controller's metadata (:func:`cable_mj.methods.training.learning_curve`)."""
-    return training.learning_curve("generation", np.arange(state.generation),
-                                   {"train": size(scen), "validation": size(validation)},
-                                   **{name: state.curve[name] for name in CURVE})
+    return training.learning_curve(
+        "generation",
+        np.arange(state.generation),
+        {"train": size(scen), "validation": size(validation)},
+        **{name: state.curve[name] for name in CURVE},
+    )
 
 
-def train(cfg: GAConfig, checkpoint=None, resume: bool = False, progress: bool = True,
-          params: CableParams | None = None):
+def train(
+    cfg: GAConfig, checkpoint=None, resume: bool = False, progress: bool = True, params: CableParams | None = None
+):
     """Run the GA (physics ``params``, default the task's nominal system for ``cfg.robots``);
     returns (picked team (F, 116), RunState, metadata dict). ``checkpoint``: a path or a
     claimed :class:`~cable_mj.io.outputs.OutputFile`."""
@@ -366,14 +421,19 @@ def train(cfg: GAConfig, checkpoint=None, resume: bool = False, progress: bool =
     else:
         state, rng = _start(cfg, params, scen)
     wall0, cpu0 = state.wall_s, state.cpu_s
-    bar = tqdm(total=cfg.generations, initial=state.generation, disable=not progress, unit="gen",
-               desc=f"{cfg.kind} N={cfg.robots} {cfg.task}")
+    bar = tqdm(
+        total=cfg.generations,
+        initial=state.generation,
+        disable=not progress,
+        unit="gen",
+        desc=f"{cfg.kind} N={cfg.robots} {cfg.task}",
+    )
     while state.generation < cfg.generations:
         if state.generation > 0:  # generation 0 is the initial population
             pop = next_generation(state.population, state.costs, cfg, rng)
-            elite = state.metrics[np.argsort(state.costs, kind="stable")[:cfg.elite]]
+            elite = state.metrics[np.argsort(state.costs, kind="stable")[: cfg.elite]]
             state.population = pop
-            state.metrics = np.concatenate([elite, scores(cfg, pop[cfg.elite:], scen)])
+            state.metrics = np.concatenate([elite, scores(cfg, pop[cfg.elite :], scen)])
         i = int(np.argmin(state.costs))
         best = state.population[i]
         val = _validate(cfg, best, validation, state)
@@ -383,33 +443,53 @@ def train(cfg: GAConfig, checkpoint=None, resume: bool = False, progress: bool =
         state.wall_s = wall0 + time.perf_counter() - t0
         state.cpu_s = cpu0 + time.process_time() - c0
         bar.update()
-        bar.set_postfix(best=f"{state.costs[i]:.4f}", ok=int(state.metrics[i, 2]), val=f"{val[0]:.4f}",
-                        val_ok=int(val[2]))
+        bar.set_postfix(
+            best=f"{state.costs[i]:.4f}", ok=int(state.metrics[i, 2]), val=f"{val[0]:.4f}", val_ok=int(val[2])
+        )
         if checkpoint and (state.generation % cfg.checkpoint_every == 0 or state.generation == cfg.generations):
             save_checkpoint(checkpoint, cfg, params, state)
     bar.close()
     pick = final_pick(state)
     picked = [np.array([state.curve[f"{split}_{m}"][pick] for m in METRICS]) for split in ("train", "validation")]
     seed = broadcast_seed(cfg, params)[None]
-    result = {"picked_generation": pick, **_summary(picked[0], picked[1], size(validation)),
-              # the knowledge seed on the same sets: what the GA must beat
-              "seed": _summary(scores(cfg, seed, scen)[0], scores(cfg, seed, validation)[0], size(validation)),
-              "universe_points": fuzzy.UNIVERSE_SIZE}
-    metadata = training.training_metadata(cfg.kind, dataclasses.asdict(cfg), params, commit=commit,
-                                          train_scenarios=size(scen), wall_s=state.wall_s,
-                                          cpu_s=state.cpu_s, result=result, curve=learning_curve(state, scen, validation),
-                                          task=cfg.task)
+    result = {
+        "picked_generation": pick,
+        **_summary(picked[0], picked[1], size(validation)),
+        # the knowledge seed on the same sets: what the GA must beat
+        "seed": _summary(scores(cfg, seed, scen)[0], scores(cfg, seed, validation)[0], size(validation)),
+        "universe_points": fuzzy.UNIVERSE_SIZE,
+    }
+    metadata = training.training_metadata(
+        cfg.kind,
+        dataclasses.asdict(cfg),
+        params,
+        commit=commit,
+        train_scenarios=size(scen),
+        wall_s=state.wall_s,
+        cpu_s=state.cpu_s,
+        result=result,
+        curve=learning_curve(state, scen, validation),
+        task=cfg.task,
+    )
     return state.best[pick], state, metadata
 
 
 def _summary(train: np.ndarray, validation: np.ndarray, n_validation: int) -> dict:
     """A team's :data:`METRICS` on the train and validation sets, for the metadata."""
+
     def num(x):
         return None if not np.isfinite(x) else round(float(x), 6)
+
     (objective, eqn2, successes, _), (v_objective, v_eqn2, v_successes, v_arrival) = train, validation
-    return {"train_objective": num(objective), "train_cost": num(eqn2), "train_successes": int(successes),
-            "validation_objective": num(v_objective), "validation_cost": num(v_eqn2),
-            "validation_successes": f"{int(v_successes)}/{n_validation}", "validation_arrival_s": num(v_arrival)}
+    return {
+        "train_objective": num(objective),
+        "train_cost": num(eqn2),
+        "train_successes": int(successes),
+        "validation_objective": num(v_objective),
+        "validation_cost": num(v_eqn2),
+        "validation_successes": f"{int(v_successes)}/{n_validation}",
+        "validation_arrival_s": num(v_arrival),
+    }
 
 
 def save_team(out, genes: np.ndarray, metadata: dict, frame: str = "world", kind: str = "gfs"):

@@ -13,5 +13,10 @@ def _policy(params, task, path):
     return oracle_policy(params)
 
 
-METHOD = Method("oracle", _policy, label="oracle (centralised)", kind=CENTRALISED,
-                summary="centralised time-optimal planner on the true state and each episode's physics")
+METHOD = Method(
+    "oracle",
+    _policy,
+    label="oracle (centralised)",
+    kind=CENTRALISED,
+    summary="centralised time-optimal planner on the true state and each episode's physics",
+)

@@ -114,6 +114,7 @@ def oracle_policy(params: CableParams | None = None) -> Oracle:
 
 # -- the model the oracle knows -------------------------------------------------------------------
 
+
 def predict(env, state: TwinState, volts: np.ndarray, periods: np.ndarray) -> TwinState:
     """A copy of ``state`` advanced with the twin under each row's own physics: row b runs
     ``periods[b]`` control periods, period j at ``volts[j, b]`` (D, B, N)."""
@@ -129,11 +130,36 @@ def predict(env, state: TwinState, volts: np.ndarray, periods: np.ndarray) -> Tw
     zeros = np.zeros(b, dtype=np.int64)
     with kernel_threads(b):
         for j in range(int(periods.max(initial=0))):
-            kernels.advance(r.constants, r.rx, r.ry, r.tx, r.ty, x, y, vx, vy, reel, speed, dx, dy, reach,
-                            np.ascontiguousarray(volts[j].T), r.intact, periods > j, zeros, zeros, p.substeps, 0.0, acc,
-                            np.empty(b), np.empty(b), np.empty(b))
-    return TwinState(np.stack([x, y], axis=1), np.stack([vx, vy], axis=1), reel.T.copy(), speed.T.copy(),
-                     state.broken.copy())
+            kernels.advance(
+                r.constants,
+                r.rx,
+                r.ry,
+                r.tx,
+                r.ty,
+                x,
+                y,
+                vx,
+                vy,
+                reel,
+                speed,
+                dx,
+                dy,
+                reach,
+                np.ascontiguousarray(volts[j].T),
+                r.intact,
+                periods > j,
+                zeros,
+                zeros,
+                p.substeps,
+                0.0,
+                acc,
+                np.empty(b),
+                np.empty(b),
+                np.empty(b),
+            )
+    return TwinState(
+        np.stack([x, y], axis=1), np.stack([vx, vy], axis=1), reel.T.copy(), speed.T.copy(), state.broken.copy()
+    )
 
 
 def tensions(env, state: TwinState) -> np.ndarray:
@@ -144,6 +170,7 @@ def tensions(env, state: TwinState) -> np.ndarray:
 
 
 # -- the plan -------------------------------------------------------------------------------------
+
 
 def plan(env, rows: np.ndarray, oracle: Oracle) -> tuple[np.ndarray, np.ndarray]:
     """Times (R, M + 1) and reel lengths (R, M + 1, N) along each row's path (module docstring)."""
@@ -157,20 +184,23 @@ def plan(env, rows: np.ndarray, oracle: Oracle) -> tuple[np.ndarray, np.ndarray]
     unit1 = offset / dist1[..., None]
     t_home = k * (np.array([env.rows.params[b].initial_cable_length for b in rows]) - l0)
     drive = oracle.voltage_margin * c[kernels.GAIN] * c[kernels.V_MAX]
-    t_goal = np.array([_goal_tensions(unit1[i], dist1[i] - dist0[i], t_home[i], c[:, i], drive[i], oracle)
-                       for i in range(len(rows))])
+    t_goal = np.array(
+        [_goal_tensions(unit1[i], dist1[i] - dist0[i], t_home[i], c[:, i], drive[i], oracle) for i in range(len(rows))]
+    )
     goal_reel = l0[:, None] + t_goal / k[:, None] - dist1
     s = np.linspace(0.0, 1.0, PATH_POINTS + 1)
     reels = start_reel[:, None] + s[None, :, None] * (goal_reel - start_reel)[:, None]
     path, tension = _equilibria(robots, reels, home, k, l0)
     # reel speed limits per path segment, as a limit on ds/dt
-    slope = np.diff(reels, axis=1) * PATH_POINTS                        # dp/ds
+    slope = np.diff(reels, axis=1) * PATH_POINTS  # dp/ds
     pull = np.maximum(tension[:, 1:], tension[:, :-1])
-    speed = np.where(slope > 0, drive[:, None, None] - pull, drive[:, None, None] + pull) / c[kernels.BEMF][:, None, None]
+    speed = (
+        np.where(slope > 0, drive[:, None, None] - pull, drive[:, None, None] + pull) / c[kernels.BEMF][:, None, None]
+    )
     limit = np.min(np.maximum(speed, 1e-6) / np.maximum(np.abs(slope), 1e-12), axis=2)
     omega2 = _slowest_mode(unit1, dist1, t_goal, k) / c[kernels.MASS]
-    stretch = np.max(np.linalg.norm(np.diff(path, axis=1), axis=-1), axis=1) * PATH_POINTS   # |dx/ds|
-    accel = omega2 * oracle.ringing_m / np.maximum(stretch, 1e-9)    # ds/dt^2
+    stretch = np.max(np.linalg.norm(np.diff(path, axis=1), axis=-1), axis=1) * PATH_POINTS  # |dx/ds|
+    accel = omega2 * oracle.ringing_m / np.maximum(stretch, 1e-9)  # ds/dt^2
     return _time_law(limit, accel), reels
 
 
@@ -188,11 +218,15 @@ def _equilibria(robots, reels, home, k, l0, iterations: int = 6) -> tuple[np.nda
             t = k[:, None] * np.maximum(dist + reels[:, j] - l0[:, None], 0.0)
             force = np.einsum("rn,rni->ri", t, unit)
             along = np.einsum("rni,rnj->rnij", unit, unit)
-            stiff = (k[:, None, None, None] * along * (t > 0)[..., None, None]
-                     + (t / dist)[..., None, None] * (np.eye(2) - along)).sum(1)
+            stiff = (
+                k[:, None, None, None] * along * (t > 0)[..., None, None]
+                + (t / dist)[..., None, None] * (np.eye(2) - along)
+            ).sum(1)
             x = x + np.linalg.solve(stiff, force[..., None])[..., 0]
-        path[:, j], tension[:, j] = x, k[:, None] * np.maximum(np.linalg.norm(robots - x[:, None], axis=-1)
-                                                                + reels[:, j] - l0[:, None], 0.0)
+        path[:, j], tension[:, j] = (
+            x,
+            k[:, None] * np.maximum(np.linalg.norm(robots - x[:, None], axis=-1) + reels[:, j] - l0[:, None], 0.0),
+        )
     return path, tension
 
 
@@ -204,25 +238,29 @@ def _goal_tensions(unit, reach_change, t_home, c, drive, oracle: Oracle) -> np.n
     a_ub = np.r_[np.c_[np.eye(n) / k, -v_in * np.ones(n)], np.c_[-np.eye(n) / k, -v_out * np.ones(n)]]
     b_ub = np.r_[t_home / k + reach_change, -t_home / k - reach_change]
     a_eq, bounds = np.c_[unit.T, np.zeros(2)], [(oracle.tension_floor, oracle.tension_cap)] * n
-    fastest = linprog(np.r_[np.zeros(n), 1.0], A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=np.zeros(2),
-                      bounds=bounds + [(0.0, None)])
+    fastest = linprog(
+        np.r_[np.zeros(n), 1.0], A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=np.zeros(2), bounds=bounds + [(0.0, None)]
+    )
     if not fastest.success:
         return _balanced(unit[None, None], np.full((1, 1, n), t_home), oracle.tension_floor, oracle.tension_cap)[0, 0]
     tau = 1.05 * fastest.x[-1] + 1e-3
     # variables [T (N), e (N)], e_i >= |T_i - T_home|, travel within tau
     eye, zero = np.eye(n), np.zeros((2 * n, n))
-    closest = linprog(np.r_[np.zeros(n), np.ones(n)],
-                      A_ub=np.r_[np.c_[a_ub[:, :n], zero], np.c_[eye, -eye], np.c_[-eye, -eye]],
-                      b_ub=np.r_[b_ub + tau * np.r_[np.full(n, v_in), np.full(n, v_out)], np.full(n, t_home),
-                                 np.full(n, -t_home)],
-                      A_eq=np.c_[unit.T, np.zeros((2, n))], b_eq=np.zeros(2), bounds=bounds + [(0.0, None)] * n)
+    closest = linprog(
+        np.r_[np.zeros(n), np.ones(n)],
+        A_ub=np.r_[np.c_[a_ub[:, :n], zero], np.c_[eye, -eye], np.c_[-eye, -eye]],
+        b_ub=np.r_[b_ub + tau * np.r_[np.full(n, v_in), np.full(n, v_out)], np.full(n, t_home), np.full(n, -t_home)],
+        A_eq=np.c_[unit.T, np.zeros((2, n))],
+        b_eq=np.zeros(2),
+        bounds=bounds + [(0.0, None)] * n,
+    )
     return closest.x[:n] if closest.success else fastest.x[:n]
 
 
 def _balanced(unit: np.ndarray, wanted: np.ndarray, floor: float, cap: float) -> np.ndarray:
     """Tensions (..., N) closest to ``wanted`` with zero net force on the object (unit (..., N, 2)
     pointing to the robots), none below ``floor`` (active set), then scaled under ``cap``."""
-    u = np.swapaxes(unit, -1, -2)                                       # (..., 2, N)
+    u = np.swapaxes(unit, -1, -2)  # (..., 2, N)
     tension, free = wanted.copy(), np.ones(wanted.shape, dtype=bool)
     for _ in range(wanted.shape[-1]):
         uf = u * free[..., None, :]

@@ -17,11 +17,25 @@ def _policy(params, task, path):
 
 
 METHODS = (
-    Method("ppo", _policy, label="PPO (IPPO, one net per N)", stem="ppo{n}", trainer=TRAINER, tracking=True,
-           train_hint="cable-mj train ppo --robots {n}",
-           summary="IPPO: one network shared by the robots of a team size"),
-    Method("ppo-shared", _policy, label="PPO shared (any N)", stem="ppo-shared", trainer=TRAINER,
-           train_settings=(("robots", (3, 5, 8)), ("num_envs", 128)), tracking=True,
-           train_hint="cable-mj train ppo --robots 3 5 8 --num-envs 128 --out controllers/ppo-shared.json",
-           summary="IPPO trained on several team sizes: one network for any team"),
+    Method(
+        "ppo",
+        _policy,
+        label="PPO (IPPO, one net per N)",
+        stem="ppo{n}",
+        trainer=TRAINER,
+        tracking=True,
+        train_hint="cable-mj train ppo --robots {n}",
+        summary="IPPO: one network shared by the robots of a team size",
+    ),
+    Method(
+        "ppo-shared",
+        _policy,
+        label="PPO shared (any N)",
+        stem="ppo-shared",
+        trainer=TRAINER,
+        train_settings=(("robots", (3, 5, 8)), ("num_envs", 128)),
+        tracking=True,
+        train_hint="cable-mj train ppo --robots 3 5 8 --num-envs 128 --out controllers/ppo-shared.json",
+        summary="IPPO trained on several team sizes: one network for any team",
+    ),
 )

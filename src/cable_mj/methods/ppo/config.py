@@ -15,19 +15,35 @@ from cable_mj.methods.training import TrainingRun
 from cable_mj.physics.params import MAX_ROBOTS, CableParams
 
 #: Counters of a run: whole numbers >= 1.
-COUNTS = ("total_env_steps", "num_envs", "num_steps", "update_epochs", "minibatch_size", "eval_every",
-          "val_targets", "checkpoint_every", "torch_threads")
+COUNTS = (
+    "total_env_steps",
+    "num_envs",
+    "num_steps",
+    "update_epochs",
+    "minibatch_size",
+    "eval_every",
+    "val_targets",
+    "checkpoint_every",
+    "torch_threads",
+)
 #: Largest counter: 10^12 env-steps is ~10^5 times the shipped runs.
 MAX_COUNT = 10**12
 #: The network's shape: enough for any policy on four inputs, bounded so a typo cannot fill the memory.
 MAX_LAYERS, MAX_WIDTH = 16, 4096
 #: Each real-valued field's range: (low, high, (low included, high included)).
-RANGES = {"gamma": (0.0, 1.0, (True, False)), "gae_lambda": (0.0, 1.0, (True, True)),
-          "lr": (0.0, 1.0, (False, True)), "clip_coef": (0.0, 10.0, (False, True)),
-          "vf_coef": (0.0, 1e6, (True, True)), "ent_coef": (0.0, 1e6, (True, True)),
-          "max_grad_norm": (0.0, 1e6, (False, True)), "init_log_std": (-20.0, 2.0, (True, True)),
-          "reward_scale": (0.0, 1e6, (False, True)), "smooth_coef": (0.0, 1e6, (True, True)),
-          "break_penalty": (0.0, 1e6, (True, True))}
+RANGES = {
+    "gamma": (0.0, 1.0, (True, False)),
+    "gae_lambda": (0.0, 1.0, (True, True)),
+    "lr": (0.0, 1.0, (False, True)),
+    "clip_coef": (0.0, 10.0, (False, True)),
+    "vf_coef": (0.0, 1e6, (True, True)),
+    "ent_coef": (0.0, 1e6, (True, True)),
+    "max_grad_norm": (0.0, 1e6, (False, True)),
+    "init_log_std": (-20.0, 2.0, (True, True)),
+    "reward_scale": (0.0, 1e6, (False, True)),
+    "smooth_coef": (0.0, 1e6, (True, True)),
+    "break_penalty": (0.0, 1e6, (True, True)),
+}
 #: Rollout buffers, float32: observation (4), action, log-probability, value, reward, and the
 #: flattened batch's copies of them (x3).
 BYTES_PER_AGENT_PERIOD = 4 * 8 * 3
@@ -39,8 +55,11 @@ def _whole(value) -> bool:
 
 
 def _number(value) -> bool:
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
+    return (
+        isinstance(value, (int, float, np.integer, np.floating))
+        and not isinstance(value, bool)
         and math.isfinite(value)
+    )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,8 +144,9 @@ class PPOConfig:
         if not self.robots or not all(_whole(n) and 3 <= n <= MAX_ROBOTS for n in self.robots):
             raise CableMJError(f"robots must list team sizes >= 3 (at most {MAX_ROBOTS}), got {self.robots}")
         if len(self.hidden) > MAX_LAYERS or not all(_whole(n) and 1 <= n <= MAX_WIDTH for n in self.hidden):
-            raise CableMJError(f"hidden must list at most {MAX_LAYERS} layer widths in 1..{MAX_WIDTH}, "
-                               f"got {self.hidden}")
+            raise CableMJError(
+                f"hidden must list at most {MAX_LAYERS} layer widths in 1..{MAX_WIDTH}, got {self.hidden}"
+            )
         object.__setattr__(self, "robots", tuple(int(n) for n in self.robots))
         object.__setattr__(self, "hidden", tuple(int(n) for n in self.hidden))
         task = get_task(self.task)
@@ -138,15 +158,22 @@ class PPOConfig:
             raise CableMJError(f"seed must be a whole number >= 0, got {self.seed!r}")
         for name, (low, high, closed) in RANGES.items():
             value = getattr(self, name)
-            if not _number(value) or not (low <= value <= high) or (value == low and not closed[0]) \
-                    or (value == high and not closed[1]):
-                raise CableMJError(f"{name} must lie in {'[('[not closed[0]]}{low:g}, {high:g}{'])'[not closed[1]]}, "
-                                   f"got {value!r}")
+            if (
+                not _number(value)
+                or not (low <= value <= high)
+                or (value == low and not closed[0])
+                or (value == high and not closed[1])
+            ):
+                raise CableMJError(
+                    f"{name} must lie in {'[('[not closed[0]]}{low:g}, {high:g}{'])'[not closed[1]]}, got {value!r}"
+                )
         buffer_bytes = BYTES_PER_AGENT_PERIOD * self.num_steps * self.num_envs * sum(self.robots)
         if buffer_bytes > MAX_BUFFER_BYTES:
-            raise CableMJError(f"num_envs {self.num_envs} x num_steps {self.num_steps} x robots {self.robots} needs "
-                               f"{buffer_bytes / 2**30:.1f} GiB of rollout buffers; at most "
-                               f"{MAX_BUFFER_BYTES / 2**30:.0f} GiB")
+            raise CableMJError(
+                f"num_envs {self.num_envs} x num_steps {self.num_steps} x robots {self.robots} needs "
+                f"{buffer_bytes / 2**30:.1f} GiB of rollout buffers; at most "
+                f"{MAX_BUFFER_BYTES / 2**30:.0f} GiB"
+            )
         fixed = sorted(set(dict(self.physics)) & set(dict(task.overrides)))
         if fixed:
             raise CableMJError(f"physics: task {self.task!r} fixes {', '.join(fixed)}")
@@ -182,30 +209,53 @@ class PPOTrainer:
     help = "IPPO: one network shared by every robot, trained by PPO on the batched twin"
     config_class = PPOConfig
     skip = ("physics",)  # given with --set
-    budgets = {"tiny": {"total_env_steps": 192, "num_envs": 8, "num_steps": 8, "minibatch_size": 64,
-                        "eval_every": 2, "val_targets": 2},
-               "laptop": {"total_env_steps": 2_000_000}}  # the shipped runs held validation from 1.7-1.9 M
+    budgets = {
+        "tiny": {
+            "total_env_steps": 192,
+            "num_envs": 8,
+            "num_steps": 8,
+            "minibatch_size": 64,
+            "eval_every": 2,
+            "val_targets": 2,
+        },
+        "laptop": {"total_env_steps": 2_000_000},
+    }  # the shipped runs held validation from 1.7-1.9 M
 
     def config(self, settings: dict, physics: dict) -> PPOConfig:
         robots = settings.get("robots", (3,))
-        return PPOConfig(**{**settings, "robots": (robots,) if isinstance(robots, int) else tuple(robots)},
-                         physics=tuple(physics.items()))
+        return PPOConfig(
+            **{**settings, "robots": (robots,) if isinstance(robots, int) else tuple(robots)},
+            physics=tuple(physics.items()),
+        )
 
     def method(self, cfg: PPOConfig) -> str:
         return "ppo-shared" if len(cfg.robots) > 1 else "ppo"
 
-    def train(self, cfg: PPOConfig, params: CableParams, *, checkpoint, resume: bool, progress: bool,
-              command: str | None) -> TrainingRun:
+    def train(
+        self, cfg: PPOConfig, params: CableParams, *, checkpoint, resume: bool, progress: bool, command: str | None
+    ) -> TrainingRun:
         from cable_mj.methods.ppo import learner  # numba/torch: only when it trains
 
         run, _ = learner.train(cfg, checkpoint=checkpoint, resume=resume, progress=progress)
         best = run.best["validation"]
-        curve = [{"env_steps": p["env_steps"], "wall_s": p["wall_s"], "success": p["val_successes"] / p["val_of"]}
-                 for p in run.curve]
-        summary = (f"ppo N={','.join(map(str, cfg.robots))}: validation {best['successes']}/{best['of']} at update "
-                   f"{run.best['update']}; {run.env_steps} env-steps, {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU")
-        return TrainingRun(summary, cfg.to_dict(), run.env_steps, run.wall_s, run.cpu_s, curve, run.commit,
-                                    lambda out: learner.save_run(out, cfg, run, command))
+        curve = [
+            {"env_steps": p["env_steps"], "wall_s": p["wall_s"], "success": p["val_successes"] / p["val_of"]}
+            for p in run.curve
+        ]
+        summary = (
+            f"ppo N={','.join(map(str, cfg.robots))}: validation {best['successes']}/{best['of']} at update "
+            f"{run.best['update']}; {run.env_steps} env-steps, {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU"
+        )
+        return TrainingRun(
+            summary,
+            cfg.to_dict(),
+            run.env_steps,
+            run.wall_s,
+            run.cpu_s,
+            curve,
+            run.commit,
+            lambda out: learner.save_run(out, cfg, run, command),
+        )
 
 
 TRAINER = PPOTrainer()

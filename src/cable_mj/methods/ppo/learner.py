@@ -102,7 +102,9 @@ class Run:
     cpu_s: float = 0.0
     curve: list = dataclasses.field(default_factory=list)
     commit: str = ""  # the code's commit when the run started (later commits may change ppo.py)
-    best: dict = dataclasses.field(default_factory=dict)  # filled at the first validation: {"key": [...], "weights": ..., "update": ..., "validation": {...}}
+    best: dict = dataclasses.field(
+        default_factory=dict
+    )  # filled at the first validation: {"key": [...], "weights": ..., "update": ..., "validation": {...}}
 
 
 class Team:
@@ -110,8 +112,14 @@ class Team:
     a finished episode comes in ``info``, the returned one already starts the next)."""
 
     def __init__(self, cfg: PPOConfig, n_robots: int, seed: int):
-        self.envs = CableVectorEnv(cfg.num_envs, task=cfg.task, n_robots=n_robots, frame="robot",
-                                   autoreset_mode="SameStep", **dict(cfg.physics))  # type: ignore[arg-type]
+        self.envs = CableVectorEnv(
+            cfg.num_envs,
+            task=cfg.task,
+            n_robots=n_robots,
+            frame="robot",
+            autoreset_mode="SameStep",
+            **dict(cfg.physics),  # type: ignore[arg-type]  # CableParams fields, checked by PPOConfig
+        )
         self.params = self.envs.params
         self.obs = torch.tensor(self.envs.reset(seed=seed)[0], dtype=torch.float32)
         t, e, n = cfg.num_steps, cfg.num_envs, n_robots
@@ -123,7 +131,6 @@ class Team:
     def volts(self, action: torch.Tensor) -> np.ndarray:
         p = self.params
         return np.clip(p.hold_voltage + p.max_voltage * action.numpy().astype(float), -p.max_voltage, p.max_voltage)
-
 
     def stagger(self, agent: Agent, rng: np.random.Generator) -> int:
         """Start env b's episode at a different time (uniform over an episode), so rollouts mix
@@ -178,13 +185,25 @@ class Team:
         adv, ret = self.advantages(agent, cfg)
         following = torch.cat([self.buf_obs[1:], self.obs[None]])
         same_episode = (1.0 - self.buf_done)[:, :, None].expand_as(self.buf_act)
-        return (self.buf_obs.reshape(-1, 4), self.buf_act.reshape(-1), self.buf_logp.reshape(-1),
-                adv.reshape(-1), ret.reshape(-1), self.buf_val.reshape(-1), following.reshape(-1, 4),
-                same_episode.reshape(-1))
+        return (
+            self.buf_obs.reshape(-1, 4),
+            self.buf_act.reshape(-1),
+            self.buf_logp.reshape(-1),
+            adv.reshape(-1),
+            ret.reshape(-1),
+            self.buf_val.reshape(-1),
+            following.reshape(-1, 4),
+            same_episode.reshape(-1),
+        )
 
 
-def ppo_update(agent: Agent, optimiser: torch.optim.Optimizer, batch: tuple[torch.Tensor, ...],
-               cfg: PPOConfig, generator: torch.Generator) -> dict:
+def ppo_update(
+    agent: Agent,
+    optimiser: torch.optim.Optimizer,
+    batch: tuple[torch.Tensor, ...],
+    cfg: PPOConfig,
+    generator: torch.Generator,
+) -> dict:
     """``update_epochs`` passes of the clipped surrogate (and the smoothness loss) over the
     rollout, in minibatches."""
     obs, act, old_logp, adv, ret, old_val, following, same_episode = batch
@@ -192,7 +211,7 @@ def ppo_update(agent: Agent, optimiser: torch.optim.Optimizer, batch: tuple[torc
     for _ in range(cfg.update_epochs):
         order = torch.randperm(size, generator=generator)
         for start in range(0, size, cfg.minibatch_size):
-            mb = order[start:start + cfg.minibatch_size]
+            mb = order[start : start + cfg.minibatch_size]
             _, logp, entropy, value = agent.act(obs[mb], act[mb])
             ratio = (logp - old_logp[mb]).exp()
             a = adv[mb]
@@ -207,8 +226,12 @@ def ppo_update(agent: Agent, optimiser: torch.optim.Optimizer, batch: tuple[torc
             loss.backward()
             nn.utils.clip_grad_norm_(agent.parameters(), cfg.max_grad_norm)
             optimiser.step()
-    return {"pg_loss": pg_loss.item(), "v_loss": v_loss.item(), "smooth_loss": smooth_loss.item(),
-            "action_std": agent.log_std.exp().item()}
+    return {
+        "pg_loss": pg_loss.item(),
+        "v_loss": v_loss.item(),
+        "smooth_loss": smooth_loss.item(),
+        "action_std": agent.log_std.exp().item(),
+    }
 
 
 def validate(agent: Agent, cfg: PPOConfig) -> dict:
@@ -229,7 +252,9 @@ def validate(agent: Agent, cfg: PPOConfig) -> dict:
     return {"successes": total, "of": cfg.val_targets * len(cfg.robots), "per_team": per_team, "mean_cost": cost}
 
 
-def train(cfg: PPOConfig, checkpoint: Path | None = None, resume: bool = False, progress: bool = True) -> tuple[Run, Agent]:
+def train(
+    cfg: PPOConfig, checkpoint: Path | None = None, resume: bool = False, progress: bool = True
+) -> tuple[Run, Agent]:
     """Train for ``cfg.num_updates`` updates, checkpointing every ``checkpoint_every``; ``resume``
     continues a checkpoint's network, optimiser, counters and curve (with fresh episodes: the
     environments are not checkpointed, so a resumed run is not bit-identical to an
@@ -245,8 +270,14 @@ def train(cfg: PPOConfig, checkpoint: Path | None = None, resume: bool = False, 
     teams = [Team(cfg, n, seed=int(rng.integers(2**31))) for n in cfg.robots]
     for team in teams:
         run.env_steps += team.stagger(agent, rng)
-    bar = tqdm(total=cfg.num_updates, initial=run.update, disable=not progress, unit="upd",
-               desc=f"ppo N={','.join(map(str, cfg.robots))} {cfg.task}", file=sys.stderr)
+    bar = tqdm(
+        total=cfg.num_updates,
+        initial=run.update,
+        disable=not progress,
+        unit="upd",
+        desc=f"ppo N={','.join(map(str, cfg.robots))} {cfg.task}",
+        file=sys.stderr,
+    )
     while run.update < cfg.num_updates:
         for group in optimiser.param_groups:
             group["lr"] = cfg.lr * (1.0 - run.update / cfg.num_updates)
@@ -261,18 +292,33 @@ def train(cfg: PPOConfig, checkpoint: Path | None = None, resume: bool = False, 
         if run.update % cfg.eval_every == 0 or run.update == cfg.num_updates:
             val = validate(agent, cfg)
             run.wall_s, run.cpu_s = time.perf_counter() - wall0, time.process_time() - cpu0
-            point = {"update": run.update, "env_steps": run.env_steps, "wall_s": round(run.wall_s, 2),
-                     "cpu_s": round(run.cpu_s, 2), "val_successes": val["successes"], "val_of": val["of"],
-                     "val_per_team": val["per_team"], "val_mean_cost": val["mean_cost"],
-                     "train_return": float(np.mean([r for r, _ in finished])) if finished else None,
-                     "train_success": float(np.mean([s for _, s in finished])) if finished else None, **stats}
+            point = {
+                "update": run.update,
+                "env_steps": run.env_steps,
+                "wall_s": round(run.wall_s, 2),
+                "cpu_s": round(run.cpu_s, 2),
+                "val_successes": val["successes"],
+                "val_of": val["of"],
+                "val_per_team": val["per_team"],
+                "val_mean_cost": val["mean_cost"],
+                "train_return": float(np.mean([r for r, _ in finished])) if finished else None,
+                "train_success": float(np.mean([s for _, s in finished])) if finished else None,
+                **stats,
+            }
             run.curve.append(point)
             key = [val["successes"], -val["mean_cost"]]
             if not run.best or key > run.best["key"]:
-                run.best = {"key": key, "weights": actor_weights(agent), "update": run.update,
-                            "env_steps": run.env_steps, "wall_s": point["wall_s"], "validation": val}
-            bar.set_postfix(val=f"{val['successes']}/{val['of']}", cost=f"{val['mean_cost']:.3f}",
-                            std=f"{stats['action_std']:.3f}")
+                run.best = {
+                    "key": key,
+                    "weights": actor_weights(agent),
+                    "update": run.update,
+                    "env_steps": run.env_steps,
+                    "wall_s": point["wall_s"],
+                    "validation": val,
+                }
+            bar.set_postfix(
+                val=f"{val['successes']}/{val['of']}", cost=f"{val['mean_cost']:.3f}", std=f"{stats['action_std']:.3f}"
+            )
         run.wall_s, run.cpu_s = time.perf_counter() - wall0, time.process_time() - cpu0
         if checkpoint is not None and (run.update % cfg.checkpoint_every == 0 or run.update == cfg.num_updates):
             save_checkpoint(checkpoint, cfg, agent, optimiser, run)
@@ -307,8 +353,12 @@ def save_checkpoint(path: Path, cfg: PPOConfig, agent: Agent, optimiser: torch.o
     ``.npz``, the rest one JSON record (:func:`cable_mj.methods.training.save_checkpoint`); nothing is unpickled, so
     loading a checkpoint can never run code."""
     groups = [{k: v for k, v in g.items() if k != "params"} for g in optimiser.param_groups]
-    training.save_checkpoint(path, cfg.to_dict(), _checkpoint_arrays(agent, optimiser),
-                             {"run": dataclasses.asdict(run), "param_groups": groups})
+    training.save_checkpoint(
+        path,
+        cfg.to_dict(),
+        _checkpoint_arrays(agent, optimiser),
+        {"run": dataclasses.asdict(run), "param_groups": groups},
+    )
 
 
 def load_checkpoint(path: Path | None, cfg: PPOConfig, agent: Agent, optimiser: torch.optim.Optimizer) -> Run:
@@ -324,14 +374,17 @@ def load_checkpoint(path: Path | None, cfg: PPOConfig, agent: Agent, optimiser: 
         run = Run(**progress["run"])
         groups = [{**g, "params": [], "betas": tuple(g["betas"])} for g in progress["param_groups"]]
         current = optimiser.param_groups[0]
-        if len(groups) != 1 or set(groups[0]) != set(current) or \
-                any(type(groups[0][k]) is not type(v) for k, v in current.items() if k != "params"):
+        if (
+            len(groups) != 1
+            or set(groups[0]) != set(current)
+            or any(type(groups[0][k]) is not type(v) for k, v in current.items() if k != "params")
+        ):
             raise ValueError("the optimiser's settings are not Adam's")
         if not isinstance(run.update, int) or not 0 <= run.update <= cfg.num_updates:
             raise ValueError("counters out of range")
     except (KeyError, TypeError, ValueError) as err:
         raise CableMJError(f"checkpoint {show(path)} has a damaged run record ({err})") from None
-    agent.load_state_dict({k[len("agent."):]: t for k, t in tensors.items() if k.startswith("agent.")})
+    agent.load_state_dict({k[len("agent.") :]: t for k, t in tensors.items() if k.startswith("agent.")})
     params = list(agent.parameters())
     groups[0]["params"] = list(range(len(params)))
     state = {i: {key: tensors[f"adam.{i}.{key}"] for key in ADAM_STATE} for i in range(len(params))}
@@ -343,8 +396,15 @@ def load_checkpoint(path: Path | None, cfg: PPOConfig, agent: Agent, optimiser: 
 def actor_weights(agent: Agent) -> dict:
     """The actor as JSON-ready lists: ``layers`` of {"w": (in, out), "b": (out,)}."""
     linears = [m for m in agent.actor if isinstance(m, nn.Linear)]
-    return {"layers": [{"w": m.weight.detach().numpy().T.astype(float).tolist(),
-                        "b": m.bias.detach().numpy().astype(float).tolist()} for m in linears]}
+    return {
+        "layers": [
+            {
+                "w": m.weight.detach().numpy().T.astype(float).tolist(),
+                "b": m.bias.detach().numpy().astype(float).tolist(),
+            }
+            for m in linears
+        ]
+    }
 
 
 class PPOController:
@@ -353,7 +413,10 @@ class PPOController:
 
     def __init__(self, weights: dict, params: CableParams):
         try:
-            self.layers = [(np.asarray(layer["w"], dtype=float), np.asarray(layer["b"], dtype=float)) for layer in weights["layers"]]
+            self.layers = [
+                (np.asarray(layer["w"], dtype=float), np.asarray(layer["b"], dtype=float))
+                for layer in weights["layers"]
+            ]
         except (KeyError, TypeError, ValueError) as err:
             raise CableMJError(f"malformed ppo network ({err!r})") from None
         if not all(np.all(np.isfinite(w)) and np.all(np.isfinite(b)) for w, b in self.layers):
@@ -380,11 +443,22 @@ def save_run(path: Path, cfg: PPOConfig, run: Run, command: str | None) -> None:
     """The best network in the project's controller schema (``n_robots`` null when trained on
     several team sizes: it serves any team), with the config, curve, budget and command."""
     n_robots = cfg.robots[0] if len(cfg.robots) == 1 else None
-    meta = {"robots": cfg.robots, "task": cfg.task, "seed": cfg.seed, "hyperparameters": cfg.to_dict(),
-            "picked_update": run.best["update"], "picked_env_steps": run.best["env_steps"],
-            "validation": run.best["validation"], "updates": run.update, "env_steps": run.env_steps,
-            "training_wall_s": round(run.wall_s, 1), "training_cpu_s": round(run.cpu_s, 1),
-            "learning_curve": run.curve, "command": command, "commit": run.commit}
+    meta = {
+        "robots": cfg.robots,
+        "task": cfg.task,
+        "seed": cfg.seed,
+        "hyperparameters": cfg.to_dict(),
+        "picked_update": run.best["update"],
+        "picked_env_steps": run.best["env_steps"],
+        "validation": run.best["validation"],
+        "updates": run.update,
+        "env_steps": run.env_steps,
+        "training_wall_s": round(run.wall_s, 1),
+        "training_cpu_s": round(run.cpu_s, 1),
+        "learning_curve": run.curve,
+        "command": command,
+        "commit": run.commit,
+    }
     save_controller(path, KIND, n_robots, {"frame": "robot", "systems": [run.best["weights"]]}, meta)
 
 

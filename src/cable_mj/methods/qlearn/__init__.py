@@ -23,10 +23,23 @@ def _tables(params, task, path):
 
 
 METHODS = (
-    Method("qlearn", _networks, label="Q-learning → ANN", stem="qlearn{n}", trainer=TRAINER, tracking=True,
-           train_hint="cable-mj train qlearn --robots {n}",
-           summary="independent Q-learners, each table distilled into a small network"),
-    Method("qlearn-table", _tables, label="Q-tables (greedy)", stem="qlearn{n}", ladder=False,
-           train_hint="cable-mj train qlearn --robots {n}",
-           summary="the greedy Q-tables a qlearn file's networks were distilled from"),
+    Method(
+        "qlearn",
+        _networks,
+        label="Q-learning → ANN",
+        stem="qlearn{n}",
+        trainer=TRAINER,
+        tracking=True,
+        train_hint="cable-mj train qlearn --robots {n}",
+        summary="independent Q-learners, each table distilled into a small network",
+    ),
+    Method(
+        "qlearn-table",
+        _tables,
+        label="Q-tables (greedy)",
+        stem="qlearn{n}",
+        ladder=False,
+        train_hint="cable-mj train qlearn --robots {n}",
+        summary="the greedy Q-tables a qlearn file's networks were distilled from",
+    ),
 )

@@ -115,16 +115,39 @@ class QConfig:
         if self.variant not in VARIANTS:
             raise CableMJError(f"unknown Q-learning variant {self.variant!r}; expected one of {VARIANTS}")
         check_frame(self.frame)
-        for name in ("scenarios", "episodes", "batch", "seed", "min_visits", "hidden", "max_epochs", "patience",
-                     "checkpoint_every", "slew", "validation", "curve_every"):
+        for name in (
+            "scenarios",
+            "episodes",
+            "batch",
+            "seed",
+            "min_visits",
+            "hidden",
+            "max_epochs",
+            "patience",
+            "checkpoint_every",
+            "slew",
+            "validation",
+            "curve_every",
+        ):
             value = getattr(self, name)
             if name == "slew" and value is None:
                 continue
             if not isinstance(value, int) or isinstance(value, bool) or value < (0 if name == "seed" else 1):
-                raise CableMJError(f"Q-learning setting {name} must be an integer >= {0 if name == 'seed' else 1}, "
-                                   f"got {value!r}")
-        for name in ("alpha", "beta", "gamma", "break_penalty", "eps_start", "eps_end", "eps_decay", "lr",
-                     "val_fraction", "outside_weight"):
+                raise CableMJError(
+                    f"Q-learning setting {name} must be an integer >= {0 if name == 'seed' else 1}, got {value!r}"
+                )
+        for name in (
+            "alpha",
+            "beta",
+            "gamma",
+            "break_penalty",
+            "eps_start",
+            "eps_end",
+            "eps_decay",
+            "lr",
+            "val_fraction",
+            "outside_weight",
+        ):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
                 raise CableMJError(f"Q-learning setting {name} must be a finite number, got {value!r}")
@@ -136,8 +159,11 @@ class QConfig:
             raise CableMJError("need lr > 0, 0 < val_fraction < 1, break_penalty >= 0 and outside_weight >= 0")
         for name in ("rho_edges_m", "phi_edges_rad", "vel_edges_ms", "volt_offsets"):
             values = np.asarray(getattr(self, name), dtype=object)
-            if values.ndim != 1 or len(values) == 0 or not all(
-                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+            if (
+                values.ndim != 1
+                or len(values) == 0
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values)
+            ):
                 raise CableMJError(f"Q-learning setting {name} must be a non-empty list of finite numbers")
             if name != "volt_offsets" and not (values[0] > 0 and np.all(np.diff(values.astype(float)) > 0)):
                 raise CableMJError(f"Q-learning setting {name} must be positive and increasing, got {list(values)}")
@@ -163,8 +189,10 @@ class QTrainer:
     help = "independent Q-learners distilled into networks (paper §4.2)"
     config_class = QConfig
     skip = ()
-    budgets = {"tiny": {"episodes": 20, "batch": 10, "min_visits": 1, "max_epochs": 50},
-               "laptop": {}}  # its defaults: about 1 and 4 minutes
+    budgets = {
+        "tiny": {"episodes": 20, "batch": 10, "min_visits": 1, "max_epochs": 50},
+        "laptop": {},
+    }  # its defaults: about 1 and 4 minutes
 
     def config(self, settings: dict, physics: dict) -> QConfig:
         settings = dict(settings)  # the team size is the physics' (params), not a field
@@ -173,19 +201,31 @@ class QTrainer:
     def method(self, cfg: QConfig) -> str:
         return "qlearn"
 
-    def train(self, cfg: QConfig, params: CableParams, *, checkpoint, resume: bool, progress: bool,
-              command: str | None) -> TrainingRun:
+    def train(
+        self, cfg: QConfig, params: CableParams, *, checkpoint, resume: bool, progress: bool, command: str | None
+    ) -> TrainingRun:
         from cable_mj.methods.qlearn import learner  # numba/torch: only when it trains
 
         tables = learner.train(params, cfg, checkpoint=checkpoint, resume=resume, progress=progress)
         weights, reports = learner.distil(cfg, params, tables)
-        curve = [{"env_steps": int(e * params.n_control_steps), "wall_s": None, "success": float(ok) / cfg.validation}
-                 for e, ok in zip(learner.curve_points(cfg, tables.episode), tables.curve["validation_successes"])]
-        summary = (f"qlearn N={params.n_robots}: {tables.episode} episodes, {tables.wall_s:.0f} s training, "
-                   f"dataset sizes {[r['samples'] for r in reports]}")
-        return TrainingRun(summary, cfg.to_dict(), tables.episode * params.n_control_steps, tables.wall_s,
-                                    tables.cpu_s, curve, git_commit(),
-                                    lambda out: learner.save_run(out, cfg, params, tables, weights, reports, command=command))
+        curve = [
+            {"env_steps": int(e * params.n_control_steps), "wall_s": None, "success": float(ok) / cfg.validation}
+            for e, ok in zip(learner.curve_points(cfg, tables.episode), tables.curve["validation_successes"])
+        ]
+        summary = (
+            f"qlearn N={params.n_robots}: {tables.episode} episodes, {tables.wall_s:.0f} s training, "
+            f"dataset sizes {[r['samples'] for r in reports]}"
+        )
+        return TrainingRun(
+            summary,
+            cfg.to_dict(),
+            tables.episode * params.n_control_steps,
+            tables.wall_s,
+            tables.cpu_s,
+            curve,
+            git_commit(),
+            lambda out: learner.save_run(out, cfg, params, tables, weights, reports, command=command),
+        )
 
 
 TRAINER = QTrainer()

@@ -50,6 +50,8 @@ from cable_mj.methods.qlearn.config import QConfig
 from cable_mj.physics.params import CableParams
 
 KIND = "qlearn"
+
+
 # -- inputs -> table rows ----------------------------------------------------------------------
 def bin_edges(cfg: QConfig, params: CableParams) -> list[np.ndarray]:
     """Inner bin edges per input in scaled units ([-1, 1] is covered: inputs are clipped)."""
@@ -118,21 +120,22 @@ def q_update(q, visits, input_sum, s, a, r, s_next, inputs, terminal, live, alph
 class Tables:
     """Everything a run learns, plus where it stands: the checkpoint's content."""
 
-    q: np.ndarray          # (N, S, A) Q-values
-    visits: np.ndarray     # (N, S, A) update counts
+    q: np.ndarray  # (N, S, A) Q-values
+    visits: np.ndarray  # (N, S, A) update counts
     input_sum: np.ndarray  # (N, S, 4) sum of the scaled inputs seen in each state
     rng: np.random.Generator
-    episode: int = 0       # episodes completed
-    wall_s: float = 0.0    # training time so far
-    cpu_s: float = 0.0     # process CPU time so far
+    episode: int = 0  # episodes completed
+    wall_s: float = 0.0  # training time so far
+    cpu_s: float = 0.0  # process CPU time so far
     curve: dict = dataclasses.field(default_factory=lambda: {name: np.zeros(0) for name in CURVE})
     block: dict = dataclasses.field(default_factory=lambda: dict.fromkeys(BLOCK, 0.0))  # the curve's open block
 
     @classmethod
     def empty(cls, cfg: QConfig, params: CableParams) -> Tables:
         s, a, n = n_states(bin_edges(cfg, params)), len(cfg.volt_offsets), params.n_robots
-        return cls(np.zeros((n, s, a)), np.zeros((n, s, a), np.int64), np.zeros((n, s, 4)),
-                   np.random.default_rng(cfg.seed))
+        return cls(
+            np.zeros((n, s, a)), np.zeros((n, s, a), np.int64), np.zeros((n, s, 4)), np.random.default_rng(cfg.seed)
+        )
 
     def coverage(self) -> float:
         """Fraction of table rows visited at least once, averaged over robots."""
@@ -152,8 +155,15 @@ def explore(rng: np.random.Generator, greedy_actions: np.ndarray, eps: float, n_
     return np.clip(greedy_actions + step, 0, n_levels - 1)
 
 
-def run_batch(cfg: QConfig, params: CableParams, tables: Tables, env: BatchEnv, targets: np.ndarray,
-              eps: float, episode_kwargs: dict | None = None) -> np.ndarray:
+def run_batch(
+    cfg: QConfig,
+    params: CableParams,
+    tables: Tables,
+    env: BatchEnv,
+    targets: np.ndarray,
+    eps: float,
+    episode_kwargs: dict | None = None,
+) -> np.ndarray:
     """One batch of episodes from home on ``env`` (a twin :class:`BatchEnv` with one row per
     target, ``cfg.frame`` inputs; ``episode_kwargs``: the rows' physics, delay and noise for its
     reset), learning at every control step (behaviour: local epsilon-greedy, then the slew
@@ -175,8 +185,9 @@ def run_batch(cfg: QConfig, params: CableParams, tables: Tables, env: BatchEnv, 
         s_next = state_index(x_next, edges)
         terminal = info["broken"]
         r = np.where(terminal, -cfg.break_penalty, step_reward(progress, info["inside"], params, cfg.outside_weight))
-        q_update(tables.q, tables.visits, tables.input_sum, s, a, r, s_next, x, terminal, live,
-                 cfg.alpha, beta, cfg.gamma)
+        q_update(
+            tables.q, tables.visits, tables.input_sum, s, a, r, s_next, x, terminal, live, cfg.alpha, beta, cfg.gamma
+        )
         returns += np.where(live, r, 0.0)
         live &= ~terminal
         x, s = x_next, s_next
@@ -200,8 +211,15 @@ def _reset_rows(draw: EpisodeDraw, rows: np.ndarray, rng: np.random.Generator) -
 #: block (exploring: mean Eqn 2 cost, mean return, share of strict successes: its "size" is 1) and the greedy
 #: tables on the validation episodes (strict successes, mean arrival s, mean Eqn 2 cost, mean
 #: share of the episode outside the radius).
-CURVE: tuple[str, ...] = ("train_eqn2", "train_return", "train_success_share", "validation_successes", "validation_arrival_s",
-         "validation_eqn2", "validation_outside")
+CURVE: tuple[str, ...] = (
+    "train_eqn2",
+    "train_return",
+    "train_success_share",
+    "validation_successes",
+    "validation_arrival_s",
+    "validation_eqn2",
+    "validation_outside",
+)
 #: Running sums over the curve's open block of training episodes.
 BLOCK: tuple[str, ...] = ("episodes", "eqn2", "return", "successes")
 
@@ -209,8 +227,12 @@ BLOCK: tuple[str, ...] = ("episodes", "eqn2", "return", "successes")
 def curve_points(cfg: QConfig, episodes_closed: int) -> np.ndarray:
     """Episodes done at each curve point closed once ``episodes_closed`` episodes are in
     closed blocks: every ``curve_every``, and the end of the run."""
-    return np.unique(np.r_[np.arange(cfg.curve_every, episodes_closed + 1, cfg.curve_every),
-                           [episodes_closed] if episodes_closed == cfg.episodes else []]).astype(int)
+    return np.unique(
+        np.r_[
+            np.arange(cfg.curve_every, episodes_closed + 1, cfg.curve_every),
+            [episodes_closed] if episodes_closed == cfg.episodes else [],
+        ]
+    ).astype(int)
 
 
 def validation_episodes(cfg: QConfig, params: CableParams):
@@ -222,25 +244,31 @@ def _validation_scores(params: CableParams, policy, validation) -> np.ndarray:
     targets, draw = validation
     ep = run_episodes(params, policy, targets, **draw.episode_kwargs())
     arrival = ep.arrival_time[np.isfinite(ep.arrival_time)]
-    return np.array([ep.success.sum(), arrival.mean() if len(arrival) else np.nan, ep.cost.mean(),
-                     outside_share(ep, params).mean()])
+    return np.array(
+        [ep.success.sum(), arrival.mean() if len(arrival) else np.nan, ep.cost.mean(), outside_share(ep, params).mean()]
+    )
 
 
 def _close_block(cfg: QConfig, params: CableParams, tables: Tables, validation) -> None:
     """Add the open block's point to the learning curve: its training episodes' means and the
     greedy tables (every visited state; unvisited ones hold) on the validation episodes."""
     b = tables.block
-    tables_policy = DecentralisedPolicy([TableController(a, bin_edges(cfg, params), volt_levels(cfg, params),
-                                                         params.hold_voltage) for a in greedy_table(cfg, tables, 1)],
-                                        frame=cfg.frame)
+    tables_policy = DecentralisedPolicy(
+        [
+            TableController(a, bin_edges(cfg, params), volt_levels(cfg, params), params.hold_voltage)
+            for a in greedy_table(cfg, tables, 1)
+        ],
+        frame=cfg.frame,
+    )
     train = [b["eqn2"] / b["episodes"], b["return"] / b["episodes"], b["successes"] / b["episodes"]]
     values = dict(zip(CURVE, [*train, *_validation_scores(params, tables_policy, validation)]))
     tables.curve = {name: np.r_[tables.curve[name], values[name]] for name in CURVE}
     tables.block = dict.fromkeys(BLOCK, 0.0)
 
 
-def train(params: CableParams, cfg: QConfig, checkpoint: Path | None = None, resume: bool = False,
-          progress: bool = True) -> Tables:
+def train(
+    params: CableParams, cfg: QConfig, checkpoint: Path | None = None, resume: bool = False, progress: bool = True
+) -> Tables:
     """Run ``cfg.episodes`` episodes in batches, checkpointing, with a point of the learning
     curve every ``curve_every`` episodes; ``resume`` continues a checkpoint and ends exactly
     where an uninterrupted run with the same seed would."""
@@ -249,8 +277,13 @@ def train(params: CableParams, cfg: QConfig, checkpoint: Path | None = None, res
     targets, draw = standard_episodes(get_task(cfg.task), params, "train", cfg.scenarios)
     validation = validation_episodes(cfg, params)
     tables = load_checkpoint(checkpoint, cfg, params) if resume else Tables.empty(cfg, params)
-    bar = tqdm(total=cfg.episodes, initial=tables.episode, disable=not progress, unit="ep",
-               desc=f"qlearn N={params.n_robots} {cfg.task} {cfg.variant}")
+    bar = tqdm(
+        total=cfg.episodes,
+        initial=tables.episode,
+        disable=not progress,
+        unit="ep",
+        desc=f"qlearn N={params.n_robots} {cfg.task} {cfg.variant}",
+    )
     batches, envs = 0, dict[int, BatchEnv]()
     while tables.episode < cfg.episodes:
         start, cpu = time.perf_counter(), time.process_time()
@@ -260,8 +293,12 @@ def train(params: CableParams, cfg: QConfig, checkpoint: Path | None = None, res
         env = envs.setdefault(count, BatchEnv(params, count, frame=cfg.frame))
         returns = run_batch(cfg, params, tables, env, targets[rows], eps, _reset_rows(draw, rows, tables.rng))
         done, b = env.episodes(), tables.block
-        tables.block = {"episodes": b["episodes"] + count, "eqn2": b["eqn2"] + done.cost.sum(),
-                        "return": b["return"] + returns.sum(), "successes": b["successes"] + done.success.sum()}
+        tables.block = {
+            "episodes": b["episodes"] + count,
+            "eqn2": b["eqn2"] + done.cost.sum(),
+            "return": b["return"] + returns.sum(),
+            "successes": b["successes"] + done.success.sum(),
+        }
         tables.episode += count
         if tables.episode % cfg.curve_every == 0 or tables.episode >= cfg.episodes:
             _close_block(cfg, params, tables, validation)
@@ -272,16 +309,21 @@ def train(params: CableParams, cfg: QConfig, checkpoint: Path | None = None, res
             save_checkpoint(checkpoint, cfg, params, tables)
         bar.update(count)
         held = tables.curve["validation_successes"]
-        bar.set_postfix(ret_cm=f"{100 * returns.mean():.1f}", eps=f"{eps:.2f}", cover=f"{tables.coverage():.2f}",
-                        val_ok=int(held[-1]) if len(held) else "-")
+        bar.set_postfix(
+            ret_cm=f"{100 * returns.mean():.1f}",
+            eps=f"{eps:.2f}",
+            cover=f"{tables.coverage():.2f}",
+            val_ok=int(held[-1]) if len(held) else "-",
+        )
     bar.close()
     return tables
 
 
 def learning_curve(cfg: QConfig, tables: Tables) -> dict:
     """The run's learning curve for the controller's metadata (x: episodes done at each point)."""
-    return training.learning_curve("episodes", curve_points(cfg, tables.episode),
-                                   {"train": 1, "validation": cfg.validation}, **tables.curve)
+    return training.learning_curve(
+        "episodes", curve_points(cfg, tables.episode), {"train": 1, "validation": cfg.validation}, **tables.curve
+    )
 
 
 # -- checkpoints -------------------------------------------------------------------------------
@@ -294,10 +336,19 @@ def _checkpoint_config(cfg: QConfig, params: CableParams) -> dict:
 
 def save_checkpoint(out, cfg: QConfig, params: CableParams, tables: Tables) -> None:
     """Tables, RNG state and episode counter in one npz, written atomically."""
-    progress = {"rng": tables.rng.bit_generator.state, "episode": tables.episode, "wall_s": tables.wall_s,
-                "cpu_s": tables.cpu_s, "block": {k: float(v) for k, v in tables.block.items()}}
-    arrays = {"q": tables.q, "visits": tables.visits, "input_sum": tables.input_sum,
-              **{f"curve_{name}": values for name, values in tables.curve.items()}}
+    progress = {
+        "rng": tables.rng.bit_generator.state,
+        "episode": tables.episode,
+        "wall_s": tables.wall_s,
+        "cpu_s": tables.cpu_s,
+        "block": {k: float(v) for k, v in tables.block.items()},
+    }
+    arrays = {
+        "q": tables.q,
+        "visits": tables.visits,
+        "input_sum": tables.input_sum,
+        **{f"curve_{name}": values for name, values in tables.curve.items()},
+    }
     training.save_checkpoint(out, _checkpoint_config(cfg, params), arrays, progress)
 
 
@@ -319,8 +370,10 @@ def load_checkpoint(path, cfg: QConfig, params: CableParams) -> Tables:
     if not 0 < episode <= cfg.episodes:
         raise CableMJError(f"checkpoint {path}: episode {episode} is not in 1..{cfg.episodes}")
     points = len(curve_points(cfg, episode - int(block["episodes"])))
-    curve = {name: training.check_array(path, f"curve_{name}", arrays[f"curve_{name}"], (points,), allow_nan=True)
-             for name in CURVE}
+    curve = {
+        name: training.check_array(path, f"curve_{name}", arrays[f"curve_{name}"], (points,), allow_nan=True)
+        for name in CURVE
+    }
     return Tables(arrays["q"], arrays["visits"], arrays["input_sum"], rng, episode, wall_s, cpu_s, curve, block)
 
 
@@ -350,7 +403,9 @@ def fit_network(cfg: QConfig, x: np.ndarray, y: np.ndarray, seed: int) -> tuple[
     import torch
 
     if len(x) < 2:
-        raise CableMJError(f"only {len(x)} state(s) visited {cfg.min_visits} times: too few to fit a network; train longer")
+        raise CableMJError(
+            f"only {len(x)} state(s) visited {cfg.min_visits} times: too few to fit a network; train longer"
+        )
     torch.set_num_threads(1)
     torch.manual_seed(seed)
     perm = np.random.default_rng(seed).permutation(len(x))
@@ -385,13 +440,15 @@ class NetworkController:
     """The deployed controller: ``V = V_max * (tanh(x W1 + b1) . w2 + b2)``, in numpy."""
 
     def __init__(self, weights: dict, max_voltage: float):
-        self.w1 = np.asarray(weights["w1"], dtype=float)   # (4, H)
-        self.b1 = np.asarray(weights["b1"], dtype=float)   # (H,)
-        self.w2 = np.asarray(weights["w2"], dtype=float)   # (H,)
+        self.w1 = np.asarray(weights["w1"], dtype=float)  # (4, H)
+        self.b1 = np.asarray(weights["b1"], dtype=float)  # (H,)
+        self.w2 = np.asarray(weights["w2"], dtype=float)  # (H,)
         self.b2 = float(weights["b2"])
         self.v_max = max_voltage
         if self.w1.shape != (4, len(self.b1)) or self.w2.shape != self.b1.shape:
-            raise ValueError(f"network shapes w1 {self.w1.shape}, b1 {self.b1.shape}, w2 {self.w2.shape} do not fit 4-H-1")
+            raise ValueError(
+                f"network shapes w1 {self.w1.shape}, b1 {self.b1.shape}, w2 {self.w2.shape} do not fit 4-H-1"
+            )
 
     def act(self, inputs: np.ndarray) -> np.ndarray:
         out = self.v_max * (np.tanh(inputs @ self.w1 + self.b1) @ self.w2 + self.b2)
@@ -417,20 +474,40 @@ def distil(cfg: QConfig, params: CableParams, tables: Tables) -> tuple[list[dict
 
 
 # -- files -------------------------------------------------------------------------------------
-def save_run(out, cfg: QConfig, params: CableParams, tables: Tables, weights: list[dict],
-             reports: list[dict], command: str | None = None):
+def save_run(
+    out,
+    cfg: QConfig,
+    params: CableParams,
+    tables: Tables,
+    weights: list[dict],
+    reports: list[dict],
+    command: str | None = None,
+):
     """One controller file: the networks, and the greedy tables they were distilled from
     (``greedy_tables``, one row of actions per robot, -1 for a state visited too rarely), with
     the learning curve and the networks' own validation score in the metadata."""
     network = DecentralisedPolicy([NetworkController(w, params.max_voltage) for w in weights], frame=cfg.frame)
     successes, arrival, cost, _ = _validation_scores(params, network, validation_episodes(cfg, params))
-    result = {"episodes": tables.episode, "dataset_size": [r["samples"] for r in reports], "fit": reports,
-              "validation_successes": f"{int(successes)}/{cfg.validation}",
-              "validation_arrival_s": None if np.isnan(arrival) else round(float(arrival), 4),
-              "validation_cost": round(float(cost), 6)}
-    meta = training.training_metadata(KIND, cfg.to_dict(), params, commit=git_commit(),
-                                      train_scenarios=cfg.scenarios, wall_s=tables.wall_s, cpu_s=tables.cpu_s,
-                                      result=result, curve=learning_curve(cfg, tables), task=cfg.task)
+    result = {
+        "episodes": tables.episode,
+        "dataset_size": [r["samples"] for r in reports],
+        "fit": reports,
+        "validation_successes": f"{int(successes)}/{cfg.validation}",
+        "validation_arrival_s": None if np.isnan(arrival) else round(float(arrival), 4),
+        "validation_cost": round(float(cost), 6),
+    }
+    meta = training.training_metadata(
+        KIND,
+        cfg.to_dict(),
+        params,
+        commit=git_commit(),
+        train_scenarios=cfg.scenarios,
+        wall_s=tables.wall_s,
+        cpu_s=tables.cpu_s,
+        result=result,
+        curve=learning_curve(cfg, tables),
+        task=cfg.task,
+    )
     meta["command"] = command
     controller = {"frame": cfg.frame, "systems": weights, "greedy_tables": greedy_table(cfg, tables).tolist()}
     return save_controller(out, KIND, params.n_robots, controller, meta)
@@ -478,8 +555,10 @@ def _tables_v1(path: Path, doc: dict) -> tuple[np.ndarray, QConfig]:
     except ValueError:
         raise CableMJError(f"greedy table file {show(table)} has an unreadable config") from None
     if settings != doc.get("metadata", {}).get("hyperparameters"):
-        raise CableMJError(f"greedy table file {show(table)} does not belong to {show(path)} (their settings "
-                           "differ: they come from two runs)")
+        raise CableMJError(
+            f"greedy table file {show(table)} does not belong to {show(path)} (their settings "
+            "differ: they come from two runs)"
+        )
     return data["actions"], _hyperparameters(table, settings)
 
 
@@ -500,10 +579,14 @@ def table_policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
         raise CableMJError(f"{show(path)}: greedy tables must be lists of integer actions") from None
     shape = (params.n_robots, n_states(edges))
     if actions.shape != shape:
-        raise CableMJError(f"{show(path)}: greedy tables have shape {actions.shape}, expected {shape} "
-                           f"({params.n_robots} robots x {shape[1]} states)")
+        raise CableMJError(
+            f"{show(path)}: greedy tables have shape {actions.shape}, expected {shape} "
+            f"({params.n_robots} robots x {shape[1]} states)"
+        )
     if actions.min() < -1 or actions.max() >= len(levels):
-        raise CableMJError(f"{show(path)}: greedy table actions must lie in -1..{len(levels) - 1}, found "
-                           f"{actions.min()}..{actions.max()}")
+        raise CableMJError(
+            f"{show(path)}: greedy table actions must lie in -1..{len(levels) - 1}, found "
+            f"{actions.min()}..{actions.max()}"
+        )
     controllers = [TableController(a, edges, levels, params.hold_voltage) for a in actions]
     return DecentralisedPolicy(controllers, frame=cfg.frame, name=f"qlearn{params.n_robots}-table")

@@ -56,20 +56,30 @@ class MujocoBackend:
             self.models[b] = self._model(self.rows.params[b])
             self.start[b] = self._home(self.models[b])
 
-    def advance(self, volts: np.ndarray, live: np.ndarray, step0: np.ndarray, substeps: int, radius: float,
-                acc: np.ndarray) -> None:
+    def advance(
+        self, volts: np.ndarray, live: np.ndarray, step0: np.ndarray, substeps: int, radius: float, acc: np.ndarray
+    ) -> None:
         run = np.flatnonzero(live)
         if len(run) == 0:
             return
         m, nq = len(run), self.nq
         ctrl = np.ascontiguousarray(np.broadcast_to(volts[:, run].T[:, None, :], (m, substeps, self.nu)))
         block = np.empty((m, substeps, self.start.shape[1]))
-        self.pool.rollout([self.models[b] for b in run], self.datas, self.start[run], ctrl, skip_checks=True,
-                          nstep=substeps, control_spec=mujoco.mjtState.mjSTATE_CTRL.value, state=block)
+        self.pool.rollout(
+            [self.models[b] for b in run],
+            self.datas,
+            self.start[run],
+            ctrl,
+            skip_checks=True,
+            nstep=substeps,
+            control_spec=mujoco.mjtState.mjSTATE_CTRL.value,
+            state=block,
+        )
         # full-physics state rows are [time, qpos, qvel, ...]; every joint is a slide, so qvel has
         # qpos's layout [x, y, p_0..p_{N-1}]
-        last = score_period(self.rows, run, block[..., 1:1 + nq], block[..., 1 + nq:1 + 2 * nq], volts, live, step0,
-                            radius, acc)
+        last = score_period(
+            self.rows, run, block[..., 1 : 1 + nq], block[..., 1 + nq : 1 + 2 * nq], volts, live, step0, radius, acc
+        )
         self.start[run] = block[np.arange(m), last]
 
     def object_rows(self) -> tuple[np.ndarray, ...]:
@@ -84,9 +94,14 @@ class MujocoBackend:
 
     def state(self) -> TwinState:
         nq = self.nq
-        qpos, qvel = self.start[:, 1:1 + nq], self.start[:, 1 + nq:1 + 2 * nq]
-        return TwinState(obj_pos=qpos[:, :2].copy(), obj_vel=qvel[:, :2].copy(), reel_pos=qpos[:, 2:].copy(),
-                         reel_vel=qvel[:, 2:].copy(), broken=np.zeros(len(qpos), bool))
+        qpos, qvel = self.start[:, 1 : 1 + nq], self.start[:, 1 + nq : 1 + 2 * nq]
+        return TwinState(
+            obj_pos=qpos[:, :2].copy(),
+            obj_vel=qvel[:, :2].copy(),
+            reel_pos=qpos[:, 2:].copy(),
+            reel_vel=qvel[:, 2:].copy(),
+            broken=np.zeros(len(qpos), bool),
+        )
 
     def close(self) -> None:
         self.pool.close()

@@ -30,14 +30,37 @@ class TwinBackend:
         self.p[:, rows], self.v[:, rows] = r.home_reel[rows].T, 0.0
         kernels.geometry(r.rx, r.ry, self.x, self.y, self.dx, self.dy, self.reach)
 
-    def advance(self, volts: np.ndarray, live: np.ndarray, step0: np.ndarray, substeps: int, radius: float,
-                acc: np.ndarray) -> None:
+    def advance(
+        self, volts: np.ndarray, live: np.ndarray, step0: np.ndarray, substeps: int, radius: float, acc: np.ndarray
+    ) -> None:
         """``volts`` (N, B): one control period of every live row."""
         r = self.rows
         with kernel_threads(len(live), self.threads):
-            kernels.advance(r.constants, r.rx, r.ry, r.tx, r.ty, self.x, self.y, self.vx, self.vy, self.p, self.v,
-                            self.dx, self.dy, self.reach, volts, r.intact, live, step0, r.track_from, substeps, radius, acc,
-                            *self.scratch)
+            kernels.advance(
+                r.constants,
+                r.rx,
+                r.ry,
+                r.tx,
+                r.ty,
+                self.x,
+                self.y,
+                self.vx,
+                self.vy,
+                self.p,
+                self.v,
+                self.dx,
+                self.dy,
+                self.reach,
+                volts,
+                r.intact,
+                live,
+                step0,
+                r.track_from,
+                substeps,
+                radius,
+                acc,
+                *self.scratch,
+            )
 
     def object_rows(self) -> tuple[np.ndarray, ...]:
         """x, y, vx, vy (B,) of the object, contiguous (the observation kernel's layout)."""
@@ -49,8 +72,13 @@ class TwinBackend:
         self.vy[rows] = self.vy[rows] * scale + dv[:, 1]
 
     def state(self) -> TwinState:
-        return TwinState(obj_pos=np.stack([self.x, self.y], axis=1), obj_vel=np.stack([self.vx, self.vy], axis=1),
-                         reel_pos=self.p.T.copy(), reel_vel=self.v.T.copy(), broken=np.zeros(len(self.x), bool))
+        return TwinState(
+            obj_pos=np.stack([self.x, self.y], axis=1),
+            obj_vel=np.stack([self.vx, self.vy], axis=1),
+            reel_pos=self.p.T.copy(),
+            reel_vel=self.v.T.copy(),
+            broken=np.zeros(len(self.x), bool),
+        )
 
     def close(self) -> None:
         """Nothing to release (the twin holds no threads or native handles)."""

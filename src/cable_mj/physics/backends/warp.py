@@ -45,8 +45,9 @@ def import_warp():
         import mujoco_warp
         import warp
     except ImportError as err:
-        raise CableMJError(f"the warp backend needs MuJoCo Warp ({err.name} is not installed): "
-                           f"{INSTALL_HINT}") from None
+        raise CableMJError(
+            f"the warp backend needs MuJoCo Warp ({err.name} is not installed): {INSTALL_HINT}"
+        ) from None
     warp.config.log_level = warp.LOG_WARNING  # its per-module load lines would bury the progress bar
     return warp, mujoco_warp
 
@@ -123,8 +124,10 @@ class WarpBackend:
             if self.systems:
                 differ = [name for name, value in fields.fixed.items() if value != self.base.fixed[name]]
                 if differ:
-                    raise CableMJError(f"the warp backend cannot give episodes different {', '.join(differ)} (MuJoCo "
-                                       f"Warp does not batch these model fields); run them in separate batches")
+                    raise CableMJError(
+                        f"the warp backend cannot give episodes different {', '.join(differ)} (MuJoCo "
+                        f"Warp does not batch these model fields); run them in separate batches"
+                    )
             self.systems[params] = fields
         return self.systems[params]
 
@@ -134,8 +137,12 @@ class WarpBackend:
         for b in rows:
             groups.setdefault(r.params[b], []).append(b)
         systems = {p: self._system(p) for p in groups}
-        differ = {name for fields in systems.values() for name, value in fields.batched.items()
-                  if not np.array_equal(value, self.base.batched[name])}
+        differ = {
+            name
+            for fields in systems.values()
+            for name, value in fields.batched.items()
+            if not np.array_equal(value, self.base.batched[name])
+        }
         if not differ <= self.batched:
             self._batch_fields(self.batched | differ)
         for name in self.batched:
@@ -174,8 +181,9 @@ class WarpBackend:
                     wp.copy(self.block[1], data.qvel, dest_offset=s * size, count=size)
         self.graph = capture.graph
 
-    def advance(self, volts: np.ndarray, live: np.ndarray, step0: np.ndarray, substeps: int, radius: float,
-                acc: np.ndarray) -> None:
+    def advance(
+        self, volts: np.ndarray, live: np.ndarray, step0: np.ndarray, substeps: int, radius: float, acc: np.ndarray
+    ) -> None:
         run = np.flatnonzero(live)
         if len(run) == 0:
             return
@@ -196,8 +204,13 @@ class WarpBackend:
 
     def state(self) -> TwinState:
         qpos, qvel = self.qpos.astype(np.float64), self.qvel.astype(np.float64)
-        return TwinState(obj_pos=qpos[:, :2], obj_vel=qvel[:, :2], reel_pos=qpos[:, 2:].copy(),
-                         reel_vel=qvel[:, 2:].copy(), broken=np.zeros(len(qpos), bool))
+        return TwinState(
+            obj_pos=qpos[:, :2],
+            obj_vel=qvel[:, :2],
+            reel_pos=qpos[:, 2:].copy(),
+            reel_vel=qvel[:, 2:].copy(),
+            broken=np.zeros(len(qpos), bool),
+        )
 
     def close(self) -> None:
         """Drop the device arrays and the graph now rather than at garbage collection."""
