@@ -16,6 +16,7 @@ import pytest
 
 from cable_mj import methods
 from cable_mj.cli import main
+from cable_mj.errors import CableMJError
 
 PLUGIN = '''
 """A user's method: every robot reels in as far as the object is farther than the target."""
@@ -69,7 +70,7 @@ def test_a_plugin_is_a_method_like_a_built_in_one(plugin):
     assert found.plugin == "far-reel" and found.kind == methods.DECENTRALISED and not found.takes_file
     assert "far-reel" in ladder.default_rows() and study.label("far-reel") == "far reel (a plugin)"
     assert methods.load_policy("far-reel", CableParams(n_robots=4)).n_robots == 4
-    with pytest.raises(methods.CableMJError, match="takes no controller file"):
+    with pytest.raises(CableMJError, match="takes no controller file"):
         methods.load_policy("far-reel", CableParams(), plugin / "x.json")
 
 
@@ -80,48 +81,13 @@ def test_the_command_line_lists_and_scores_a_plugin(plugin):
         [sys.executable, "-m", "cable_mj.cli", "methods"], env=env, capture_output=True, text=True, check=True
     ).stdout
     assert any(line.startswith("far-reel ") and "[plugin: far-reel]" in line for line in listed.splitlines())
+    episodes = ["--robots", "3", "--episodes", "3", "--backend", "twin"]
     out = plugin / "far.json"
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "cable_mj.cli",
-            "evaluate",
-            "--method",
-            "far-reel",
-            "--robots",
-            "3",
-            "--episodes",
-            "3",
-            "--backend",
-            "twin",
-            "--json",
-            str(out),
-        ],
-        env=env,
-        check=True,
-        capture_output=True,
-    )
+    cli = [sys.executable, "-m", "cable_mj.cli", "evaluate", "--method", "far-reel", *episodes, "--json", str(out)]
+    subprocess.run(cli, env=env, check=True, capture_output=True)
     report = json.loads(out.read_text())
     baseline = plugin / "baseline.json"  # the same rule, built in: the same scores
-    assert (
-        main(
-            [
-                "evaluate",
-                "--method",
-                "baseline",
-                "--robots",
-                "3",
-                "--episodes",
-                "3",
-                "--backend",
-                "twin",
-                "--json",
-                str(baseline),
-            ]
-        )
-        == 0
-    )
+    assert main(["evaluate", "--method", "baseline", *episodes, "--json", str(baseline)]) == 0
     expected = json.loads(baseline.read_text())
     assert report["method"] == "far-reel" and report["n"] == 3
     assert [e["success"] for e in report["episodes"]] == [e["success"] for e in expected["episodes"]]

@@ -120,6 +120,10 @@ def run(args) -> int:
         raise CableMJError("--controller is for --method; give a team member's file as METHOD:FILE in --team")
     if args.fault_seed < 0:
         raise CableMJError(f"--fault-seed must be >= 0, got {args.fault_seed}")
+    if args.seed is not None and args.seed < 0:
+        raise CableMJError(f"--seed must be >= 0, got {args.seed}")
+    if args.episodes is not None and not 1 <= args.episodes <= 100_000:
+        raise CableMJError(f"--episodes must lie in 1..100000, got {args.episodes}")
     from cable_mj.envs.perturbations import draw_faults, failing_from
     from cable_mj.envs.rollout import (  # numba: after the path checks
         dead_mask,
@@ -135,10 +139,6 @@ def run(args) -> int:
     params = params_from_args(args.robots, args.set, args.task)
     task = get_task(args.task)
     members = parse_team(args.team, params.n_robots) if args.team else None
-    if args.seed is not None and args.seed < 0:
-        raise CableMJError(f"--seed must be >= 0, got {args.seed}")
-    if args.episodes is not None and not 1 <= args.episodes <= 100_000:
-        raise CableMJError(f"--episodes must lie in 1..100000, got {args.episodes}")
     if args.targets and task.paths:
         raise CableMJError(f"task {task.name!r} has moving targets (its own paths): --targets does not apply")
     targets = load_targets(args.targets, params) if args.targets else standard_targets(task, params, "test")
@@ -156,14 +156,14 @@ def run(args) -> int:
     controller, trained_on = args.controller, None
     if members is not None:
         policy = team_policy(members, params, args.task)
-    elif controller is None and methods.get(args.method).takes_file:
-        controller, trained_on = controller_for(args.method, params.n_robots, args.task)
-        print(
-            f"controller: {controller.name}"
-            + ("" if trained_on == args.task else f" (trained on {trained_on}: none shipped for {args.task})"),
-            file=sys.stderr,
-        )
-    if members is None:
+    else:
+        if controller is None and methods.get(args.method).takes_file:
+            controller, trained_on = controller_for(args.method, params.n_robots, args.task)
+            print(
+                f"controller: {controller.name}"
+                + ("" if trained_on == args.task else f" (trained on {trained_on}: none shipped for {args.task})"),
+                file=sys.stderr,
+            )
         policy = load_policy(args.method, params, controller, task=args.task)
     with claim(out):
         start = time.perf_counter()

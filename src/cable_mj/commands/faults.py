@@ -30,12 +30,12 @@ def run(args) -> int:
     if args.seed < 0 or any(n < 3 for n in args.teams):
         raise CableMJError("--seed must be >= 0 and every team size >= 3")
     from cable_mj.reports import faults  # numba and the controllers: after the checks
-    from cable_mj.reports.parts import publish
+    from cable_mj.reports.parts import command_line, publish
 
     start = time.perf_counter()
     card = faults.scorecard(tuple(args.teams), n_test=args.episodes, seed=args.seed)
     matrix = faults.mixed_matrix(n_test=args.episodes)
-    command = "cable-mj faults " + " ".join(args.argv[1:])
+    command = command_line(args.argv)
     text = (
         "\n".join([f"Regenerate with `{command}` (twin).", "", faults.tables(card, matrix), *faults.why_list()]) + "\n"
     )

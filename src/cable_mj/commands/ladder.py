@@ -4,7 +4,7 @@ JSON with ``--json``."""
 
 from __future__ import annotations
 
-from cable_mj.commands.options import BACKEND_NAMES, check_threads
+from cable_mj.commands.options import BACKEND_NAMES, set_numba_threads
 from cable_mj.envs.tasks import LADDER
 from cable_mj.errors import CableMJError
 from cable_mj.io.outputs import OutputFile, claim
@@ -36,17 +36,15 @@ def register(sub) -> None:
 def run(args) -> int:
     import json
 
-    import numba
-
-    from cable_mj.reports.ladder import arrival_ratios, default_rows, ladder, markdown, parse_row
-
-    methods = args.methods or list(default_rows(tuple(args.robots)))
     if args.count is not None and args.count < 1:
         raise CableMJError(f"--count must be >= 1, got {args.count}")
+    out = OutputFile(args.json, "--json output") if args.json else None
+    from cable_mj.reports.ladder import arrival_ratios, default_rows, ladder, markdown, parse_row  # numba: after
+
+    methods = args.methods or list(default_rows(tuple(args.robots)))
     for row in methods:
         parse_row(row)
-    out = OutputFile(args.json, "--json output") if args.json else None
-    numba.set_num_threads(check_threads(args.threads) or numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+    set_numba_threads(args.threads)
     with claim(out):
         rows = ladder(methods, args.levels, args.robots, args.backend, args.count, args.threads)
         print(markdown(rows))

@@ -87,6 +87,14 @@ def add_task_option(parser: argparse.ArgumentParser, what: str) -> None:
 # -- --threads ---------------------------------------------------------------------------------------
 
 
+def set_numba_threads(threads: int | None) -> None:
+    """numba's threads for this run: ``threads`` (checked), or every core; after the other checks
+    (numba takes a second to import)."""
+    import numba
+
+    numba.set_num_threads(check_threads(threads) or numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+
+
 def check_threads(threads: int | None) -> int | None:
     """``threads`` in 1..the machine's numba threads (None: all of them)."""
     import numba

@@ -18,14 +18,15 @@ from cable_mj import methods
 from cable_mj.commands.options import (
     add_config_options,
     add_set_option,
-    check_threads,
     config_settings,
     params_from_args,
     parse_settings,
+    set_numba_threads,
 )
 from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import task_file_name
 from cable_mj.io.outputs import OutputFile, claim, show
+from cable_mj.methods.training import Trainer
 from cable_mj.reports.parts import command_line
 
 THREADS_HELP = (
@@ -34,21 +35,21 @@ THREADS_HELP = (
 )
 
 
-def trainers() -> dict[str, str]:
-    """Trainer name -> its reference, for every distinct trainer of the registry, in its order
-    (``gfs`` and ``gfs-shared`` share one). Naming them imports only the config modules."""
-    found: dict[str, str] = {}
+def trainers() -> dict[str, Trainer]:
+    """Every distinct trainer of the registry by name, in its order (``gfs`` and ``gfs-shared``
+    share one). Naming them imports only the config modules."""
+    found: dict[str, Trainer] = {}
     for method in methods.registry().values():
-        if method.trainer is not None and method.trainer not in found.values():
-            found[method.training().name] = method.trainer
+        if method.trainer is not None:
+            trainer = method.training()
+            found.setdefault(trainer.name, trainer)
     return found
 
 
 def register(sub) -> None:
     p = sub.add_parser("train", help="train a learned controller")
     commands = p.add_subparsers(dest="trainer", required=True, metavar="METHOD")
-    for name, ref in trainers().items():
-        trainer = methods.resolve(ref)
+    for name, trainer in trainers().items():
         q = commands.add_parser(name, help=trainer.help)
         if "robots" not in {f.name for f in dataclasses.fields(trainer.config_class)}:
             q.add_argument("--robots", type=int, default=3, help="team size N (default: 3)")
@@ -65,13 +66,13 @@ def register(sub) -> None:
         q.add_argument("--resume", action="store_true", help="continue from the checkpoint")
         q.add_argument("--threads", type=int, default=1, help=THREADS_HELP)
         add_set_option(q)
-        q.set_defaults(func=run, trainer_ref=ref)
+        q.set_defaults(func=run, training=trainer)
 
 
 def run(args) -> int:
     """Settings and paths are checked before numba or torch is imported (a bad one fails in well
     under a second)."""
-    trainer = methods.resolve(args.trainer_ref)
+    trainer = args.training
     settings = config_settings(trainer.config_class, args)
     if "robots" not in settings and hasattr(args, "robots"):
         settings["robots"] = args.robots
@@ -91,9 +92,7 @@ def run(args) -> int:
     checkpoint = OutputFile(
         args.checkpoint if args.checkpoint is not None else out.path.with_suffix(".ckpt.npz"), "checkpoint"
     )
-    import numba  # a second to import: after the settings and paths
-
-    numba.set_num_threads(check_threads(args.threads) or numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+    set_numba_threads(args.threads)  # numba takes a second to import: after the settings and paths
     with claim(out, checkpoint):
         result = trainer.train(
             cfg,

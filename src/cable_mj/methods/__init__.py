@@ -37,7 +37,6 @@ from cable_mj.errors import CableMJError
 __all__ = [
     "CENTRALISED",
     "DECENTRALISED",
-    "CableMJError",
     "Method",
     "controller_for",
     "get",
@@ -62,6 +61,26 @@ def resolve(ref: str | Callable | Any) -> Any:
         return ref
     module, _, attribute = ref.partition(":")
     return getattr(importlib.import_module(module), attribute)
+
+
+def from_file(loader: str) -> Callable:
+    """A :attr:`Method.policy` reading the controller file with ``loader(path, params)``
+    (``"module:function"``), imported at the first load: the learners compile numba kernels or
+    load torch, and naming the methods stays instant."""
+
+    def policy(params, task, path):
+        return resolve(loader)(path, params)
+
+    return policy
+
+
+def from_params(builder: str) -> Callable:
+    """A :attr:`Method.policy` for a method without files: ``builder(params)``, imported when used."""
+
+    def policy(params, task, path):
+        return resolve(builder)(params)
+
+    return policy
 
 
 @dataclasses.dataclass(frozen=True)

@@ -7,40 +7,21 @@ no file); ``gfs``, one system per robot (world-frame inputs, files per team size
 
 from __future__ import annotations
 
-from cable_mj.methods import Method
+from cable_mj.methods import Method, from_file, from_params
 
 TRAINER = "cable_mj.methods.gfs.config:TRAINER"
-
-
-def _seed(params, task, path):
-    from cable_mj.methods.gfs import fuzzy
-    from cable_mj.methods.gfs.ga import knowledge_seed
-
-    return fuzzy.team_policy(knowledge_seed(params)[None], params, "world", name="knowledge-seed")
-
-
-def _per_robot(params, task, path):
-    from cable_mj.methods.gfs import fuzzy
-
-    return fuzzy.policy_from_file(path, params)
-
-
-def _shared(params, task, path):
-    from cable_mj.methods.gfs import fuzzy
-
-    return fuzzy.shared_policy_from_file(path, params)
 
 
 METHODS = (
     Method(
         "knowledge-seed",
-        _seed,
+        from_params("cable_mj.methods.gfs.ga:knowledge_seed_policy"),
         label="knowledge seed (GA generation 0)",
         summary="the GA's knowledge-seeded fuzzy rule base, untrained",
     ),
     Method(
         "gfs",
-        _per_robot,
+        from_file("cable_mj.methods.gfs.fuzzy:policy_from_file"),
         label="GFS (one per robot)",
         stem="gfs{n}",
         trainer=TRAINER,
@@ -49,7 +30,7 @@ METHODS = (
     ),
     Method(
         "gfs-shared",
-        _shared,
+        from_file("cable_mj.methods.gfs.fuzzy:shared_policy_from_file"),
         label="GFS shared (any N)",
         stem="gfs-shared",
         trainer=TRAINER,

@@ -56,6 +56,7 @@ from typing import NamedTuple
 import numpy as np
 from tqdm import tqdm
 
+from cable_mj.envs.policy import DecentralisedPolicy
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.target_sets import SPLIT_SEEDS, irregular_scenarios
 from cable_mj.envs.tasks import get_task, standard_rng, standard_targets
@@ -85,6 +86,11 @@ def knowledge_seed(params: CableParams) -> np.ndarray:
     ]
     rules = [{0: 0, 1: 2, 2: 4}[a[0]] for a in fuzzy.RULE_ANTECEDENTS]
     return fuzzy.canonical(np.r_[np.ravel(inputs), np.ravel(outputs), rules])
+
+
+def knowledge_seed_policy(params: CableParams) -> DecentralisedPolicy:
+    """The knowledge seed as every robot's controller (the method ``knowledge-seed``)."""
+    return fuzzy.team_policy(knowledge_seed(params)[None], params, "world", name="knowledge-seed")
 
 
 def random_teams(rng: np.random.Generator, count: int, n_systems: int) -> np.ndarray:

@@ -4,18 +4,11 @@ decentralised control can reach."""
 
 from __future__ import annotations
 
-from cable_mj.methods import CENTRALISED, Method
-
-
-def _policy(params, task, path):
-    from cable_mj.methods.oracle.planner import oracle_policy
-
-    return oracle_policy(params)
-
+from cable_mj.methods import CENTRALISED, Method, from_params
 
 METHOD = Method(
     "oracle",
-    _policy,
+    from_params("cable_mj.methods.oracle.planner:oracle_policy"),
     label="oracle (centralised)",
     kind=CENTRALISED,
     summary="centralised time-optimal planner on the true state and each episode's physics",

@@ -5,21 +5,18 @@ several, and serves any team."""
 
 from __future__ import annotations
 
-from cable_mj.methods import Method
+from cable_mj.methods import Method, from_file
 
 TRAINER = "cable_mj.methods.ppo.config:TRAINER"
 
 
-def _policy(params, task, path):
-    from cable_mj.methods.ppo import learner
-
-    return learner.policy_from_file(path, params)
+POLICY = from_file("cable_mj.methods.ppo.learner:policy_from_file")  # ppo and ppo-shared: one file format
 
 
 METHODS = (
     Method(
         "ppo",
-        _policy,
+        POLICY,
         label="PPO (IPPO, one net per N)",
         stem="ppo{n}",
         trainer=TRAINER,
@@ -29,7 +26,7 @@ METHODS = (
     ),
     Method(
         "ppo-shared",
-        _policy,
+        POLICY,
         label="PPO shared (any N)",
         stem="ppo-shared",
         trainer=TRAINER,

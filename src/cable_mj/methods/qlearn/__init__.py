@@ -5,27 +5,15 @@ each greedy table distilled into a 4-30-1 network. ``qlearn`` runs the networks;
 
 from __future__ import annotations
 
-from cable_mj.methods import Method
+from cable_mj.methods import Method, from_file
 
 TRAINER = "cable_mj.methods.qlearn.config:TRAINER"
-
-
-def _networks(params, task, path):
-    from cable_mj.methods.qlearn import learner
-
-    return learner.policy_from_file(path, params)
-
-
-def _tables(params, task, path):
-    from cable_mj.methods.qlearn import learner
-
-    return learner.table_policy_from_file(path, params)
 
 
 METHODS = (
     Method(
         "qlearn",
-        _networks,
+        from_file("cable_mj.methods.qlearn.learner:policy_from_file"),
         label="Q-learning → ANN",
         stem="qlearn{n}",
         trainer=TRAINER,
@@ -35,7 +23,7 @@ METHODS = (
     ),
     Method(
         "qlearn-table",
-        _tables,
+        from_file("cable_mj.methods.qlearn.learner:table_policy_from_file"),
         label="Q-tables (greedy)",
         stem="qlearn{n}",
         ladder=False,
