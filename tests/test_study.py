@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 from cable_mj import cli
 from cable_mj.envs.policy import baseline_policy
@@ -11,8 +12,9 @@ from cable_mj.envs.target_sets import irregular_layouts, scenario_set
 from cable_mj.physics.params import CableParams
 
 
+@pytest.mark.long
 def test_quick_study_is_reproducible(tmp_path, capsys):
-    """The same study twice, once in one process and once with the comparison in a worker."""
+    """The same study twice, once in one process and once in two workers taking its jobs."""
     for run, workers in (("a", "1"), ("b", "2")):
         assert cli.main(["study", "--quick", "--no-figures", "--workers", workers, "--out", str(tmp_path / run)]) == 0
     first, second = ((tmp_path / run / "study.md").read_text() for run in ("a", "b"))
@@ -22,6 +24,7 @@ def test_quick_study_is_reproducible(tmp_path, capsys):
     assert cli.main(["study", "--quick", "--workers", "3", "--out", str(tmp_path / "c")]) == 2  # 1 or 2 processes
     for section in (
         "The paper's comparison",
+        "The twin against MuJoCo",
         "The difficulty ladder",
         "What the training runs learned",
         "One shared controller",
@@ -33,6 +36,9 @@ def test_quick_study_is_reproducible(tmp_path, capsys):
         assert section in first
     for row in ("baseline (hand-written)", "knowledge seed (GA generation 0)", "oracle (centralised)"):
         assert f"| {row} | 3 |" in first  # the comparison's rows beyond the paper's two methods
+    for row in results[0]["mujoco"]:  # the paper's method in both backends, on the same episodes
+        assert row["twin"]["successes"] == row["mujoco"]["successes"]
+        assert row["twin"]["mean_arrival_s"] == pytest.approx(row["mujoco"]["mean_arrival_s"], abs=0.02)
     assert "wrote" in capsys.readouterr().out
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -17,12 +18,19 @@ def register(sub) -> None:
     p.add_argument("--quick", action="store_true", help="a reduced study (8 targets, twin backend, no videos)")
     p.add_argument("--no-figures", action="store_true", help="tables only: skip plots and videos")
     p.add_argument(
+        "--backend",
+        choices=("twin", "mujoco"),
+        default="twin",
+        help="backend of the comparison (default twin; mujoco: every row in MuJoCo, ~5 more minutes); "
+        "the paper's methods run in both either way",
+    )
+    p.add_argument(
         "--workers",
         type=int,
         default=2,
         metavar="K",
-        help="processes: with 2 (the default) the MuJoCo comparison and the videos run beside the other "
-        "parts; 1 runs everything in this process",
+        help="processes: with 2 (the default) about half the parts and the videos run beside the others; "
+        "1 runs everything in this process",
     )
     p.add_argument(
         "--compare",
@@ -40,7 +48,7 @@ def run(args) -> int:
     out = OutputDir(args.out, "--out directory", marker="study.json")
     old = compare.load_results(args.compare) if args.compare else None
     start = time.perf_counter()
-    config = QUICK if args.quick else StudyConfig()
+    config = dataclasses.replace(QUICK if args.quick else StudyConfig(), backend=args.backend)
     results = run_study(out, config, figures=not args.no_figures, workers=args.workers)
     best = ", ".join(f"{r['method']} N={r['n_robots']}: {r['successes']}/{r['n']}" for r in results["comparison"])
     print(f"wrote {show(out.path / 'study.md')} in {time.perf_counter() - start:.0f} s; success {best}")

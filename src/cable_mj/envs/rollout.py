@@ -63,8 +63,8 @@ def run_episodes(
     ``layouts`` (B, N, 2) or ``physics`` (a CableParams per episode) give per-episode systems,
     ``dead`` (B, N) motors held at 0 V, ``delay`` (B,) control delays in periods, ``noise`` the
     sensor noise (one number or (B,), seeded by ``seed``), ``threads`` the worker threads
-    (default: every core). A moving target: ``paths`` (B, K + 1, 2) with ``targets`` None, the
-    tracking metrics counted from ``track_from_s``. ``faults``: mid-episode perturbations
+    (default: NUMBA_NUM_THREADS, every core unless set). A moving target: ``paths`` (B, K + 1, 2)
+    with ``targets`` None, the tracking metrics counted from ``track_from_s``. ``faults``: mid-episode perturbations
     (:class:`cable_mj.envs.perturbations.Faults`, one row per episode).
 
     ``policy`` maps the robots' inputs (B, N, 4) to voltages (B, N); a policy marked

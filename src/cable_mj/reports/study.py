@@ -1,6 +1,7 @@
 """The study: the paper's comparison table from the shipped controllers, then past the papers.
 
-``run_study`` scores every method on the 100 test targets per team size (MuJoCo): the
+``run_study`` scores every method on the 100 test targets per team size (on the twin, with the
+paper's two methods also in MuJoCo beside it: the agreement check): the
 hand-written baseline, the GA's knowledge seed, the trained controllers and the centralised
 oracle, with the papers' numbers beside ours and the effort each spends; then the
 difficulty ladder (every method on every level of :mod:`cable_mj.envs.tasks`, arrival as a ratio to
@@ -21,8 +22,10 @@ import dataclasses
 import fnmatch
 import json
 import os
+import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -73,7 +76,11 @@ class StudyConfig:
     #: The rows of the comparison and the ladder (methods, METHOD@TASK; cable_mj.reports.ladder).
     ladder_methods: tuple[str, ...] = ladder.METHODS
     n_test: int = 100
-    backend: str = "mujoco"
+    #: Backend of the comparison: the twin (tested equal to MuJoCo, 7x faster); ``mujoco``
+    #: (``cable-mj study --backend mujoco``) scores every row in MuJoCo, ~5 more minutes.
+    backend: str = "twin"
+    #: The agreement check: these methods on the comparison's test targets in MuJoCo and on the twin.
+    mujoco_methods: tuple[str, ...] = ("gfs", "qlearn")
     #: The ladder's levels past the paper's task (whose column is the comparison, on the main
     #: backend), on the sweep backend.
     ladder_levels: tuple[str, ...] = tuple(t for t in LADDER if t != "reach")
@@ -81,11 +88,10 @@ class StudyConfig:
     shared: bool = True
     #: The controllers that serve any team size, studied on every team below.
     shared_methods: tuple[str, ...] = ("gfs-shared", "ppo-shared")
-    #: Team sizes for the shared controllers past ``teams`` (whose rows are the comparison's, on the
-    #: main backend), on the sweep backend: regular teams (a 100-robot MuJoCo evaluation takes
-    #: 1.5 min per method; ``cable-mj scale`` runs them in MuJoCo), then random
-    #: irregular layouts.
-    shared_teams: tuple[int, ...] = (10, 25, 100)
+    #: Team sizes for the shared controllers past ``teams`` (whose rows are the comparison's), on
+    #: the sweep backend: regular teams, then random irregular layouts. Up to 100 robots, in
+    #: MuJoCo: ``cable-mj scale`` (at N = 100 the study's largest part; the README quotes scale's).
+    shared_teams: tuple[int, ...] = (10, 25)
     irregular_teams: tuple[int, ...] = (3, 5, 8)
     #: Moving targets (task ``track``, sweep backend): these methods on the standard test paths.
     track_methods: tuple[str, ...] = tracking.METHODS
@@ -116,7 +122,7 @@ QUICK = StudyConfig(
     noise_levels=(0.0, 0.05),
     track_methods=("baseline", "gfs-shared"),
     model_errors=(("stiffness", 1.2),),
-    backend="twin",
+    mujoco_methods=("gfs",),
     video_teams=(),
     ladder_levels=("reach-heavy",),
     scorecard_teams=(3,),
@@ -158,6 +164,21 @@ def comparison(config: StudyConfig, bar) -> list[dict]:
                     **_training_info(row, n),
                 }
             )
+            bar.update()
+    return rows
+
+
+def mujoco_check(config: StudyConfig, bar) -> list[dict]:
+    """The twin against MuJoCo where the papers measured: each method of ``mujoco_methods`` on
+    the comparison's test targets, run on both."""
+    rows = []
+    for n in config.teams:
+        params = CableParams(n_robots=n)
+        targets = scenario_set(params, "test", config.n_test)
+        for method in config.mujoco_methods:
+            policy = load_policy(method, params)
+            scores = {backend: _score(params, policy, targets, backend) for backend in ("twin", "mujoco")}
+            rows.append({"method": method, "n_robots": n, "n": len(targets), **scores})
             bar.update()
     return rows
 
@@ -414,7 +435,7 @@ def header_section(config: StudyConfig, results: dict) -> list[str]:
         f"Success is strict (docs/protocol.md): no cable broke and the object stayed within 2 cm of the target for the "
         f"whole last 1 s of the 20 s episode; the papers counted arrival. Main table: {config.n_test} test targets "
         f"per team size, backend `{config.backend}`; the sweeps below run on `{config.sweep_backend}` "
-        f"(the analytic twin, tested equal to MuJoCo).",
+        f"(the analytic twin, tested equal to MuJoCo; the paper's methods run in both below the main table).",
         "",
     ]
 
@@ -433,6 +454,37 @@ def comparison_section(config: StudyConfig, results: dict) -> list[str]:
         "![GFS vs Q-learning, 3 robots](fig_episode_n3.png) ![GFS vs Q-learning, 5 robots](fig_episode_n5.png)",
         "",
         "![distributions](fig_distributions.png)",
+        "",
+    ]
+
+
+def mujoco_section(config: StudyConfig, results: dict) -> list[str]:
+    def pair(r: dict, key: str, digits: int | None = None) -> str:
+        twin, mj = r["twin"][key], r["mujoco"][key]
+        return f"{twin} / {mj}" if digits is None else f"{_fmt(twin, digits)} / {_fmt(mj, digits)}"
+
+    return [
+        "## The twin against MuJoCo",
+        "",
+        f"The comparison above runs on `{config.backend}`. The twin steps the same equations as MuJoCo's "
+        "`implicitfast` (equal to 1e-9 per step, `cable-mj crosscheck`); here the paper's methods run on the "
+        "same test targets in both, closed loop, where a chattering controller can turn a last-bit difference "
+        "into a different path. `cable-mj study --backend mujoco` runs every row in MuJoCo.",
+        "",
+        _table(
+            ["method", "N", "success twin / MuJoCo", "arrive twin / MuJoCo", "mean arrival (s)", "mean cost"],
+            [
+                [
+                    label(r["method"]),
+                    str(r["n_robots"]),
+                    pair(r, "successes"),
+                    pair(r, "arrivals"),
+                    pair(r, "mean_arrival_s", 3),
+                    pair(r, "mean_cost", 4),
+                ]
+                for r in results["mujoco"]
+            ],
+        ),
         "",
     ]
 
@@ -543,8 +595,9 @@ def shared_section(config: StudyConfig, results: dict) -> list[str]:
     return [
         "## One shared controller for any team (Frontiers)",
         "",
-        "The controllers that serve any team size, on the test targets of regular teams up to 100 robots and "
-        "on random irregular layouts. Effort columns as in the comparison.",
+        f"The controllers that serve any team size, on the test targets of regular teams up to "
+        f"{max(config.shared_teams, default=max(config.teams))} robots and on random irregular layouts (up to 100 "
+        "robots, in MuJoCo: `cable-mj scale`). Effort columns as in the comparison.",
         "",
         _table(
             [
@@ -703,6 +756,7 @@ def videos_section(config: StudyConfig, results: dict) -> list[str]:
 #: The parts of a study, in order: name -> ``part(config, bar)`` (its results under that name).
 PARTS = {
     "comparison": comparison,
+    "mujoco": mujoco_check,
     "ladder": ladder_part,
     "training": training_part,
     "shared": shared_controller,
@@ -715,6 +769,7 @@ PARTS = {
 SECTIONS = (
     ("comparison", header_section),
     ("comparison", comparison_section),
+    ("mujoco", mujoco_section),
     ("ladder", ladder_section),
     ("training", training_section),
     ("sweep", sweep_section),
@@ -769,8 +824,6 @@ def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
     ]
     if curves:
         learning_curve_figure(curves).savefig(out / "fig_learning_curves.png", dpi=80)
-    if "scorecard" in results:
-        scorecard.write_media(out, config, results["scorecard"], label)
     fig = Figure(figsize=(10, 4), layout="constrained")
     ax_bar, ax_hist = fig.subplots(1, 2)
     names = [f"{r['method']}\nN={r['n_robots']}" for r in comparison_rows]
@@ -830,6 +883,7 @@ def _part_sizes(config: StudyConfig) -> dict[str, int]:
     extra = len(_extra_methods(config))
     return {
         "comparison": len(config.teams) * len(config.ladder_methods),
+        "mujoco": len(config.teams) * len(config.mujoco_methods),
         "ladder": len(config.teams),
         "training": 1,
         "track": len(config.teams) * len(config.track_methods),
@@ -852,22 +906,65 @@ def _sweep_report(directory: Path) -> dict | None:
     return {"text": text.strip(), "command": command, "rows": rows}
 
 
-#: The parts that run in a worker process beside the others (the MuJoCo comparison is the
-#: longest; the rest share the main process), so a 2-core machine runs the study on both cores.
-WORKER_PARTS = ("comparison",)
+#: The order the two processes take the jobs in, longest first (greedy list scheduling: each
+#: takes the next when it is free); a job is a part or ``media`` (the episode figures and videos).
+JOB_ORDER = ("scorecard", "shared", "mujoco", "ladder", "robustness", "media", "comparison", "faults", "track")
 
 
-def _run_part(name: str, config: StudyConfig):
-    """One part in a worker process (its progress is reported when it ends)."""
-    return PARTS[name](config, tqdm(disable=True))
+def _job_rank(name: str) -> int:
+    return JOB_ORDER.index(name) if name in JOB_ORDER else len(JOB_ORDER)
+
+
+def _run_job(name: str, config: StudyConfig, stage: Path, figures: bool, bar=None):
+    """One job wherever it runs: a part's results, with its media written into ``stage`` (the
+    fault scorecard's figure and video need its results), or the episode media; and its wall time."""
+    began = time.perf_counter()
+    result: Any = None
+    if name == "media":
+        write_media(stage, config)
+    else:
+        result = PARTS[name](config, bar or tqdm(disable=True))
+        if figures and name == "scorecard":
+            scorecard.write_media(stage, config, result, label)
+    return result, round(time.perf_counter() - began, 2)
+
+
+def _run_jobs(names: list[str], pools: list, submit_args, on_done) -> dict:
+    """Greedy list scheduling over the worker ``pools`` (one process each): each takes the next
+    job of ``names`` when it is free (``pool.submit(*submit_args(name))``), ``on_done(name)`` as
+    each ends. Returns name -> what its job returned (a job's error is raised here)."""
+    todo, lock, futures = list(names), threading.Lock(), {}
+    chains = [threading.Event() for _ in pools]
+
+    def feed(pool, finished: threading.Event, name: str | None = None) -> None:
+        try:
+            if name is not None:
+                on_done(name)
+            with lock:
+                name = todo.pop(0) if todo else None
+            if name is None:
+                finished.set()
+                return
+            future = pool.submit(*submit_args(name))
+            futures[name] = future
+            future.add_done_callback(lambda _, name=name: feed(pool, finished, name))
+        except BaseException:
+            finished.set()  # a broken pool: the others take the rest; its future raises below
+            raise
+
+    for pool, finished in zip(pools, chains):
+        feed(pool, finished)
+    for finished in chains:
+        finished.wait()
+    return {name: futures[name].result() for name in names}
 
 
 def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True, workers: int = 1) -> dict:
     """Run every part, write ``study.md`` / ``study.json`` (and figures, videos) into ``out``
     (a path or an :class:`~cable_mj.io.outputs.OutputDir`). The directory is built beside ``out``
     and swapped in when complete, so a killed study leaves the previous one as it was; files
-    in ``out`` that no study writes are carried over. With ``workers`` > 1 the parts of
-    :data:`WORKER_PARTS` and the videos run in worker processes beside the other parts (each
+    in ``out`` that no study writes are carried over. With ``workers`` = 2 two worker processes
+    take the jobs (parts, media), each the next in :data:`JOB_ORDER` whenever it is free (each
     part's results are the same wherever it runs)."""
     out = out if isinstance(out, OutputDir) else OutputDir(out, "study directory", marker="study.json")
     for method in config.methods:
@@ -878,37 +975,32 @@ def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True, wo
         check_rendering()
     parts = {name: part for name, part in PARTS.items() if config.shared or name != "shared"}
     sizes = _part_sizes(config)
-    results, timing = {}, {}
+    jobs = sorted([*parts, *(["media"] if figures else [])], key=_job_rank)
     with claim(out):
         keep = _keep(_old_manifest(out.real))
         with (
             out.staged(keep) as stage,
-            _pool(workers) as pool,
+            _pools(workers) as pools,
             tqdm(total=sum(sizes[name] for name in parts), desc="study", unit="part") as bar,
         ):
             start = time.perf_counter()
-            remote = {name: pool.submit(_run_part, name, config) for name in parts if pool and name in WORKER_PARTS}
-            media = pool.submit(write_media, stage, config) if pool and figures else None
-            for name, part in parts.items():
-                if name not in remote:
-                    began = time.perf_counter()
-                    results[name] = part(config, bar)
-                    timing[name] = round(time.perf_counter() - began, 2)
-            for name, future in remote.items():  # timed from the start: they ran beside the others
-                results[name] = future.result()
-                timing[name] = round(time.perf_counter() - start, 2)
-                bar.update(sizes[name])
-            results = {name: results[name] for name in parts}  # the parts' order, wherever they ran
+            if pools:
+                ran = _run_jobs(
+                    jobs,
+                    pools,
+                    lambda name: (_run_job, name, config, stage, figures),
+                    lambda name: bar.update(sizes.get(name, 0)),
+                )
+            else:
+                ran = {name: _run_job(name, config, stage, figures, bar) for name in jobs}
+            results = {name: ran[name][0] for name in parts}  # the parts' order, wherever they ran
+            timing = {name: ran[name][1] for name in jobs}
             sweep_report = _sweep_report(out.real)
             if sweep_report:
                 results["sweep"] = sweep_report
             if figures:
-                if media is None:
-                    write_media(stage, config)
-                else:
-                    media.result()
                 write_figures(stage, config, results)
-                timing["figures"] = round(time.perf_counter() - start, 2)  # from the start, like the workers' parts
+            timing["total"] = round(time.perf_counter() - start, 2)
             write_report(stage, config, results)
             files = sorted({p.name for p in stage.iterdir()} | {"study.json"})
             (stage / "study.json").write_text(
@@ -933,15 +1025,41 @@ def _die_with_parent() -> None:
 
 
 @contextlib.contextmanager
-def _pool(workers: int):
-    """The worker process (spawned: the parent's numba and OpenMP threads are not forked), or None.
+def _environ(env: dict):
+    """``os.environ`` with ``env`` inside (a None value: unset), as it was after."""
+    before = {key: os.environ.get(key) for key in env}
 
-    The worker keeps its own numba cache: two processes compiling the same kernels into one
-    cache race on its index, and a cold-cache study crashed on the mixed-up entries (a jump to
-    address 0). The worker is started while its ``NUMBA_CACHE_DIR`` is set, then the parent's
-    environment is put back."""
+    def put(values: dict) -> None:
+        for key, value in values.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+    put(env)
+    try:
+        yield
+    finally:
+        put(before)
+
+
+#: Each worker of a 2-process study runs single-threaded: numba's, OpenMP's and BLAS's threads of
+#: two busy processes on 2 cores wait on each other (measured: the fault scorecard 1.9x the CPU
+#: time for the same wall time with threads). MuJoCo's rollout pool follows NUMBA_NUM_THREADS.
+WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextlib.contextmanager
+def _pools(workers: int):
+    """``workers`` worker processes, one pool each (spawned: the parent's numba and OpenMP threads
+    are not forked), or none for 1 (everything runs in this process).
+
+    Each worker keeps its own numba cache (the first the user's, the second ``study-worker``
+    under it): two processes compiling the same kernels into one cache race on its index, and a
+    cold-cache study crashed on the mixed-up entries (a jump to address 0). A worker is started
+    while its environment is set (:data:`WORKER_ENV`, its cache), then this one's is put back."""
     if workers <= 1:
-        yield None
+        yield []
         return
     if workers > 2:
         raise CableMJError(f"a study runs in 1 or 2 processes, got workers={workers}")
@@ -949,19 +1067,17 @@ def _pool(workers: int):
     from concurrent.futures import ProcessPoolExecutor
 
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "cable_mj")
-    before = os.environ.get("NUMBA_CACHE_DIR")
-    os.environ["NUMBA_CACHE_DIR"] = os.path.join(base, "study-worker")
+    caches = [os.environ.get("NUMBA_CACHE_DIR"), os.path.join(base, "study-worker")]
+    pools = []
     try:
-        pool = ProcessPoolExecutor(
-            max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_die_with_parent
-        )
-        pool.submit(int).result()  # starts the worker now, with this environment
+        for cache in caches[:workers]:
+            with _environ({**WORKER_ENV, "NUMBA_CACHE_DIR": cache}):
+                pool = ProcessPoolExecutor(
+                    max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_die_with_parent
+                )
+                pools.append(pool)
+                pool.submit(int).result()  # starts the worker now, with this environment
+        yield pools
     finally:
-        if before is None:
-            del os.environ["NUMBA_CACHE_DIR"]
-        else:
-            os.environ["NUMBA_CACHE_DIR"] = before
-    try:
-        yield pool
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        for pool in pools:
+            pool.shutdown(wait=True, cancel_futures=True)

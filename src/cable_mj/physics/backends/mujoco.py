@@ -3,9 +3,8 @@ for the running episodes, the states scored by the twin's per-step rule."""
 
 from __future__ import annotations
 
-import os
-
 import mujoco
+import numba
 import numpy as np
 from mujoco import rollout as mj_rollout
 
@@ -26,7 +25,7 @@ class MujocoBackend:
 
     def __init__(self, rows: Rows, threads: int | None):
         self.rows = rows
-        threads = (os.cpu_count() or 1) if threads is None else threads
+        threads = numba.config.NUMBA_NUM_THREADS if threads is None else threads  # type: ignore[attr-defined]
         # nthread=0 runs on the calling thread: the honest single-thread figure.
         self.pool = mj_rollout.Rollout(nthread=threads if threads > 1 else 0)
         self.compiled: dict[CableParams, mujoco.MjModel] = {}
