@@ -45,8 +45,10 @@ demo: $(VENV)/.installed-demo
 	  set -x; $(BIN)/cable-mj study --out renders --compare $(VENV)/study-committed.json; \
 	else set -x; $(BIN)/cable-mj study --out renders; fi
 
+# The suite on every core (pytest-xdist: each worker compiles into a numba cache of its own,
+# tests/conftest.py; the tests marked long go first).
 test: $(VENV)/.installed-test
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto
 
 # The newest releases the pyproject ranges admit, in a venv of their own: the fast tests (no
 # wheel build, no MJX or Warp), so a release that breaks us is seen the day it appears.
@@ -58,7 +60,7 @@ test-fresh:
 	$(FRESH)/bin/uv pip install --python $(FRESH)/bin/python --quiet $(if $(FIND_LINKS),--find-links $(FIND_LINKS)) \
 		-e '.[dev,sweep,sb3,torchrl]'
 	$(FRESH)/bin/uv pip freeze --python $(FRESH)/bin/python --exclude-editable > $(FRESH)/resolved.txt
-	$(FRESH)/bin/python -m pytest -q -m "not slow" -p no:cacheprovider
+	$(FRESH)/bin/python -m pytest -q -n auto -m "not slow" -p no:cacheprovider
 
 # ruff (lint and format check) and mypy on src/, from their own lock in .venv-lint; mypy reads the
 # packages of the test venv (numpy, torch, gymnasium, ... with their own type hints).

@@ -3,8 +3,10 @@ exit status 2 for bad input, the right result for an edge case, no traceback, no
 silently, nothing lost. ``python tests/hostile.py`` prints the counts."""
 
 import hostile
+import pytest
 
 
+@pytest.mark.long
 def test_every_hostile_case_is_clean():
     results = hostile.run_all()
     counts = hostile.counts(results)

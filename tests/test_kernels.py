@@ -13,6 +13,7 @@ import sys
 import types
 from pathlib import Path
 
+import pytest
 from numba.core.registry import CPUDispatcher
 from numba.np.ufunc.gufunc import GUFunc
 
@@ -77,11 +78,13 @@ print(repr(float(run_episodes(p, baseline_policy(p), [[0.1, 0.0]]).cost[0])))
 
 def _cost(src: Path) -> str:
     env = {**os.environ, "PYTHONPATH": str(src), "NUMBA_NUM_THREADS": "1"}
+    env.pop("NUMBA_CACHE_DIR", None)  # the copy's own __pycache__, whatever cache the session uses
     out = subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-2000:]
     return out.stdout.strip()
 
 
+@pytest.mark.long
 def test_an_edit_to_the_physics_takes_effect_in_the_next_process(tmp_path):
     package = Path(cable_mj.__file__).parent
     shutil.copytree(package, tmp_path / "cable_mj")  # with its __pycache__: the copy starts warm

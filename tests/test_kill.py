@@ -16,6 +16,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from cable_mj import cli
 from cable_mj.io.outputs import TEMP_INFIX
 from cable_mj.methods.qlearn import learner as qlearning
@@ -137,6 +139,7 @@ TINY_STUDY = {
 }
 
 
+@pytest.mark.long
 def test_sigkill_during_a_study_leaves_the_previous_study_and_a_rerun_completes(tmp_path):
     out = tmp_path / "renders"
     config = StudyConfig(

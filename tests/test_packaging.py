@@ -44,6 +44,7 @@ def _run(args, cwd, env, timeout=600):
 
 
 @pytest.mark.slow
+@pytest.mark.long
 def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     """Build the wheel, install it (no dependencies) into a fresh venv that borrows this
     environment's installed dependencies, and run the CLI from a directory outside the checkout."""
