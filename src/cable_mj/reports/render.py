@@ -95,19 +95,14 @@ def _add_geom(scene: mujoco.MjvScene) -> mujoco.MjvGeom | None:
 
 def _add_polyline(scene: mujoco.MjvScene, points: np.ndarray, z: float, rgba, width: float) -> None:
     """Line segments through ``points`` (K, 2) at height ``z``."""
-    for a, b in zip(points[:-1], points[1:]):
+    ends = np.column_stack([points, np.full(len(points), z)])  # built once: this runs twice a frame
+    zero, frame, colour = np.zeros(3), np.eye(3).ravel(), np.asarray(rgba, dtype=np.float32)
+    for a, b in zip(ends[:-1], ends[1:]):
         geom = _add_geom(scene)
         if geom is None:
             return
-        mujoco.mjv_initGeom(
-            geom,
-            mujoco.mjtGeom.mjGEOM_LINE,
-            np.zeros(3),
-            np.zeros(3),
-            np.eye(3).ravel(),
-            np.asarray(rgba, dtype=np.float32),
-        )
-        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, width, np.r_[a, z], np.r_[b, z])
+        mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_LINE, zero, zero, frame, colour)
+        mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_LINE, width, a, b)
 
 
 def _add_label(scene: mujoco.MjvScene, text: str, pos) -> None:
