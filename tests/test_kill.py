@@ -136,6 +136,14 @@ TINY_STUDY = {
     "noise_levels": [0.0],
     "model_errors": [["stiffness", 1.2]],
     "video_teams": [],
+    # every part runs, each as small as it goes: what is tested is the kill, not the numbers
+    "ladder_methods": ["baseline", "gfs"],
+    "ladder_levels": ["reach-heavy"],
+    "track_methods": ["baseline"],
+    "mujoco_methods": ["gfs"],
+    "scorecard_teams": [3],
+    "scorecard_methods": ["baseline", "gfs"],
+    "mixed_methods": ["baseline", "gfs"],
 }
 
 
