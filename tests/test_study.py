@@ -58,3 +58,35 @@ def test_sensor_noise_hurts_and_is_seeded():
     noisy = [run_episodes(params, policy, targets, noise=0.2, seed=1) for _ in range(2)]
     np.testing.assert_array_equal(noisy[0].cost, noisy[1].cost)
     assert noisy[0].cost.mean() > clean.cost.mean()
+
+
+def test_the_jobs_go_to_whichever_worker_is_free_and_a_dead_worker_is_one_line():
+    import threading
+    import time
+    from concurrent.futures import ThreadPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
+
+    from cable_mj.errors import CableMJError
+    from cable_mj.reports.study import _run_jobs
+
+    where = {}
+
+    def job(name):
+        where[name] = threading.current_thread().name
+        time.sleep(0.5 if name == "long" else 0.01)
+        return name.upper()
+
+    pools = [ThreadPoolExecutor(1, thread_name_prefix=p) for p in ("a", "b")]
+    ended = []
+    names = ["long", "s1", "s2", "s3"]
+    assert _run_jobs(names, pools, lambda name: (job, name), ended.append) == {n: n.upper() for n in names}
+    assert sorted(ended) == sorted(names)
+    assert {where[n][0] for n in ("s1", "s2", "s3")} == {"b"}  # the short ones beside the long one
+
+    class Dead:
+        def submit(self, *args):
+            raise BrokenProcessPool("gone")
+
+    with pytest.raises(CableMJError, match="a study worker process died"):
+        _run_jobs(names, [Dead()], lambda name: (job, name), ended.append)
+    assert _run_jobs(["x"], [Dead(), pools[0]], lambda name: (job, name), ended.append) == {"x": "X"}

@@ -29,8 +29,8 @@ def register(sub) -> None:
         type=int,
         default=2,
         metavar="K",
-        help="processes: with 2 (the default) about half the parts and the videos run beside the others; "
-        "1 runs everything in this process",
+        help="processes: with 2 (the default) two workers take the parts and the videos, each the next "
+        "when it is free; 1 runs everything in this process",
     )
     p.add_argument(
         "--compare",

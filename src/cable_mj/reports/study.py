@@ -24,6 +24,7 @@ import json
 import os
 import threading
 import time
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -945,18 +946,23 @@ def _run_jobs(names: list[str], pools: list, submit_args, on_done) -> dict:
             if name is None:
                 finished.set()
                 return
-            future = pool.submit(*submit_args(name))
-            futures[name] = future
-            future.add_done_callback(lambda _, name=name: feed(pool, finished, name))
-        except BaseException:
-            finished.set()  # a broken pool: the others take the rest; its future raises below
-            raise
+            futures[name] = pool.submit(*submit_args(name))
+            futures[name].add_done_callback(lambda _, name=name: feed(pool, finished, name))
+        except BrokenProcessPool:  # this worker died: the other takes the rest
+            with lock:
+                todo.insert(0, name)
+            finished.set()
 
     for pool, finished in zip(pools, chains):
         feed(pool, finished)
     for finished in chains:
         finished.wait()
-    return {name: futures[name].result() for name in names}
+    try:
+        if todo:
+            raise BrokenProcessPool(f"{len(todo)} jobs left")
+        return {name: futures[name].result() for name in names}
+    except BrokenProcessPool as err:
+        raise CableMJError(f"a study worker process died ({err}); the previous study is untouched") from None
 
 
 def run_study(out, config: StudyConfig = StudyConfig(), figures: bool = True, workers: int = 1) -> dict:
