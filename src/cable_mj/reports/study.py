@@ -937,21 +937,22 @@ def _run_jobs(names: list[str], pools: list, submit_args, on_done) -> dict:
     todo, lock, futures = list(names), threading.Lock(), {}
     chains = [threading.Event() for _ in pools]
 
-    def feed(pool, finished: threading.Event, name: str | None = None) -> None:
+    def feed(pool, finished: threading.Event, ended: str | None = None) -> None:
+        if ended is not None:
+            on_done(ended)
+        with lock:
+            name = todo.pop(0) if todo else None
+        if name is None:
+            finished.set()
+            return
         try:
-            if name is not None:
-                on_done(name)
-            with lock:
-                name = todo.pop(0) if todo else None
-            if name is None:
-                finished.set()
-                return
             futures[name] = pool.submit(*submit_args(name))
-            futures[name].add_done_callback(lambda _, name=name: feed(pool, finished, name))
         except BrokenProcessPool:  # this worker died: the other takes the rest
             with lock:
                 todo.insert(0, name)
             finished.set()
+            return
+        futures[name].add_done_callback(lambda _, name=name: feed(pool, finished, name))
 
     for pool, finished in zip(pools, chains):
         feed(pool, finished)
