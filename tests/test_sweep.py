@@ -4,12 +4,16 @@ skips what is done."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from cable_mj.errors import CableMJError
 from cable_mj.reports import intervals, sweep, sweep_report
+from cable_mj.reports.sweep_files import RunSpec
+
+ROOT = Path(__file__).resolve().parents[1]
 
 ray = pytest.importorskip("ray")
 
@@ -119,3 +123,23 @@ def test_a_tiny_sweep_runs_on_the_embedded_cluster_and_resumes(tmp_path, capsys)
     shown = _sweep_report(tmp_path / "study")
     assert "| qlearn | 3 | reach | 2 |" in "\n".join(sweep_section(StudyConfig(), {"sweep": shown}))
     assert _sweep_report(tmp_path / "nowhere") is None
+
+
+def test_the_shipped_budget_trains_the_shipped_files_recipe_with_the_sweeps_seed(tmp_path, capsys):
+    from cable_mj import cli
+    from cable_mj.methods import get
+
+    spec = RunSpec("gfs-shared", 3, "reach-random", 4)
+    settings = sweep.run_settings(spec, "shipped")
+    meta = json.loads((ROOT / "controllers" / "gfs-shared-reach-random.json").read_text())["metadata"]
+    shipped = meta.get("config") or meta
+    assert settings["seed"] == 4 and settings["task"] == "reach-random"
+    assert (settings["generations"], settings["more_robots"]) == (shipped["generations"], (5,))
+    cfg = get("gfs-shared").training().config(settings, {})
+    assert (cfg.robots, cfg.more_robots, cfg.shared, cfg.seed) == (3, (5,), True, 4)
+    assert sweep.run_settings(RunSpec("gfs", 3, "reach", 0), "laptop")["generations"] == 20  # as before
+    with pytest.raises(CableMJError, match="sweep its recipe with --robots 3"):
+        sweep.run_settings(RunSpec("gfs-shared", 5, "reach-random", 0), "shipped")
+    argv = ["sweep", "--methods", "ppo", "--robots", "3", "--tasks", "reach-random", "--seeds", "1"]
+    assert cli.main([*argv, "--budget", "shipped", "--out", str(tmp_path / "s")]) == 2  # before Ray starts
+    assert "no ppo controller ships trained on reach-random" in capsys.readouterr().err

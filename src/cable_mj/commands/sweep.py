@@ -26,7 +26,8 @@ def register(sub) -> None:
         "--budget",
         choices=sweep.BUDGETS,
         default="default",
-        help="default: each trainer's defaults for the team; laptop: GA 20 generations, PPO 2M env-steps; tiny: seconds per run (tests)",
+        help="default: each trainer's defaults for the team; laptop: GA 20 generations, PPO 2M env-steps; "
+        "tiny: seconds per run (tests); shipped: the recipe the shipped file of each cell was trained with",
     )
     p.add_argument("--address", default=None, help="join this Ray cluster (default: start an embedded local one)")
     p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the embedded cluster (default: all)")

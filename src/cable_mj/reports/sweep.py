@@ -15,7 +15,10 @@ runs, with the statistics over seeds, is :mod:`cable_mj.reports.sweep_report`.
 Budgets: ``default`` uses each trainer's defaults for the team; ``laptop`` cuts the two slow
 trainers to what a 2-core machine runs in about an hour for 5 seeds at N = 3 and 5 (GA: 20
 generations; PPO: 2 M env-steps, where the shipped runs held validation from 1.7-1.9 M), the
-budget stated in every run's config and the report; ``tiny`` a few seconds per run (the test's).
+budget stated in every run's config and the report; ``tiny`` a few seconds per run (the test's);
+``shipped`` the recipe the shipped controller of the run's (method, N, task) was trained with, as
+its file records it (team sizes included), only the seed the sweep's: is the shipped file the
+lucky seed of its own recipe?
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from cable_mj.errors import CableMJError
 from cable_mj.io.outputs import OutputFile, claim, show
 from cable_mj.reports.sweep_files import MAX_SEED, DamagedRun, RunSpec, load_run, write_metrics
 
-BUDGETS = ("default", "laptop", "tiny")
+BUDGETS = ("default", "laptop", "tiny", "shipped")
 #: Test episodes the tiny budget scores.
 TINY_TEST = 4
 
@@ -65,6 +68,58 @@ def specs(methods, robots, tasks, seeds: int) -> list[RunSpec]:
 
 
 # -- one run -----------------------------------------------------------------------------------
+def shipped_recipe(spec: RunSpec) -> dict:
+    """The settings the shipped controller of ``spec``'s (method, N, task) was trained with, as its
+    file's metadata records them (the fields of its trainer's config), without the seed; or a
+    one-line error where no file ships for exactly that task."""
+    import dataclasses as dc
+
+    from cable_mj import methods
+    from cable_mj.io.controller_files import read_controller
+    from cable_mj.methods import controller_for
+
+    method = methods.get(spec.method)
+    path, trained_on = controller_for(spec.method, spec.n_robots, spec.task)
+    if trained_on != spec.task:
+        raise CableMJError(
+            f"--budget shipped: no {spec.method} controller ships trained on {spec.task} for N = {spec.n_robots} "
+            f"(the nearest is {path.name}, trained on {trained_on})"
+        )
+    meta = read_controller(path).get("metadata") or {}
+    recorded = meta.get("config") or meta.get("hyperparameters") or meta
+    trainer = method.training()
+    if any(recorded.get(k) for k in trainer.skip):
+        raise CableMJError(
+            f"--budget shipped: {path.name} was trained with {', '.join(trainer.skip)} set; the sweep sets none"
+        )
+    fields = {f.name for f in dc.fields(trainer.config_class)} - {"seed", *trainer.skip}
+    recipe = {k: tuple(v) if isinstance(v, list) else v for k, v in recorded.items() if k in fields}  # JSON lists
+    teams = recipe.get("robots", spec.n_robots)
+    first = teams[0] if isinstance(teams, tuple) else teams
+    if first != spec.n_robots:  # the run trains and is scored on the recipe's first team
+        raise CableMJError(
+            f"--budget shipped: {path.name} was trained on N = {teams}; sweep its recipe with --robots {first}"
+        )
+    return recipe
+
+
+def run_settings(spec: RunSpec, budget: str) -> dict:
+    """The trainer settings of one run: the method's own and the budget's (``shipped``: the shipped
+    file's recipe), then the sweep's team size (but under ``shipped``), task and seed."""
+    from cable_mj import methods
+
+    method = methods.get(spec.method)
+    if budget == "shipped":
+        return {**dict(method.train_settings), **shipped_recipe(spec), "task": spec.task, "seed": spec.seed}
+    return {
+        "robots": spec.n_robots,
+        **dict(method.train_settings),
+        **method.training().budgets.get(budget, {}),
+        "task": spec.task,
+        "seed": spec.seed,
+    }
+
+
 def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     """Train ``spec`` (resuming its checkpoint), score it on the task's test episodes, write its
     files; ``metrics.json`` last. Returns the metrics."""
@@ -79,16 +134,9 @@ def run_one(spec: RunSpec, out: str, budget: str) -> dict:
     params = task.params(n_robots=spec.n_robots)
     method = methods.get(spec.method)
     trainer = method.training()
-    settings = {
-        "robots": spec.n_robots,
-        **dict(method.train_settings),
-        **trainer.budgets.get(budget, {}),
-        "task": spec.task,
-        "seed": spec.seed,
-    }  # the sweep's team size, task and seed win
     ckpt = folder / "checkpoint.npz"
     trained = trainer.train(
-        trainer.config(settings, {}),
+        trainer.config(run_settings(spec, budget), {}),
         params,
         checkpoint=ckpt,
         resume=ckpt.exists(),
@@ -253,6 +301,9 @@ def run_sweep(
     """Every unfinished run as a Ray task (one CPU each); one progress bar; the metrics of all.
     Arguments are checked before Ray starts; one sweep at a time holds ``out``."""
     lock = check_sweep(out, budget, address, num_cpus)
+    if budget == "shipped":
+        for spec in runs:
+            shipped_recipe(spec)  # a one-line error before Ray starts
     try:
         import ray
     except ModuleNotFoundError:
