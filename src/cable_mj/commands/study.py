@@ -21,7 +21,7 @@ def register(sub) -> None:
         "--backend",
         choices=("twin", "mujoco"),
         default="twin",
-        help="backend of the comparison (default twin; mujoco: every row in MuJoCo, ~5 more minutes); "
+        help="backend of the comparison (default twin; mujoco: every row in MuJoCo, about 4 more CPU-minutes); "
         "the paper's methods run in both either way",
     )
     p.add_argument(

@@ -78,7 +78,7 @@ class StudyConfig:
     ladder_methods: tuple[str, ...] = ladder.METHODS
     n_test: int = 100
     #: Backend of the comparison: the twin (tested equal to MuJoCo, 7x faster); ``mujoco``
-    #: (``cable-mj study --backend mujoco``) scores every row in MuJoCo, ~5 more minutes.
+    #: (``cable-mj study --backend mujoco``) scores every row in MuJoCo, about 4 more CPU-minutes.
     backend: str = "twin"
     #: The agreement check: these methods on the comparison's test targets in MuJoCo and on the twin.
     mujoco_methods: tuple[str, ...] = ("gfs", "qlearn")
