@@ -153,6 +153,12 @@ def training_summary(metadata: dict) -> dict:
     }
 
 
+def recorded_config(metadata: dict) -> dict:
+    """The training config a controller's metadata records: under ``config`` (GA),
+    ``hyperparameters`` (Q-learning, PPO), or at the top level (the first GFS schema)."""
+    return metadata.get("config") or metadata.get("hyperparameters") or metadata
+
+
 # -- the trainer protocol ----------------------------------------------------------------------------
 @dataclasses.dataclass
 class TrainingRun:

@@ -916,17 +916,21 @@ def _job_rank(name: str) -> int:
     return JOB_ORDER.index(name) if name in JOB_ORDER else len(JOB_ORDER)
 
 
+#: The media a part writes from its own results, in the same job: ``media(stage, config, results)``.
+PART_MEDIA = {"scorecard": lambda stage, config, results: scorecard.write_media(stage, config, results, label)}
+
+
 def _run_job(name: str, config: StudyConfig, stage: Path, figures: bool, bar=None):
-    """One job wherever it runs: a part's results, with its media written into ``stage`` (the
-    fault scorecard's figure and video need its results), or the episode media; and its wall time."""
+    """One job wherever it runs: a part's results, with its media (:data:`PART_MEDIA`) written into
+    ``stage``, or the episode media; and its wall time."""
     began = time.perf_counter()
     result: Any = None
     if name == "media":
         write_media(stage, config)
     else:
         result = PARTS[name](config, bar or tqdm(disable=True))
-        if figures and name == "scorecard":
-            scorecard.write_media(stage, config, result, label)
+        if figures and name in PART_MEDIA:
+            PART_MEDIA[name](stage, config, result)
     return result, round(time.perf_counter() - began, 2)
 
 

@@ -77,6 +77,7 @@ def shipped_recipe(spec: RunSpec) -> dict:
     from cable_mj import methods
     from cable_mj.io.controller_files import read_controller
     from cable_mj.methods import controller_for
+    from cable_mj.methods.training import recorded_config
 
     method = methods.get(spec.method)
     path, trained_on = controller_for(spec.method, spec.n_robots, spec.task)
@@ -85,8 +86,7 @@ def shipped_recipe(spec: RunSpec) -> dict:
             f"--budget shipped: no {spec.method} controller ships trained on {spec.task} for N = {spec.n_robots} "
             f"(the nearest is {path.name}, trained on {trained_on})"
         )
-    meta = read_controller(path).get("metadata") or {}
-    recorded = meta.get("config") or meta.get("hyperparameters") or meta
+    recorded = recorded_config(read_controller(path).get("metadata") or {})
     trainer = method.training()
     if any(recorded.get(k) for k in trainer.skip):
         raise CableMJError(
