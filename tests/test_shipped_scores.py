@@ -41,6 +41,10 @@ CASES = [
     ("qlearn", 5),
     ("qlearn-table", 3),
     ("qlearn-table", 5),
+    ("ppo", 3),
+    ("ppo", 5),
+    ("ppo-shared", 3),
+    ("ppo-shared", 5),
 ]
 #: MuJoCo is ~30x slower: the fast policies only (the twin covers all, and equals MuJoCo).
 MUJOCO_CASES = [("baseline", 5), ("qlearn", 3)]

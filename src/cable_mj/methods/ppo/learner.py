@@ -409,12 +409,15 @@ def actor_weights(agent: Agent) -> dict:
 
 class PPOController:
     """One robot's deployed policy, the actor's mean in numpy:
-    ``V = clip(V_hold + V_max * mlp(inputs), -V_max, V_max)`` (tanh hidden layers)."""
+    ``V = clip(V_hold + V_max * mlp(inputs), -V_max, V_max)`` (tanh hidden layers).
+
+    The network runs in float32, the precision torch trained it in: numpy's float32 tanh is
+    vectorised where its float64 one is not, and the actor was most of the study's CPU time."""
 
     def __init__(self, weights: dict, params: CableParams):
         try:
             self.layers = [
-                (np.asarray(layer["w"], dtype=float), np.asarray(layer["b"], dtype=float))
+                (np.asarray(layer["w"], dtype=np.float32), np.asarray(layer["b"], dtype=np.float32))
                 for layer in weights["layers"]
             ]
         except (KeyError, TypeError, ValueError) as err:
@@ -427,11 +430,11 @@ class PPOController:
         self.hold, self.v_max = params.hold_voltage, params.max_voltage
 
     def act(self, inputs: np.ndarray) -> np.ndarray:
-        h = inputs
+        h = inputs.astype(np.float32)
         for w, b in self.layers[:-1]:
             h = np.tanh(h @ w + b)
         w, b = self.layers[-1]
-        return np.clip(self.hold + self.v_max * (h @ w + b)[:, 0], -self.v_max, self.v_max)
+        return np.clip(self.hold + self.v_max * (h @ w + b)[:, 0].astype(float), -self.v_max, self.v_max)
 
 
 def team_policy(weights: dict, params: CableParams, name: str = "ppo") -> DecentralisedPolicy:
