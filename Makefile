@@ -11,7 +11,7 @@ BIN    := $(VENV)/bin
 export MUJOCO_GL ?= egl
 export PYOPENGL_PLATFORM ?= egl
 
-.PHONY: demo test test-fresh lint install lock models bench mutation clean
+.PHONY: demo test test-slow test-fresh lint install lock models bench mutation clean
 
 # uv (itself locked, requirements/tools.txt) installs the lock: on a fresh machine it is several
 # times faster than pip (1 min against 7 for the demo set, both measured under the same load).
@@ -46,9 +46,13 @@ demo: $(VENV)/.installed-demo
 	else set -x; $(BIN)/cable-mj study --out renders; fi
 
 # The suite on every core (pytest-xdist: each worker compiles into a numba cache of its own,
-# tests/conftest.py; the tests marked long go first).
+# tests/conftest.py; the tests marked long go first), but the end-to-end runs marked slow, each
+# a fresh process tree that compiles every kernel again: `make test-slow` runs those (CI: both).
 test: $(VENV)/.installed-test
-	$(BIN)/python -m pytest -q -n auto
+	$(BIN)/python -m pytest -q -n auto -m "not slow"
+
+test-slow: $(VENV)/.installed-test
+	$(BIN)/python -m pytest -q -n auto -m slow
 
 # The newest releases the pyproject ranges admit, in a venv of their own: the fast tests (no
 # wheel build, no MJX or Warp), so a release that breaks us is seen the day it appears.

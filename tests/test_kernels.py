@@ -84,6 +84,7 @@ def _cost(src: Path) -> str:
     return out.stdout.strip()
 
 
+@pytest.mark.slow
 @pytest.mark.long
 def test_an_edit_to_the_physics_takes_effect_in_the_next_process(tmp_path):
     package = Path(cable_mj.__file__).parent

@@ -147,6 +147,7 @@ TINY_STUDY = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.long
 def test_sigkill_during_a_study_leaves_the_previous_study_and_a_rerun_completes(tmp_path):
     out = tmp_path / "renders"

@@ -84,6 +84,7 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     out = _run([cli, "evaluate", "--method", "gfs", "--robots", "5", "--backend", "twin"], work, env)
     assert "100/100 succeed" in out, out
     # --no-figures: the quick study's figures replay four 20 s episodes in dm_control (about a
-    # minute on 2 cores) and read no package data the tables do not
-    out = _run([cli, "study", "--quick", "--no-figures", "--out", work / "study"], work, env)
+    # minute on 2 cores) and read no package data the tables do not; --workers 1: a second worker
+    # would compile every kernel again into a cache of its own (tests/test_study.py runs two)
+    out = _run([cli, "study", "--quick", "--no-figures", "--workers", "1", "--out", work / "study"], work, env)
     assert "gfs N=5: 8/8" in out and (work / "study" / "study.md").is_file(), out

@@ -12,6 +12,7 @@ from cable_mj.envs.target_sets import irregular_layouts, scenario_set
 from cable_mj.physics.params import CableParams
 
 
+@pytest.mark.slow
 @pytest.mark.long
 def test_quick_study_is_reproducible(tmp_path, capsys):
     """The same study twice, once in one process and once in two workers taking its jobs."""

@@ -47,6 +47,7 @@ def test_bad_sweeps_are_one_line_errors():
         sweep.specs(["ppo"], [3], ["swim"], 2)
 
 
+@pytest.mark.slow
 @pytest.mark.long
 def test_a_tiny_sweep_runs_on_the_embedded_cluster_and_resumes(tmp_path, capsys):
     from cable_mj import cli
