@@ -1214,6 +1214,7 @@ def _pz_step(actions) -> None:
 def rl_api_cases() -> list[Case]:
     """The RL-facing APIs (BatchEnv, Gymnasium, PettingZoo, PPO) on what they cannot mean."""
     from cable_mj.envs.marl import MultiAgentVectorEnv
+    from cable_mj.methods.ppo import actor
     from cable_mj.methods.ppo import learner as ppo
     from cable_mj.physics.params import CableParams
 
@@ -1337,7 +1338,7 @@ def rl_api_cases() -> list[Case]:
     cases.append(
         (
             "PPOController NaN bias",
-            lambda root: ppo.PPOController({"layers": [{"w": [[0.0]] * 4, "b": [math.nan]}]}, CableParams()),
+            lambda root: actor.PPOController({"layers": [{"w": [[0.0]] * 4, "b": [math.nan]}]}, CableParams()),
         )
     )
     _ = MultiAgentVectorEnv

@@ -4,6 +4,8 @@ training checkpoints, resumes and writes a controller file every loop can load."
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -13,6 +15,7 @@ from cable_mj.cli import main
 from cable_mj.envs.rollout import run_episodes, summarize
 from cable_mj.envs.target_sets import scenario_set
 from cable_mj.errors import CableMJError
+from cable_mj.methods.ppo import actor
 from cable_mj.methods.ppo import learner as ppo
 from cable_mj.physics.params import CableParams
 
@@ -35,15 +38,27 @@ def test_the_numpy_controller_is_the_actor_mean():
     with torch.no_grad():
         mean = agent.actor(torch.tensor(x, dtype=torch.float32)).numpy()[:, 0]
     expected = np.clip(params.hold_voltage + params.max_voltage * mean, -12, 12)
-    got = ppo.PPOController(ppo.actor_weights(agent), params).act(x)
+    got = actor.PPOController(ppo.actor_weights(agent), params).act(x)
     np.testing.assert_allclose(got, expected, atol=1e-4)
     assert (np.abs(got) == 12).any() and (np.abs(got) < 12).any()
+
+
+def test_scoring_a_shipped_ppo_controller_does_not_import_torch():
+    """The deployed actor is numpy (cable_mj.methods.ppo.actor): every process that scores or films
+    a PPO controller (the study's workers, evaluate) skips torch's two-second import."""
+    code = (
+        "import sys\nfrom cable_mj.methods import load_policy\nfrom cable_mj.physics.params import CableParams\n"
+        "import numpy as np\nfor m in ('ppo', 'ppo-shared'):\n"
+        "    load_policy(m, CableParams(n_robots=5))(np.zeros((2, 5, 4)))\nprint('torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
 
 
 def test_each_robot_acts_on_its_own_row_only():
     torch.manual_seed(1)
     params = CableParams(n_robots=5)
-    policy = ppo.team_policy(ppo.actor_weights(ppo.Agent(tiny())), params)
+    policy = actor.team_policy(ppo.actor_weights(ppo.Agent(tiny())), params)
     x = np.random.default_rng(1).uniform(-1, 1, (7, 5, 4))
     y = x.copy()
     y[:, 2] = 0.0
@@ -123,10 +138,10 @@ def test_training_checkpoints_resumes_and_saves_a_controller(tmp_path, monkeypat
     assert meta["command"] == "python -m cable_mj.methods.ppo.learner --test" and meta["env_steps"] == run.env_steps
     assert meta["training_cpu_s"] > 0 and meta["learning_curve"][-1]["env_steps"] == run.env_steps
     params = CableParams(n_robots=3)
-    episodes = run_episodes(params, ppo.policy_from_file(out, params), scenario_set(params, "test", 2))
+    episodes = run_episodes(params, actor.policy_from_file(out, params), scenario_set(params, "test", 2))
     assert summarize(episodes)["n"] == 2
     with pytest.raises(CableMJError, match="trained for 3 robots, not 5"):
-        ppo.policy_from_file(out, CableParams(n_robots=5))
+        actor.policy_from_file(out, CableParams(n_robots=5))
 
 
 def test_several_team_sizes_make_a_controller_for_any_team(tmp_path):
@@ -136,7 +151,7 @@ def test_several_team_sizes_make_a_controller_for_any_team(tmp_path):
     ppo.save_run(out, cfg, run, "test")
     assert json.loads(out.read_text())["n_robots"] is None
     assert set(run.curve[-1]["val_per_team"]) == {3, 4}
-    policy = ppo.policy_from_file(out, CableParams(n_robots=7))
+    policy = actor.policy_from_file(out, CableParams(n_robots=7))
     assert policy.n_robots == 7 and policy.frame == "robot"
 
 
@@ -152,7 +167,7 @@ def test_bad_settings_are_one_line_errors(tmp_path, capsys):
         '"n_robots": null, "controller": {"systems": [{"layers": [{"w": [[1]], "b": [0]}]}]}}'
     )
     with pytest.raises(CableMJError, match="do not chain"):
-        ppo.policy_from_file(tmp_path / "bad.json", CableParams())
+        actor.policy_from_file(tmp_path / "bad.json", CableParams())
 
 
 def test_the_cli_trains_and_evaluates_ppo(tmp_path, capsys):

@@ -1,6 +1,6 @@
 """IPPO: one Gaussian policy shared by every robot, each acting on its own robot-frame inputs,
 trained by PPO on the batched twin (:mod:`~cable_mj.methods.ppo.learner`, its settings
-:mod:`~cable_mj.methods.ppo.config`). ``ppo`` is trained per team size; ``ppo-shared`` on
+:mod:`~cable_mj.methods.ppo.config`, the deployed actor without torch :mod:`~cable_mj.methods.ppo.actor`). ``ppo`` is trained per team size; ``ppo-shared`` on
 several, and serves any team."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from cable_mj.methods import Method, from_file
 TRAINER = "cable_mj.methods.ppo.config:TRAINER"
 
 
-POLICY = from_file("cable_mj.methods.ppo.learner:policy_from_file")  # ppo and ppo-shared: one file format
+POLICY = from_file("cable_mj.methods.ppo.actor:policy_from_file")  # ppo and ppo-shared: one file format
 
 
 METHODS = (
