@@ -16,6 +16,7 @@ from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import save_controller
 from cable_mj.methods.gfs import fuzzy
 from cable_mj.methods.gfs import ga as gfs
+from cable_mj.methods.gfs.config import TRAINER
 from cable_mj.physics.params import CableParams
 
 
@@ -353,3 +354,8 @@ def test_a_shared_gfs_trains_on_several_team_sizes(tmp_path):
     for bad in ({"shared": False}, {"more_robots": (3,)}, {"more_robots": (2,)}):
         with pytest.raises(CableMJError, match="more_robots"):
             dataclasses.replace(cfg, **bad)
+    # the sweep's curve is a share of every team size's validation episodes, never above 1
+    run = TRAINER.train(cfg, CableParams(n_robots=3), checkpoint=None, resume=False, progress=False, command=None)
+    run.write(tmp_path / "shared.json")
+    counts = json.loads((tmp_path / "shared.json").read_text())["metadata"]["learning_curve"]["validation_successes"]
+    assert [p["success"] for p in run.curve] == [ok / 4 for ok in counts]

@@ -158,8 +158,9 @@ class GATrainer:
         used = np.cumsum(
             [cfg.population * per_generation] + [(cfg.population - cfg.elite) * per_generation] * (cfg.generations - 1)
         )
+        validation = meta["learning_curve"]["sizes"]["validation"]  # over every team size it trains on
         curve = [
-            {"env_steps": int(used[g]), "wall_s": None, "success": float(ok) / cfg.validation}
+            {"env_steps": int(used[g]), "wall_s": None, "success": float(ok) / validation}
             for g, ok in enumerate(state.curve["validation_successes"])
         ]
         result, seed = meta["result"], meta["result"]["seed"]
