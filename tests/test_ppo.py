@@ -45,7 +45,7 @@ def test_the_numpy_controller_is_the_actor_mean():
 
 def test_scoring_a_shipped_ppo_controller_does_not_import_torch():
     """The deployed actor is numpy (cable_mj.methods.ppo.actor): every process that scores or films
-    a PPO controller (the study's workers, evaluate) skips torch's two-second import."""
+    a PPO controller (the study's workers, evaluate) skips importing torch."""
     code = (
         "import sys\nfrom cable_mj.methods import load_policy\nfrom cable_mj.physics.params import CableParams\n"
         "import numpy as np\nfor m in ('ppo', 'ppo-shared'):\n"

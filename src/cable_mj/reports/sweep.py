@@ -72,8 +72,6 @@ def shipped_recipe(spec: RunSpec) -> dict:
     """The settings the shipped controller of ``spec``'s (method, N, task) was trained with, as its
     file's metadata records them (the fields of its trainer's config), without the seed; or a
     one-line error where no file ships for exactly that task."""
-    import dataclasses as dc
-
     from cable_mj import methods
     from cable_mj.io.controller_files import read_controller
     from cable_mj.methods import controller_for
@@ -92,7 +90,7 @@ def shipped_recipe(spec: RunSpec) -> dict:
         raise CableMJError(
             f"--budget shipped: {path.name} was trained with {', '.join(trainer.skip)} set; the sweep sets none"
         )
-    fields = {f.name for f in dc.fields(trainer.config_class)} - {"seed", *trainer.skip}
+    fields = {f.name for f in dataclasses.fields(trainer.config_class)} - {"seed", *trainer.skip}
     recipe = {k: tuple(v) if isinstance(v, list) else v for k, v in recorded.items() if k in fields}  # JSON lists
     teams = recipe.get("robots", spec.n_robots)
     first = teams[0] if isinstance(teams, tuple) else teams
