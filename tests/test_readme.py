@@ -1,9 +1,21 @@
 """Every result row the README shows is a row of the committed study (renders/study.md), which
 `cable-mj study` regenerates: no figure in the README is typed by hand."""
 
+import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def written_lines(relative: str) -> set[str]:
+    """The lines of a file under the checkout as committed (HEAD) and as it is now: ``make demo``
+    rewrites renders/ on the user's machine, whose last bits may differ from the committed run's,
+    and a study regenerated but not yet committed is where freshly copied rows come from."""
+    lines = set((ROOT / relative).read_text().splitlines())
+    committed = subprocess.run(
+        ["git", "-C", str(ROOT), "show", f"HEAD:{relative}"], capture_output=True, text=True, check=False
+    )
+    return lines | set(committed.stdout.splitlines())
 
 
 def section(title: str) -> str:
@@ -17,7 +29,7 @@ def table_rows(text: str, headers: tuple[str, ...]) -> list[str]:
 
 
 def test_readme_result_rows_come_from_the_study():
-    study = (ROOT / "renders" / "study.md").read_text().splitlines()
+    study = written_lines("renders/study.md")
     rows = table_rows(section("Results"), ("| method", "| layout"))
     assert len(rows) >= 4
     missing = [row for row in rows if row not in study]
@@ -26,9 +38,9 @@ def test_readme_result_rows_come_from_the_study():
 
 def test_readme_rows_past_the_paper_come_from_their_commands():
     """The tracking, scale and multi-seed tables are copies of the tables their commands wrote."""
-    written = set()
-    for part in ("track/track.md", "scale/scale.md", "sweep/sweep.md"):
-        written |= set((ROOT / "renders" / part).read_text().splitlines())
+    written = set().union(
+        *(written_lines(f"renders/{part}") for part in ("track/track.md", "scale/scale.md", "sweep/sweep.md"))
+    )
     rows = table_rows(section("Past the paper"), ("| method", "| controller", "| PPO", "| GFS", "| Q-learning"))
     assert len(rows) >= 25
     missing = [row for row in rows if row not in written]
