@@ -41,6 +41,7 @@ import numpy as np
 
 from cable_mj.envs.observations import add_sensor_noise, check_frames
 from cable_mj.envs.perturbations import NEVER, Faults
+from cable_mj.envs.policy import Briefing
 from cable_mj.envs.target_sets import check_targets
 from cable_mj.errors import CableMJError
 from cable_mj.physics import kernels
@@ -461,6 +462,18 @@ class BatchEnv:
         if (f.freeze_from < NEVER).any():
             self.held = out.copy()
         return out
+
+    def briefing(self, rows=None) -> Briefing:
+        """What every robot knows before the episodes of ``rows`` (default: all) start
+        (:class:`~cable_mj.envs.policy.Briefing`): each row's physics, target and delay."""
+        rows = np.arange(self.batch) if rows is None else np.asarray(rows)
+        return Briefing(
+            self.batch,
+            rows.copy(),
+            [self.rows.params[b] for b in rows],
+            self.targets[rows],
+            self.delay[rows].copy(),
+        )
 
     def committed(self) -> np.ndarray:
         """(D, B, N), D the longest delay: the voltages each motor will get in the next periods

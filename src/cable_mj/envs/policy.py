@@ -4,10 +4,16 @@ A :class:`RobotController` maps one robot's scaled inputs (B, 4) to its voltages
 hold different parameters per batch row (a GA population is a batch of parameter sets). A
 :class:`DecentralisedPolicy` calls robot i's controller on ``inputs[:, i, :]`` only, so no
 controller can read another robot's inputs: communication is impossible by construction.
+
+A controller may also have ``brief(briefing)``: the evaluator hands it a :class:`Briefing` as
+episodes start, what every robot of the team knows before it moves (the same for each robot,
+so it carries no message from one to another). The decentralised bound
+(:mod:`cable_mj.methods.bound`) plans from it; the learned controllers have no ``brief``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Protocol
 
@@ -16,6 +22,20 @@ import numpy as np
 from cable_mj.envs.observations import check_frame, check_frames
 from cable_mj.errors import CableMJError
 from cable_mj.physics.params import CableParams
+
+
+@dataclasses.dataclass(frozen=True)
+class Briefing:
+    """What every robot knows as the episodes of ``rows`` (of a batch of ``batch``) start: each
+    row's system (``physics``: layout, object, cables, motors; the episode's own draw), its
+    target at the start (R, 2) and its control delay in periods (R,). Not the faults to come,
+    not the sensor noise's draws, nothing another robot sees."""
+
+    batch: int
+    rows: np.ndarray
+    physics: list
+    targets: np.ndarray
+    delay: np.ndarray
 
 
 class RobotController(Protocol):
@@ -36,6 +56,12 @@ class DecentralisedPolicy:
     @property
     def n_robots(self) -> int:
         return len(self.controllers)
+
+    def brief(self, briefing: Briefing) -> None:
+        """Hand the briefing to every controller that takes one (each robot gets the same)."""
+        for controller in {id(c): c for c in self.controllers}.values():
+            if hasattr(controller, "brief"):
+                controller.brief(briefing)
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """(B, N, 4) scaled inputs -> (B, N) voltages."""

@@ -69,7 +69,8 @@ def run_episodes(
 
     ``policy`` maps the robots' inputs (B, N, 4) to voltages (B, N); a policy marked
     ``centralised = True`` (the oracle, :mod:`cable_mj.methods.oracle.planner`, the one exception to
-    decentralisation) is called with the environment itself instead."""
+    decentralisation) is called with the environment itself instead. A policy with ``brief`` is
+    handed what every robot knows before it moves (:meth:`BatchEnv.briefing`)."""
     if backend not in BACKENDS:
         raise CableMJError(f"unknown backend {backend!r}; expected one of {tuple(BACKENDS)}")
     check_policy(policy)
@@ -85,6 +86,8 @@ def run_episodes(
         inputs = env.reset(
             **goal, layouts=layouts, physics=physics, dead=dead, delay=delay, noise=noise, seed=seed, faults=faults
         )
+        if hasattr(policy, "brief"):
+            policy.brief(env.briefing())
         for _ in tqdm(
             range(params.n_control_steps),
             disable=not progress,

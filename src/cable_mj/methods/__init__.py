@@ -3,8 +3,8 @@
 A method is declared by a module (or subpackage) of this package that defines ``METHOD`` or
 ``METHODS``: the hand rule (:mod:`~cable_mj.methods.baseline`), the genetic fuzzy systems
 (:mod:`cable_mj.methods.gfs`: ``knowledge-seed``, ``gfs``, ``gfs-shared``), Q-learning
-(:mod:`cable_mj.methods.qlearn`), PPO (:mod:`cable_mj.methods.ppo`) and the centralised
-oracle (:mod:`cable_mj.methods.oracle`). A user's own package adds methods through the
+(:mod:`cable_mj.methods.qlearn`), PPO (:mod:`cable_mj.methods.ppo`), the decentralised bound
+(:mod:`cable_mj.methods.bound`) and the centralised oracle (:mod:`cable_mj.methods.oracle`). A user's own package adds methods through the
 entry-point group ``cable_mj.methods`` (docs/own-controller.md): the object it names needs a
 ``name`` and ``policy(params, task)``; kind, label and training are optional. Every command,
 the study, the ladder and the sweep read this registry, so a method declared once is a choice
@@ -107,6 +107,9 @@ class Method:
     ladder: bool = True
     #: A row of the moving-target comparison (follows any target, at any team size it ships for).
     tracking: bool = False
+    #: A reference row, not a controller to deploy (the decentralised bound): scored beside the
+    #: oracle in the comparison and the ladder, kept out of mixed teams and the fault card.
+    reference: bool = False
     #: The distribution that registered it through the entry point (None: built in).
     plugin: str | None = None
 
@@ -200,8 +203,8 @@ def _plugins(taken: set[str]) -> list[Method]:
 @functools.cache
 def registry() -> dict[str, Method]:
     """Every method by name: the built-in ones, then the plugins (read once per process)."""
-    # hand-written first, then the learned ones, the centralised last (the tables' order)
-    methods = {m.name: m for m in sorted(_builtin(), key=lambda m: (m.kind == CENTRALISED, m.takes_file))}
+    # hand-written first, then the learned ones, the references, the centralised last (the tables' order)
+    methods = {m.name: m for m in sorted(_builtin(), key=lambda m: (m.kind == CENTRALISED, m.reference, m.takes_file))}
     methods.update((m.name, m) for m in _plugins(set(methods)))
     return methods
 

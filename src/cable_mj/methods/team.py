@@ -65,9 +65,11 @@ def parse_team(spec: str, n_robots: int) -> list[tuple[str, Path | None]]:
     members = []
     for entry in spec.split(","):
         method, _, path = entry.strip().partition(":")
-        decentralised = methods.names(kind=methods.DECENTRALISED)
+        decentralised = methods.names(kind=methods.DECENTRALISED, reference=False)
         if method not in decentralised:
-            raise CableMJError(f"--team: unknown or centralised method {method!r}; expected one of {decentralised}")
+            raise CableMJError(
+                f"--team: unknown, centralised or reference method {method!r}; expected one of {decentralised}"
+            )
         members.append((method, Path(path) if path else None))
     if len(members) != n_robots:
         raise CableMJError(f"--team names {len(members)} robots' controllers, the team has {n_robots}")

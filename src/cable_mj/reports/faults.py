@@ -27,8 +27,9 @@ from cable_mj.methods.team import MixedTeam
 from cable_mj.physics.params import CableParams
 
 #: The shipped decentralised reach methods the card scores and pairs.
-#: Every decentralised method of the registry that ladders (the qlearn file's greedy tables are a view of it).
-METHODS = methods.names(kind=methods.DECENTRALISED, ladder=True)
+#: Every decentralised method of the registry that ladders (the qlearn file's greedy tables are a view of
+#: it), but the bound: it is briefed on the physics and knows no faults.
+METHODS = methods.names(kind=methods.DECENTRALISED, ladder=True, reference=False)
 #: The rows of the card: unperturbed, then each perturbation.
 CONDITIONS = ("none", *PERTURBATIONS)
 #: The perturbation the figure and the video show.

@@ -4,7 +4,7 @@ seeded draws of physics, delay and noise), scored by :func:`cable_mj.envs.rollou
 
 Rows: the hand-written ``baseline``, the GA's ``knowledge-seed``, every learned method of the
 registry (:func:`cable_mj.methods.registry`, so a method registered there, or by a plugin, is a row here too),
-and the centralised ``oracle``. A learned row ``METHOD`` runs, on each level, the shipped
+the decentralised ``bound`` and the centralised ``oracle``. A learned row ``METHOD`` runs, on each level, the shipped
 controller for that level (:func:`cable_mj.methods.controller_for`: trained on the level, else
 on reach-random, else on reach; the cell records which); a row ``METHOD@TASK`` runs the
 controller trained on TASK on every level (``gfs-shared@reach-random``: one controller for
@@ -36,15 +36,15 @@ TEAMS = (3, 5)
 def default_rows(teams=TEAMS) -> tuple[str, ...]:
     """Every method of the registry (learned ones per level), then ``METHOD@reach-random`` for
     each learned method with a reach-random controller shipped for every team, then the
-    centralised ones."""
+    references (the decentralised bound) and the centralised ones."""
     registry = methods.registry()
-    rows = [m for m in methods.names(ladder=True) if registry[m].kind != methods.CENTRALISED]
+    rows = [m for m in methods.names(ladder=True, reference=False) if registry[m].kind != methods.CENTRALISED]
     randomised = [
         f"{m}@reach-random"
         for m in rows
         if registry[m].takes_file and all(registry[m].shipped_file(n, "reach-random").exists() for n in teams)
     ]
-    return (*rows, *randomised, *methods.names(kind=methods.CENTRALISED))
+    return (*rows, *randomised, *methods.names(ladder=True, reference=True), *methods.names(kind=methods.CENTRALISED))
 
 
 #: The default rows (see :func:`default_rows`).

@@ -1,0 +1,71 @@
+"""The decentralised bound: every robot simulates the team in its own head (methods/bound/mind.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cable_mj import methods
+from cable_mj.envs.batch import BatchEnv
+from cable_mj.envs.rollout import run_episodes
+from cable_mj.envs.tasks import get_task, standard_episodes
+from cable_mj.errors import CableMJError
+from cable_mj.methods.bound.mind import bound_policy
+from cable_mj.methods.oracle.planner import oracle_policy
+from cable_mj.methods.team import parse_team
+from cable_mj.reports import faults, ladder
+
+
+def _level(name: str, n: int, count: int):
+    task = get_task(name)
+    params = task.params(n_robots=n)
+    targets, draw = standard_episodes(task, params, "test", count)
+    return params, targets, draw.episode_kwargs()
+
+
+@pytest.mark.parametrize("level", ["reach-random", "reach-noisy"])
+def test_with_the_physics_known_the_bound_scores_what_the_oracle_does(level):
+    """Each robot's mind is the twin under the briefed physics, so on the twin it follows the true
+    state exactly: the same episodes as the centralised oracle (noise and delay included)."""
+    params, targets, kwargs = _level(level, 3, 6)
+    bound = run_episodes(params, bound_policy(params), targets, **kwargs)
+    oracle = run_episodes(params, oracle_policy(params), targets, **kwargs)
+    assert bound.success.tolist() == oracle.success.tolist() and bound.success.all()
+    for field in ("arrival_time", "cost", "sse", "energy_j"):  # the same computation: equal to rounding
+        np.testing.assert_allclose(getattr(bound, field), getattr(oracle, field), rtol=1e-12, atol=1e-15)
+
+
+def test_robot_i_voltage_depends_on_no_other_robot_inputs():
+    """Two bound teams briefed alike; one is fed the true inputs, the other the same with every
+    other robot's row replaced by noise or permuted: robot i's voltages agree at every period."""
+    params, targets, kwargs = _level("reach-random", 3, 4)
+    rng = np.random.default_rng(7)
+    env = BatchEnv(params, len(targets))
+    inputs = env.reset(targets, physics=kwargs["physics"], delay=kwargs["delay"], noise=kwargs["noise"], seed=1)
+    teams = {i: bound_policy(params) for i in range(params.n_robots)}
+    truth = bound_policy(params)
+    for policy in (truth, *teams.values()):
+        policy.brief(env.briefing())
+    for _ in range(60):
+        volts = truth(inputs)
+        for i, policy in teams.items():
+            other = np.arange(params.n_robots) != i
+            corrupted = inputs.copy()
+            corrupted[:, other] = rng.uniform(-1, 1, corrupted[:, other].shape)[:, ::-1]
+            assert np.array_equal(policy(corrupted)[:, i], volts[:, i])
+        inputs, *_ = env.step(volts)
+
+
+def test_the_bound_needs_its_briefing():
+    params = get_task("reach").params(n_robots=3)
+    with pytest.raises(CableMJError, match="not briefed"):
+        bound_policy(params)(np.zeros((2, 3, 4)))
+
+
+def test_the_bound_is_a_reference_row_beside_the_oracle_not_a_team_member():
+    rows = ladder.default_rows()
+    assert rows[-2:] == ("bound", "oracle")
+    assert "bound" not in faults.METHODS
+    with pytest.raises(CableMJError, match="reference"):
+        parse_team("bound,gfs,gfs", 3)
+    assert methods.get("bound").kind == methods.DECENTRALISED
