@@ -56,3 +56,27 @@ def test_readme_ppo_budgets_are_the_shipped_files_metadata():
         row = next(line for line in past.splitlines() if line.startswith(label))
         assert f"{meta['env_steps'] / 1e6:.2f} M" in row
         assert f"{meta['training_wall_s']:.0f} / {meta['training_cpu_s']:.0f}" in row
+
+
+def _table_after(lines: list[str], heading: str) -> list[str]:
+    start = lines.index(heading) + 2
+    end = start
+    while end < len(lines) and lines[end].startswith("|"):
+        end += 1
+    return lines[start:end]
+
+
+def test_each_ladder_table_of_the_readme_is_the_study_table_of_its_team():
+    readme = (ROOT / "README.md").read_text().splitlines()
+    studies = [
+        (ROOT / "renders" / "study.md").read_text().splitlines(),
+        subprocess.run(
+            ["git", "-C", str(ROOT), "show", "HEAD:renders/study.md"], capture_output=True, text=True, check=False
+        ).stdout.splitlines(),
+    ]
+    for n in (3, 5):
+        shown = _table_after(readme, f"N = {n}:")
+        assert any(
+            f"**N = {n}**: strict successes" in study and shown == _table_after(study, f"**N = {n}**: strict successes")
+            for study in studies
+        ), f"the README's N = {n} ladder table is not the study's N = {n} success table"
