@@ -30,9 +30,23 @@ def load_results(path, what: str = "--compare study") -> dict:
     return data["results"]
 
 
-def _label(row: dict, index: int) -> str:
-    parts = [f"{k}={row[k]}" for k in IDENTITY if k in row and not isinstance(row[k], (dict, list))]
-    return f"[{index}" + (": " + ", ".join(parts) if parts else "") + "]"
+def _labels(rows: list) -> list[str]:
+    """A label per list entry: a row by what identifies it (so a row added to a table does not
+    shift every row after it), ``#k`` for the k-th repeat of a label; anything else by index."""
+    out, seen = [], {}
+    for i, row in enumerate(rows):
+        parts = [
+            f"{k}={row[k]}"
+            for k in IDENTITY
+            if isinstance(row, dict) and k in row and not isinstance(row[k], (dict, list))
+        ]
+        if not parts:
+            out.append(f"[{i}]")
+            continue
+        label = ", ".join(parts)
+        seen[label] = seen.get(label, 0) + 1
+        out.append(f"[{label}" + (f" #{seen[label]}" if seen[label] > 1 else "") + "]")
+    return out
 
 
 def cells(tree, path: str = "") -> dict[str, object]:
@@ -43,8 +57,8 @@ def cells(tree, path: str = "") -> dict[str, object]:
             if key not in IGNORED:
                 out.update(cells(value, f"{path}.{key}" if path else str(key)))
     elif isinstance(tree, list):
-        for i, value in enumerate(tree):
-            out.update(cells(value, path + (_label(value, i) if isinstance(value, dict) else f"[{i}]")))
+        for label, value in zip(_labels(tree), tree):
+            out.update(cells(value, path + label))
     elif isinstance(tree, (bool, int, float, str)) or tree is None:
         out[path] = tree
     return out
