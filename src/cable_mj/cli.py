@@ -30,6 +30,7 @@ COMMANDS = {
     "tracking": "tracking",
     "scale": "scale",
     "faults": "faults",
+    "physics-map": "physics_map",
     "methods": "methods",
     "view": "view",
 }

@@ -33,7 +33,8 @@ def load_results(path, what: str = "--compare study") -> dict:
 def _labels(rows: list) -> list[str]:
     """A label per list entry: a row by what identifies it (so a row added to a table does not
     shift every row after it), ``#k`` for the k-th repeat of a label; anything else by index."""
-    out, seen = [], {}
+    out: list[str] = []
+    seen: dict[str, int] = {}
     for i, row in enumerate(rows):
         parts = [
             f"{k}={row[k]}"

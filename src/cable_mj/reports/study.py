@@ -43,7 +43,7 @@ from cable_mj.methods import load_policy
 from cable_mj.methods.training import METADATA_SCHEMA, training_summary
 from cable_mj.physics.params import CableParams
 from cable_mj.reports import faults as scorecard
-from cable_mj.reports import ladder, tracking
+from cable_mj.reports import ladder, physics_map, tracking
 
 
 def label(row: str) -> str:
@@ -108,6 +108,12 @@ class StudyConfig:
     scorecard_teams: tuple[int, ...] = (5,)
     scorecard_methods: tuple[str, ...] = scorecard.METHODS
     mixed_methods: tuple[str, ...] = scorecard.METHODS
+    #: Where in reach-random each method fails (cable_mj.reports.physics_map): these rows, teams,
+    #: grid points per axis (mass x motor speed) and test targets per cell.
+    physics_map_methods: tuple[str, ...] = physics_map.default_rows()
+    physics_map_teams: tuple[int, ...] = (5,)
+    physics_map_points: int = 6
+    physics_map_targets: int = 20
     #: Team sizes filmed (every method of ``methods``, one test episode each).
     video_teams: tuple[int, ...] = (5,)
     seed: int = 0
@@ -129,6 +135,10 @@ QUICK = StudyConfig(
     scorecard_teams=(3,),
     scorecard_methods=("baseline", "gfs-shared"),
     mixed_methods=("baseline", "gfs-shared"),
+    physics_map_methods=("baseline", "oracle"),
+    physics_map_teams=(3,),
+    physics_map_points=2,
+    physics_map_targets=2,
     command="cable-mj study --quick",
 )
 
@@ -765,6 +775,7 @@ PARTS = {
     "faults": fault_tolerance,
     "robustness": robustness,
     "scorecard": scorecard.study_part,
+    "physics-map": physics_map.study_part,
 }
 #: The sections of study.md, in order: (the part whose results it needs, ``section(config, results)``).
 SECTIONS = (
@@ -779,6 +790,7 @@ SECTIONS = (
     ("faults", faults_section),
     ("robustness", robustness_section),
     ("scorecard", lambda config, results: scorecard.study_section(config, results, label)),
+    ("physics-map", lambda config, results: physics_map.study_section(config, results, label)),
     ("comparison", videos_section),
 )
 
@@ -892,6 +904,7 @@ def _part_sizes(config: StudyConfig) -> dict[str, int]:
         "faults": sum(extra + len(config.methods) * (n in config.teams) for n in config.fault_teams),
         "robustness": len(config.teams) * (len(config.methods) + extra),
         "scorecard": 2,
+        "physics-map": len(config.physics_map_teams) * len(config.physics_map_methods),
     }
 
 
@@ -909,7 +922,18 @@ def _sweep_report(directory: Path) -> dict | None:
 
 #: The order the two processes take the jobs in, longest first (greedy list scheduling: each
 #: takes the next when it is free); a job is a part or ``media`` (the episode figures and videos).
-JOB_ORDER = ("scorecard", "shared", "mujoco", "ladder", "robustness", "media", "comparison", "faults", "track")
+JOB_ORDER = (
+    "scorecard",
+    "shared",
+    "mujoco",
+    "ladder",
+    "physics-map",
+    "robustness",
+    "media",
+    "comparison",
+    "faults",
+    "track",
+)
 
 
 def _job_rank(name: str) -> int:
@@ -917,7 +941,10 @@ def _job_rank(name: str) -> int:
 
 
 #: The media a part writes from its own results, in the same job: ``media(stage, config, results)``.
-PART_MEDIA = {"scorecard": lambda stage, config, results: scorecard.write_media(stage, config, results, label)}
+PART_MEDIA = {
+    "scorecard": lambda stage, config, results: scorecard.write_media(stage, config, results, label),
+    "physics-map": lambda stage, config, results: physics_map.write_media(stage, config, results, label),
+}
 
 
 def _run_job(name: str, config: StudyConfig, stage: Path, figures: bool, bar=None):
