@@ -24,7 +24,7 @@ def test_the_oracle_holds_every_corner_where_the_hand_rule_breaks_down():
     assert cells["baseline"][1, 0] == 0  # 0.5 kg on the paper's motors: the hand rule pumps it up (reach-heavy)
     summary = {s["method"]: s for s in physics_map.summary(maps)}
     assert summary["oracle"]["held"] == 4 and summary["oracle"]["arrival_vs_oracle"] == 1.0
-    assert summary["baseline"]["held"] < 4 and summary["baseline"]["worst"] == 0
+    assert summary["baseline"]["held"] < 4 and summary["baseline"]["lost"] >= 1
 
 
 def test_the_bound_is_not_mapped():

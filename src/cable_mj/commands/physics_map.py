@@ -42,7 +42,7 @@ def run(args) -> int:
     for n in args.robots:
         physics_map.figure(maps, n).savefig(args.out / f"fig_physics_map_n{n}.png", dpi=80)
     command = command_line(args.argv)
-    text = "\n".join([f"Regenerate with `{command}` (twin).", "", physics_map.table(maps, args.targets)]) + "\n"
+    text = "\n".join([f"Regenerate with `{command}` (twin).", "", physics_map.table(maps)]) + "\n"
     publish(args.out, "physics_map", command, text, maps)
     print(f"{time.perf_counter() - start:.1f} s", file=sys.stderr)
     return 0

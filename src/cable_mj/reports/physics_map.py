@@ -84,13 +84,12 @@ def physics_map(rows=None, teams=(5,), points: int = 6, count: int = 20, bar=Non
 
 
 def summary(maps: list[dict]) -> list[dict]:
-    """Per map: the cells held (>= :data:`HELD` of their episodes), the worst cell and where it is,
-    and the mean arrival over every cell as a ratio to the oracle's on the same cells."""
+    """Per map: the cells held (>= :data:`HELD` of their episodes) and lost (no success), and the
+    mean arrival over the cells where both arrived as a ratio to the oracle's on the same cells."""
     oracle = {m["n_robots"]: np.array(m["mean_arrival_s"], dtype=float) for m in maps if m["method"] == "oracle"}
     out = []
     for m in maps:
         success = np.array(m["successes"])
-        worst = np.unravel_index(np.argmin(success), success.shape)
         arrival = np.array(m["mean_arrival_s"], dtype=float)
         ref = oracle.get(m["n_robots"], np.full(arrival.shape, np.nan))
         both = np.isfinite(arrival) & np.isfinite(ref)
@@ -100,8 +99,7 @@ def summary(maps: list[dict]) -> list[dict]:
                 "n_robots": m["n_robots"],
                 "held": int((success >= HELD * m["n"]).sum()),
                 "cells": int(success.size),
-                "worst": int(success[worst]),
-                "worst_at": {AXES[0]: m[AXES[0]][worst[0]], AXES[1]: m[AXES[1]][worst[1]]},
+                "lost": int((success == 0).sum()),
                 "arrival_vs_oracle": round(float(arrival[both].mean() / ref[both].mean()), 3) if both.any() else None,
             }
         )
@@ -154,16 +152,15 @@ def write_media(out, config, results: list[dict], label=lambda m: m) -> None:
         figure(results, n, label).savefig(out / f"fig_physics_map_n{n}.png", dpi=80)
 
 
-def table(maps: list[dict], count: int, label=lambda m: m) -> str:
-    """Per map: the cells held, the worst cell and where, the arrival against the oracle's."""
+def table(maps: list[dict], label=lambda m: m) -> str:
+    """Per map: the cells held and lost, the arrival against the oracle's."""
     rows = [
-        f"| {label(s['method'])} | {s['n_robots']} | {s['held']} of {s['cells']} | {s['worst']}/{count} "
-        f"at {s['worst_at'][AXES[0]]:.3g} kg, {s['worst_at'][AXES[1]]:.3g} m/s | "
+        f"| {label(s['method'])} | {s['n_robots']} | {s['held']} of {s['cells']} | {s['lost']} of {s['cells']} | "
         + ("-" if s["arrival_vs_oracle"] is None else f"x{s['arrival_vs_oracle']:.2f}")
         + " |"
         for s in summary(maps)
     ]
-    return "\n".join(["| method | N | cells held | worst cell | arrival x oracle |", "|---|---|---|---|---|", *rows])
+    return "\n".join(["| method | N | cells held | cells lost | arrival x oracle |", "|---|---|---|---|---|", *rows])
 
 
 def study_section(config, results: dict, label=lambda m: m) -> list[str]:
@@ -173,11 +170,11 @@ def study_section(config, results: dict, label=lambda m: m) -> list[str]:
         f"Each method on a {config.physics_map_points} x {config.physics_map_points} grid of object mass x motor "
         f"no-load speed, log-spaced over `{TASK}`'s ranges, the first {config.physics_map_targets} of its test targets "
         "per cell, everything else nominal (no sensor noise, no delay), on the twin; a learned row runs the "
-        f"controller the ladder runs on `{TASK}`. Held: cells where at least {HELD:.0%} succeed. Arrival: the mean "
+        f"controller the ladder runs on `{TASK}`. Held: cells where at least {HELD:.0%} succeed; lost: where none does. Arrival: the mean "
         "over the cells where both arrived, as a multiple of the oracle's. The decentralised bound is the oracle "
         "here, cell by cell. Alone: `cable-mj physics-map --out DIR`.",
         "",
-        table(results["physics-map"], config.physics_map_targets, label),
+        table(results["physics-map"], label),
         "",
         *[f"![successes over mass x motor speed, N = {n}](fig_physics_map_n{n}.png)" for n in config.physics_map_teams],
         "",
