@@ -202,3 +202,31 @@ def test_a_moving_target_holds_over_each_period_and_is_scored_against():
         moving.reset(targets=np.zeros((2, 2)), paths=np.zeros((2, k + 1, 2)))
     with pytest.raises(CableMJError, match="outside"):
         moving.reset(paths=np.full((2, k + 1, 2), 0.4))
+
+
+def test_proprio_inputs_are_each_robots_own_reel_and_current_seeded():
+    """The ``proprio`` set: the four inputs, then each robot's reel length from home, reel speed
+    and motor current (V - K v) / V_max, through noise of PROPRIO_NOISE, the same for the same seed."""
+    from cable_mj.envs.observations import PROPRIO_NOISE, REEL_SPEED_SCALE
+    from cable_mj.physics import kernels
+
+    params = CableParams(n_robots=3)
+    targets = sample_targets(params, 4, seed=2)
+    envs = [BatchEnv(params, 4, observations=o) for o in ("paper", "proprio", "proprio")]
+    for env in envs:
+        env.reset(targets, seed=3)
+    volts = np.tile([6.0, -3.0, 2.0], (4, 1))
+    paper, a, b = (env.step(volts)[0] for env in envs)
+    assert paper.shape == (4, 3, 4) and a.shape == (4, 3, 7) and np.array_equal(a, b)
+    assert np.array_equal(a[..., :4], paper)
+    state, c = envs[1].state(), envs[1].rows.constants
+    exact = np.stack(
+        [
+            (state.reel_pos - envs[1].rows.home_reel) / params.rho_scale,
+            state.reel_vel / REEL_SPEED_SCALE,
+            (volts - c[kernels.EMF_K][:, None] * state.reel_vel) / params.max_voltage,
+        ],
+        axis=2,
+    )
+    assert np.all(np.abs(a[..., 4:] - exact) < 5 * np.asarray(PROPRIO_NOISE))
+    assert not np.array_equal(a[..., 4:], exact)  # there is noise

@@ -10,6 +10,7 @@ from cable_mj.envs.batch import BatchEnv
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.tasks import get_task, standard_episodes
 from cable_mj.errors import CableMJError
+from cable_mj.methods.bound.adaptive import adaptive_policy
 from cable_mj.methods.bound.mind import bound_policy
 from cable_mj.methods.oracle.planner import oracle_policy
 from cable_mj.methods.team import parse_team
@@ -35,15 +36,16 @@ def test_with_the_physics_known_the_bound_scores_what_the_oracle_does(level):
         np.testing.assert_allclose(getattr(bound, field), getattr(oracle, field), rtol=1e-12, atol=1e-15)
 
 
-def test_robot_i_voltage_depends_on_no_other_robot_inputs():
+@pytest.mark.parametrize("make", [bound_policy, adaptive_policy])
+def test_robot_i_voltage_depends_on_no_other_robot_inputs(make):
     """Two bound teams briefed alike; one is fed the true inputs, the other the same with every
     other robot's row replaced by noise or permuted: robot i's voltages agree at every period."""
     params, targets, kwargs = _level("reach-random", 3, 4)
     rng = np.random.default_rng(7)
-    env = BatchEnv(params, len(targets))
+    env = BatchEnv(params, len(targets), observations=make(params).observations)
     inputs = env.reset(targets, physics=kwargs["physics"], delay=kwargs["delay"], noise=kwargs["noise"], seed=1)
-    teams = {i: bound_policy(params) for i in range(params.n_robots)}
-    truth = bound_policy(params)
+    teams = {i: make(params) for i in range(params.n_robots)}
+    truth = make(params)
     for policy in (truth, *teams.values()):
         policy.brief(env.briefing())
     for _ in range(60):
@@ -60,12 +62,27 @@ def test_the_bound_needs_its_briefing():
     params = get_task("reach").params(n_robots=3)
     with pytest.raises(CableMJError, match="not briefed"):
         bound_policy(params)(np.zeros((2, 3, 4)))
+    with pytest.raises(CableMJError, match="not briefed"):
+        adaptive_policy(params)(np.zeros((2, 3, 7)))
 
 
-def test_the_bound_is_a_reference_row_beside_the_oracle_not_a_team_member():
+def test_the_adaptive_bound_measures_its_motor_and_reaches_the_random_level():
+    """Told nothing of the episode's mass, motors or cables, each robot takes its motor speed
+    from its own reel and current readings, within a few percent of the truth (noise, delays
+    included), and the team succeeds where the physics was drawn."""
+    params, targets, kwargs = _level("reach-random", 3, 8)
+    policy = adaptive_policy(params)
+    episodes = run_episodes(params, policy, targets, **kwargs)
+    true = np.array([p.noload_speed for p in kwargs["physics"]])
+    for robot in policy.controllers:
+        assert np.all(np.abs(robot.speed / true - 1) < 0.1), robot.speed / true
+    assert episodes.success.sum() >= 7 and not episodes.broken.any()
+
+
+def test_the_bounds_are_reference_rows_beside_the_oracle_not_team_members():
     rows = ladder.default_rows()
-    assert rows[-2:] == ("bound", "oracle")
-    assert "bound" not in faults.METHODS
+    assert rows[-3:] == ("bound", "bound-adaptive", "oracle")
+    assert not {"bound", "bound-adaptive"} & set(faults.METHODS)
     with pytest.raises(CableMJError, match="reference"):
         parse_team("bound,gfs,gfs", 3)
-    assert methods.get("bound").kind == methods.DECENTRALISED
+    assert methods.get("bound").kind == methods.get("bound-adaptive").kind == methods.DECENTRALISED

@@ -91,10 +91,11 @@ def test_every_built_in_method_is_declared_once_with_its_kind():
         "ppo",
         "ppo-shared",
         "bound",
+        "bound-adaptive",
         "oracle",
     }
     assert methods.names(kind=methods.CENTRALISED) == ("oracle",)
-    assert methods.names(reference=True) == ("bound",) and list(registry)[-2] == "bound"
+    assert methods.names(reference=True) == ("bound", "bound-adaptive") and list(registry)[-3] == "bound"
     assert {m.name for m in registry.values() if m.trainer} == {"gfs", "gfs-shared", "qlearn", "ppo", "ppo-shared"}
     assert all(m.plugin is None and m.label and m.summary for m in registry.values())
 

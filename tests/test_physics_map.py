@@ -28,7 +28,8 @@ def test_the_oracle_holds_every_corner_where_the_hand_rule_breaks_down():
 
 
 def test_the_bound_is_not_mapped():
-    assert "bound" not in physics_map.default_rows() and "oracle" in physics_map.default_rows()
+    rows = physics_map.default_rows()
+    assert "bound" not in rows and "bound-adaptive" in rows and "oracle" in rows
 
 
 def test_the_command_writes_the_table_the_data_and_a_figure(tmp_path, capsys):

@@ -39,7 +39,14 @@ import dataclasses
 
 import numpy as np
 
-from cable_mj.envs.observations import add_sensor_noise, check_frames
+from cable_mj.envs.observations import (
+    PROPRIO_NOISE,
+    PROPRIO_SEED,
+    REEL_SPEED_SCALE,
+    add_sensor_noise,
+    check_frames,
+    check_observations,
+)
 from cable_mj.envs.perturbations import NEVER, Faults
 from cable_mj.envs.policy import Briefing
 from cable_mj.envs.target_sets import check_targets
@@ -101,7 +108,9 @@ class BatchEnv:
     """B episodes of one team, batch first; see the module docstring.
 
     ``frame`` is the velocity frame of the robots' inputs ("world" or "robot"; or one per robot,
-    (N,), or one per robot and episode, (B, N): a mixed team); ``record`` keeps a
+    (N,), or one per robot and episode, (B, N): a mixed team); ``observations`` the observation
+    set (:data:`cable_mj.envs.observations.OBSERVATION_SETS`: "paper", or "proprio" with each
+    robot's own reel and motor current); ``record`` keeps a
     control-rate trajectory of every row (``episodes().trajectories``); the tracking metrics
     count physics steps from ``track_from_s`` on."""
 
@@ -115,7 +124,9 @@ class BatchEnv:
         threads: int | None = None,
         record: bool = False,
         track_from_s: float = 0.0,
+        observations: str = "paper",
     ):
+        check_observations(observations)
         if backend not in BACKENDS:
             raise CableMJError(f"unknown backend {backend!r}; expected one of {tuple(BACKENDS)}")
         if not isinstance(batch, (int, np.integer)) or isinstance(batch, bool) or batch < 1:
@@ -128,7 +139,7 @@ class BatchEnv:
                 f"a batch of {batch} episodes of {params.n_robots} robots{' recorded' if record else ''} "
                 f"needs ~{needed / 2**30:.1f} GiB; at most {MAX_BATCH_BYTES / 2**30:.0f} GiB"
             )
-        self.params, self.batch, self.frame = params, int(batch), frame
+        self.params, self.batch, self.frame, self.observations = params, int(batch), frame, observations
         n, b = params.n_robots, self.batch
         self.robot_frame = check_frames(frame, (b, n))  # (B, N): which inputs are in the robot's frame
         self.started = False  # every row has been reset at least once (stepping before that is an error)
@@ -151,6 +162,7 @@ class BatchEnv:
         self.abs_dv = np.zeros(b)
         self.ripple_ref, self.ripple_sum, self.ripple_sq = np.zeros((b, n)), np.zeros((b, n)), np.zeros((b, n))
         self.rng = np.random.default_rng()
+        self.proprio_rng = np.random.default_rng(PROPRIO_SEED)  # always seeded: see observations.PROPRIO_SEED
         self.recorder = _Recorder(params, b) if record else None
 
     # -- episode setup ---------------------------------------------------------------------------
@@ -233,6 +245,7 @@ class BatchEnv:
         check_seed(seed)
         if seed is not None:
             self.rng = np.random.default_rng(seed)
+            self.proprio_rng = np.random.default_rng([PROPRIO_SEED, seed])
         if len(rows) == 0:
             return self.observe()
         k_end = self.params.n_control_steps
@@ -415,7 +428,7 @@ class BatchEnv:
         return self.live.copy()
 
     def observe(self) -> np.ndarray:
-        """Every robot's scaled inputs (B, N, 4) in the env's frame, through the sensor noise.
+        """Every robot's scaled inputs (B, N, 4; 7 for "proprio") in the env's frame, through the sensor noise.
 
         The same numbers as :func:`cable_mj.envs.observations.scaled_inputs` of the state, to the bit
         (tests/test_batch.py), computed by one kernel and numpy's ``arctan2``."""
@@ -450,7 +463,26 @@ class BatchEnv:
         out[..., 1] = np.clip(phi / p.phi_scale, -1.0, 1.0)
         if self.noise.any():
             out = add_sensor_noise(out, self.noise, self.rng)
+        if self.observations == "proprio":
+            out = np.concatenate([out, self._proprio()], axis=2)
         return self._freeze(out)
+
+    def _proprio(self) -> np.ndarray:
+        """(B, N, 3) each robot's own reel length from home, reel speed and motor current, scaled,
+        through :data:`~cable_mj.envs.observations.PROPRIO_NOISE`."""
+        state, c = self.backend.state(), self.rows.constants
+        v_max = c[kernels.V_MAX][:, None]
+        current = (self.applied.T - c[kernels.EMF_K][:, None] * state.reel_vel) / v_max
+        own = np.stack(
+            [
+                (state.reel_pos - self.rows.home_reel) / self.params.rho_scale,
+                state.reel_vel / REEL_SPEED_SCALE,
+                current,
+            ],
+            axis=2,
+        )
+        noisy = own + self.proprio_rng.normal(size=own.shape) * np.asarray(PROPRIO_NOISE)
+        return np.clip(noisy, -1.0, 1.0)
 
     def _freeze(self, out: np.ndarray) -> np.ndarray:
         """A robot whose sensors dropped out is handed its last inputs again (sensor dropout)."""

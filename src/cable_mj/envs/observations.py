@@ -11,6 +11,12 @@ Robot i gets four numbers about the object B and the target T, nothing about oth
    same relative situation, which is what lets one shared controller serve any team.
 
 ``scaled_inputs`` divides by the fixed ranges in :class:`CableParams` and clips to [-1, 1].
+
+**Observation sets** (:data:`OBSERVATION_SETS`): ``paper`` is the four inputs above (every shipped
+controller's); ``proprio`` adds what a spool robot reads of itself, never of another: 5. its
+reel's length from home (by ``rho_scale``), 6. its reel's speed (by :data:`REEL_SPEED_SCALE`),
+7. its motor current as a share of the stall current, (V - K v) / V_max (K the back-EMF
+constant), each clipped to [-1, 1] and read through :data:`PROPRIO_NOISE`.
 """
 
 from __future__ import annotations
@@ -35,6 +41,35 @@ def _robot_axes(vel: np.ndarray, robots: np.ndarray, center: np.ndarray):
         np.einsum("bnk,bnk->bn", vel, np.broadcast_to(inward, vel.shape)),
         np.einsum("bnk,bnk->bn", vel, np.broadcast_to(tangent, vel.shape)),
     )
+
+
+#: Observation set -> the inputs it hands each robot, in order (see the module docstring).
+OBSERVATION_SETS = {
+    "paper": ("rho", "phi", "v1", "v2"),
+    "proprio": ("rho", "phi", "v1", "v2", "reel", "reel_speed", "current"),
+}
+#: A reel speed of this many m/s reads 1: the fastest motor of the ladder (reach-fast's 2.5 m/s).
+REEL_SPEED_SCALE = 2.5
+#: Standard deviation of the noise on each scaled proprioceptive input (reel, reel speed,
+#: current). Why: a 12-bit magnetic encoder on the 12.5 mm spool resolves 0.01 mm, but cable
+#: creep on the spool and gear backlash leave ~0.5 mm (0.001 of the 0.5 m scale); the speed,
+#: differenced over the 20 ms period and filtered, ~2 mm/s (0.0008 of 2.5 m/s); a shunt current
+#: sensor with a 10-bit ADC, ~1 % of the stall current.
+PROPRIO_NOISE = (0.001, 0.0008, 0.01)
+#: Seed of the proprioceptive noise when the caller gives none (its draws are always seeded).
+PROPRIO_SEED = 0
+
+
+def check_observations(name: str) -> str:
+    """``name`` if it is an observation set, else a one-line error."""
+    if name not in OBSERVATION_SETS:
+        raise CableMJError(f"unknown observation set {name!r}; expected one of {tuple(OBSERVATION_SETS)}")
+    return name
+
+
+def width(observations: str) -> int:
+    """How many inputs each robot gets under an observation set."""
+    return len(OBSERVATION_SETS[check_observations(observations)])
 
 
 #: Input frame -> the two velocity components it gives each robot.

@@ -1,6 +1,7 @@
 """Decentralised team policies: robot i is handed row i of the inputs and nothing else.
 
-A :class:`RobotController` maps one robot's scaled inputs (B, 4) to its voltages (B,). It may
+A :class:`RobotController` maps one robot's scaled inputs (B, 4; or its observation set's
+width, :data:`cable_mj.envs.observations.OBSERVATION_SETS`) to its voltages (B,). It may
 hold different parameters per batch row (a GA population is a batch of parameter sets). A
 :class:`DecentralisedPolicy` calls robot i's controller on ``inputs[:, i, :]`` only, so no
 controller can read another robot's inputs: communication is impossible by construction.
@@ -19,7 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
-from cable_mj.envs.observations import check_frame, check_frames
+from cable_mj.envs.observations import check_frame, check_frames, check_observations, width
 from cable_mj.errors import CableMJError
 from cable_mj.physics.params import CableParams
 
@@ -45,13 +46,17 @@ class RobotController(Protocol):
 
 class DecentralisedPolicy:
     """N robot controllers side by side; ``frame`` says which velocity inputs they expect (one
-    frame, or one per robot for a mixed team, :mod:`cable_mj.methods.team`)."""
+    frame, or one per robot for a mixed team, :mod:`cable_mj.methods.team`), ``observations``
+    which observation set (:data:`cable_mj.envs.observations.OBSERVATION_SETS`)."""
 
-    def __init__(self, controllers: Sequence[RobotController], frame="world", name: str = "policy"):
+    def __init__(
+        self, controllers: Sequence[RobotController], frame="world", name: str = "policy", observations: str = "paper"
+    ):
         check_frames(frame, (1, len(controllers)))
         self.controllers = list(controllers)
         self.frame = frame
         self.name = name
+        self.observations = check_observations(observations)
 
     @property
     def n_robots(self) -> int:
@@ -64,8 +69,8 @@ class DecentralisedPolicy:
                 controller.brief(briefing)
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
-        """(B, N, 4) scaled inputs -> (B, N) voltages."""
-        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != 4:
+        """(B, N, K) scaled inputs (K: the observation set's width) -> (B, N) voltages."""
+        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != width(self.observations):
             raise CableMJError(f"policy for {self.n_robots} robots got inputs of shape {inputs.shape}")
         out = np.empty(inputs.shape[:2])
         for i, controller in enumerate(self.controllers):
@@ -80,6 +85,7 @@ class TeamPolicy:
     by :func:`cable_mj.envs.rollout.run_episodes` like any policy."""
 
     label = "centralised"
+    observations = "paper"
 
     def __init__(self, act, n_robots: int, frame: str = "world", name: str = "team"):
         check_frame(frame)
@@ -108,6 +114,7 @@ def check_policy(policy) -> None:
         )
     if isinstance(policy.frame, str):
         check_frame(policy.frame)
+    check_observations(getattr(policy, "observations", "paper"))
 
 
 class BaselineController:

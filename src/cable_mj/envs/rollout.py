@@ -67,7 +67,7 @@ def run_episodes(
     with ``targets`` None, the tracking metrics counted from ``track_from_s``. ``faults``: mid-episode perturbations
     (:class:`cable_mj.envs.perturbations.Faults`, one row per episode).
 
-    ``policy`` maps the robots' inputs (B, N, 4) to voltages (B, N); a policy marked
+    ``policy`` maps the robots' inputs (B, N, 4; its ``observations`` set's width) to voltages (B, N); a policy marked
     ``centralised = True`` (the oracle, :mod:`cable_mj.methods.oracle.planner`, the one exception to
     decentralisation) is called with the environment itself instead. A policy with ``brief`` is
     handed what every robot knows before it moves (:meth:`BatchEnv.briefing`)."""
@@ -79,7 +79,14 @@ def run_episodes(
     goal = {"paths": paths} if paths is not None else {"targets": _check_shape(targets)}
     count = len(next(iter(goal.values())))
     env = BatchEnv(
-        params, count, backend=backend, frame=policy.frame, threads=threads, record=record, track_from_s=track_from_s
+        params,
+        count,
+        backend=backend,
+        frame=policy.frame,
+        threads=threads,
+        record=record,
+        track_from_s=track_from_s,
+        observations=getattr(policy, "observations", "paper"),
     )
     centralised = getattr(policy, "centralised", False)
     try:

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from cable_mj import methods
+from cable_mj.envs.observations import width
 from cable_mj.errors import CableMJError
 from cable_mj.methods import load_policy
 from cable_mj.physics.params import CableParams
@@ -44,12 +45,16 @@ class MixedTeam:
         ):
             raise CableMJError(f"a team assigns one of its {len(self.policies)} policies to each of {n} robots")
         self.n_robots = n
+        sets = {getattr(p, "observations", "paper") for p in self.policies}
+        if len(sets) > 1:
+            raise CableMJError(f"a team's members must read one observation set, got {sorted(sets)}")
+        self.observations = sets.pop()
         frames = np.array([p.frame for p in self.policies], dtype=object)[self.assignment]
         self.frame = frames[(0,) * frames.ndim] if (frames == frames.reshape(-1)[0]).all() else frames
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """(B, N, 4) -> (B, N): each robot's voltage from its own controller and row only."""
-        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != 4:
+        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != width(self.observations):
             raise CableMJError(f"team for {self.n_robots} robots got inputs of shape {inputs.shape}")
         out = np.empty(inputs.shape[:2])
         for i in range(self.n_robots):

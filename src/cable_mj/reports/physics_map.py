@@ -6,8 +6,8 @@ range; this map shows *where* in the range a controller breaks. Each cell runs t
 first ``count`` of reach-random's test targets with the cell's mass and motor no-load speed
 (log-spaced over the task's ranges) and everything else nominal: the task's stiffness, no sensor
 noise, no delay, so the map shows the physics alone. A learned row runs the controller the
-ladder runs on reach-random. The decentralised bound is not mapped: with the physics known it is
-the oracle, cell by cell (tests/test_bound.py).
+ladder runs on reach-random. The known-physics bound is not mapped: it is the oracle, cell by
+cell (tests/test_bound.py); the adaptive bound, which measures its motor, is.
 
     cable-mj physics-map --out DIR      # alone; the study runs it as its part "physics-map"
 """
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from cable_mj import methods
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.tasks import get_task, standard_targets
 from cable_mj.io.controller_files import shipped_path
@@ -31,8 +30,8 @@ HELD = 0.95
 
 
 def default_rows() -> tuple[str, ...]:
-    """The ladder's rows without the references (the bound is the oracle here, by construction)."""
-    return tuple(r for r in ladder.METHODS if not methods.get(ladder.parse_row(r)[0]).reference)
+    """The ladder's rows but the known-physics bound (the oracle here, cell by cell)."""
+    return tuple(r for r in ladder.METHODS if r != "bound")
 
 
 def axes(points: int) -> dict[str, np.ndarray]:
@@ -171,7 +170,7 @@ def study_section(config, results: dict, label=lambda m: m) -> list[str]:
         f"no-load speed, log-spaced over `{TASK}`'s ranges, the first {config.physics_map_targets} of its test targets "
         "per cell, everything else nominal (no sensor noise, no delay), on the twin; a learned row runs the "
         f"controller the ladder runs on `{TASK}`. Held: cells where at least {HELD:.0%} succeed; lost: where none does. Arrival: the mean "
-        "over the cells where both arrived, as a multiple of the oracle's. The decentralised bound is the oracle "
+        "over the cells where both arrived, as a multiple of the oracle's. The known-physics bound is the oracle "
         "here, cell by cell. Alone: `cable-mj physics-map --out DIR`.",
         "",
         table(results["physics-map"], label),

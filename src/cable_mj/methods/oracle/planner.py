@@ -82,6 +82,14 @@ class Oracle:
             self.start[rows] = env.delay[rows] * env.params.control_period
         return self._command(env)
 
+    def replan(self, env, rows: np.ndarray, start_s: float) -> None:
+        """Plan ``rows`` of ``env`` again (from their home configuration, under the physics they
+        have now), their plans' clock starting at ``start_s`` seconds of the episode (plus each
+        row's delay). The other rows keep their plans."""
+        assert self.times is not None and self.reels is not None and self.start is not None  # planned once
+        self.times[rows], self.reels[rows] = plan(env, rows, self)
+        self.start[rows] = start_s + env.delay[rows] * env.params.control_period
+
     def _command(self, env) -> np.ndarray:
         p, c = env.params, env.rows.constants
         period = p.control_period

@@ -1,0 +1,135 @@
+"""The adaptive decentralised bound: the physics unknown, each robot measures its motor itself.
+
+The known-physics bound (:mod:`cable_mj.methods.bound.mind`) is briefed on every episode's mass,
+motors and cables. This one is told only what no level of the ladder draws (the layout, the
+target, the control delay, the rest of the system) and takes the drawn three from
+``reach-random``'s ranges: the oracle's control law holds its target with the object's mass and
+the cables' stiffness well off (a motor at rest is a tension source, whatever the mass), so the
+robot assumes the middle of those ranges; it does not hold it with the motor speed a few percent
+off (a slow motor creeps to its tension over tens of seconds), so the robot measures that.
+
+Each robot reads its own reel speed v and motor current (the ``proprio`` observation set:
+c = (V - K v) / V_max, K the back-EMF constant) while the team moves on the plan for the
+fastest motor of the range (the gentlest voltages). It takes K by least squares over its own
+readings, K = sum((V - c V_max) v) / sum(v^2 - s_v^2), where V is its own motor's voltage (it
+knows its commands and its delay) and s_v the speed reading's noise (which would bias K low). It
+settles as soon as the readings pin K to :data:`PRECISION` (from its sensors' stated noise), at
+the latest after :data:`MAX_PROBE_PERIODS`. Every motor of an episode is the same model, so
+every robot measures nearly the same K without a word. It then runs the known-physics bound's
+mind under that motor speed: the team's commands so far replayed in its head, the oracle's plan
+for that episode made again from home with its clock starting now (unless the motor is the
+fastest, whose plan the team is already on).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from cable_mj.envs.observations import PROPRIO_NOISE, REEL_SPEED_SCALE
+from cable_mj.envs.policy import Briefing, DecentralisedPolicy
+from cable_mj.envs.tasks import get_task
+from cable_mj.errors import CableMJError
+from cable_mj.methods.bound.mind import MindController
+from cable_mj.physics.params import CableParams
+
+#: The ranges the robot does not know its episode's value in (every level lies inside them).
+RANGES = {name: (low, high) for name, low, high in get_task("reach-random").ranges}
+#: Relative standard error of K at which a robot settles on its motor (the oracle's law wants the
+#: motor speed within a few percent).
+PRECISION = 0.02
+#: Control periods of readings after which a robot settles on its motor whatever the precision.
+MAX_PROBE_PERIODS = 100
+#: Where the proprioceptive inputs sit in a ``proprio`` row: reel speed, motor current.
+SPEED, CURRENT = 5, 6
+#: Standard deviation of a reel speed reading, m/s (the sensor's stated noise).
+SPEED_NOISE = PROPRIO_NOISE[1] * REEL_SPEED_SCALE
+
+
+def assumed(physics: CableParams, noload_speed: float) -> CableParams:
+    """The system a robot assumes: its briefing's, with the middle of the mass and stiffness
+    ranges (log-uniform mass: the geometric middle) and ``noload_speed``."""
+    return physics.replace(
+        mass=float(np.sqrt(np.prod(RANGES["mass"]))),
+        stiffness=float(np.mean(RANGES["stiffness"])),
+        noload_speed=float(noload_speed),
+    )
+
+
+class AdaptiveController:
+    """Robot ``index``'s controller: measure its motor, then the team in its head."""
+
+    def __init__(self, params: CableParams, index: int):
+        self.params, self.index = params, index
+        self.mind = MindController(params, index)
+
+    def brief(self, briefing: Briefing) -> None:
+        if len(briefing.rows) != briefing.batch:
+            raise CableMJError("the adaptive bound is briefed on whole batches (it measures its motor per episode)")
+        self.briefing = briefing
+        fastest = RANGES["noload_speed"][1]
+        self.mind.brief(dataclasses.replace(briefing, physics=[assumed(p, fastest) for p in briefing.physics]))
+        self.hold = np.array([p.hold_voltage for p in briefing.physics])
+        self.v_max = np.array([p.max_voltage for p in briefing.physics])
+        self.own: list[np.ndarray] = []  # this robot's commands, period by period
+        self.team: list[np.ndarray] = []  # the team's, as this robot predicted them
+        self.moment, self.power = np.zeros(briefing.batch), np.zeros(briefing.batch)
+        self.speed = np.full(briefing.batch, np.nan)  # the motor speed settled on (NaN: still measuring)
+
+    def _applied(self, period: int) -> np.ndarray:
+        """(B,) the voltage this robot's motor got in ``period``: its command of ``delay`` periods before, or the hold."""
+        issued = period - self.briefing.delay
+        own = np.array(self.own)
+        return np.where(issued >= 0, own[np.maximum(issued, 0), np.arange(len(issued))], self.hold)
+
+    def act(self, inputs: np.ndarray) -> np.ndarray:
+        """(B, 7) this robot's ``proprio`` inputs -> (B,) its voltage."""
+        if self.mind.mind is None:
+            raise CableMJError("the adaptive bound was not briefed: run it with cable_mj.envs.rollout.run_episodes")
+        k = len(self.own)
+        measuring = np.isnan(self.speed)
+        if k > 0 and measuring.any():  # the readings after period k - 1
+            speed = inputs[:, SPEED] * REEL_SPEED_SCALE
+            drive = self._applied(k - 1) - inputs[:, CURRENT] * self.v_max  # = K v
+            self.moment += np.where(measuring, drive * speed, 0.0)
+            self.power += np.where(
+                measuring, speed * speed - SPEED_NOISE**2, 0.0
+            )  # unbiased: the reading's noise taken out
+            self._settle(measuring, k)
+        volts = self.mind.oracle(self.mind.mind)
+        self.mind.mind.step(volts)
+        self.team.append(volts)
+        self.own.append(volts[:, self.index].copy())
+        return self.own[-1]
+
+    def _settle(self, measuring: np.ndarray, k: int) -> None:
+        """Settle the episodes whose K the readings pin down (or that measured long enough):
+        replay the team's commands under the measured motors, plan those episodes again from now."""
+        low, high = RANGES["noload_speed"]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            emf = self.moment / self.power  # K = V_max / no-load speed
+            noise = np.hypot(PROPRIO_NOISE[2] * self.v_max, emf * SPEED_NOISE)
+            pinned = (self.power > 0) & (noise / (emf * np.sqrt(np.maximum(self.power, 0.0))) < PRECISION)
+        done = measuring & ((pinned & (emf > 0)) | (k >= MAX_PROBE_PERIODS))
+        emf = np.where(self.power > 0, emf, np.inf)  # no motion measured in the longest probe: the slowest motor
+        if not done.any():
+            return
+        self.speed[done] = np.clip(np.where(emf[done] > 0, self.v_max[done] / emf[done], high), low, high)
+        b = self.briefing
+        speeds = np.where(np.isnan(self.speed), high, self.speed)
+        self.mind.brief(dataclasses.replace(b, physics=[assumed(p, s) for p, s in zip(b.physics, speeds)]))
+        mind = self.mind.mind
+        assert mind is not None  # briefed just now
+        for volts in self.team:  # the oracle keeps the plans of the episodes not settled now
+            mind.step(volts)
+        moved = done & (np.abs(self.speed / high - 1.0) > PRECISION)  # the fastest motor: the plan it moves on stands
+        if moved.any():
+            self.mind.oracle.replan(mind, np.flatnonzero(moved), k * self.params.control_period)
+
+
+def adaptive_policy(params: CableParams) -> DecentralisedPolicy:
+    """The adaptive bound for ``params.n_robots`` robots (the ``proprio`` observation set)."""
+    return DecentralisedPolicy(
+        [AdaptiveController(params, i) for i in range(params.n_robots)], "world", "bound-adaptive", "proprio"
+    )
