@@ -41,6 +41,9 @@ RANGES = {name: (low, high) for name, low, high in get_task("reach-random").rang
 PRECISION = 0.02
 #: Control periods of readings after which a robot settles on its motor whatever the precision.
 MAX_PROBE_PERIODS = 100
+#: A robot looks whether its readings pin its motor every this many periods (each look that
+#: settles an episode replays the team's commands and plans again).
+SETTLE_EVERY = 5
 #: Where the proprioceptive inputs sit in a ``proprio`` row: reel speed, motor current.
 SPEED, CURRENT = 5, 6
 #: Standard deviation of a reel speed reading, m/s (the sensor's stated noise).
@@ -68,14 +71,22 @@ class AdaptiveController:
         if len(briefing.rows) != briefing.batch:
             raise CableMJError("the adaptive bound is briefed on whole batches (it measures its motor per episode)")
         self.briefing = briefing
+        self.systems: dict[tuple[int, float], CableParams] = {}
         fastest = RANGES["noload_speed"][1]
-        self.mind.brief(dataclasses.replace(briefing, physics=[assumed(p, fastest) for p in briefing.physics]))
+        self.mind.brief(dataclasses.replace(briefing, physics=[self._assumed(p, fastest) for p in briefing.physics]))
         self.hold = np.array([p.hold_voltage for p in briefing.physics])
         self.v_max = np.array([p.max_voltage for p in briefing.physics])
         self.own: list[np.ndarray] = []  # this robot's commands, period by period
         self.team: list[np.ndarray] = []  # the team's, as this robot predicted them
         self.moment, self.power = np.zeros(briefing.batch), np.zeros(briefing.batch)
         self.speed = np.full(briefing.batch, np.nan)  # the motor speed settled on (NaN: still measuring)
+
+    def _assumed(self, physics: CableParams, noload_speed: float) -> CableParams:
+        """:func:`assumed`, made once per system and motor speed (a briefing's rows share their systems)."""
+        key = (id(physics), float(noload_speed))
+        if key not in self.systems:
+            self.systems[key] = assumed(physics, noload_speed)
+        return self.systems[key]
 
     def _applied(self, period: int) -> np.ndarray:
         """(B,) the voltage this robot's motor got in ``period``: its command of ``delay`` periods before, or the hold."""
@@ -93,10 +104,10 @@ class AdaptiveController:
             speed = inputs[:, SPEED] * REEL_SPEED_SCALE
             drive = self._applied(k - 1) - inputs[:, CURRENT] * self.v_max  # = K v
             self.moment += np.where(measuring, drive * speed, 0.0)
-            self.power += np.where(
-                measuring, speed * speed - SPEED_NOISE**2, 0.0
-            )  # unbiased: the reading's noise taken out
-            self._settle(measuring, k)
+            unbiased = speed * speed - SPEED_NOISE**2  # the reading's noise taken out
+            self.power += np.where(measuring, unbiased, 0.0)
+            if k % SETTLE_EVERY == 0:
+                self._settle(measuring, k)
         volts = self.mind.oracle(self.mind.mind)
         self.mind.mind.step(volts)
         self.team.append(volts)
@@ -118,7 +129,8 @@ class AdaptiveController:
         self.speed[done] = np.clip(np.where(emf[done] > 0, self.v_max[done] / emf[done], high), low, high)
         b = self.briefing
         speeds = np.where(np.isnan(self.speed), high, self.speed)
-        self.mind.brief(dataclasses.replace(b, physics=[assumed(p, s) for p, s in zip(b.physics, speeds)]))
+        physics = [self._assumed(p, s) for p, s in zip(b.physics, speeds)]
+        self.mind.brief(dataclasses.replace(b, physics=physics))
         mind = self.mind.mind
         assert mind is not None  # briefed just now
         for volts in self.team:  # the oracle keeps the plans of the episodes not settled now
