@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -86,3 +88,30 @@ def test_the_bounds_are_reference_rows_beside_the_oracle_not_team_members():
     with pytest.raises(CableMJError, match="reference"):
         parse_team("bound,gfs,gfs", 3)
     assert methods.get("bound").kind == methods.get("bound-adaptive").kind == methods.DECENTRALISED
+
+
+def _briefed_wrong(params, field: str, factor: float):
+    """The known-physics bound told each episode's physics with ``field`` off by ``factor``."""
+    policy = bound_policy(params)
+    brief = policy.brief
+
+    def wrong(briefing):
+        brief(
+            dataclasses.replace(
+                briefing, physics=[p.replace(**{field: getattr(p, field) * factor}) for p in briefing.physics]
+            )
+        )
+
+    policy.brief = wrong
+    return policy
+
+
+def test_the_law_needs_the_motor_speed_not_the_mass_or_the_stiffness():
+    """Why the adaptive bound measures its motor and assumes the rest: told a mass 1.5x or a
+    stiffness 10 % off, the known-physics bound still holds every episode; told a motor 20 % fast,
+    it loses some (a slow motor creeps to its tension for tens of seconds)."""
+    params, targets, kwargs = _level("reach-random", 3, 12)
+    physics = {"physics": kwargs["physics"]}  # no noise, no delay: the model error alone
+    for field, factor in (("mass", 1.5), ("stiffness", 0.9)):
+        assert run_episodes(params, _briefed_wrong(params, field, factor), targets, **physics).success.all()
+    assert not run_episodes(params, _briefed_wrong(params, "noload_speed", 1.2), targets, **physics).success.all()
