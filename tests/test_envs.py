@@ -182,3 +182,27 @@ def test_reward_scale_multiplies_rewards_and_returns():
     for bad in (0.0, -1.0, float("nan"), True, "big"):
         with pytest.raises(CableMJError, match="reward_scale"):
             gymnasium.make("cable_mj/Reach3-v0", reward_scale=bad)
+
+
+def test_the_proprio_set_is_offered_by_every_gymnasium_view():
+    """``observations="proprio"``: each robot's row has its own reel and current after the four
+    inputs, in the single env, the vector env and the multi-agent views alike."""
+    from cable_mj.envs.marl import MultiAgentVectorEnv, parallel_env
+
+    env = gymnasium.make("cable_mj/ReachRandom5-v0", observations="proprio")
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.shape == obs.shape == (5, 7) and env.observation_space.contains(obs)
+    envs = gymnasium.make_vec(
+        "cable_mj/Reach3-v0", num_envs=4, vectorization_mode="vector_entry_point", observations="proprio"
+    )
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (4, 3, 7)
+    obs, *_ = envs.step(np.full((4, 3), 6.0))
+    assert (obs[..., 5] > 0).all()  # every reel moves in at +6 V
+    marl = MultiAgentVectorEnv(num_envs=2, n_robots=3, observations="proprio")
+    assert marl.agent_observation_space().shape == (7,)
+    pz = parallel_env(n_robots=3, observations="proprio")
+    observations, _ = pz.reset(seed=0)
+    assert pz.observation_space("robot_0").shape == observations["robot_0"].shape == (7,)
+    with pytest.raises(CableMJError, match="observation set"):
+        gymnasium.make("cable_mj/Reach3-v0", observations="telepathy")

@@ -93,3 +93,9 @@ def test_partial_reset_leaves_the_other_teams_running():
     torch.testing.assert_close(
         ours.step(td)["next", "agents", "observation"], torch.as_tensor(obs, dtype=torch.float32), rtol=0, atol=0
     )
+
+
+def test_the_proprio_set_widens_each_agents_observation():
+    env = CableTorchRLEnv(num_envs=2, n_robots=3, observations="proprio")
+    check_env_specs(env)
+    assert env.reset()[("agents", "observation")].shape == (2, 3, 7)

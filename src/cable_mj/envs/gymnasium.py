@@ -13,11 +13,12 @@ constructor takes ``task``, ``frame`` ("world": the paper's inputs, "robot": rob
 drawn uniformly from the task's target region, seeded by ``reset(seed=...)``), ``reward_scale``
 (the reward's multiplier, default 1; :func:`unit_reward_scale` gives rewards of order 1), ``fault``
 (a standard mid-episode perturbation of :data:`cable_mj.envs.perturbations.PERTURBATIONS`, drawn per
-episode from the env's generator: which robot, when, how much) and any
+episode from the env's generator: which robot, when, how much), ``observations`` (the observation
+set: "paper", or "proprio" with each robot's own reel and motor current) and any
 :class:`~cable_mj.physics.params.CableParams` field (``stiffness=80.0``); an unknown keyword raises
 :class:`~cable_mj.errors.CableMJOptionError`, a ``TypeError`` as Python's own.
 
-Observations are every robot's four scaled inputs, (N, 4) per team (row i is robot i's own),
+Observations are every robot's scaled inputs, (N, 4) per team (row i is robot i's own; (N, 7) for "proprio"),
 actions the N voltages, reward the team's Eqn 3 progress per control step. A broken cable
 terminates; the end of the 20 s episode truncates. The vector env autoresets in Gymnasium's
 default ``next-step`` mode (``metadata["autoreset_mode"]``; ``autoreset_mode=`` chooses
@@ -42,6 +43,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from cable_mj.envs.batch import BatchEnv, check_seed
+from cable_mj.envs.observations import check_observations, input_count
 from cable_mj.envs.perturbations import Faults, get_perturbation
 from cable_mj.envs.target_sets import check_targets
 from cable_mj.envs.tasks import Task, get_task
@@ -95,13 +97,16 @@ class _Teams:
         task: Task,
         reward_scale: float = 1.0,
         fault: str | None = None,
+        observations: str = "paper",
     ):
         self.params, self.task = params, task
         self.fault = None if fault is None else get_perturbation(fault)
         self.reward_scale = check_reward_scale(reward_scale)
         if task.paths and targets is not None:
             raise CableMJError(f"task {task.name!r} moves its targets along drawn paths; it takes no targets")
-        self.batch = BatchEnv(params, num_envs, backend=backend, frame=frame, track_from_s=task.settle_s)
+        self.batch = BatchEnv(
+            params, num_envs, backend=backend, frame=frame, track_from_s=task.settle_s, observations=observations
+        )
         self.targets = None if targets is None else check_targets(params, targets)
         self.rngs = [seeding.np_random()[0] for _ in range(num_envs)]
         self.episode = np.zeros(num_envs, dtype=np.int64)
@@ -184,8 +189,10 @@ class CableEnv(gymnasium.Env):
         camera: str = "top",
         reward_scale: float = 1.0,
         fault: str | None = None,
+        observations: str = "paper",
         **param_fields,
     ):
+        self.observations = check_observations(observations)
         if render_mode not in (None, "rgb_array"):
             raise CableMJError(f"unknown render_mode {render_mode!r}; expected None or 'rgb_array'")
         for name, size in (("width", width), ("height", height)):
@@ -193,9 +200,9 @@ class CableEnv(gymnasium.Env):
                 raise CableMJError(f"{name} must be a whole number of pixels in 1..{MAX_PIXELS}, got {size!r}")
         self.task = get_task(task)
         self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
-        self._teams = _Teams(1, frame, backend, targets, self.params, self.task, reward_scale, fault)
+        self._teams = _Teams(1, frame, backend, targets, self.params, self.task, reward_scale, fault, observations)
         n, v = self.params.n_robots, self.params.max_voltage
-        self.observation_space = gymnasium.spaces.Box(-1.0, 1.0, (n, 4), dtype=np.float64)
+        self.observation_space = gymnasium.spaces.Box(-1.0, 1.0, (n, input_count(observations)), dtype=np.float64)
         self.action_space = gymnasium.spaces.Box(-v, v, (n,), dtype=np.float64)
         self.render_mode, self._size, self._camera = render_mode, (height, width), camera
         self._renderer = None
@@ -267,14 +274,18 @@ class CableVectorEnv(VectorEnv):
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         reward_scale: float = 1.0,
         fault: str | None = None,
+        observations: str = "paper",
         **param_fields,
     ):
+        self.observations = check_observations(observations)
         self.task = get_task(task)
         self.params = team_params(self.task, n_robots, robot_positions, **param_fields)
         if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, bool) or num_envs < 1:
             raise CableMJError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
         self.num_envs = int(num_envs)
-        self._teams = _Teams(self.num_envs, frame, backend, targets, self.params, self.task, reward_scale, fault)
+        self._teams = _Teams(
+            self.num_envs, frame, backend, targets, self.params, self.task, reward_scale, fault, observations
+        )
         try:
             self.autoreset_mode = AutoresetMode(autoreset_mode)
         except ValueError:
@@ -283,7 +294,9 @@ class CableVectorEnv(VectorEnv):
             ) from None
         self.metadata = {"autoreset_mode": self.autoreset_mode}
         n, v = self.params.n_robots, self.params.max_voltage
-        self.single_observation_space = gymnasium.spaces.Box(-1.0, 1.0, (n, 4), dtype=np.float64)
+        self.single_observation_space = gymnasium.spaces.Box(
+            -1.0, 1.0, (n, input_count(observations)), dtype=np.float64
+        )
         self.single_action_space = gymnasium.spaces.Box(-v, v, (n,), dtype=np.float64)
         self.observation_space = gymnasium.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, self.num_envs)

@@ -28,6 +28,7 @@ import numpy as np
 from pettingzoo import ParallelEnv
 
 from cable_mj.envs.gymnasium import CableEnv, CableVectorEnv
+from cable_mj.envs.observations import input_count
 from cable_mj.errors import CableMJError
 
 
@@ -43,7 +44,7 @@ class MultiAgentVectorEnv(CableVectorEnv):
         return obs, np.repeat(reward[:, None], self.params.n_robots, axis=1), terminated, truncated, info
 
     def agent_observation_space(self) -> gymnasium.spaces.Box:
-        return gymnasium.spaces.Box(-1.0, 1.0, (4,), dtype=np.float64)
+        return gymnasium.spaces.Box(-1.0, 1.0, (input_count(self.observations),), dtype=np.float64)
 
     def agent_action_space(self) -> gymnasium.spaces.Box:
         v = self.params.max_voltage
@@ -61,8 +62,9 @@ class CableParallelEnv(ParallelEnv):
         self.possible_agents = [f"robot_{i}" for i in range(self.team.params.n_robots)]
         self.agents: list[str] = []
         v = self.team.params.max_voltage
+        row = (input_count(self.team.observations),)
         self.observation_spaces = {
-            a: gymnasium.spaces.Box(-1.0, 1.0, (4,), dtype=np.float64) for a in self.possible_agents
+            a: gymnasium.spaces.Box(-1.0, 1.0, row, dtype=np.float64) for a in self.possible_agents
         }
         self.action_spaces = {a: gymnasium.spaces.Box(-v, v, (1,), dtype=np.float64) for a in self.possible_agents}
 

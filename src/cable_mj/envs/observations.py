@@ -67,7 +67,7 @@ def check_observations(name: str) -> str:
     return name
 
 
-def width(observations: str) -> int:
+def input_count(observations: str) -> int:
     """How many inputs each robot gets under an observation set."""
     return len(OBSERVATION_SETS[check_observations(observations)])
 

@@ -20,7 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
-from cable_mj.envs.observations import check_frame, check_frames, check_observations, width
+from cable_mj.envs.observations import check_frame, check_frames, check_observations, input_count
 from cable_mj.errors import CableMJError
 from cable_mj.physics.params import CableParams
 
@@ -70,7 +70,7 @@ class DecentralisedPolicy:
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """(B, N, K) scaled inputs (K: the observation set's width) -> (B, N) voltages."""
-        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != width(self.observations):
+        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != input_count(self.observations):
             raise CableMJError(f"policy for {self.n_robots} robots got inputs of shape {inputs.shape}")
         out = np.empty(inputs.shape[:2])
         for i, controller in enumerate(self.controllers):

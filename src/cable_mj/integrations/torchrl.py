@@ -9,7 +9,7 @@ BenchMARL and TorchRL's MARL tutorials read)::
     check_env_specs(env)
     rollout = env.rollout(1000, break_when_any_done=False)   # ended teams reset as TorchRL asks
 
-Keys: ``("agents", "observation")`` (B, N, 4), robot i's own inputs in row i; ``("agents",
+Keys: ``("agents", "observation")`` (B, N, 4; 7 with ``observations="proprio"``), robot i's own inputs in row i; ``("agents",
 "action")`` (B, N, 1) volts; ``("agents", "reward")`` (B, N, 1) the shared team reward (Eqn 3,
 times ``reward_scale``); ``"done"``, ``"terminated"`` (a broken cable), ``"truncated"`` (the 20 s
 ran out), (B, 1); ``"state"`` (B, 6 + 3N) the centralised state, for critics only; and, set on the
@@ -31,6 +31,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from cable_mj.envs.gymnasium import CableVectorEnv
+from cable_mj.envs.observations import input_count
 from cable_mj.errors import CableMJError
 
 #: The per-episode scores under ``"episode"``: name -> torch dtype.
@@ -68,6 +69,7 @@ class CableTorchRLEnv(EnvBase):
 
     def _make_specs(self) -> None:
         b, n, v = self.envs.num_envs, self.n_agents, self.envs.params.max_voltage
+        row = input_count(self.envs.observations)  # 4 inputs, 7 with "proprio"
         agents, team, flag = (b, n), (b,), (b, 1)
 
         def bools():
@@ -75,7 +77,7 @@ class CableTorchRLEnv(EnvBase):
 
         self.observation_spec = Composite(
             agents=Composite(
-                observation=Bounded(-1.0, 1.0, shape=(b, n, 4), dtype=torch.float32, device=self.device), shape=agents
+                observation=Bounded(-1.0, 1.0, shape=(b, n, row), dtype=torch.float32, device=self.device), shape=agents
             ),
             state=Unbounded(shape=(b, 6 + 3 * n), dtype=torch.float32, device=self.device),
             episode=Composite(

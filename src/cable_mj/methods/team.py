@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from cable_mj import methods
-from cable_mj.envs.observations import width
+from cable_mj.envs.observations import input_count
 from cable_mj.errors import CableMJError
 from cable_mj.methods import load_policy
 from cable_mj.physics.params import CableParams
@@ -54,7 +54,7 @@ class MixedTeam:
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """(B, N, 4) -> (B, N): each robot's voltage from its own controller and row only."""
-        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != width(self.observations):
+        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != input_count(self.observations):
             raise CableMJError(f"team for {self.n_robots} robots got inputs of shape {inputs.shape}")
         out = np.empty(inputs.shape[:2])
         for i in range(self.n_robots):
