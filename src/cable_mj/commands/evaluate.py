@@ -200,6 +200,7 @@ def run(args) -> int:
             "n_robots": params.n_robots,
             "task": args.task,
             "backend": args.backend,
+            "observations": getattr(policy, "observations", "paper"),
             "controller": str(controller) if controller else None,
             "trained_on": trained_on,
             "targets": str(args.targets) if args.targets else "test",

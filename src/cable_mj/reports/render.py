@@ -23,8 +23,8 @@ import mediapy
 import mujoco
 import numpy as np
 
-from cable_mj.envs.batch import BatchEnv
 from cable_mj.envs.policy import DecentralisedPolicy
+from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.target_sets import check_targets
 from cable_mj.errors import CableMJError
 from cable_mj.physics.model import render_model
@@ -53,14 +53,16 @@ def simulate(
     "target_path" (S, 2) (the target at t_k); plus "target" (2,) (the first) and "break_time"
     (s, or nan). A moving target: ``path`` (K + 1, 2) and ``target`` None. ``faults``: the
     episode's mid-episode perturbations (a one-row :class:`~cable_mj.envs.perturbations.Faults`)."""
-    goal = {"targets": check_targets(params, target)[:1]} if path is None else {"paths": np.asarray(path)[None]}
-    with BatchEnv(params, 1, backend=backend, frame=policy.frame, record=True) as env:
-        inputs = env.reset(**goal, faults=faults)
-        while env.running.any():
-            inputs, *_ = env.step(policy(env) if getattr(policy, "centralised", False) else policy(inputs))  # type: ignore[arg-type]
-        done = env.episodes()
+    goal = (
+        {"targets": check_targets(params, target)[:1]}
+        if path is None
+        else {"targets": None, "paths": np.asarray(path)[None]}
+    )
+    done = run_episodes(params, policy, backend=backend, record=True, faults=faults, **goal)
     assert done.trajectories is not None  # recorded: record=True
-    last = int(env.steps[0]) + 1
+    last = (
+        int(np.ceil(done.t_end[0] / params.control_period - 1e-9)) + 1
+    )  # samples t_0 .. the end of the last period run
     traj = {key: value[:last] for key, value in episode(done.trajectories, 0).items() if key != "target"}
     return {
         **traj,
