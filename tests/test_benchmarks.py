@@ -30,3 +30,18 @@ def _run(*argv: str) -> list[str]:
 def test_benchmark_runs(script, args, last):
     lines = _run(script, *args)
     assert lines[-1].startswith(last) and lines[-1].rstrip().endswith("x")
+
+
+@pytest.mark.slow
+def test_the_training_benchmark_runs():
+    lines = _run(
+        "benchmarks/bench_training.py",
+        "--ga-generations",
+        "1",
+        "2",
+        "--qlearn-episodes",
+        "10",
+        "--ppo-env-steps",
+        "8192",
+    )
+    assert lines[-3].startswith("ga_100_generations: ") and lines[-1].startswith("ppo_to_50_of_50: ")

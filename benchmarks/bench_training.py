@@ -1,0 +1,107 @@
+"""Training speed at N = 5, each trainer as a user runs it (``cable-mj train ...``), one run.
+
+(a) ``ga``: the shipped GA recipe (``cable-mj train gfs --robots 5 --validation 50
+    --seeded-fraction 1.0 --rule-mutation-rate 0.01``) for 1 and for 3 generations; their
+    difference over 2 is one generation (start-up, the knowledge seed's scoring and the file are
+    in both), projected to the shipped run's 100 generations;
+(b) ``qlearn``: ``cable-mj train qlearn --robots 5`` with its defaults, start to file;
+(c) ``ppo``: ``cable-mj train ppo --robots 5 --total-env-steps S``: env-steps per second of wall
+    time, and the run's own training clock at its first validation with all 50 targets held
+    (from its learning curve; if the budget ends first, the env-steps where the shipped
+    ``ppo5.json`` first held them, at this run's rate).
+
+Each line gives wall and CPU seconds (the child processes' user + system time). The last lines
+are the figures against the aims (GA: 100 generations in 3 minutes; Q-learning: 1 minute;
+PPO: 50/50 validation successes in 3 minutes). Not part of the test suite
+(tests/test_benchmarks.py only checks that it runs, at toy sizes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+GA_RECIPE = ["--robots", "5", "--validation", "50", "--seeded-fraction", "1.0", "--rule-mutation-rate", "0.01"]
+#: ``cable-mj`` in this interpreter (the script's venv or PYTHONPATH=src).
+CLI = "import sys; from cable_mj.cli import main; sys.exit(main(sys.argv[1:]))"
+#: The aims, in seconds.
+AIMS = {"ga_100_generations": 180.0, "qlearn": 60.0, "ppo_to_50_of_50": 180.0}
+
+
+def train(*argv: str, out: Path) -> tuple[float, float]:
+    """Wall and CPU seconds of one ``cable-mj train`` run (its own process, as a user runs it)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run(
+        [sys.executable, "-c", CLI, "train", *argv, "--out", str(out)],
+        check=True,
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--ppo-env-steps", type=int, default=2_000_000, help="PPO's budget here (default 2 M)")
+    parser.add_argument("--qlearn-episodes", type=int, help="Q-learning episodes (default: its own)")
+    parser.add_argument("--ga-generations", type=int, nargs=2, default=(1, 3), metavar=("FEW", "MORE"))
+    args = parser.parse_args()
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; N = 5")
+    projected = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        few, more = args.ga_generations
+        ga = {g: train("gfs", *GA_RECIPE, "--generations", str(g), out=Path(tmp) / f"ga{g}.json") for g in (few, more)}
+        per_generation = (ga[more][0] - ga[few][0]) / (more - few)
+        cpu_per_generation = (ga[more][1] - ga[few][1]) / (more - few)
+        print(f"ga {few} generations: {ga[few][0]:.1f} s wall, {ga[few][1]:.1f} s CPU")
+        print(f"ga {more} generations: {ga[more][0]:.1f} s wall, {ga[more][1]:.1f} s CPU")
+        print(f"ga per generation: {per_generation:.2f} s wall, {cpu_per_generation:.2f} s CPU")
+        projected["ga_100_generations"] = ga[few][0] + (100 - few) * per_generation
+
+        episodes = [] if args.qlearn_episodes is None else ["--episodes", str(args.qlearn_episodes)]
+        wall, cpu = train("qlearn", "--robots", "5", *episodes, out=Path(tmp) / "qlearn5.json")
+        print(f"qlearn defaults{' ' + ' '.join(episodes) if episodes else ''}: {wall:.1f} s wall, {cpu:.1f} s CPU")
+        projected["qlearn"] = wall
+
+        ppo_out = Path(tmp) / "ppo5.json"
+        wall, cpu = train("ppo", "--robots", "5", "--total-env-steps", str(args.ppo_env_steps), out=ppo_out)
+        meta = json.loads(ppo_out.read_text())["metadata"]
+        print(
+            f"ppo {meta['env_steps'] / 1e6:.2f} M env-steps: {wall:.1f} s wall, {cpu:.1f} s CPU, "
+            f"{meta['env_steps'] / wall:,.0f} env-steps/s"
+        )
+        held = [r for r in meta["learning_curve"] if r["val_successes"] == r["val_of"]]
+        if held:  # the run's own clock at its first validation with every target held
+            print(
+                f"ppo: all {held[0]['val_of']} validation targets held at update {held[0]['update']}, "
+                f"{held[0]['env_steps'] / 1e6:.2f} M env-steps, {held[0]['wall_s']:.1f} s into training"
+            )
+            projected["ppo_to_50_of_50"] = held[0]["wall_s"]
+        else:
+            shipped = json.loads((ROOT / "controllers" / "ppo5.json").read_text())["metadata"]["learning_curve"]
+            steps = next(r["env_steps"] for r in shipped if r["val_successes"] == r["val_of"])
+            print(
+                f"ppo: not every validation target held within the budget; the shipped run held them at "
+                f"{steps / 1e6:.2f} M env-steps (projected at this run's rate)"
+            )
+            projected["ppo_to_50_of_50"] = steps / (meta["env_steps"] / wall)
+    for name, seconds in projected.items():
+        verdict = "met" if seconds <= AIMS[name] else "not met"
+        print(f"{name}: {seconds / 60:.1f} min (aim {AIMS[name] / 60:.0f} min: {verdict})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
