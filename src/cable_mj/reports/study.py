@@ -34,7 +34,7 @@ from tqdm import tqdm
 from cable_mj import methods
 from cable_mj.envs.rollout import dead_mask, run_episodes, summarize
 from cable_mj.envs.target_sets import irregular_scenarios, scenario_set
-from cable_mj.envs.tasks import LADDER
+from cable_mj.envs.tasks import LADDER, get_task, standard_episodes
 from cable_mj.errors import CableMJError
 from cable_mj.gl import check_rendering
 from cable_mj.io.controller_files import SHIPPED_DIR, read_controller
@@ -114,6 +114,8 @@ class StudyConfig:
     physics_map_teams: tuple[int, ...] = (5,)
     physics_map_points: int = 6
     physics_map_targets: int = 20
+    #: Filmed on the heavy, fast-motored reach-random test episode (:func:`hard_episode`) at each video team.
+    hard_video_methods: tuple[str, ...] = ("bound-adaptive",)
     #: Team sizes filmed (every method of ``methods``, one test episode each).
     video_teams: tuple[int, ...] = (5,)
     seed: int = 0
@@ -760,6 +762,12 @@ def videos_section(config: StudyConfig, results: dict) -> list[str]:
     return (
         ["## Videos", ""]
         + [f"- [{label(m)}, {n} robots]({m}{n}.mp4)" for n in config.video_teams for m in config.methods]
+        + [
+            f"- [{label(m)}, {n} robots, reach-random test episode {hard_episode(n)[0]}: a heavy object on fast "
+            f"motors, no noise or delay]({m}{n}-hard.mp4)"
+            for n in config.video_teams
+            for m in config.hard_video_methods
+        ]
         + [""]
     )
 
@@ -820,6 +828,32 @@ def write_media(out: Path, config: StudyConfig) -> None:
                 render_video(
                     params, traj, out / f"{m}{n}.mp4", fps=25, width=480, height=360, still=still, still_time=2.0
                 )
+    write_hard_videos(out, config)
+
+
+def hard_episode(n_robots: int) -> tuple[int, CableParams, np.ndarray]:
+    """The first reach-random test episode with an object over 0.2 kg on motors over 1 m/s (where
+    every learned controller fails in the physics map), else the first: its index, its physics
+    and its target."""
+    task = get_task("reach-random")
+    targets, draw = standard_episodes(task, task.params(n_robots=n_robots), "test")
+    assert draw.physics is not None  # reach-random draws the physics
+    hard = [k for k, p in enumerate(draw.physics) if p.mass > 0.2 and p.noload_speed > 1.0]
+    k = hard[0] if hard else 0
+    return k, draw.physics[k], targets[k]
+
+
+def write_hard_videos(out: Path, config: StudyConfig) -> None:
+    """``<method><n>-hard.mp4``: each of ``hard_video_methods`` on :func:`hard_episode` (its
+    physics, without its sensor noise and delay)."""
+    from cable_mj.reports.render import render_video, simulate
+
+    for n in config.video_teams:
+        k, params, target = hard_episode(n)
+        for m in config.hard_video_methods:
+            traj = simulate(params, load_policy(m, params, task="reach-random"), target, backend="twin")
+            title = f"{m}: {params.mass:.2f} kg on {params.noload_speed:.1f} m/s motors"
+            render_video(params, traj, out / f"{m}{n}-hard.mp4", fps=25, width=480, height=360, title=title)
 
 
 def write_figures(out: Path, config: StudyConfig, results: dict) -> None:
