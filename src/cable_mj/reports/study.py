@@ -832,9 +832,9 @@ def write_media(out: Path, config: StudyConfig) -> None:
 
 
 def hard_episode(n_robots: int) -> tuple[int, CableParams, np.ndarray]:
-    """The first reach-random test episode with an object over 0.2 kg on motors over 1 m/s (where
-    every learned controller fails in the physics map), else the first: its index, its physics
-    and its target."""
+    """The first reach-random test episode with an object over 0.2 kg on motors over 1 m/s (the
+    corner of the physics map every learned controller loses), else the first: its index, its
+    physics and its target."""
     task = get_task("reach-random")
     targets, draw = standard_episodes(task, task.params(n_robots=n_robots), "test")
     assert draw.physics is not None  # reach-random draws the physics
