@@ -7,15 +7,19 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def written_lines(relative: str) -> set[str]:
-    """The lines of a file under the checkout as committed (HEAD) and as it is now: ``make demo``
+def versions(relative: str) -> list[list[str]]:
+    """The lines of a file under the checkout as it is now and as committed (HEAD): ``make demo``
     rewrites renders/ on the user's machine, whose last bits may differ from the committed run's,
     and a study regenerated but not yet committed is where freshly copied rows come from."""
-    lines = set((ROOT / relative).read_text().splitlines())
     committed = subprocess.run(
         ["git", "-C", str(ROOT), "show", f"HEAD:{relative}"], capture_output=True, text=True, check=False
     )
-    return lines | set(committed.stdout.splitlines())
+    return [(ROOT / relative).read_text().splitlines(), committed.stdout.splitlines()]
+
+
+def written_lines(relative: str) -> set[str]:
+    """Every line of either version of the file (:func:`versions`)."""
+    return set().union(*versions(relative))
 
 
 def section(title: str) -> str:
@@ -68,12 +72,7 @@ def _table_after(lines: list[str], heading: str) -> list[str]:
 
 def test_each_ladder_table_of_the_readme_is_the_study_table_of_its_team():
     readme = (ROOT / "README.md").read_text().splitlines()
-    studies = [
-        (ROOT / "renders" / "study.md").read_text().splitlines(),
-        subprocess.run(
-            ["git", "-C", str(ROOT), "show", "HEAD:renders/study.md"], capture_output=True, text=True, check=False
-        ).stdout.splitlines(),
-    ]
+    studies = versions("renders/study.md")
     for n in (3, 5):
         shown = _table_after(readme, f"N = {n}:")
         assert any(

@@ -60,9 +60,8 @@ def simulate(
     )
     done = run_episodes(params, policy, backend=backend, record=True, faults=faults, **goal)
     assert done.trajectories is not None  # recorded: record=True
-    last = (
-        int(np.ceil(done.t_end[0] / params.control_period - 1e-9)) + 1
-    )  # samples t_0 .. the end of the last period run
+    periods = int(np.ceil(done.t_end[0] / params.control_period - 1e-9))  # run, the one a cable broke in included
+    last = periods + 1  # samples t_0 .. t_periods
     traj = {key: value[:last] for key, value in episode(done.trajectories, 0).items() if key != "target"}
     return {
         **traj,

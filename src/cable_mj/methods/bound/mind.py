@@ -15,8 +15,8 @@ exact but redundant), faults (a dead motor or a snapped cable it cannot tell fro
 any physics it is not briefed on. So it measures the cost of decentralisation alone, with the
 physics known: where it equals the oracle, a gap between a learned decentralised controller and
 the oracle is the learner's, not the price of having no communication. Where the physics is not
-known (each episode's mass or motors drawn from a range), robots must estimate it from their own
-sensors; that adaptive bound is not built yet.
+known (each episode's mass or motors drawn from a range), each robot measures its own motor and
+assumes the rest: the adaptive bound, :mod:`cable_mj.methods.bound.adaptive`, on this mind.
 """
 
 from __future__ import annotations
