@@ -8,11 +8,9 @@ the cables' stiffness well off (a motor at rest is a tension source, whatever th
 robot assumes the middle of those ranges; it does not hold it with the motor speed a few percent
 off (a slow motor creeps to its tension over tens of seconds), so the robot measures that.
 
-Each robot reads its own reel speed v and motor current (the ``proprio`` observation set:
-c = (V - K v) / V_max, K the back-EMF constant) while the team moves on the plan for the
-fastest motor of the range (the gentlest voltages). It takes K by least squares over its own
-readings, K = sum((V - c V_max) v) / sum(v^2 - s_v^2), where V is its own motor's voltage (it
-knows its commands and its delay) and s_v the speed reading's noise (which would bias K low). It
+Each robot reads its own reel speed and motor current (the ``proprio`` observation set) while
+the team moves on the plan for the fastest motor of the range (the gentlest voltages), and
+fits its motor's back-EMF constant K to them (:class:`~cable_mj.methods.motor_fit.MotorFit`). It
 settles as soon as the readings pin K to :data:`PRECISION` (from its sensors' stated noise), at
 the latest after :data:`MAX_PROBE_PERIODS`. Every motor of an episode is the same model, so
 every robot measures nearly the same K without a word. It then runs the known-physics bound's
@@ -27,11 +25,11 @@ import dataclasses
 
 import numpy as np
 
-from cable_mj.envs.observations import PROPRIO_NOISE, REEL_SPEED_SCALE
 from cable_mj.envs.policy import Briefing, DecentralisedPolicy
 from cable_mj.envs.tasks import get_task
 from cable_mj.errors import CableMJError
 from cable_mj.methods.bound.mind import MindController
+from cable_mj.methods.motor_fit import MotorFit
 from cable_mj.physics.params import CableParams
 
 #: The ranges the robot does not know its episode's value in (every level lies inside them).
@@ -44,10 +42,6 @@ MAX_PROBE_PERIODS = 100
 #: A robot looks whether its readings pin its motor every this many periods (each look that
 #: settles an episode replays the team's commands and plans again).
 SETTLE_EVERY = 5
-#: Where the proprioceptive inputs sit in a ``proprio`` row: reel speed, motor current.
-SPEED, CURRENT = 5, 6
-#: Standard deviation of a reel speed reading, m/s (the sensor's stated noise).
-SPEED_NOISE = PROPRIO_NOISE[1] * REEL_SPEED_SCALE
 
 
 def assumed(physics: CableParams, noload_speed: float) -> CableParams:
@@ -78,7 +72,7 @@ class AdaptiveController:
         self.v_max = np.array([p.max_voltage for p in briefing.physics])
         self.own: list[np.ndarray] = []  # this robot's commands, period by period
         self.team: list[np.ndarray] = []  # the team's, as this robot predicted them
-        self.moment, self.power = np.zeros(briefing.batch), np.zeros(briefing.batch)
+        self.fit = MotorFit(self.v_max)
         self.speed = np.full(briefing.batch, np.nan)  # the motor speed settled on (NaN: still measuring)
 
     def _assumed(self, physics: CableParams, noload_speed: float) -> CableParams:
@@ -101,11 +95,7 @@ class AdaptiveController:
         k = len(self.own)
         measuring = np.isnan(self.speed)
         if k > 0 and measuring.any():  # the readings after period k - 1
-            speed = inputs[:, SPEED] * REEL_SPEED_SCALE
-            drive = self._applied(k - 1) - inputs[:, CURRENT] * self.v_max  # = K v
-            self.moment += np.where(measuring, drive * speed, 0.0)
-            unbiased = speed * speed - SPEED_NOISE**2  # the reading's noise taken out
-            self.power += np.where(measuring, unbiased, 0.0)
+            self.fit.add(self._applied(k - 1)[measuring], inputs[measuring], measuring)
             if k % SETTLE_EVERY == 0:
                 self._settle(measuring, k)
         volts = self.mind.oracle(self.mind.mind)
@@ -118,12 +108,10 @@ class AdaptiveController:
         """Settle the episodes whose K the readings pin down (or that measured long enough):
         replay the team's commands under the measured motors, plan those episodes again from now."""
         low, high = RANGES["noload_speed"]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            emf = self.moment / self.power  # K = V_max / no-load speed
-            noise = np.hypot(PROPRIO_NOISE[2] * self.v_max, emf * SPEED_NOISE)
-            pinned = (self.power > 0) & (noise / (emf * np.sqrt(np.maximum(self.power, 0.0))) < PRECISION)
-        done = measuring & ((pinned & (emf > 0)) | (k >= MAX_PROBE_PERIODS))
-        emf = np.where(self.power > 0, emf, np.inf)  # no motion measured in the longest probe: the slowest motor
+        emf, error = self.fit.emf()
+        done = measuring & (
+            (error < PRECISION) | (k >= MAX_PROBE_PERIODS)
+        )  # inf: no motion measured, the slowest motor
         if not done.any():
             return
         self.speed[done] = np.clip(np.where(emf[done] > 0, self.v_max[done] / emf[done], high), low, high)
