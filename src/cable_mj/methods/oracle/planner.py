@@ -60,6 +60,12 @@ class Oracle:
     tension_cap: float = 85.0
     ringing_m: float = 0.001
     corrections: int = 2
+    #: None: the oracle's own law, each reel to its planned length at the clock's time. A time in
+    #: seconds: the law of a teacher whose command is a smooth function of the state wherever the
+    #: team is (what a student can learn from, :mod:`cable_mj.methods.student`): it goes on along
+    #: the plan from the plan's point nearest the reels now (behind or ahead of the clock), and
+    #: brings reels off the plan's path back onto it in this time. On the plan both are the same.
+    catch_up_s: float | None = None
 
     centralised = True
     frame = "world"
@@ -95,7 +101,12 @@ class Oracle:
         period = p.control_period
         predicted = predict(env, env.state(), env.committed(), env.delay)
         t_apply = (env.steps + env.delay) * period
-        goal = self._reel_at(t_apply + period)
+        if self.catch_up_s is None:
+            goal = self._reel_at(t_apply + period)
+        else:
+            nearest, t_nearest = self._nearest(predicted.reel_pos)
+            step = self._reel_at(self.start + t_nearest + period) - nearest
+            goal = predicted.reel_pos + step + (nearest - predicted.reel_pos) * (period / self.catch_up_s)
         gain, bemf, v_max = (c[i][:, None] for i in (kernels.GAIN, kernels.BEMF, kernels.V_MAX))
         tension = tensions(env, predicted)
         volts = (tension + bemf * (goal - predicted.reel_pos) / period) / gain
@@ -104,6 +115,20 @@ class Oracle:
             reached = predict(env, predicted, np.clip(volts, -v_max, v_max)[None], one).reel_pos
             volts = volts + bemf / gain * (goal - reached) / period
         return np.clip(volts, -v_max, v_max)
+
+    def _nearest(self, reel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The point of each row's plan nearest the reel lengths ``reel`` (B, N) (the plan is a
+        straight line in reel space) and its time on the plan."""
+        assert self.reels is not None and self.times is not None
+        first, last = self.reels[:, 0], self.reels[:, -1]
+        way = last - first
+        length = np.einsum("bn,bn->b", way, way)
+        s = np.clip(np.einsum("bn,bn->b", reel - first, way) / np.maximum(length, 1e-18), 0.0, 1.0)
+        s = np.where(length > 1e-18, s, 1.0) * PATH_POINTS
+        j = np.minimum(s.astype(np.int64), PATH_POINTS - 1)
+        b = np.arange(len(j))
+        t = self.times[b, j] + (s - j) * (self.times[b, j + 1] - self.times[b, j])
+        return first + (s / PATH_POINTS)[:, None] * way, t
 
     def _reel_at(self, t: np.ndarray) -> np.ndarray:
         """(B, N) planned reel lengths at times ``t`` (B,) (held before the start and after the end)."""
