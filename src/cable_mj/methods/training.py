@@ -21,7 +21,7 @@ import numpy as np
 from cable_mj.errors import CableMJError
 from cable_mj.io.outputs import as_output, path_of, show
 from cable_mj.io.readers import read_npz
-from cable_mj.physics.params import CableParams
+from cable_mj.physics.params import MAX_ROBOTS, CableParams
 
 METADATA_SCHEMA = "cable_mj.training"
 
@@ -71,6 +71,33 @@ def check_array(
     if array.dtype.kind == "f" and not np.all(np.isfinite(array) | (allow_nan & np.isnan(array))):
         raise CableMJError(f"checkpoint {show(path)}: {name} holds NaN or infinity")
     return array
+
+
+def check_network_config(cfg, counts: tuple[str, ...], max_count: int, max_layers: int, max_width: int) -> None:
+    """The checks every network trainer's config makes (PPO, the student), as one-line errors:
+    ``robots`` team sizes and ``hidden`` layer widths as tuples of whole numbers in range (set
+    back on the frozen ``cfg``), the counters ``counts`` in 1..``max_count``, ``seed`` >= 0."""
+    for name in ("robots", "hidden"):
+        value = getattr(cfg, name)
+        if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+            raise CableMJError(f"{name} must be a list of whole numbers, got {value!r}")
+        object.__setattr__(cfg, name, tuple(value))
+    if not cfg.robots or not all(_whole(n) and 3 <= n <= MAX_ROBOTS for n in cfg.robots):
+        raise CableMJError(f"robots must list team sizes >= 3 (at most {MAX_ROBOTS}), got {cfg.robots}")
+    if len(cfg.hidden) > max_layers or not all(_whole(n) and 1 <= n <= max_width for n in cfg.hidden):
+        raise CableMJError(f"hidden must list at most {max_layers} layer widths in 1..{max_width}, got {cfg.hidden}")
+    object.__setattr__(cfg, "robots", tuple(int(n) for n in cfg.robots))
+    object.__setattr__(cfg, "hidden", tuple(int(n) for n in cfg.hidden))
+    for name in counts:
+        value = getattr(cfg, name)
+        if not _whole(value) or not 1 <= value <= max_count:
+            raise CableMJError(f"{name} must be a whole number in 1..{max_count:.0e}, got {value!r}")
+    if not _whole(cfg.seed) or cfg.seed < 0:
+        raise CableMJError(f"seed must be a whole number >= 0, got {cfg.seed!r}")
+
+
+def _whole(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 def params_record(params: CableParams) -> dict:
@@ -175,6 +202,23 @@ class TrainingRun:
     curve: list[dict]
     commit: str
     write: Callable[[Any], Any]
+
+
+def validated_run(label: str, cfg, run, picked: str, write: Callable[[Any], Any]) -> TrainingRun:
+    """The :class:`TrainingRun` of a run that validates as it goes and keeps its best network (PPO,
+    the student): ``run`` has ``best["validation"]``, ``curve`` (points with ``env_steps``,
+    ``wall_s``, ``val_successes``, ``val_of``), ``env_steps``, ``wall_s``, ``cpu_s`` and ``commit``;
+    ``picked`` names the point kept ("update 40")."""
+    best = run.best["validation"]
+    curve = [
+        {"env_steps": p["env_steps"], "wall_s": p["wall_s"], "success": p["val_successes"] / p["val_of"]}
+        for p in run.curve
+    ]
+    summary = (
+        f"{label} N={','.join(map(str, cfg.robots))}: validation {best['successes']}/{best['of']} at {picked}; "
+        f"{run.env_steps} env-steps, {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU"
+    )
+    return TrainingRun(summary, cfg.to_dict(), run.env_steps, run.wall_s, run.cpu_s, curve, run.commit, write)
 
 
 class Trainer(Protocol):

@@ -18,34 +18,45 @@ from cable_mj.physics.params import CableParams
 KIND = "ppo"
 
 
-class PPOController:
-    """One robot's deployed policy, the actor's mean in numpy:
-    ``V = clip(V_hold + V_max * mlp(inputs), -V_max, V_max)`` (tanh hidden layers).
+class NumpyMLP:
+    """A trained tanh MLP with one output, in numpy (float32: the precision torch trained it in,
+    and numpy's float32 tanh is vectorised where its float64 one is not). ``weights``:
+    ``{"layers": [{"w": (in, out), "b": (out,)}, ...]}``, checked to chain ``inputs`` -> ... -> 1."""
 
-    The network runs in float32, the precision torch trained it in: numpy's float32 tanh is
-    vectorised where its float64 one is not, and the actor was most of the study's CPU time."""
-
-    def __init__(self, weights: dict, params: CableParams):
+    def __init__(self, weights: dict, inputs: int):
         try:
             self.layers = [
                 (np.asarray(layer["w"], dtype=np.float32), np.asarray(layer["b"], dtype=np.float32))
                 for layer in weights["layers"]
             ]
         except (KeyError, TypeError, ValueError) as err:
-            raise CableMJError(f"malformed ppo network ({err!r})") from None
+            raise CableMJError(f"malformed network ({err!r})") from None
         if not all(np.all(np.isfinite(w)) and np.all(np.isfinite(b)) for w, b in self.layers):
-            raise CableMJError("ppo network holds NaN or infinite weights")
-        sizes = [4] + [b.shape[0] for _, b in self.layers]
+            raise CableMJError("network holds NaN or infinite weights")
+        sizes = [inputs] + [b.shape[0] for _, b in self.layers]
         if sizes[-1] != 1 or any(w.shape != (a, c) for (w, _), a, c in zip(self.layers, sizes[:-1], sizes[1:])):
-            raise CableMJError(f"ppo network layers do not chain 4 -> ... -> 1: {[w.shape for w, _ in self.layers]}")
-        self.hold, self.v_max = params.hold_voltage, params.max_voltage
+            raise CableMJError(f"network layers do not chain {inputs} -> ... -> 1: {[w.shape for w, _ in self.layers]}")
+        self.inputs = inputs
 
-    def act(self, inputs: np.ndarray) -> np.ndarray:
-        h = inputs.astype(np.float32)
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """(B, inputs) -> (B,) float64."""
+        h = x.astype(np.float32)
         for w, b in self.layers[:-1]:
             h = np.tanh(h @ w + b)
         w, b = self.layers[-1]
-        return np.clip(self.hold + self.v_max * (h @ w + b)[:, 0].astype(float), -self.v_max, self.v_max)
+        return (h @ w + b)[:, 0].astype(float)
+
+
+class PPOController:
+    """One robot's deployed policy, the actor's mean: ``V = clip(V_hold + V_max * mlp(inputs),
+    -V_max, V_max)``. The actor was most of the study's CPU time, hence float32 (:class:`NumpyMLP`)."""
+
+    def __init__(self, weights: dict, params: CableParams):
+        self.network = NumpyMLP(weights, 4)
+        self.hold, self.v_max = params.hold_voltage, params.max_voltage
+
+    def act(self, inputs: np.ndarray) -> np.ndarray:
+        return np.clip(self.hold + self.v_max * self.network(inputs), -self.v_max, self.v_max)
 
 
 def team_policy(weights: dict, params: CableParams, name: str = "ppo") -> DecentralisedPolicy:

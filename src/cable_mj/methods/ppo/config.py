@@ -11,8 +11,8 @@ import numpy as np
 
 from cable_mj.envs.tasks import get_task
 from cable_mj.errors import CableMJError
-from cable_mj.methods.training import TrainingRun
-from cable_mj.physics.params import MAX_ROBOTS, CableParams
+from cable_mj.methods.training import TrainingRun, check_network_config, validated_run
+from cable_mj.physics.params import CableParams
 
 #: Counters of a run: whole numbers >= 1.
 COUNTS = (
@@ -48,10 +48,6 @@ RANGES = {
 #: flattened batch's copies of them (x3).
 BYTES_PER_AGENT_PERIOD = 4 * 8 * 3
 MAX_BUFFER_BYTES = 4 * 2**30
-
-
-def _whole(value) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 def _number(value) -> bool:
@@ -131,31 +127,13 @@ class PPOConfig:
     physics: tuple[tuple[str, object], ...] = ()
 
     def __post_init__(self) -> None:
-        for name in ("robots", "hidden"):
-            value = getattr(self, name)
-            if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
-                raise CableMJError(f"{name} must be a list of whole numbers, got {value!r}")
-            object.__setattr__(self, name, tuple(value))
+        check_network_config(self, COUNTS, MAX_COUNT, MAX_LAYERS, MAX_WIDTH)
         try:
             physics = dict(self.physics)
         except (TypeError, ValueError):
             raise CableMJError(f"physics must be (name, value) pairs, got {self.physics!r}") from None
         object.__setattr__(self, "physics", tuple(physics.items()))
-        if not self.robots or not all(_whole(n) and 3 <= n <= MAX_ROBOTS for n in self.robots):
-            raise CableMJError(f"robots must list team sizes >= 3 (at most {MAX_ROBOTS}), got {self.robots}")
-        if len(self.hidden) > MAX_LAYERS or not all(_whole(n) and 1 <= n <= MAX_WIDTH for n in self.hidden):
-            raise CableMJError(
-                f"hidden must list at most {MAX_LAYERS} layer widths in 1..{MAX_WIDTH}, got {self.hidden}"
-            )
-        object.__setattr__(self, "robots", tuple(int(n) for n in self.robots))
-        object.__setattr__(self, "hidden", tuple(int(n) for n in self.hidden))
         task = get_task(self.task)
-        for name in COUNTS:
-            value = getattr(self, name)
-            if not _whole(value) or not 1 <= value <= MAX_COUNT:
-                raise CableMJError(f"{name} must be a whole number in 1..{MAX_COUNT:.0e}, got {value!r}")
-        if not _whole(self.seed) or self.seed < 0:
-            raise CableMJError(f"seed must be a whole number >= 0, got {self.seed!r}")
         for name, (low, high, closed) in RANGES.items():
             value = getattr(self, name)
             if (
@@ -237,24 +215,8 @@ class PPOTrainer:
         from cable_mj.methods.ppo import learner  # numba/torch: only when it trains
 
         run, _ = learner.train(cfg, checkpoint=checkpoint, resume=resume, progress=progress)
-        best = run.best["validation"]
-        curve = [
-            {"env_steps": p["env_steps"], "wall_s": p["wall_s"], "success": p["val_successes"] / p["val_of"]}
-            for p in run.curve
-        ]
-        summary = (
-            f"ppo N={','.join(map(str, cfg.robots))}: validation {best['successes']}/{best['of']} at update "
-            f"{run.best['update']}; {run.env_steps} env-steps, {run.wall_s:.0f} s wall, {run.cpu_s:.0f} s CPU"
-        )
-        return TrainingRun(
-            summary,
-            cfg.to_dict(),
-            run.env_steps,
-            run.wall_s,
-            run.cpu_s,
-            curve,
-            run.commit,
-            lambda out: learner.save_run(out, cfg, run, command),
+        return validated_run(
+            "ppo", cfg, run, f"update {run.best['update']}", lambda out: learner.save_run(out, cfg, run, command)
         )
 
 
