@@ -38,10 +38,15 @@ def test_with_the_physics_known_the_bound_scores_what_the_oracle_does(level):
         np.testing.assert_allclose(getattr(bound, field), getattr(oracle, field), rtol=1e-12, atol=1e-15)
 
 
-@pytest.mark.parametrize("make", [bound_policy, adaptive_policy])
+def _student(params):
+    return methods.load_policy("student", params)
+
+
+@pytest.mark.parametrize("make", [bound_policy, adaptive_policy, _student])
 def test_robot_i_voltage_depends_on_no_other_robot_inputs(make):
-    """Two bound teams briefed alike; one is fed the true inputs, the other the same with every
-    other robot's row replaced by noise or permuted: robot i's voltages agree at every period."""
+    """Two teams briefed alike (the bounds, and the student with its memory); one is fed the true
+    inputs, the other the same with every other robot's row replaced by noise or permuted:
+    robot i's voltages agree at every period."""
     params, targets, kwargs = _level("reach-random", 3, 4)
     rng = np.random.default_rng(7)
     env = BatchEnv(params, len(targets), observations=make(params).observations)

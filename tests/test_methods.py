@@ -47,7 +47,8 @@ def test_missing_shipped_file_says_how_to_train(fake_fuzzy):
     with pytest.raises(CableMJError) as err:
         methods.load_policy("gfs", CableParams(n_robots=5))
     assert str(err.value) == (
-        "method 'gfs' has no shipped controller for 5 robots (controllers/gfs5.json missing); "
+        "method 'gfs' has no shipped controller for 5 robots (controllers/gfs5.json, gfs5-reach-random.json "
+        "missing); "
         "train one with `cable-mj train gfs --robots 5`"
     )
 
@@ -90,13 +91,21 @@ def test_every_built_in_method_is_declared_once_with_its_kind():
         "qlearn-table",
         "ppo",
         "ppo-shared",
+        "student",
         "bound",
         "bound-adaptive",
         "oracle",
     }
     assert methods.names(kind=methods.CENTRALISED) == ("oracle",)
     assert methods.names(reference=True) == ("bound", "bound-adaptive") and list(registry)[-3] == "bound"
-    assert {m.name for m in registry.values() if m.trainer} == {"gfs", "gfs-shared", "qlearn", "ppo", "ppo-shared"}
+    assert {m.name for m in registry.values() if m.trainer} == {
+        "gfs",
+        "gfs-shared",
+        "qlearn",
+        "ppo",
+        "ppo-shared",
+        "student",
+    }
     assert all(m.plugin is None and m.label and m.summary for m in registry.values())
 
 

@@ -223,9 +223,9 @@ def get(name: str) -> Method:
 
 
 def fallback_tasks(task: str) -> tuple[str, ...]:
-    """The tasks whose controllers serve ``task``, best first: itself, then for a level of the
-    ladder reach-random and reach (``reach`` is served by reach controllers only)."""
-    return ("reach",) if task == "reach" else tuple(dict.fromkeys((task, "reach-random", "reach")))
+    """The tasks whose controllers serve ``task``, best first: itself, then reach-random (trained
+    for every level), then reach."""
+    return tuple(dict.fromkeys((task, "reach-random", "reach")))
 
 
 def controller_for(method: str, n_robots: int, task: str = "reach") -> tuple[Path, str]:

@@ -35,14 +35,16 @@ TEAMS = (3, 5)
 
 def default_rows(teams=TEAMS) -> tuple[str, ...]:
     """Every method of the registry (learned ones per level), then ``METHOD@reach-random`` for
-    each learned method with a reach-random controller shipped for every team, then the
+    each learned method with a reach-random controller shipped for every team and a reach one
+    (without one, its own row runs the reach-random controller everywhere already), then the
     references (the decentralised bound) and the centralised ones."""
     registry = methods.registry()
     rows = [m for m in methods.names(ladder=True, reference=False) if registry[m].kind != methods.CENTRALISED]
     randomised = [
         f"{m}@reach-random"
         for m in rows
-        if registry[m].takes_file and all(registry[m].shipped_file(n, "reach-random").exists() for n in teams)
+        if registry[m].takes_file
+        and all(registry[m].shipped_file(n, t).exists() for n in teams for t in ("reach-random", "reach"))
     ]
     return (*rows, *randomised, *methods.names(ladder=True, reference=True), *methods.names(kind=methods.CENTRALISED))
 
