@@ -314,7 +314,7 @@ class CableVectorEnv(VectorEnv):
             self._np_random, self._np_random_seed = seeding.np_random(seed)
         obs = self._teams.reset(np.flatnonzero(mask), seed)
         self._pending &= ~mask
-        return obs, {}
+        return obs, {"episode_start": mask.copy()}
 
     def step(self, actions):
         if self.autoreset_mode == AutoresetMode.DISABLED and self._pending.any():
@@ -328,17 +328,24 @@ class CableVectorEnv(VectorEnv):
             rows = np.flatnonzero(self._pending)
             obs = self._teams.reset(rows, None)
             reward[rows], terminated[rows], truncated[rows] = 0.0, False, False
+            info["episode_start"] = self._pending.copy()
         elif self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             info["final_obs"], info["_final_obs"] = obs.copy(), done.copy()
             info["final_info"] = {"episode": info["episode"], "_episode": info["_episode"]}
             info["_final_info"] = done.copy()
             obs = self._teams.reset(np.flatnonzero(done), None)
+            info["episode_start"] = done.copy()
         self._pending = done if self.autoreset_mode != AutoresetMode.SAME_STEP else self._pending
         return obs, reward, terminated, truncated, info
 
     def state(self) -> np.ndarray:
         """(num_envs, 6 + 3N): the centralised state a critic may see (:meth:`BatchEnv.central_state`)."""
         return self._teams.batch.central_state()
+
+    def briefing(self, rows=None):
+        """What every robot knows as the episodes of ``rows`` start (:meth:`BatchEnv.briefing`): a
+        stateful policy is briefed with it where ``info["episode_start"]`` (reset, autoreset) is set."""
+        return self._teams.batch.briefing(rows)
 
     def close_extras(self, **kwargs):
         self._teams.batch.close()

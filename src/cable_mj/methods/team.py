@@ -45,15 +45,15 @@ class MixedTeam:
         ):
             raise CableMJError(f"a team assigns one of its {len(self.policies)} policies to each of {n} robots")
         self.n_robots = n
-        sets = {getattr(p, "observations", "paper") for p in self.policies}
-        if len(sets) > 1:
-            raise CableMJError(f"a team's members must read one observation set, got {sorted(sets)}")
-        self.observations = sets.pop()
+        # the team reads the widest set its members do (each set starts with the narrower ones'
+        # inputs: cable_mj.envs.observations), every member the first inputs of it that are its own
+        self.widths = [input_count(getattr(p, "observations", "paper")) for p in self.policies]
+        self.observations = getattr(self.policies[int(np.argmax(self.widths))], "observations", "paper")
         frames = np.array([p.frame for p in self.policies], dtype=object)[self.assignment]
         self.frame = frames[(0,) * frames.ndim] if (frames == frames.reshape(-1)[0]).all() else frames
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
-        """(B, N, 4) -> (B, N): each robot's voltage from its own controller and row only."""
+        """(B, N, K) -> (B, N): each robot's voltage from its own controller and row only."""
         if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != input_count(self.observations):
             raise CableMJError(f"team for {self.n_robots} robots got inputs of shape {inputs.shape}")
         out = np.empty(inputs.shape[:2])
@@ -61,8 +61,17 @@ class MixedTeam:
             column = self.assignment[..., i]
             for k in np.unique(column):
                 rows = slice(None) if column.ndim == 0 else column == k
-                out[rows, i] = self.policies[k].controllers[i].act(np.ascontiguousarray(inputs[rows, i, :]))
+                controller = self.policies[k].controllers[i]
+                own = np.ascontiguousarray(inputs[rows, i, : self.widths[k]])
+                # a controller with memory (``brief``) is told which of its briefed episodes these are
+                out[rows, i] = controller.act(own, rows) if hasattr(controller, "brief") else controller.act(own)
         return out
+
+    def brief(self, briefing) -> None:
+        """Hand the briefing to every member that takes one (:meth:`DecentralisedPolicy.brief`)."""
+        for policy in self.policies:
+            if hasattr(policy, "brief"):
+                policy.brief(briefing)
 
 
 def parse_team(spec: str, n_robots: int) -> list[tuple[str, Path | None]]:
