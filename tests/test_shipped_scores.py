@@ -13,7 +13,7 @@ A change to the physics, the scoring or a loader moves a figure far outside its 
 a count; a new release of a dependency does not.
 
 After a deliberate change, regenerate with ``python tests/test_shipped_scores.py --write`` (a few
-minutes) and say why in the commit."""
+minutes) and say why in the commit; a new shipped controller's cases alone: ``--add``."""
 
 from __future__ import annotations
 
@@ -45,6 +45,8 @@ CASES = [
     ("ppo", 5),
     ("ppo-shared", 3),
     ("ppo-shared", 5),
+    ("student", 3),
+    ("student", 5),
 ]
 #: MuJoCo is ~30x slower: the fast policies only (the twin covers all, and equals MuJoCo).
 MUJOCO_CASES = [("baseline", 5), ("qlearn", 3)]
@@ -113,12 +115,17 @@ def test_calibration_would_catch_a_real_change():
     assert move("mean_cost", entry["summary"]["mean_cost"], got["mean_cost"]) > 100 * entry["tolerance"]["mean_cost"]
 
 
-if __name__ == "__main__" and sys.argv[1:] == ["--write"]:
+if __name__ == "__main__" and sys.argv[1:] in (["--write"], ["--add"]):
     import mujoco
     import numba
 
+    # --add: calibrate only the cases the file lacks (a new controller), keep the others as written
+    kept = json.loads(DATA.read_text())["cases"] if sys.argv[1] == "--add" else {}
     cases = {
-        f"{m}/{n}/{b}": calibrate(m, n, b) for b, pairs in (("twin", CASES), ("mujoco", MUJOCO_CASES)) for m, n in pairs
+        key: kept[key] if key in kept else calibrate(m, n, b)
+        for b, pairs in (("twin", CASES), ("mujoco", MUJOCO_CASES))
+        for m, n in pairs
+        for key in [f"{m}/{n}/{b}"]
     }
     DATA.write_text(
         json.dumps(
