@@ -115,7 +115,7 @@ class StudyConfig:
     physics_map_points: int = 6
     physics_map_targets: int = 20
     #: Filmed on the heavy, fast-motored reach-random test episode (:func:`hard_episode`) at each video team.
-    hard_video_methods: tuple[str, ...] = ("bound-adaptive",)
+    hard_video_methods: tuple[str, ...] = ("bound-adaptive", "student")
     #: Team sizes filmed (every method of ``methods``, one test episode each).
     video_teams: tuple[int, ...] = (5,)
     seed: int = 0
@@ -220,7 +220,11 @@ def shipped_training() -> list[dict]:
             result = (
                 {
                     "validation_successes": f"{best['successes']}/{best['of']}",
-                    "picked_generation": f"update {meta.get('picked_update')}",
+                    "picked_generation": (  # PPO picks an update, the student an iteration
+                        f"update {meta['picked_update']}"
+                        if "picked_update" in meta
+                        else f"iteration {meta.get('picked_iteration')}"
+                    ),
                 }
                 if "successes" in best
                 else {}
