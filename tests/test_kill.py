@@ -144,6 +144,9 @@ TINY_STUDY = {
     "scorecard_teams": [3],
     "scorecard_methods": ["baseline", "gfs"],
     "mixed_methods": ["baseline", "gfs"],
+    "physics_map_methods": ["baseline"],
+    "physics_map_points": 2,
+    "physics_map_targets": 2,
 }
 
 
