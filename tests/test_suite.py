@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from dm_env import test_utils
 
-from cable_mj.envs import suite
+from cable_mj.envs import observations, suite
 from cable_mj.envs.batch import BatchEnv
 from cable_mj.envs.observations import scaled_inputs
 from cable_mj.envs.policy import baseline_policy
@@ -22,12 +22,13 @@ from cable_mj.physics.twin import Twin
 TARGET = [0.1, -0.05]
 
 
-def _env_case(domain: str, task: str) -> type:
+def _env_case(domain: str, task: str, observations: str = "paper") -> type:
     """An EnvironmentTestMixin case for one suite entry, with a 10-control-step episode."""
 
     class Case(test_utils.EnvironmentTestMixin, unittest.TestCase):
         def make_object_under_test(self):
-            return suite.load(domain, task, task_kwargs={"random": 0, "time_limit": 0.2})
+            kwargs = {"random": 0, "time_limit": 0.2, "observations": observations}
+            return suite.load(domain, task, task_kwargs=kwargs)
 
         def make_action_sequence(self):
             """Seeded random voltages, long enough to end an episode and start the next."""
@@ -36,11 +37,13 @@ def _env_case(domain: str, task: str) -> type:
             for _ in range(25):
                 yield rng.uniform(spec.minimum, spec.maximum)
 
-    Case.__name__ = Case.__qualname__ = f"Test{domain.title()}{task.title()}Environment"
+    name = f"{domain.title()}{task.title()}{'' if observations == 'paper' else observations.title()}"
+    Case.__name__ = Case.__qualname__ = f"Test{name}Environment"
     return Case
 
 
-globals().update({case.__name__: case for case in (_env_case(*entry) for entry in suite.ALL_TASKS)})
+CASES = [_env_case(*entry) for entry in suite.ALL_TASKS] + [_env_case("cable5", "reach-random", "proprio")]
+globals().update({case.__name__: case for case in CASES})
 
 
 def _load(n=3, **task_kwargs):
@@ -244,3 +247,36 @@ def test_edge_targets_come_from_the_ring():
     params = env.task.params
     assert not inside_polygon(params.replace(workspace_scale=0.8).workspace, targets).any()
     check_targets(params, targets)
+
+
+def test_proprio_observations_are_the_batched_envs(monkeypatch):
+    """``observations="proprio"``: each robot's inputs gain its own reel, reel speed and motor
+    current, the batched environment's readings of the same episode (noise off to compare them;
+    the motors drawn, so the current's back-EMF is the episode's), in both frames."""
+    monkeypatch.setattr(observations, "PROPRIO_NOISE", (0.0, 0.0, 0.0))
+    drawn = Task(
+        "drawn",
+        "test",
+        overrides=(("episode_s", 0.4), ("hold_s", 0.2)),
+        ranges=(("noload_speed", 0.8, 2.5),),
+        delay=(1, 2),
+    )
+    params = drawn.params(n_robots=3)
+    env = make_environment(params, targets=[TARGET], random=4, task=drawn, observations="proprio")
+    ts = env.reset()
+    episode = env.physics.params
+    assert ts.observation["inputs"].shape == ts.observation["inputs_robot_frame"].shape == (3, 7)
+    batch = BatchEnv(params, 1, observations="proprio")
+    inputs = batch.reset(np.array([TARGET]), physics=[episode], delay=np.array([env.task.draw_values["delay"]]))
+    policy = baseline_policy(params)
+    readings = []
+    while not ts.last():
+        np.testing.assert_allclose(ts.observation["inputs"], inputs[0], atol=1e-6)
+        np.testing.assert_array_equal(ts.observation["inputs"][:, 4:], ts.observation["inputs_robot_frame"][:, 4:])
+        readings.append(ts.observation["inputs"][:, 4:])
+        volts = policy(inputs[:, :, :4])
+        ts = env.step(volts[0])
+        inputs, *_ = batch.step(volts)
+    assert np.ptp(np.array(readings), axis=0).min() > 1e-3  # every reading moved over the episode
+    with pytest.raises(CableMJError, match="observation set"):
+        suite.load("cable3", "reach", task_kwargs={"observations": "camera"})

@@ -40,12 +40,11 @@ import dataclasses
 import numpy as np
 
 from cable_mj.envs.observations import (
-    PROPRIO_NOISE,
     PROPRIO_SEED,
-    REEL_SPEED_SCALE,
     add_sensor_noise,
     check_frames,
     check_observations,
+    proprio_inputs,
 )
 from cable_mj.envs.perturbations import NEVER, Faults
 from cable_mj.envs.policy import Briefing
@@ -468,21 +467,17 @@ class BatchEnv:
         return self._freeze(out)
 
     def _proprio(self) -> np.ndarray:
-        """(B, N, 3) each robot's own reel length from home, reel speed and motor current, scaled,
-        through :data:`~cable_mj.envs.observations.PROPRIO_NOISE`."""
+        """(B, N, 3): :func:`~cable_mj.envs.observations.proprio_inputs` of each row's reels and motors."""
         state, c = self.backend.state(), self.rows.constants
-        v_max = c[kernels.V_MAX][:, None]
-        current = (self.applied.T - c[kernels.EMF_K][:, None] * state.reel_vel) / v_max
-        own = np.stack(
-            [
-                (state.reel_pos - self.rows.home_reel) / self.params.rho_scale,
-                state.reel_vel / REEL_SPEED_SCALE,
-                current,
-            ],
-            axis=2,
+        return proprio_inputs(
+            self.params,
+            state.reel_pos - self.rows.home_reel,
+            state.reel_vel,
+            self.applied.T,
+            c[kernels.EMF_K][:, None],
+            c[kernels.V_MAX][:, None],
+            self.proprio_rng,
         )
-        noisy = own + self.proprio_rng.normal(size=own.shape) * np.asarray(PROPRIO_NOISE)
-        return np.clip(noisy, -1.0, 1.0)
 
     def _freeze(self, out: np.ndarray) -> np.ndarray:
         """A robot whose sensors dropped out is handed its last inputs again (sensor dropout)."""

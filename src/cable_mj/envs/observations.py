@@ -137,6 +137,24 @@ def add_sensor_noise(inputs: np.ndarray, std, rng: np.random.Generator) -> np.nd
     return np.clip(inputs + rng.normal(size=inputs.shape) * std[:, None, None], -1.0, 1.0)
 
 
+def proprio_inputs(
+    params: CableParams, reel_from_home, reel_speed, applied, emf_k, v_max, rng: np.random.Generator
+) -> np.ndarray:
+    """(B, N, 3) each robot's own reel length from home, reel speed and motor current
+    (V - K v) / V_max, scaled, read through :data:`PROPRIO_NOISE` and clipped to [-1, 1]: what
+    the batched environment and the dm_control suite hand a ``proprio`` robot past its four
+    inputs. Arrays are (B, N); ``emf_k`` and ``v_max`` (B, 1) or numbers."""
+    own = np.stack(
+        [
+            np.asarray(reel_from_home) / params.rho_scale,
+            np.asarray(reel_speed) / REEL_SPEED_SCALE,
+            (np.asarray(applied) - emf_k * np.asarray(reel_speed)) / v_max,
+        ],
+        axis=2,
+    )
+    return np.clip(own + rng.normal(size=own.shape) * np.asarray(PROPRIO_NOISE), -1.0, 1.0)
+
+
 def input_scales(params: CableParams) -> np.ndarray:
     """The fixed range each input is divided by: (rho, phi, v, v)."""
     return np.array([params.rho_scale, params.phi_scale, params.velocity_scale, params.velocity_scale])

@@ -9,7 +9,10 @@ difficulty ladder ``reach-fast``, ``reach-heavy``, ``reach-edge``, ``reach-noisy
 
 Every factory also takes ``targets`` (a list of [x, y], cycled one per episode; default: one
 target per episode drawn from the task's target region with ``random``), ``time_limit`` (s,
-default ``params.episode_s``), ``random``, ``environment_kwargs`` (passed to
+default ``params.episode_s``), ``random``, ``observations`` (the observation set: ``"paper"``,
+the default, or ``"proprio"``: each robot's rows of ``inputs`` and ``inputs_robot_frame`` gain
+its own reel length, reel speed and motor current, :func:`cable_mj.envs.observations.proprio_inputs`,
+as the batched environment's do), ``environment_kwargs`` (passed to
 ``control.Environment``) and any other :class:`CableParams` field as a keyword
 (e.g. ``table_damping=0.1``). The control step is ``params.control_period`` (20 physics steps).
 
@@ -39,7 +42,14 @@ from dm_control.suite import base
 from dm_control.utils import containers, rewards
 
 from cable_mj.envs.batch import MAX_DELAY, progress_reward
-from cable_mj.envs.observations import OBSERVATION_KEYS, add_sensor_noise, scaled_inputs
+from cable_mj.envs.observations import (
+    OBSERVATION_KEYS,
+    PROPRIO_SEED,
+    add_sensor_noise,
+    check_observations,
+    proprio_inputs,
+    scaled_inputs,
+)
 from cable_mj.envs.target_sets import check_targets
 from cable_mj.envs.tasks import TASKS, Task
 from cable_mj.errors import CableMJError
@@ -128,6 +138,10 @@ class Physics(mujoco.Physics):
         """p_i, the cable each spool holds, m."""
         return self.data.qpos[self._reel_adr].copy()
 
+    def reel_velocities(self) -> np.ndarray:
+        """dp_i/dt, m/s."""
+        return self.data.qvel[self._reel_adr].copy()
+
     def robot_positions(self) -> np.ndarray:
         return self._robots.copy()
 
@@ -172,9 +186,14 @@ class Reach(base.Task):
     ``task`` (a :class:`~cable_mj.envs.tasks.Task`) says what each episode draws; ``params`` is the
     nominal system (the task's fixed changes applied)."""
 
-    def __init__(self, params: CableParams, targets=None, random=None, task: Task = TASKS["reach"]):
+    def __init__(
+        self, params: CableParams, targets=None, random=None, task: Task = TASKS["reach"], observations: str = "paper"
+    ):
         """``targets``: (K, 2) scenario list cycled per episode, or None to sample one per episode."""
         self.params, self.level = params, task
+        self.observations = check_observations(observations)
+        # the proprio readings' noise, seeded as the batched environment's (it draws nothing of ``random``)
+        self._proprio_rng = np.random.default_rng(PROPRIO_SEED)
         self._targets = None if targets is None else check_targets(params, targets)
         self._episode = 0
         self._dist_before = 0.0
@@ -253,6 +272,19 @@ class Reach(base.Task):
         for frame, key in OBSERVATION_KEYS.items():
             inputs = scaled_inputs(self.params, robots, pos[None], vel[None], target[None], frame=frame)
             obs[key] = (add_sensor_noise(inputs, self._noise, self._noise_rng) if self._noise else inputs)[0]
+        if self.observations == "proprio":  # a robot's own readings, the same in either frame
+            episode = physics.params
+            own = proprio_inputs(
+                episode,
+                (physics.reel_positions() - episode.home_reel_lengths)[None],
+                physics.reel_velocities()[None],
+                self._applied.T,
+                episode.motor_damping / episode.motor_gain,
+                episode.max_voltage,
+                self._proprio_rng,
+            )[0]
+            for key in OBSERVATION_KEYS.values():
+                obs[key] = np.concatenate([obs[key], own], axis=1)
         obs["object_position"] = pos
         obs["object_velocity"] = vel
         obs["target"] = target
@@ -291,6 +323,7 @@ def make_environment(
     random=None,
     environment_kwargs=None,
     task: Task = TASKS["reach"],
+    observations: str = "paper",
 ) -> control.Environment:
     """A ``task`` environment for any :class:`CableParams` (the task's nominal system);
     every domain factory ends here. ``time_limit`` (s) must be a positive whole number of control
@@ -304,7 +337,7 @@ def make_environment(
                 f"periods, got {time_limit!r}"
             ) from None
     physics = Physics.from_params(params)
-    task = Reach(params, targets=targets, random=random, task=task)
+    task = Reach(params, targets=targets, random=random, task=task, observations=observations)
     return control.Environment(
         physics,
         task,
@@ -322,14 +355,22 @@ def _params(task: Task, **fields) -> CableParams:
 
 
 def _fixed_team_factory(n_robots: int, task: Task):
-    def factory(targets=None, time_limit=None, random=None, environment_kwargs=None, **param_fields):
+    def factory(
+        targets=None, time_limit=None, random=None, environment_kwargs=None, observations="paper", **param_fields
+    ):
         fixed = {"n_robots", "robot_positions"} & param_fields.keys()
         if fixed:
             raise CableMJError(
                 f"domain 'cable{n_robots}' has {n_robots} robots; use domain 'cable' to set {', '.join(sorted(fixed))}"
             )
         return make_environment(
-            _params(task, n_robots=n_robots, **param_fields), targets, time_limit, random, environment_kwargs, task
+            _params(task, n_robots=n_robots, **param_fields),
+            targets,
+            time_limit,
+            random,
+            environment_kwargs,
+            task,
+            observations,
         )
 
     factory.__doc__ = f"The paper's regular {n_robots}-robot team, {task.name}: {task.summary}."
@@ -344,10 +385,11 @@ def _any_team_factory(task: Task):
         time_limit=None,
         random=None,
         environment_kwargs=None,
+        observations="paper",
         **param_fields,
     ):
         params = _params(task, n_robots=n_robots, robot_positions=robot_positions, **param_fields)
-        return make_environment(params, targets, time_limit, random, environment_kwargs, task)
+        return make_environment(params, targets, time_limit, random, environment_kwargs, task, observations)
 
     factory.__doc__ = (
         f"Any team (``n_robots`` on a regular polygon, or ``robot_positions``), {task.name}: {task.summary}."
