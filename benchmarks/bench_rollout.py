@@ -17,14 +17,22 @@ of three timed runs. Also reports the twin's floating-point rate against the mac
 the ratios the project tracks: ``twin_vs_dm_control_loop``, ``twin_vs_mujoco_rollout`` (twin vs
 mujoco.rollout, each on all threads) and ``vector_env_vs_dm_control_loop``. Not part of the test
 suite (tests/test_benchmarks.py only checks that it runs).
+
+``--profile`` prints instead where a control period's time goes in the twin's closed loop, for
+the baseline and the shipped GFS (N = 5, 4096 episodes): the physics kernels, the observations,
+the policy and the rest (the Python between them: the motor command line, checks, scoring), per
+period and as shares, from one run under ``cProfile`` (which slows the Python parts a little,
+so the shares lean towards them; the kernels are single calls and are timed as they are).
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
 import importlib.util
 import os
 import platform
+import pstats
 import resource
 import subprocess
 import sys
@@ -39,6 +47,7 @@ from cable_mj.envs import suite
 from cable_mj.envs.policy import baseline_policy
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.target_sets import sample_targets
+from cable_mj.methods import load_policy
 from cable_mj.physics.params import CableParams
 
 N_ROBOTS = 5
@@ -201,6 +210,43 @@ def measure(quick: bool, warp: bool, warp_worlds: int | None) -> list[tuple[str,
     return rows
 
 
+#: The controllers ``--profile`` splits a period of: the hand rule and the shipped GFS.
+PROFILED = ("baseline", "gfs")
+
+
+def period_split(method: str, episodes: int, horizon_s: float) -> dict[str, float]:
+    """Seconds per control period of ``method``'s twin closed loop at ``episodes`` episodes: in
+    the physics kernels (:mod:`cable_mj.physics.kernels` but ``observe``), the observations
+    (``BatchEnv.observe``), the policy (the team policy's call) and the rest; after a warm-up."""
+    params = CableParams(n_robots=N_ROBOTS).with_episode(horizon_s)
+    policy = load_policy(method, params)
+    targets = sample_targets(params, episodes, seed=1)
+    run_episodes(params.with_episode(2 * params.control_period), policy, targets)
+    profiler = cProfile.Profile()
+    start = time.perf_counter()
+    profiler.runcall(run_episodes, params, policy, targets)
+    total = time.perf_counter() - start
+    split = {"physics kernels": 0.0, "observations": 0.0, "policy": 0.0}
+    for (path, _, name), (_, _, own, inclusive, _) in pstats.Stats(profiler).stats.items():  # type: ignore[attr-defined]
+        if path.endswith(os.path.join("physics", "kernels.py")) and name != "observe":
+            split["physics kernels"] += own
+        elif path.endswith(os.path.join("envs", "batch.py")) and name == "observe":
+            split["observations"] += inclusive
+        elif path.endswith(os.path.join("envs", "policy.py")) and name == "__call__":
+            split["policy"] += inclusive
+    split["rest"] = total - sum(split.values())
+    return {part: seconds / params.n_control_steps for part, seconds in split.items()}
+
+
+def print_profile(quick: bool) -> None:
+    episodes, horizon = SIZES["twin"][quick]
+    for method in PROFILED:
+        split = period_split(method, episodes, horizon)
+        total = sum(split.values())
+        parts = ", ".join(f"{part} {1e3 * t:.2f} ms ({100 * t / total:.0f}%)" for part, t in split.items())
+        print(f"{method:9s} {1e3 * total:.2f} ms per period at {episodes} episodes: {parts}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter horizons and batches")
@@ -209,6 +255,11 @@ def main() -> None:
         type=int,
         metavar="B",
         help="episodes (worlds) of the warp row (default 1024, --quick 64; a GPU wants more)",
+    )
+    parser.add_argument(
+        "--profile",
+        action="store_true",
+        help="instead: where a control period's time goes (the twin, baseline and GFS)",
     )
     parser.add_argument("--rss-child", type=int, metavar="B", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -221,6 +272,9 @@ def main() -> None:
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"load average {os.getloadavg()[0]:.1f}; mujoco {mujoco.__version__}; N = {N_ROBOTS}"
     )
+    if args.profile:
+        print_profile(args.quick)
+        return
     device = warp_device()
     rows = measure(args.quick, device is not None, args.warp_worlds)
     for name, rate, episodes, horizon in rows:

@@ -32,6 +32,18 @@ def test_benchmark_runs(script, args, last):
     assert lines[-1].startswith(last) and lines[-1].rstrip().endswith("x")
 
 
+def test_the_rollout_profile_splits_each_period():
+    """``--profile``: one line per controller whose parts add up to its period."""
+    lines = _run("benchmarks/bench_rollout.py", "--profile", "--quick")
+    assert [line.split()[0] for line in lines[1:]] == ["baseline", "gfs"]
+    for line in lines[1:]:
+        total = float(line.split()[1])
+        parts = [
+            float(word) for word in line.split(": ")[1].replace(",", "").split() if word.replace(".", "").isdigit()
+        ]
+        assert len(parts) == 4 and sum(parts) == pytest.approx(total, abs=0.02)  # printed to 0.01 ms
+
+
 @pytest.mark.slow
 def test_the_training_benchmark_runs():
     lines = _run(
