@@ -155,11 +155,39 @@ def test_several_team_sizes_make_a_controller_for_any_team(tmp_path):
     assert policy.n_robots == 7 and policy.frame == "robot"
 
 
+def test_a_proprio_network_reads_its_robots_own_readings_too(tmp_path):
+    """``observations="proprio"``: the network takes each robot's seven inputs, the file records
+    the set, and every loop hands the loaded controller that set (its own rows only)."""
+    cfg = tiny(observations="proprio", robots=[3, 4], total_env_steps=2 * 128)
+    run, agent = ppo.train(cfg, progress=False)
+    assert agent.actor[0].in_features == agent.critic[0].in_features == 7
+    out = tmp_path / "proprio.json"
+    ppo.save_run(out, cfg, run, "test")
+    doc = json.loads(out.read_text())
+    assert doc["controller"]["observations"] == doc["metadata"]["observations"] == "proprio"
+    params = CableParams(n_robots=5)
+    policy = actor.policy_from_file(out, params)
+    assert policy.observations == "proprio"
+    x = np.random.default_rng(2).uniform(-1, 1, (6, 5, 7))
+    y = x.copy()
+    y[:, 1, 4:] = 0.0  # robot 1's own readings only
+    a, b = policy(x), policy(y)
+    np.testing.assert_array_equal(np.delete(a, 1, axis=1), np.delete(b, 1, axis=1))
+    assert not np.allclose(a[:, 1], b[:, 1])
+    assert summarize(run_episodes(params, policy, scenario_set(params, "test", 2)))["n"] == 2
+    doc["controller"]["observations"] = ["proprio"]
+    (tmp_path / "bad-set.json").write_text(json.dumps(doc))
+    with pytest.raises(CableMJError, match="unknown observation set"):
+        actor.policy_from_file(tmp_path / "bad-set.json", params)
+
+
 def test_bad_settings_are_one_line_errors(tmp_path, capsys):
     with pytest.raises(CableMJError, match="robots must list team sizes >= 3"):
         tiny(robots=[2])
     with pytest.raises(CableMJError, match="unknown task"):
         tiny(task="swim")
+    with pytest.raises(CableMJError, match="unknown observation set"):
+        tiny(observations="camera")
     assert main(["train", "ppo", "--robots", "2", "--out", str(tmp_path / "x.json")]) == 2
     assert "robots must list" in capsys.readouterr().err
     (tmp_path / "bad.json").write_text(

@@ -62,7 +62,7 @@ PROPRIO_SEED = 0
 
 def check_observations(name: str) -> str:
     """``name`` if it is an observation set, else a one-line error."""
-    if name not in OBSERVATION_SETS:
+    if not isinstance(name, str) or name not in OBSERVATION_SETS:  # a file's value may be any JSON
         raise CableMJError(f"unknown observation set {name!r}; expected one of {tuple(OBSERVATION_SETS)}")
     return name
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from cable_mj.envs.observations import check_observations, input_count
 from cable_mj.envs.policy import DecentralisedPolicy
 from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import load_controller, systems
@@ -51,23 +52,28 @@ class PPOController:
     """One robot's deployed policy, the actor's mean: ``V = clip(V_hold + V_max * mlp(inputs),
     -V_max, V_max)``. The actor was most of the study's CPU time, hence float32 (:class:`NumpyMLP`)."""
 
-    def __init__(self, weights: dict, params: CableParams):
-        self.network = NumpyMLP(weights, 4)
+    def __init__(self, weights: dict, params: CableParams, observations: str = "paper"):
+        self.network = NumpyMLP(weights, input_count(observations))
         self.hold, self.v_max = params.hold_voltage, params.max_voltage
 
     def act(self, inputs: np.ndarray) -> np.ndarray:
         return np.clip(self.hold + self.v_max * self.network(inputs), -self.v_max, self.v_max)
 
 
-def team_policy(weights: dict, params: CableParams, name: str = "ppo") -> DecentralisedPolicy:
-    """The one network serving every robot of the team, each on its own robot-frame inputs."""
-    return DecentralisedPolicy([PPOController(weights, params)] * params.n_robots, frame="robot", name=name)
+def team_policy(
+    weights: dict, params: CableParams, name: str = "ppo", observations: str = "paper"
+) -> DecentralisedPolicy:
+    """The one network serving every robot of the team, each on its own robot-frame inputs
+    (its ``observations`` set's)."""
+    robot = PPOController(weights, params, observations)
+    return DecentralisedPolicy([robot] * params.n_robots, frame="robot", name=name, observations=observations)
 
 
 def policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
     """A saved PPO controller for ``params.n_robots`` robots (the method registry's loader)."""
     doc = load_controller(path, KIND, params.n_robots)
     try:
-        return team_policy(systems(path, doc, 1)[0], params, name=Path(path).stem)
+        observations = check_observations(doc["controller"].get("observations", "paper"))  # older files: paper
+        return team_policy(systems(path, doc, 1)[0], params, name=Path(path).stem, observations=observations)
     except CableMJError as err:
         raise CableMJError(f"ppo controller {show(path)}: {err}") from None

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 
+from cable_mj.envs.observations import check_observations, input_count
 from cable_mj.envs.tasks import get_task
 from cable_mj.errors import CableMJError
 from cable_mj.methods.training import TrainingRun, check_network_config, validated_run
@@ -44,9 +45,9 @@ RANGES = {
     "smooth_coef": (0.0, 1e6, (True, True)),
     "break_penalty": (0.0, 1e6, (True, True)),
 }
-#: Rollout buffers, float32: observation (4), action, log-probability, value, reward, and the
-#: flattened batch's copies of them (x3).
-BYTES_PER_AGENT_PERIOD = 4 * 8 * 3
+#: Rollout buffers, float32, per number an agent-period keeps past its observation's: action,
+#: log-probability, value, reward; all of it three times (the flattened batch's copies).
+BUFFERED_PER_AGENT_PERIOD = 4
 MAX_BUFFER_BYTES = 4 * 2**30
 
 
@@ -68,6 +69,9 @@ class PPOConfig:
     robots: tuple[int, ...] = (3,)
     #: the task (cable_mj.envs.tasks) whose episodes the training draws
     task: str = "reach"
+    #: what each robot's network reads: "paper" (the four inputs) or "proprio" (also its own reel,
+    #: reel speed and motor current); recorded in the file, so it is handed that set when it runs
+    observations: str = "paper"
     #: seeds torch, the env's targets and the task's draws
     seed: int = 0
     #: team control periods in all (every env of every team size counts one per step), 6k 20 s episodes:
@@ -128,6 +132,7 @@ class PPOConfig:
 
     def __post_init__(self) -> None:
         check_network_config(self, COUNTS, MAX_COUNT, MAX_LAYERS, MAX_WIDTH)
+        check_observations(self.observations)
         try:
             physics = dict(self.physics)
         except (TypeError, ValueError):
@@ -145,7 +150,8 @@ class PPOConfig:
                 raise CableMJError(
                     f"{name} must lie in {'[('[not closed[0]]}{low:g}, {high:g}{'])'[not closed[1]]}, got {value!r}"
                 )
-        buffer_bytes = BYTES_PER_AGENT_PERIOD * self.num_steps * self.num_envs * sum(self.robots)
+        per_agent_period = 4 * (input_count(self.observations) + BUFFERED_PER_AGENT_PERIOD) * 3
+        buffer_bytes = per_agent_period * self.num_steps * self.num_envs * sum(self.robots)
         if buffer_bytes > MAX_BUFFER_BYTES:
             raise CableMJError(
                 f"num_envs {self.num_envs} x num_steps {self.num_steps} x robots {self.robots} needs "

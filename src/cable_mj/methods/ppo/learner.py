@@ -38,6 +38,7 @@ from torch import nn
 from tqdm import tqdm
 
 from cable_mj.envs.gymnasium import CableVectorEnv
+from cable_mj.envs.observations import input_count
 from cable_mj.envs.rollout import run_episodes, summarize
 from cable_mj.envs.tasks import get_task, standard_episodes
 from cable_mj.errors import CableMJError
@@ -66,12 +67,13 @@ def _mlp(sizes: list[int], out_std: float) -> nn.Sequential:
 
 class Agent(nn.Module):
     """One robot's actor (mean command in units of the voltage limit, offset from the hold
-    voltage) and critic, on its own four inputs."""
+    voltage) and critic, on its own inputs (its observation set's)."""
 
     def __init__(self, cfg: PPOConfig):
         super().__init__()
-        self.actor = _mlp([4, *cfg.hidden, 1], 0.01)
-        self.critic = _mlp([4, *cfg.hidden, 1], 1.0)
+        width = input_count(cfg.observations)
+        self.actor = _mlp([width, *cfg.hidden, 1], 0.01)
+        self.critic = _mlp([width, *cfg.hidden, 1], 1.0)
         self.log_std = nn.Parameter(torch.full((1,), cfg.init_log_std))
 
     def value(self, x: torch.Tensor) -> torch.Tensor:
@@ -114,13 +116,14 @@ class Team:
             task=cfg.task,
             n_robots=n_robots,
             frame="robot",
+            observations=cfg.observations,
             autoreset_mode="SameStep",
             **dict(cfg.physics),  # type: ignore[arg-type]  # CableParams fields, checked by PPOConfig
         )
         self.params = self.envs.params
         self.obs = torch.tensor(self.envs.reset(seed=seed)[0], dtype=torch.float32)
         t, e, n = cfg.num_steps, cfg.num_envs, n_robots
-        self.buf_obs = torch.zeros((t, e, n, 4))
+        self.buf_obs = torch.zeros((t, e, n, input_count(cfg.observations)))
         self.buf_act, self.buf_logp, self.buf_val, self.buf_rew = (torch.zeros((t, e, n)) for _ in range(4))
         self.buf_done = torch.zeros((t, e))
         self.finished: list[tuple[float, bool]] = []  # (return, success) of episodes ended this update
@@ -182,14 +185,15 @@ class Team:
         adv, ret = self.advantages(agent, cfg)
         following = torch.cat([self.buf_obs[1:], self.obs[None]])
         same_episode = (1.0 - self.buf_done)[:, :, None].expand_as(self.buf_act)
+        width = self.buf_obs.shape[-1]
         return (
-            self.buf_obs.reshape(-1, 4),
+            self.buf_obs.reshape(-1, width),
             self.buf_act.reshape(-1),
             self.buf_logp.reshape(-1),
             adv.reshape(-1),
             ret.reshape(-1),
             self.buf_val.reshape(-1),
-            following.reshape(-1, 4),
+            following.reshape(-1, width),
             same_episode.reshape(-1),
         )
 
@@ -242,7 +246,11 @@ def validate(agent: Agent, cfg: PPOConfig) -> dict:
         targets, draw = standard_episodes(task, params, "validation", cfg.val_targets)
         if draw.paths is not None:  # a moving target: the paths replace the targets
             targets = None  # type: ignore[assignment]
-        summary = summarize(run_episodes(params, team_policy(weights, params), targets, **draw.episode_kwargs()))
+        summary = summarize(
+            run_episodes(
+                params, team_policy(weights, params, observations=cfg.observations), targets, **draw.episode_kwargs()
+            )
+        )
         per_team[n] = summary["successes"]
         total += summary["successes"]
         cost += summary["mean_cost"] / len(cfg.robots)
@@ -412,6 +420,7 @@ def save_run(path: Path, cfg: PPOConfig, run: Run, command: str | None) -> None:
         "robots": cfg.robots,
         "task": cfg.task,
         "seed": cfg.seed,
+        "observations": cfg.observations,
         "hyperparameters": cfg.to_dict(),
         "picked_update": run.best["update"],
         "picked_env_steps": run.best["env_steps"],
@@ -424,4 +433,5 @@ def save_run(path: Path, cfg: PPOConfig, run: Run, command: str | None) -> None:
         "command": command,
         "commit": run.commit,
     }
-    save_controller(path, KIND, n_robots, {"frame": "robot", "systems": [run.best["weights"]]}, meta)
+    controller = {"frame": "robot", "observations": cfg.observations, "systems": [run.best["weights"]]}
+    save_controller(path, KIND, n_robots, controller, meta)
