@@ -398,18 +398,24 @@ def load_checkpoint(path: Path | None, cfg: PPOConfig, agent: Agent, optimiser: 
 
 
 # -- the deployed controller ---------------------------------------------------------------------
-def actor_weights(agent: Agent) -> dict:
-    """The actor as JSON-ready lists: ``layers`` of {"w": (in, out), "b": (out,)}."""
-    linears = [m for m in agent.actor if isinstance(m, nn.Linear)]
+def mlp_weights(mlp: nn.Sequential) -> dict:
+    """A torch MLP as JSON-ready lists, what :class:`~cable_mj.methods.ppo.actor.NumpyMLP` reads:
+    ``layers`` of {"w": (in, out), "b": (out,)}."""
     return {
         "layers": [
             {
                 "w": m.weight.detach().numpy().T.astype(float).tolist(),
                 "b": m.bias.detach().numpy().astype(float).tolist(),
             }
-            for m in linears
+            for m in mlp
+            if isinstance(m, nn.Linear)
         ]
     }
+
+
+def actor_weights(agent: Agent) -> dict:
+    """The actor as JSON-ready lists (:func:`mlp_weights`)."""
+    return mlp_weights(agent.actor)
 
 
 def save_run(path: Path, cfg: PPOConfig, run: Run, command: str | None) -> None:

@@ -44,6 +44,7 @@ from cable_mj.envs.tasks import episode_draw, get_task, standard_episodes
 from cable_mj.io.controller_files import git_commit, save_controller
 from cable_mj.methods.oracle.planner import Oracle
 from cable_mj.methods.ppo.actor import NumpyMLP
+from cable_mj.methods.ppo.learner import mlp_weights
 from cable_mj.methods.student.config import StudentConfig
 from cable_mj.methods.student.memory import KIND, OBSERVATIONS, WINDOW, History, feature_count, team_policy
 
@@ -60,21 +61,6 @@ def network(cfg: StudentConfig) -> nn.Sequential:
     return nn.Sequential(*layers[:-1])
 
 
-def weights(net: nn.Sequential) -> dict:
-    """The network as JSON-ready lists (``layers`` of {"w": (in, out), "b": (out,)}), what
-    :class:`~cable_mj.methods.ppo.actor.NumpyMLP` reads."""
-    return {
-        "layers": [
-            {
-                "w": m.weight.detach().numpy().T.astype(float).tolist(),
-                "b": m.bias.detach().numpy().astype(float).tolist(),
-            }
-            for m in net
-            if isinstance(m, nn.Linear)
-        ]
-    }
-
-
 # -- step 1: the episodes, labelled by the teacher -----------------------------------------------
 def collect(cfg: StudentConfig, net: nn.Sequential, n_robots: int, teacher_share: float, rng) -> tuple:
     """One batch of ``cfg.episodes`` training episodes for ``n_robots`` robots: the features and
@@ -83,7 +69,7 @@ def collect(cfg: StudentConfig, net: nn.Sequential, n_robots: int, teacher_share
     task = get_task(cfg.task)
     targets = task.sample_targets(params, cfg.episodes, rng)
     draw = episode_draw(task, params, cfg.episodes, seed=int(rng.integers(2**31)))
-    student = NumpyMLP(weights(net), feature_count(WINDOW))
+    student = NumpyMLP(mlp_weights(net), feature_count(WINDOW))
     teacher = Oracle(catch_up_s=cfg.catch_up_s)
     env = BatchEnv(params, cfg.episodes, frame="robot", observations=OBSERVATIONS)
     inputs = env.reset(targets, **draw.episode_kwargs())
@@ -134,7 +120,9 @@ def validate(cfg: StudentConfig, net: nn.Sequential) -> dict:
     for n in cfg.robots:
         params = cfg.params(n)
         targets, draw = standard_episodes(get_task(cfg.task), params, "validation", cfg.val_targets)
-        summary = summarize(run_episodes(params, team_policy(weights(net), params), targets, **draw.episode_kwargs()))
+        summary = summarize(
+            run_episodes(params, team_policy(mlp_weights(net), params), targets, **draw.episode_kwargs())
+        )
         per_team[n] = {"successes": summary["successes"], "mean_arrival_s": summary["mean_arrival_s"]}
         total += summary["successes"]
     return {"successes": total, "of": cfg.val_targets * len(cfg.robots), "per_team": per_team}
@@ -194,7 +182,7 @@ def train(cfg: StudentConfig, progress: bool = True) -> Run:
         }
         curve.append(point)
         if not best or val["successes"] > best["validation"]["successes"]:
-            best = {"weights": weights(net), "iteration": i + 1, "env_steps": env_steps, "validation": val}
+            best = {"weights": mlp_weights(net), "iteration": i + 1, "env_steps": env_steps, "validation": val}
         bar.set_postfix(val=f"{val['successes']}/{val['of']}", loss=f"{loss:.2e}")
     return Run(best, curve, env_steps, time.perf_counter() - wall0, time.process_time() - cpu0, git_commit())
 
