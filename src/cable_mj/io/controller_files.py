@@ -96,15 +96,17 @@ def task_file_name(stem: str, task: str = "reach") -> str:
 
 
 def git_commit() -> str:
-    """The commit the code runs at (recorded in controller metadata), or 'unknown'."""
+    """The commit the code runs at (recorded in controller metadata), ``+dirty`` after it when
+    tracked files differ from it (the code that ran is then not that commit's), or 'unknown'."""
+    here = Path(__file__).parent
     try:
         out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"],
-            cwd=Path(__file__).parent,
-            capture_output=True,
-            text=True,
-            timeout=5,
+            ["git", "rev-parse", "--short", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
         )
-        return out.stdout.strip() or "unknown"
+        commit = out.stdout.strip()
+        if not commit:
+            return "unknown"
+        dirty = subprocess.run(["git", "diff", "--quiet", "HEAD", "--"], cwd=here, capture_output=True, timeout=5)
+        return commit + ("+dirty" if dirty.returncode == 1 else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
