@@ -6,11 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cable_mj.envs.batch import MAX_DELAY, BatchEnv
+from cable_mj.envs.batch import BatchEnv
 from cable_mj.envs.observations import scaled_inputs
 from cable_mj.envs.policy import baseline_policy
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.target_sets import sample_targets
+from cable_mj.envs.tasks import MAX_DELAY
 from cable_mj.errors import CableMJError
 from cable_mj.physics.params import CableParams
 

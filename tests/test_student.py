@@ -1,4 +1,4 @@
-"""The student: a robot's memory of its own past (methods/student/memory.py), the oracle as its
+"""The student: a robot's memory of its own past (methods/memory.py), the oracle as its
 teacher (methods/oracle/planner.py: catch_up_s), and its training (methods/student/imitation.py)."""
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from cable_mj.envs.observations import OBSERVATION_SETS, REEL_SPEED_SCALE
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.tasks import get_task, standard_episodes
 from cable_mj.errors import CableMJError
+from cable_mj.methods.memory import START, WINDOW, History, feature_count
 from cable_mj.methods.motor_fit import CURRENT, SPEED, MotorFit
 from cable_mj.methods.oracle.planner import Oracle
 from cable_mj.methods.student.config import StudentConfig
-from cable_mj.methods.student.memory import START, WINDOW, History, feature_count
 from cable_mj.methods.team import MixedTeam, parse_team, team_policy
 
 

@@ -49,6 +49,7 @@ from cable_mj.envs.observations import (
 from cable_mj.envs.perturbations import NEVER, Faults
 from cable_mj.envs.policy import Briefing
 from cable_mj.envs.target_sets import check_targets
+from cable_mj.envs.tasks import MAX_DELAY
 from cable_mj.errors import CableMJError
 from cable_mj.physics import kernels
 from cable_mj.physics.backends import BACKENDS, Rows
@@ -57,8 +58,6 @@ from cable_mj.physics.twin import TwinState, cable_lengths, check_volts, pack_co
 
 #: Eqn 2's weight on the time an episode lost to a broken cable, per second.
 BREAK_PENALTY = 50.0
-#: Longest control delay a row may have, in control periods.
-MAX_DELAY = 10
 #: Largest memory a batch may take (its state, command queue, accumulators and, when recording,
 #: the trajectories): a typo in a batch size is an error, not an exhausted machine.
 MAX_BATCH_BYTES = 4 * 2**30

@@ -29,6 +29,9 @@ from cable_mj.envs.target_sets import DEFAULT_SIZES, SPLIT_SEEDS, sample_targets
 from cable_mj.errors import CableMJError
 from cable_mj.physics.params import CableParams, inside_polygon
 
+#: Longest control delay a row may have, in control periods (a task's ``delay`` range lies within it).
+MAX_DELAY = 10
+
 
 @dataclasses.dataclass(frozen=True)
 class EpisodeDraw:

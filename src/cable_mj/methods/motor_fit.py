@@ -1,6 +1,6 @@
 """A robot's estimate of its own motor from its own readings: what a decentralised controller
 needs to tell a fast motor from a slow one (the adaptive bound, :mod:`cable_mj.methods.bound.adaptive`,
-and the student's memory, :mod:`cable_mj.methods.student.memory`, both use it).
+and the student's memory, :mod:`cable_mj.methods.memory`, both use it).
 
 The ``proprio`` set reads the motor current as c = (V - K v) / V_max (K the back-EMF constant,
 v the reel speed). A robot knows the voltage V its motor got (its own command, ``delay`` periods

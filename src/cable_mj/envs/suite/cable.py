@@ -41,7 +41,7 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.utils import containers, rewards
 
-from cable_mj.envs.batch import MAX_DELAY, progress_reward
+from cable_mj.envs.batch import progress_reward
 from cable_mj.envs.observations import (
     OBSERVATION_KEYS,
     PROPRIO_SEED,
@@ -51,7 +51,7 @@ from cable_mj.envs.observations import (
     scaled_inputs,
 )
 from cable_mj.envs.target_sets import check_targets
-from cable_mj.envs.tasks import TASKS, Task
+from cable_mj.envs.tasks import MAX_DELAY, TASKS, Task
 from cable_mj.errors import CableMJError
 from cable_mj.physics import kernels
 from cable_mj.physics.model import build_model

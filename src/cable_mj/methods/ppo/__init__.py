@@ -1,7 +1,8 @@
 """IPPO: one Gaussian policy shared by every robot, each acting on its own robot-frame inputs,
 trained by PPO on the batched twin (:mod:`~cable_mj.methods.ppo.learner`, its settings
 :mod:`~cable_mj.methods.ppo.config`, the deployed actor without torch :mod:`~cable_mj.methods.ppo.actor`). ``ppo`` is trained per team size; ``ppo-shared`` on
-several, and serves any team."""
+several, and serves any team; ``ppo-memory`` acts on each robot's own memory (``--memory
+history``: :mod:`~cable_mj.methods.memory`), trained on reach-random for every level and any team."""
 
 from __future__ import annotations
 
@@ -34,5 +35,15 @@ METHODS = (
         tracking=True,
         train_hint="cable-mj train ppo --robots 3 5 8 --num-envs 128 --out controllers/ppo-shared.json",
         summary="IPPO trained on several team sizes: one network for any team",
+    ),
+    Method(
+        "ppo-memory",
+        POLICY,
+        label="PPO with memory (IPPO, own history)",
+        stem="ppo-memory",
+        trainer=TRAINER,
+        train_settings=(("robots", (3, 5)), ("observations", "proprio"), ("memory", "history")),
+        train_hint="cable-mj train ppo --robots 3 5 --task reach-random --observations proprio --memory history",
+        summary="IPPO on each robot's own memory (its last observations and commands, a clock, its motor's fit)",
     ),
 )

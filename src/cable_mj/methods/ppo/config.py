@@ -12,6 +12,8 @@ import numpy as np
 from cable_mj.envs.observations import check_observations, input_count
 from cable_mj.envs.tasks import get_task
 from cable_mj.errors import CableMJError
+from cable_mj.methods.memory import OBSERVATIONS as HISTORY_OBSERVATIONS
+from cable_mj.methods.memory import feature_count
 from cable_mj.methods.training import TrainingRun, check_network_config, validated_run
 from cable_mj.physics.params import CableParams
 
@@ -29,6 +31,9 @@ COUNTS = (
 )
 #: Largest counter: 10^12 env-steps is ~10^5 times the shipped runs.
 MAX_COUNT = 10**12
+#: What a robot's network may remember: nothing (its present inputs), or the ``history`` of
+#: :mod:`cable_mj.methods.memory` (its own last observations and commands, a clock, its motor's fit).
+MEMORIES = ("none", "history")
 #: The network's shape: enough for any policy on four inputs, bounded so a typo cannot fill the memory.
 MAX_LAYERS, MAX_WIDTH = 16, 4096
 #: Each real-valued field's range: (low, high, (low included, high included)).
@@ -72,6 +77,9 @@ class PPOConfig:
     #: what each robot's network reads: "paper" (the four inputs) or "proprio" (also its own reel,
     #: reel speed and motor current); recorded in the file, so it is handed that set when it runs
     observations: str = "paper"
+    #: what each robot's network remembers: "none" (its present inputs) or "history" (its own last 10
+    #: observations and commands, a clock and a fit of its own motor, as the student's; needs proprio)
+    memory: str = "none"
     #: seeds torch, the env's targets and the task's draws
     seed: int = 0
     #: team control periods in all (every env of every team size counts one per step), 6k 20 s episodes:
@@ -133,6 +141,12 @@ class PPOConfig:
     def __post_init__(self) -> None:
         check_network_config(self, COUNTS, MAX_COUNT, MAX_LAYERS, MAX_WIDTH)
         check_observations(self.observations)
+        if self.memory not in MEMORIES:
+            raise CableMJError(f"memory must be one of {', '.join(MEMORIES)}, got {self.memory!r}")
+        if self.memory == "history" and self.observations != HISTORY_OBSERVATIONS:
+            raise CableMJError(
+                f"memory history reads the {HISTORY_OBSERVATIONS} observations: add --observations {HISTORY_OBSERVATIONS}"
+            )
         try:
             physics = dict(self.physics)
         except (TypeError, ValueError):
@@ -150,7 +164,7 @@ class PPOConfig:
                 raise CableMJError(
                     f"{name} must lie in {'[('[not closed[0]]}{low:g}, {high:g}{'])'[not closed[1]]}, got {value!r}"
                 )
-        per_agent_period = 4 * (input_count(self.observations) + BUFFERED_PER_AGENT_PERIOD) * 3
+        per_agent_period = 4 * (self.inputs + BUFFERED_PER_AGENT_PERIOD) * 3
         buffer_bytes = per_agent_period * self.num_steps * self.num_envs * sum(self.robots)
         if buffer_bytes > MAX_BUFFER_BYTES:
             raise CableMJError(
@@ -172,6 +186,11 @@ class PPOConfig:
             return get_task(self.task).params(n_robots=n_robots, **dict(self.physics))
         except TypeError as err:  # a name CableParams does not have
             raise CableMJError(f"physics: {err}") from None
+
+    @property
+    def inputs(self) -> int:
+        """Numbers a robot's network reads: its observation set's, or its memory's."""
+        return feature_count() if self.memory == "history" else input_count(self.observations)
 
     @property
     def steps_per_update(self) -> int:
@@ -213,6 +232,8 @@ class PPOTrainer:
         )
 
     def method(self, cfg: PPOConfig) -> str:
+        if cfg.memory == "history":
+            return "ppo-memory"
         return "ppo-shared" if len(cfg.robots) > 1 else "ppo"
 
     def train(

@@ -5,8 +5,11 @@ network, the training loop (collect a rollout on the vector env, GAE, clipped-su
 checkpoints, and the deployed controller and its file. Every choice is a field of
 :class:`PPOConfig`, with the reason for its default; every field is a command-line option.
 
-Each robot is an agent that sees only its own four robot-frame inputs (row i of the vector
-env's observation) and sets its own voltage; all agents run the same network (parameter
+Each robot is an agent that sees only its own robot-frame inputs (row i of the vector env's
+observation: the paper's four, or ``proprio``'s seven) and sets its own voltage; with ``memory
+"history"`` it reads instead its own memory of them (:mod:`cable_mj.methods.memory`: its last
+observations and commands, a clock, a fit of its own motor), kept per robot and cleared as its
+episode starts, which is what lets it tell a heavy object or a fast motor from the paper's; all agents run the same network (parameter
 sharing: robot-frame inputs are the same for every robot in the same relative situation, which
 is what lets one network serve a whole team, or any team). Independent PPO (de Witt et al.
 2020): each agent's critic sees that agent's inputs only, and estimates the team's return.
@@ -17,8 +20,8 @@ distance to the target, so maximising it is Eqn 2 (the integral of the distance)
 critic's horizon: arrive fast, then stay. Besides PPO's losses the actor pays for its own
 chatter (CAPS' temporal smoothness term, Mysore et al. 2021): the mean |change| of its command
 between consecutive periods of an episode. A broken cable ends an episode with a penalty; the
-20 s time limit is not a terminal state (time is not an input), so truncated episodes bootstrap
-from the critic's value of their last observation.
+20 s time limit is not a terminal state (time is not an input; the memory's clock stops at 8 s),
+so truncated episodes bootstrap from the critic's value of their last observation.
 
 Train with ``cable-mj train ppo --robots 3 --out controllers/ppo3.json`` (``--robots 3 4 5 6 8``
 trains one network on several team sizes: a controller for any team). Evaluate a saved file
@@ -38,13 +41,13 @@ from torch import nn
 from tqdm import tqdm
 
 from cable_mj.envs.gymnasium import CableVectorEnv
-from cable_mj.envs.observations import input_count
 from cable_mj.envs.rollout import run_episodes, summarize
 from cable_mj.envs.tasks import get_task, standard_episodes
 from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import git_commit, save_controller
 from cable_mj.io.outputs import show
 from cable_mj.methods import training
+from cable_mj.methods.memory import History
 from cable_mj.methods.ppo.actor import KIND, team_policy
 from cable_mj.methods.ppo.config import PPOConfig
 
@@ -67,11 +70,11 @@ def _mlp(sizes: list[int], out_std: float) -> nn.Sequential:
 
 class Agent(nn.Module):
     """One robot's actor (mean command in units of the voltage limit, offset from the hold
-    voltage) and critic, on its own inputs (its observation set's)."""
+    voltage) and critic, on its own inputs (its observation set's, or its memory's)."""
 
     def __init__(self, cfg: PPOConfig):
         super().__init__()
-        width = input_count(cfg.observations)
+        width = cfg.inputs
         self.actor = _mlp([width, *cfg.hidden, 1], 0.01)
         self.critic = _mlp([width, *cfg.hidden, 1], 1.0)
         self.log_std = nn.Parameter(torch.full((1,), cfg.init_log_std))
@@ -106,9 +109,15 @@ class Run:
     )  # filled at the first validation: {"key": [...], "weights": ..., "update": ..., "validation": {...}}
 
 
+def robot_rows(envs: np.ndarray, n_robots: int) -> np.ndarray:
+    """The memory's rows (one per robot of each env, env-major) of the envs ``envs``."""
+    return (envs[:, None] * n_robots + np.arange(n_robots)).ravel()
+
+
 class Team:
-    """One team size's vector env and rollout buffers (SameStep autoreset: the final observation of
-    a finished episode comes in ``info``, the returned one already starts the next)."""
+    """One team size's vector env, its robots' memories and rollout buffers (SameStep autoreset:
+    the final observation of a finished episode comes in ``info``, the returned one already
+    starts the next)."""
 
     def __init__(self, cfg: PPOConfig, n_robots: int, seed: int):
         self.envs = CableVectorEnv(
@@ -121,16 +130,43 @@ class Team:
             **dict(cfg.physics),  # type: ignore[arg-type]  # CableParams fields, checked by PPOConfig
         )
         self.params = self.envs.params
-        self.obs = torch.tensor(self.envs.reset(seed=seed)[0], dtype=torch.float32)
+        self.history = History(self.params, cfg.num_envs * n_robots) if cfg.memory == "history" else None
+        everyone = np.arange(cfg.num_envs)
+        self.obs = self.inputs(self.envs.reset(seed=seed)[0], everyone, everyone)
         t, e, n = cfg.num_steps, cfg.num_envs, n_robots
-        self.buf_obs = torch.zeros((t, e, n, input_count(cfg.observations)))
+        self.buf_obs = torch.zeros((t, e, n, cfg.inputs))
         self.buf_act, self.buf_logp, self.buf_val, self.buf_rew = (torch.zeros((t, e, n)) for _ in range(4))
         self.buf_done = torch.zeros((t, e))
         self.finished: list[tuple[float, bool]] = []  # (return, success) of episodes ended this update
 
+    def inputs(self, obs: np.ndarray, envs: np.ndarray, started: np.ndarray) -> torch.Tensor:
+        """The networks' inputs (E', N, F) for the new observations ``obs`` (E', N, k) of ``envs``;
+        the memories of the envs ``started`` (whose episodes start with them) are cleared first."""
+        if self.history is None:
+            return torch.tensor(obs, dtype=torch.float32)
+        n = self.params.n_robots
+        if len(started):
+            self.history.start(robot_rows(started, n), np.repeat(self.envs.briefing(started).delay, n))
+        features = self.history.observe(obs.reshape(-1, obs.shape[-1]), robot_rows(envs, n))
+        return torch.from_numpy(features.reshape(len(envs), n, -1))
+
     def volts(self, action: torch.Tensor) -> np.ndarray:
+        """The commands (E, N) of the networks' ``action``s; the memories remember them."""
         p = self.params
-        return np.clip(p.hold_voltage + p.max_voltage * action.numpy().astype(float), -p.max_voltage, p.max_voltage)
+        volts = np.clip(p.hold_voltage + p.max_voltage * action.numpy().astype(float), -p.max_voltage, p.max_voltage)
+        if self.history is not None:
+            self.history.command(volts.reshape(-1))
+        return volts
+
+    def step(self, action: torch.Tensor) -> tuple:
+        """Step every env with the networks' ``action``s: the next inputs, and the env's reward,
+        terminated, truncated and info; ``info["final_inputs"]``: the truncated envs' last ones."""
+        obs, reward, terminated, truncated, info = self.envs.step(self.volts(action))
+        if truncated.any():  # before their memories are cleared for the next episode
+            ended = np.flatnonzero(truncated)
+            info["final_inputs"] = self.inputs(info["final_obs"][ended], ended, ended[:0])
+        started = np.flatnonzero(info.get("episode_start", np.zeros(len(obs), dtype=bool)))
+        return self.inputs(obs, np.arange(len(obs)), started), reward, terminated, truncated, info
 
     def stagger(self, agent: Agent, rng: np.random.Generator) -> int:
         """Start env b's episode at a different time (uniform over an episode), so rollouts mix
@@ -139,10 +175,15 @@ class Team:
         start = rng.permutation((np.arange(self.envs.num_envs) * k_end) // self.envs.num_envs)
         for k in range(k_end):
             if (start == k).any():
-                self.obs = torch.tensor(self.envs.reset(options={"reset_mask": start == k})[0], dtype=torch.float32)
+                obs = self.envs.reset(options={"reset_mask": start == k})[0]
+                envs = np.flatnonzero(start == k)
+                if self.history is None:  # every robot reads its sensors again, as the reset returns them
+                    self.obs = self.inputs(obs, np.arange(len(obs)), envs)
+                else:  # the others' memories hold this period's readings already
+                    self.obs[envs] = self.inputs(obs[envs], envs, envs)
             with torch.no_grad():
                 action = agent.act(self.obs)[0]
-            self.obs = torch.tensor(self.envs.step(self.volts(action))[0], dtype=torch.float32)
+            self.obs = self.step(action)[0]
         return k_end * self.envs.num_envs
 
     def collect(self, agent: Agent, cfg: PPOConfig) -> None:
@@ -150,19 +191,19 @@ class Team:
         for t in range(cfg.num_steps):
             with torch.no_grad():
                 action, logp, _, value = agent.act(self.obs)
-            obs, reward, terminated, truncated, info = self.envs.step(self.volts(action))
+            obs, reward, terminated, truncated, info = self.step(action)
             reward = reward * cfg.reward_scale - terminated * cfg.break_penalty
             rew = torch.tensor(np.repeat(reward[:, None], self.params.n_robots, axis=1), dtype=torch.float32)
             if truncated.any():  # the time limit: the episode would go on, so bootstrap from its last state
                 with torch.no_grad():
-                    final = agent.value(torch.tensor(info["final_obs"][truncated], dtype=torch.float32))
+                    final = agent.value(info["final_inputs"])
                 rew[torch.from_numpy(truncated)] += cfg.gamma * final
             self.buf_obs[t], self.buf_act[t], self.buf_logp[t], self.buf_val[t] = self.obs, action, logp, value
             self.buf_rew[t], self.buf_done[t] = rew, torch.from_numpy((terminated | truncated).astype(np.float32))
             if "_episode" in info:
                 ended = info["_episode"]
                 self.finished += list(zip(info["episode"]["r"][ended], info["episode"]["success"][ended]))
-            self.obs = torch.tensor(obs, dtype=torch.float32)
+            self.obs = obs
 
     def advantages(self, agent: Agent, cfg: PPOConfig) -> tuple[torch.Tensor, torch.Tensor]:
         """GAE(lambda) per agent; an episode end (done after step t) cuts the bootstrap."""
@@ -248,7 +289,10 @@ def validate(agent: Agent, cfg: PPOConfig) -> dict:
             targets = None  # type: ignore[assignment]
         summary = summarize(
             run_episodes(
-                params, team_policy(weights, params, observations=cfg.observations), targets, **draw.episode_kwargs()
+                params,
+                team_policy(weights, params, observations=cfg.observations, remembers=cfg.memory),
+                targets,
+                **draw.episode_kwargs(),
             )
         )
         per_team[n] = summary["successes"]
@@ -399,7 +443,7 @@ def load_checkpoint(path: Path | None, cfg: PPOConfig, agent: Agent, optimiser: 
 
 # -- the deployed controller ---------------------------------------------------------------------
 def mlp_weights(mlp: nn.Sequential) -> dict:
-    """A torch MLP as JSON-ready lists, what :class:`~cable_mj.methods.ppo.actor.NumpyMLP` reads:
+    """A torch MLP as JSON-ready lists, what :class:`~cable_mj.methods.mlp.NumpyMLP` reads:
     ``layers`` of {"w": (in, out), "b": (out,)}."""
     return {
         "layers": [
@@ -427,6 +471,7 @@ def save_run(path: Path, cfg: PPOConfig, run: Run, command: str | None) -> None:
         "task": cfg.task,
         "seed": cfg.seed,
         "observations": cfg.observations,
+        "memory": cfg.memory,
         "hyperparameters": cfg.to_dict(),
         "picked_update": run.best["update"],
         "picked_env_steps": run.best["env_steps"],
@@ -439,5 +484,10 @@ def save_run(path: Path, cfg: PPOConfig, run: Run, command: str | None) -> None:
         "command": command,
         "commit": run.commit,
     }
-    controller = {"frame": "robot", "observations": cfg.observations, "systems": [run.best["weights"]]}
+    controller = {
+        "frame": "robot",
+        "observations": cfg.observations,
+        "memory": cfg.memory,
+        "systems": [run.best["weights"]],
+    }
     save_controller(path, KIND, n_robots, controller, meta)

@@ -6,7 +6,7 @@ the reason for its default.
 
 The teacher is the oracle (:mod:`cable_mj.methods.oracle.planner`): it sees the true state and
 each episode's physics, and its command for robot i is the label for robot i's memory at that
-moment. The student sees only what robot i may know (:mod:`cable_mj.methods.student.memory`: its
+moment. The student sees only what robot i may know (:mod:`cable_mj.methods.memory`: its
 own ``proprio`` observations and commands of the last periods, a clock, the fit of its own
 motor), so it must infer the physics from its own past. Each iteration:
 
@@ -42,11 +42,12 @@ from cable_mj.envs.batch import BatchEnv
 from cable_mj.envs.rollout import run_episodes, summarize
 from cable_mj.envs.tasks import episode_draw, get_task, standard_episodes
 from cable_mj.io.controller_files import git_commit, save_controller
+from cable_mj.methods.memory import OBSERVATIONS, WINDOW, History, feature_count, team_policy
+from cable_mj.methods.mlp import NumpyMLP
 from cable_mj.methods.oracle.planner import Oracle
-from cable_mj.methods.ppo.actor import NumpyMLP
 from cable_mj.methods.ppo.learner import mlp_weights
 from cable_mj.methods.student.config import StudentConfig
-from cable_mj.methods.student.memory import KIND, OBSERVATIONS, WINDOW, History, feature_count, team_policy
+from cable_mj.methods.student.controller import KIND
 
 __all__ = ["StudentConfig"]
 
@@ -121,7 +122,7 @@ def validate(cfg: StudentConfig, net: nn.Sequential) -> dict:
         params = cfg.params(n)
         targets, draw = standard_episodes(get_task(cfg.task), params, "validation", cfg.val_targets)
         summary = summarize(
-            run_episodes(params, team_policy(mlp_weights(net), params), targets, **draw.episode_kwargs())
+            run_episodes(params, team_policy(mlp_weights(net), params, "student"), targets, **draw.episode_kwargs())
         )
         per_team[n] = {"successes": summary["successes"], "mean_arrival_s": summary["mean_arrival_s"]}
         total += summary["successes"]

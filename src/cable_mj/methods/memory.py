@@ -1,4 +1,6 @@
-"""The student's deployed controller: a robot's memory of its own recent past, and the network on it.
+"""A robot's memory of its own recent past, and a network on it: the deployed controller of the
+learners with memory (the student, :mod:`cable_mj.methods.student`, and PPO with ``memory
+"history"``, :mod:`cable_mj.methods.ppo`).
 
 A robot with only the present inputs cannot tell a heavy object from a light one, or a fast
 motor from a slow one: the same inputs call for different voltages. Its own recent past can:
@@ -12,29 +14,23 @@ evaluator calls as episodes start), so a controller never carries one episode's 
 next. Nothing in it comes from another robot.
 
 The network maps the memory's :func:`feature_count` numbers to the command, in units of the
-voltage limit from the hold voltage, like PPO's actor (:mod:`cable_mj.methods.student.imitation`
-trains it). It runs in numpy (float32), so scoring a student needs no torch.
+voltage limit from the hold voltage, like PPO's actor. It runs in numpy (float32), so scoring
+a learner with memory needs no torch.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-from cable_mj.envs.batch import MAX_DELAY
 from cable_mj.envs.observations import input_count
 from cable_mj.envs.policy import Briefing, DecentralisedPolicy
+from cable_mj.envs.tasks import MAX_DELAY
 from cable_mj.errors import CableMJError
-from cable_mj.io.controller_files import load_controller, systems
-from cable_mj.io.outputs import show
+from cable_mj.methods.mlp import NumpyMLP
 from cable_mj.methods.motor_fit import MotorFit
-from cable_mj.methods.ppo.actor import NumpyMLP
 from cable_mj.physics.params import CableParams
 
-#: The ``kind`` of a student controller file.
-KIND = "student"
-#: The observation set a student reads (its own reel and motor are what tell the physics apart).
+#: The observation set a robot with memory reads (its own reel and motor are what tell the physics apart).
 OBSERVATIONS = "proprio"
 #: Control periods of observations a robot remembers (0.2 s at 50 Hz: the object's slowest swing,
 #: ~4 Hz on 0.5 kg, over most of a cycle).
@@ -88,7 +84,7 @@ class History:
         rows = np.arange(len(self.periods))[rows]  # indices, whether given as a slice, a mask or indices
         periods = self.periods[rows]
         if inputs.shape != (len(periods), self.inputs.shape[2]):
-            raise CableMJError(f"the student remembers {self.inputs[rows].shape[::2]} inputs, got {inputs.shape}")
+            raise CableMJError(f"the memory holds {self.inputs[rows].shape[::2]} inputs, got {inputs.shape}")
         fresh = self.fresh[rows]
         # the voltage the last period ran at: the command of ``delay`` periods before it, or the hold
         commands = self.commands[rows]
@@ -123,16 +119,14 @@ class History:
         self.periods[rows] += 1
 
 
-class StudentController:
-    """One robot's student: its memory and the shared network. Stateful: briefed as episodes
+class MemoryController:
+    """One robot's controller with memory: its :class:`History` and the shared network. Stateful: briefed as episodes
     start (:class:`~cable_mj.envs.policy.Briefing`), it forgets those rows' past."""
 
-    def __init__(self, network: NumpyMLP, params: CableParams, window: int = WINDOW):
+    def __init__(self, network: NumpyMLP, params: CableParams, name: str, window: int = WINDOW):
         if network.inputs != feature_count(window):
-            raise CableMJError(
-                f"student network reads {network.inputs} numbers, its memory gives {feature_count(window)}"
-            )
-        self.network, self.params, self.window = network, params, window
+            raise CableMJError(f"the network reads {network.inputs} numbers, its memory gives {feature_count(window)}")
+        self.network, self.params, self.name, self.window = network, params, name, window
         self.hold, self.v_max = params.hold_voltage, params.max_voltage
         self.history: History | None = None
 
@@ -145,25 +139,16 @@ class StudentController:
         """(R, 7) this robot's ``proprio`` inputs in episodes ``rows`` of the briefed batch (default:
         all of them) -> (R,) its voltages."""
         if self.history is None:
-            raise CableMJError("the student was not briefed: run it with cable_mj.envs.rollout.run_episodes")
+            raise CableMJError(f"{self.name} was not briefed: run it with cable_mj.envs.rollout.run_episodes")
         features = self.history.observe(inputs, rows)
         volts = np.clip(self.hold + self.v_max * self.network(features), -self.v_max, self.v_max)
         self.history.command(volts, rows)
         return volts
 
 
-def team_policy(weights: dict, params: CableParams, name: str = "student") -> DecentralisedPolicy:
+def team_policy(weights: dict, params: CableParams, name: str) -> DecentralisedPolicy:
     """The one network serving every robot of the team, each with a memory of its own."""
     network = NumpyMLP(weights, feature_count())
     return DecentralisedPolicy(
-        [StudentController(network, params) for _ in range(params.n_robots)], "robot", name, OBSERVATIONS
+        [MemoryController(network, params, name) for _ in range(params.n_robots)], "robot", name, OBSERVATIONS
     )
-
-
-def policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
-    """A saved student for ``params.n_robots`` robots (the method registry's loader)."""
-    doc = load_controller(path, KIND)
-    try:
-        return team_policy(systems(path, doc, 1)[0], params, name=Path(path).stem)
-    except CableMJError as err:
-        raise CableMJError(f"student controller {show(path)}: {err}") from None
