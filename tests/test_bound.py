@@ -42,9 +42,13 @@ def _student(params):
     return methods.load_policy("student", params)
 
 
-@pytest.mark.parametrize("make", [bound_policy, adaptive_policy, _student])
+def _ppo_memory(params):
+    return methods.load_policy("ppo-memory", params)
+
+
+@pytest.mark.parametrize("make", [bound_policy, adaptive_policy, _student, _ppo_memory])
 def test_robot_i_voltage_depends_on_no_other_robot_inputs(make):
-    """Two teams briefed alike (the bounds, and the student with its memory); one is fed the true
+    """Two teams briefed alike (the bounds, and the learners with memory); one is fed the true
     inputs, the other the same with every other robot's row replaced by noise or permuted:
     robot i's voltages agree at every period."""
     params, targets, kwargs = _level("reach-random", 3, 4)

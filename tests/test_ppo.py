@@ -15,6 +15,7 @@ from cable_mj.cli import main
 from cable_mj.envs.rollout import run_episodes, summarize
 from cable_mj.envs.target_sets import scenario_set
 from cable_mj.errors import CableMJError
+from cable_mj.methods.memory import MemoryController, feature_count
 from cable_mj.methods.ppo import actor
 from cable_mj.methods.ppo import learner as ppo
 from cable_mj.physics.params import CableParams
@@ -181,6 +182,39 @@ def test_a_proprio_network_reads_its_robots_own_readings_too(tmp_path):
         actor.policy_from_file(tmp_path / "bad-set.json", params)
 
 
+def test_a_network_with_memory_reads_its_robots_own_history(tmp_path):
+    """``memory="history"``: each robot's network reads its own memory (the student's
+    :class:`~cable_mj.methods.memory.History`), cleared as its episode starts (the staggered
+    starts, SameStep autoreset); the file records it and loads as a stateful controller."""
+    cfg = tiny(observations="proprio", memory="history", task="reach-random", robots=[3], total_env_steps=3 * 64)
+    assert cfg.inputs == feature_count()
+    torch.manual_seed(4)
+    agent = ppo.Agent(cfg)
+    assert agent.actor[0].in_features == agent.critic[0].in_features == feature_count()
+    team = ppo.Team(cfg, 3, seed=5)
+    team.stagger(agent, np.random.default_rng(6))
+    team.collect(agent, cfg)
+    periods = team.history.periods.reshape(cfg.num_envs, 3)
+    since_start = team.envs._teams.batch.steps  # every env's periods since its episode started
+    assert (periods == since_start[:, None]).all() and len(set(since_start.tolist())) > 1
+    assert team.buf_obs.shape[-1] == feature_count() and torch.isfinite(team.buf_obs).all()
+    run, agent = ppo.train(cfg, progress=False)
+    out = tmp_path / "memory.json"
+    ppo.save_run(out, cfg, run, "test")
+    doc = json.loads(out.read_text())
+    assert doc["controller"]["memory"] == doc["metadata"]["memory"] == "history"
+    params = CableParams(n_robots=3)
+    policy = actor.policy_from_file(out, params)
+    assert policy.observations == "proprio" and all(isinstance(c, MemoryController) for c in policy.controllers)
+    with pytest.raises(CableMJError, match="not briefed"):
+        policy(np.zeros((2, 3, 7)))
+    assert summarize(run_episodes(params, policy, scenario_set(params, "test", 2)))["n"] == 2
+    doc["controller"]["memory"] = "gru"
+    (tmp_path / "bad-memory.json").write_text(json.dumps(doc))
+    with pytest.raises(CableMJError, match="memory must be one of none, history"):
+        actor.policy_from_file(tmp_path / "bad-memory.json", params)
+
+
 def test_bad_settings_are_one_line_errors(tmp_path, capsys):
     with pytest.raises(CableMJError, match="robots must list team sizes >= 3"):
         tiny(robots=[2])
@@ -188,6 +222,10 @@ def test_bad_settings_are_one_line_errors(tmp_path, capsys):
         tiny(task="swim")
     with pytest.raises(CableMJError, match="unknown observation set"):
         tiny(observations="camera")
+    with pytest.raises(CableMJError, match="memory must be one of none, history"):
+        tiny(memory="window")
+    with pytest.raises(CableMJError, match="memory history reads the proprio observations"):
+        tiny(memory="history")
     assert main(["train", "ppo", "--robots", "2", "--out", str(tmp_path / "x.json")]) == 2
     assert "robots must list" in capsys.readouterr().err
     (tmp_path / "bad.json").write_text(
