@@ -91,6 +91,7 @@ def test_every_built_in_method_is_declared_once_with_its_kind():
         "qlearn-table",
         "ppo",
         "ppo-shared",
+        "ppo-memory",
         "student",
         "bound",
         "bound-adaptive",
@@ -104,6 +105,7 @@ def test_every_built_in_method_is_declared_once_with_its_kind():
         "qlearn",
         "ppo",
         "ppo-shared",
+        "ppo-memory",
         "student",
     }
     assert all(m.plugin is None and m.label and m.summary for m in registry.values())

@@ -45,6 +45,8 @@ CASES = [
     ("ppo", 5),
     ("ppo-shared", 3),
     ("ppo-shared", 5),
+    ("ppo-memory", 3),
+    ("ppo-memory", 5),
     ("student", 3),
     ("student", 5),
 ]
