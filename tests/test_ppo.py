@@ -156,15 +156,27 @@ def test_several_team_sizes_make_a_controller_for_any_team(tmp_path):
     assert policy.n_robots == 7 and policy.frame == "robot"
 
 
+def _trained_file(tmp_path, cfg: ppo.PPOConfig, name: str):
+    """Train ``cfg`` and save its controller: the agent, the file and its document."""
+    run, agent = ppo.train(cfg, progress=False)
+    out = tmp_path / f"{name}.json"
+    ppo.save_run(out, cfg, run, "test")
+    return agent, out, json.loads(out.read_text())
+
+
+def _rewritten(tmp_path, doc: dict, name: str):
+    """``doc`` written to a file of its own (a damaged copy of a controller)."""
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
 def test_a_proprio_network_reads_its_robots_own_readings_too(tmp_path):
     """``observations="proprio"``: the network takes each robot's seven inputs, the file records
     the set, and every loop hands the loaded controller that set (its own rows only)."""
     cfg = tiny(observations="proprio", robots=[3, 4], total_env_steps=2 * 128)
-    run, agent = ppo.train(cfg, progress=False)
+    agent, out, doc = _trained_file(tmp_path, cfg, "proprio")
     assert agent.actor[0].in_features == agent.critic[0].in_features == 7
-    out = tmp_path / "proprio.json"
-    ppo.save_run(out, cfg, run, "test")
-    doc = json.loads(out.read_text())
     assert doc["controller"]["observations"] == doc["metadata"]["observations"] == "proprio"
     params = CableParams(n_robots=5)
     policy = actor.policy_from_file(out, params)
@@ -177,9 +189,8 @@ def test_a_proprio_network_reads_its_robots_own_readings_too(tmp_path):
     assert not np.allclose(a[:, 1], b[:, 1])
     assert summarize(run_episodes(params, policy, scenario_set(params, "test", 2)))["n"] == 2
     doc["controller"]["observations"] = ["proprio"]
-    (tmp_path / "bad-set.json").write_text(json.dumps(doc))
     with pytest.raises(CableMJError, match="unknown observation set"):
-        actor.policy_from_file(tmp_path / "bad-set.json", params)
+        actor.policy_from_file(_rewritten(tmp_path, doc, "bad-set"), params)
 
 
 def test_a_network_with_memory_reads_its_robots_own_history(tmp_path):
@@ -198,10 +209,7 @@ def test_a_network_with_memory_reads_its_robots_own_history(tmp_path):
     since_start = team.envs._teams.batch.steps  # every env's periods since its episode started
     assert (periods == since_start[:, None]).all() and len(set(since_start.tolist())) > 1
     assert team.buf_obs.shape[-1] == feature_count() and torch.isfinite(team.buf_obs).all()
-    run, agent = ppo.train(cfg, progress=False)
-    out = tmp_path / "memory.json"
-    ppo.save_run(out, cfg, run, "test")
-    doc = json.loads(out.read_text())
+    _, out, doc = _trained_file(tmp_path, cfg, "memory")
     assert doc["controller"]["memory"] == doc["metadata"]["memory"] == "history"
     params = CableParams(n_robots=3)
     policy = actor.policy_from_file(out, params)
@@ -210,9 +218,11 @@ def test_a_network_with_memory_reads_its_robots_own_history(tmp_path):
         policy(np.zeros((2, 3, 7)))
     assert summarize(run_episodes(params, policy, scenario_set(params, "test", 2)))["n"] == 2
     doc["controller"]["memory"] = "gru"
-    (tmp_path / "bad-memory.json").write_text(json.dumps(doc))
     with pytest.raises(CableMJError, match="memory must be one of none, history"):
-        actor.policy_from_file(tmp_path / "bad-memory.json", params)
+        actor.policy_from_file(_rewritten(tmp_path, doc, "bad-memory"), params)
+    doc["controller"].update(memory="history", observations="paper")
+    with pytest.raises(CableMJError, match="memory history reads the proprio observations"):
+        actor.policy_from_file(_rewritten(tmp_path, doc, "memory-on-paper"), params)
 
 
 def test_bad_settings_are_one_line_errors(tmp_path, capsys):

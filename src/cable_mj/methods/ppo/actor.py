@@ -16,7 +16,7 @@ from cable_mj.io.controller_files import load_controller, systems
 from cable_mj.io.outputs import show
 from cable_mj.methods import memory
 from cable_mj.methods.mlp import NumpyMLP
-from cable_mj.methods.ppo.config import MEMORIES
+from cable_mj.methods.ppo.config import check_memory
 from cable_mj.physics.params import CableParams
 
 #: The ``kind`` of a PPO controller file.
@@ -51,9 +51,7 @@ def policy_from_file(path, params: CableParams) -> DecentralisedPolicy:
     doc = load_controller(path, KIND, params.n_robots)
     try:
         observations = check_observations(doc["controller"].get("observations", "paper"))  # older files: paper
-        remembers = doc["controller"].get("memory", "none")  # older files: none
-        if remembers not in MEMORIES:
-            raise CableMJError(f"memory must be one of {', '.join(MEMORIES)}, got {remembers!r}")
+        remembers = check_memory(doc["controller"].get("memory", "none"), observations)  # older files: none
         return team_policy(
             systems(path, doc, 1)[0], params, name=Path(path).stem, observations=observations, remembers=remembers
         )

@@ -56,6 +56,18 @@ BUFFERED_PER_AGENT_PERIOD = 4
 MAX_BUFFER_BYTES = 4 * 2**30
 
 
+def check_memory(memory, observations: str) -> str:
+    """``memory`` if it is one of :data:`MEMORIES` and readable from ``observations``, else a one-line
+    error (a config's setting, or a file's)."""
+    if memory not in MEMORIES:
+        raise CableMJError(f"memory must be one of {', '.join(MEMORIES)}, got {memory!r}")
+    if memory == "history" and observations != HISTORY_OBSERVATIONS:
+        raise CableMJError(
+            f"memory history reads the {HISTORY_OBSERVATIONS} observations: add --observations {HISTORY_OBSERVATIONS}"
+        )
+    return memory
+
+
 def _number(value) -> bool:
     return (
         isinstance(value, (int, float, np.integer, np.floating))
@@ -140,13 +152,7 @@ class PPOConfig:
 
     def __post_init__(self) -> None:
         check_network_config(self, COUNTS, MAX_COUNT, MAX_LAYERS, MAX_WIDTH)
-        check_observations(self.observations)
-        if self.memory not in MEMORIES:
-            raise CableMJError(f"memory must be one of {', '.join(MEMORIES)}, got {self.memory!r}")
-        if self.memory == "history" and self.observations != HISTORY_OBSERVATIONS:
-            raise CableMJError(
-                f"memory history reads the {HISTORY_OBSERVATIONS} observations: add --observations {HISTORY_OBSERVATIONS}"
-            )
+        check_memory(self.memory, check_observations(self.observations))
         try:
             physics = dict(self.physics)
         except (TypeError, ValueError):
