@@ -149,3 +149,61 @@ def test_controller_rows_must_match():
     genes = np.stack([random_system(np.random.default_rng(6))] * 2)
     with pytest.raises(CableMJError, match="2 systems"):
         fuzzy.FuzzyController(genes, NO_FIRE).act(np.zeros((3, 4)))
+
+
+def full_sweep(genes, x, fis) -> float:
+    """One evaluation the plain way, with the kernel's floating-point operations: all 81 rules,
+    then every firing set at every grid interval of the sweep."""
+    mu = memberships(genes, x)
+    alpha = np.zeros(fuzzy.N_OUTPUT_SETS)
+    for antecedent, j in zip(fuzzy.RULE_ANTECEDENTS, fis.consequent):
+        alpha[j] = max(alpha[j], min(mu[np.arange(fuzzy.N_INPUTS), antecedent]))
+    active = [j for j in range(fuzzy.N_OUTPUT_SETS) if alpha[j] > 0 and fis.support[j, 0] <= fis.support[j, 1]]
+    if not active:
+        return fis.no_fire
+    s, u = fis.sampled, fis.universe
+    area = moment = 0.0
+    first, last = min(fis.support[active, 0]), max(fis.support[active, 1])
+    g_prev = max([0.0] + [min(alpha[j], s[first, j]) for j in active])
+    for k in range(first, last + 1):
+        x0, dx = u[k], u[k + 1] - u[k]
+        crossing = [j for j in active if (s[k, j] >= alpha[j]) != (s[k + 1, j] >= alpha[j])]
+        cuts = sorted((alpha[j] - s[k, j]) / (s[k + 1, j] - s[k, j]) for j in crossing)
+        levels = [max([0.0] + [min(alpha[j], s[k, j] + t * (s[k + 1, j] - s[k, j])) for j in active]) for t in cuts]
+        g_end = max([0.0] + [min(alpha[j], s[k + 1, j]) for j in active])
+        t_prev = 0.0
+        for t, g in zip(cuts + [1.0], levels + [g_end]):
+            w, x_left = (t - t_prev) * dx, x0 + t_prev * dx
+            area += 0.5 * w * (g_prev + g)
+            moment += w * (x_left * 0.5 * (g_prev + g) + w * (g_prev + 2.0 * g) / 6.0)
+            t_prev, g_prev = t, g
+    return moment / area if area > 0.0 else fis.no_fire
+
+
+def wild_system(rng) -> np.ndarray:
+    """Canonical genes anywhere in range: gaps between input sets (no rule fires), vertical
+    edges, output vertices on the grid or between its points, sets that overlap or not."""
+    genes = np.r_[rng.uniform(-1, 1, 20), rng.uniform(-12, 12, 15), rng.integers(0, fuzzy.N_OUTPUT_SETS, fuzzy.N_RULES)]
+    if rng.random() < 0.3:
+        genes[20:35] = np.round(genes[20:35] / 0.12) * 0.12
+    if rng.random() < 0.2:
+        genes[:20] = np.round(genes[:20] * 4) / 4
+    return fuzzy.canonical(genes)
+
+
+def test_kernel_gives_the_bits_of_a_full_sweep_at_any_batch_size():
+    """The kernel skips rules and sets that cannot contribute; that must not move a bit, nor
+    may the batch's size (serial or parallel kernel, chunking) or a row's neighbours."""
+    rng = np.random.default_rng(4)
+    genes = np.stack([wild_system(rng) for _ in range(300)])
+    x = rng.uniform(-1, 1, (300, 4))
+    x[:, 0] *= rng.uniform(0, 1, 300)
+    x[:60] = np.round(x[:60] * 4) / 4  # on set vertices
+    fis = fuzzy.compile_fis(genes, NO_FIRE)
+    batch = fuzzy.infer(x, fis)
+    plain = [full_sweep(g, xi, fuzzy.compile_fis(g, NO_FIRE)) for g, xi in zip(genes, x)]
+    np.testing.assert_array_equal(batch, plain)
+    assert 0 < np.count_nonzero(batch == NO_FIRE) < 150  # both kinds of input occur
+    big = np.tile(x, (fuzzy.PARALLEL_MIN_EVALUATIONS // 300 + 1, 1))
+    on_threads = fuzzy.infer(big, fuzzy.compile_fis(np.tile(genes, (len(big) // 300, 1)), NO_FIRE))
+    np.testing.assert_array_equal(on_threads, np.tile(batch, len(big) // 300))

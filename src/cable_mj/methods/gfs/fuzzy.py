@@ -16,7 +16,9 @@ of any size).
 Inference: min for AND, max aggregation of the min-clipped output sets, centroid
 defuzzification. Because clipping is a min and aggregation a max, only the 5 clip levels
 alpha_j = max over rules with consequent j of the rule's firing strength matter, so the output
-side costs 5 x U per evaluation, not 81 x U.
+side costs at most 5 x U per evaluation, not 81 x U; the kernel visits only the rules whose
+inputs all lie in their sets (~16 of 81) and, along the output grid, only the sets that fire
+and are nonzero there, which gives the same sums in the same order, so the same bits.
 
 Discretisation (chosen to equal scikit-fuzzy's ``skfuzzy.control`` on the same universe):
 
@@ -46,6 +48,7 @@ Discretisation (chosen to equal scikit-fuzzy's ``skfuzzy.control`` on the same u
 from __future__ import annotations
 
 import itertools
+import math
 from typing import NamedTuple
 
 import numba
@@ -184,7 +187,7 @@ def compile_fis(genes: np.ndarray, no_fire_volts: float, universe: np.ndarray = 
     )
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(error_model="numpy", cache=True, inline="always")
 def _tri(x, a, b, c):
     """skfuzzy ``trimf`` at one point."""
     if x == b:
@@ -196,97 +199,190 @@ def _tri(x, a, b, c):
     return 0.0
 
 
-@numba.njit(cache=True, inline="always")
-def _aggregate(alpha, active, n_active, row1, row2, t):
-    """max over active sets j of min(alpha_j, set j interpolated at fraction t of the interval)."""
+@numba.njit(error_model="numpy", cache=True, inline="always")
+def _aggregate(alpha, sets, n_sets, sampled, k, t):
+    """max over ``sets[:n_sets]`` of min(alpha_j, set j interpolated at fraction t of grid interval k)."""
     g = 0.0
-    for q in range(n_active):
-        j = active[q]
-        g = max(g, min(alpha[j], row1[j] + t * (row2[j] - row1[j])))
+    for q in range(n_sets):
+        j = sets[q]
+        g = max(g, min(alpha[j], sampled[k, j] + t * (sampled[k + 1, j] - sampled[k, j])))
     return g
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(error_model="numpy", cache=True, inline="always")
 def _trapezoid(x0, w, g1, g2):
     """(area, first moment) under the segment from (x0, g1) to (x0 + w, g2)."""
     return 0.5 * w * (g1 + g2), w * (x0 * 0.5 * (g1 + g2) + w * (g1 + 2.0 * g2) / 6.0)
 
 
-def _mamdani(x, points, sampled, support, consequent, universe, no_fire, out):
-    """One Mamdani evaluation (inputs x (4,)) -> out (); numpy broadcasts it over any batch.
+@numba.njit(error_model="numpy", cache=True, inline="always")
+def _insert(values, n, v):
+    """Insert v into the sorted ``values[:n]`` (n is at most a handful: insertion sort)."""
+    c = n
+    while c > 0 and values[c - 1] > v:
+        values[c] = values[c - 1]
+        c -= 1
+    values[c] = v
 
-    ``sampled`` is (U, 5): grid point k's memberships are one contiguous row."""
-    mu = np.empty((4, 3))
-    for i in range(4):
+
+@numba.njit(error_model="numpy", cache=True, inline="always")
+def _clip_levels(x, points, consequent, mu, alpha):
+    """alpha_j: the largest firing strength (min over the 4 memberships) of the rules with
+    consequent j. A rule with a zero membership cannot raise an alpha, so each loop level skips
+    the sets its input is outside of: ~16 of the 81 rules are visited."""
+    for i in range(N_INPUTS):
         p = points[i]
         mu[i, 0] = _tri(x[i], -1.0, -1.0, p[0])
         mu[i, 1] = _tri(x[i], p[1], p[2], p[3])
         mu[i, 2] = _tri(x[i], p[4], 1.0, 1.0)
-    n_sets = sampled.shape[1]
-    alpha = np.zeros(n_sets)
-    r = 0
-    for i0 in range(3):
-        for i1 in range(3):
+    alpha[:] = 0.0
+    for i0 in range(N_INPUT_SETS):
+        if mu[0, i0] == 0.0:
+            continue
+        for i1 in range(N_INPUT_SETS):
             w01 = min(mu[0, i0], mu[1, i1])
-            for i2 in range(3):
-                for i3 in range(3):
+            if w01 == 0.0:
+                continue
+            for i2 in range(N_INPUT_SETS):
+                if mu[2, i2] == 0.0:
+                    continue
+                r = N_INPUT_SETS * (N_INPUT_SETS * (N_INPUT_SETS * i0 + i1) + i2)
+                for i3 in range(N_INPUT_SETS):
                     w = min(w01, min(mu[2, i2], mu[3, i3]))
-                    j = consequent[r]
+                    j = consequent[r + i3]
                     if w > alpha[j]:
                         alpha[j] = w
-                    r += 1
-    active = np.empty(n_sets, np.int64)
-    n_active, k_lo, k_hi = 0, universe.shape[0], -1
-    for j in range(n_sets):
+
+
+@numba.njit(error_model="numpy", cache=True, inline="always")
+def _centroid(alpha, sampled, support, universe, no_fire, active, bounds, cover, cuts):
+    """Centroid of the aggregated output (max of the sets clipped at ``alpha``), swept interval
+    by interval over the grid; ``no_fire`` where nothing fires.
+
+    The sweep is cut into pieces where an active set's support starts or ends, and each piece
+    visits only the sets nonzero in it: a set outside its support adds nothing to the max and
+    no kink, so the sums are the ones over every active set, to the bit (the grid intervals and
+    kinks are summed in the same order as a sweep of every set would)."""
+    n_active, n_bounds = 0, 0
+    for j in range(alpha.shape[0]):
         if alpha[j] > 0.0 and support[j, 0] <= support[j, 1]:
             active[n_active] = j
             n_active += 1
-            k_lo, k_hi = min(k_lo, support[j, 0]), max(k_hi, support[j, 1])
+            _insert(bounds, n_bounds, support[j, 0])
+            _insert(bounds, n_bounds + 1, support[j, 1] + 1)
+            n_bounds += 2
+    if n_active == 0:
+        return no_fire
     area = moment = 0.0
-    cuts = np.empty(n_sets)
-    g_prev = _aggregate(alpha, active, n_active, sampled[k_lo], sampled[k_lo], 0.0) if n_active else 0.0
-    for k in range(k_lo, k_hi + 1):
-        row1, row2 = sampled[k], sampled[k + 1]
-        x0, dx = universe[k], universe[k + 1] - universe[k]
-        n_cuts, g_end = 0, 0.0
+    g_prev = _aggregate(alpha, active, n_active, sampled, bounds[0], 0.0)
+    for piece in range(n_bounds - 1):
+        k_first, k_end = bounds[piece], bounds[piece + 1]
+        n_cover = 0
         for q in range(n_active):
             j = active[q]
-            a, m1, m2 = alpha[j], row1[j], row2[j]
-            g_end = max(g_end, min(a, m2))
-            if (m1 >= a) != (m2 >= a):  # set j crosses its clip level here: a kink (skfuzzy inserts it)
-                t = (a - m1) / (m2 - m1)
-                c = n_cuts
-                while c > 0 and cuts[c - 1] > t:  # insertion sort
-                    cuts[c] = cuts[c - 1]
-                    c -= 1
-                cuts[c] = t
-                n_cuts += 1
-        t_prev = 0.0
-        for c in range(n_cuts):
-            g = _aggregate(alpha, active, n_active, row1, row2, cuts[c])
-            da, dm = _trapezoid(x0 + t_prev * dx, (cuts[c] - t_prev) * dx, g_prev, g)
-            area, moment, t_prev, g_prev = area + da, moment + dm, cuts[c], g
-        da, dm = _trapezoid(x0 + t_prev * dx, (1.0 - t_prev) * dx, g_prev, g_end)
-        area, moment, g_prev = area + da, moment + dm, g_end
-    out[0] = moment / area if area > 0.0 else no_fire
+            if support[j, 0] <= k_first and k_end - 1 <= support[j, 1]:
+                cover[n_cover] = j
+                n_cover += 1
+        if n_cover == 1:  # one set alone: the same sums without the loops over sets and kinks (~1.2x)
+            j = cover[0]
+            a = alpha[j]
+            for k in range(k_first, k_end):
+                x0, dx = universe[k], universe[k + 1] - universe[k]
+                m1, m2 = sampled[k, j], sampled[k + 1, j]
+                g_end = min(a, m2)
+                if (m1 >= a) != (m2 >= a):
+                    t = (a - m1) / (m2 - m1)
+                    g = min(a, m1 + t * (m2 - m1))
+                    da, dm = _trapezoid(x0, t * dx, g_prev, g)
+                    area, moment, g_prev, x0, dx = area + da, moment + dm, g, x0 + t * dx, (1.0 - t) * dx
+                da, dm = _trapezoid(x0, dx, g_prev, g_end)
+                area, moment, g_prev = area + da, moment + dm, g_end
+            continue
+        for k in range(k_first, k_end):
+            x0, dx = universe[k], universe[k + 1] - universe[k]
+            n_cuts, g_end = 0, 0.0
+            for q in range(n_cover):
+                j = cover[q]
+                a, m1, m2 = alpha[j], sampled[k, j], sampled[k + 1, j]
+                g_end = max(g_end, min(a, m2))
+                if (m1 >= a) != (m2 >= a):  # set j crosses its clip level here: a kink (skfuzzy inserts it)
+                    _insert(cuts, n_cuts, (a - m1) / (m2 - m1))
+                    n_cuts += 1
+            t_prev = 0.0
+            for c in range(n_cuts):
+                g = _aggregate(alpha, cover, n_cover, sampled, k, cuts[c])
+                da, dm = _trapezoid(x0 + t_prev * dx, (cuts[c] - t_prev) * dx, g_prev, g)
+                area, moment, t_prev, g_prev = area + da, moment + dm, cuts[c], g
+            da, dm = _trapezoid(x0 + t_prev * dx, (1.0 - t_prev) * dx, g_prev, g_end)
+            area, moment, g_prev = area + da, moment + dm, g_end
+    return moment / area if area > 0.0 else no_fire
 
 
-_SIGNATURE = ["void(float64[:], float64[:, :], float64[:, :], int64[:, :], int64[:], float64[:], float64, float64[:])"]
-_LAYOUT = "(n),(n,p),(u,j),(j,s),(r),(u),()->()"
-#: The same kernel on the calling thread and spread over numba's threads: a controller's call
-#: is a few hundred evaluations (one per episode), where waking threads costs more than it
-#: saves, and on a busy machine ~10x more; a GA population's call is tens of thousands.
-_infer_serial = numba.guvectorize(_SIGNATURE, _LAYOUT, target="cpu", cache=True)(_mamdani)
-_infer_parallel = numba.guvectorize(_SIGNATURE, _LAYOUT, target="parallel", cache=True)(_mamdani)
-#: Evaluations per call from which the parallel kernel is used.
+#: Rows per task of the parallel kernel: a few microseconds of work each, so a thread's share
+#: is many tasks and the scratch arrays are allocated once per task, not per evaluation.
+CHUNK = 64
+
+
+@numba.njit(error_model="numpy", cache=True)
+def _infer_rows(first, end, inputs, input_row, param_row, points, sampled, support, consequent, universe, no_fire, out):
+    """Mamdani evaluations of rows ``first..end-1`` of a flattened batch into ``out``: row r
+    reads inputs[input_row[r]] under parameter set param_row[r]."""
+    n_sets = sampled.shape[-1]
+    mu, alpha, cuts = np.empty((N_INPUTS, N_INPUT_SETS)), np.empty(n_sets), np.empty(n_sets)
+    active, bounds, cover = np.empty(n_sets, np.int64), np.empty(2 * n_sets, np.int64), np.empty(n_sets, np.int64)
+    for r in range(first, end):
+        p = param_row[r]
+        _clip_levels(inputs[input_row[r]], points[p], consequent[p], mu, alpha)
+        out[r] = _centroid(alpha, sampled[p], support[p], universe, no_fire, active, bounds, cover, cuts)
+
+
+@numba.njit(error_model="numpy", cache=True, parallel=True)
+def _infer_parallel(inputs, input_row, param_row, points, sampled, support, consequent, universe, no_fire, out):
+    """:func:`_infer_rows` over every row, in chunks spread over numba's threads."""
+    n = out.shape[0]
+    for chunk in numba.prange((n + CHUNK - 1) // CHUNK):
+        rows = chunk * CHUNK, min(n, (chunk + 1) * CHUNK)
+        _infer_rows(*rows, inputs, input_row, param_row, points, sampled, support, consequent, universe, no_fire, out)
+
+
+#: Evaluations per call from which the parallel kernel is used. A controller's call is a few
+#: hundred evaluations (one per episode), where waking threads costs more than it saves, and on
+#: a busy machine ~10x more; a GA population's call is tens of thousands.
 PARALLEL_MIN_EVALUATIONS = 4096
+
+
+def _rows_of(batch: tuple, shape: tuple) -> np.ndarray:
+    """Index into a flattened ``batch`` of each row of the broadcast ``shape``."""
+    rows = np.arange(math.prod(batch))
+    return rows if batch == shape else np.broadcast_to(rows.reshape(batch), shape).ravel()
 
 
 def infer(inputs: np.ndarray, fis: CompiledFIS) -> np.ndarray:
     """Crisp outputs for inputs (..., 4) under compiled systems, broadcasting batch dims."""
-    inputs = np.ascontiguousarray(inputs, dtype=np.float64)
-    kernel = _infer_parallel if inputs.size >= 4 * PARALLEL_MIN_EVALUATIONS else _infer_serial
-    return kernel(inputs, fis.points, fis.sampled, fis.support, fis.consequent, fis.universe, fis.no_fire)
+    inputs = np.asarray(inputs, dtype=np.float64)
+    if inputs.shape[-1:] != (N_INPUTS,):
+        raise CableMJError(f"a fuzzy system reads {N_INPUTS} inputs per row, got shape {inputs.shape}")
+    input_batch, param_batch = inputs.shape[:-1], fis.points.shape[:-2]
+    shape = np.broadcast_shapes(input_batch, param_batch)
+    input_row, param_row = _rows_of(input_batch, shape), _rows_of(param_batch, shape)
+    n_params = math.prod(param_batch)
+    args = (
+        np.ascontiguousarray(inputs.reshape(-1, N_INPUTS)),
+        input_row,
+        param_row,
+        fis.points.reshape(n_params, N_INPUTS, POINTS_PER_INPUT),
+        fis.sampled.reshape((n_params,) + fis.sampled.shape[-2:]),
+        fis.support.reshape(n_params, -1, 2),
+        fis.consequent.reshape(n_params, N_RULES),
+        fis.universe,
+        fis.no_fire,
+        np.empty(len(input_row)),
+    )
+    if len(input_row) >= PARALLEL_MIN_EVALUATIONS:
+        _infer_parallel(*args)
+    else:
+        _infer_rows(0, len(input_row), *args)
+    return args[-1].reshape(shape)
 
 
 def evaluate(inputs: np.ndarray, genes: np.ndarray, no_fire_volts: float) -> np.ndarray:
