@@ -2,22 +2,29 @@
 
 Run: PYTHONPATH=src python benchmarks/bench_fuzzy.py [--batch 100000] [--skfuzzy 300]
 Both evaluate the same 116-gene system (the knowledge seed with random rule consequents, so
-every output set is used) on the same random inputs; ours also with per-row parameters.
+every output set is used) on the same random inputs; ours also with per-row parameters, and the
+shipped gfs5 team on the inputs its robots see in their closed loop (recorded from the twin),
+in the calls the evaluator makes (one per robot and control period).
 """
 
 from __future__ import annotations
 
 import argparse
-import time
 
 import networkx
 import numpy as np
 from skfuzzy import control as ctrl
 from skfuzzy import trimf
 
+from cable_mj.envs.policy import DecentralisedPolicy
+from cable_mj.envs.rollout import run_episodes
+from cable_mj.envs.target_sets import scenario_set
+from cable_mj.methods import load_policy
 from cable_mj.methods.gfs import fuzzy
 from cable_mj.methods.gfs import ga as gfs
 from cable_mj.physics.params import CableParams
+
+from timing import fastest  # benchmarks/timing.py, beside this script
 
 
 def skfuzzy_simulation(genes):
@@ -40,16 +47,37 @@ def skfuzzy_simulation(genes):
     return ctrl.ControlSystemSimulation(system, cache=False), names
 
 
-def per_second(fn, count: int) -> float:
-    start = time.perf_counter()
-    fn()
-    return count / (time.perf_counter() - start)
+def per_second(fn, count: int, repeats: int = 1) -> float:
+    """Evaluations per second of the fastest of ``repeats`` calls of fn (``count`` evaluations each)."""
+    return count / fastest(fn, repeats)
+
+
+class Recorder:
+    """A robot controller that keeps every input batch it is handed (and acts as the one it wraps)."""
+
+    def __init__(self, controller):
+        self.controller, self.calls = controller, []
+
+    def act(self, inputs):
+        self.calls.append(inputs.copy())
+        return self.controller.act(inputs)
+
+
+def closed_loop_calls(episodes: int) -> list:
+    """(controller, inputs) of every call the shipped gfs5 team's robots get in ``episodes``
+    twin episodes of 2 s on test targets."""
+    params = CableParams(n_robots=5).with_episode(2.0)
+    team = load_policy("gfs", params)
+    robots = [Recorder(c) for c in team.controllers]
+    run_episodes(params, DecentralisedPolicy(robots, team.frame), scenario_set(params, "test", episodes))
+    return [(robot.controller, inputs) for robot in robots for inputs in robot.calls]
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--batch", type=int, default=100_000)
     ap.add_argument("--skfuzzy", type=int, default=300)
+    ap.add_argument("--closed-loop-episodes", type=int, default=4096, help="episodes side by side in the recorded loop")
     args = ap.parse_args()
     rng = np.random.default_rng(0)
     params = CableParams()
@@ -59,9 +87,11 @@ def main() -> None:
     x[:, 0] *= 0.1  # rho near the target, where several sets overlap
     fis = fuzzy.compile_fis(genes, params.hold_voltage)
     fuzzy.infer(x[:10], fis)  # JIT warm-up (cached on disk after the first run)
-    ours = per_second(lambda: fuzzy.infer(x, fis), args.batch)
+    ours = per_second(lambda: fuzzy.infer(x, fis), args.batch, 3)
     rows = fuzzy.compile_fis(np.broadcast_to(genes, (args.batch, fuzzy.N_GENES)), params.hold_voltage)
-    ours_rows = per_second(lambda: fuzzy.infer(x, rows), args.batch)
+    ours_rows = per_second(lambda: fuzzy.infer(x, rows), args.batch, 3)
+    calls = closed_loop_calls(args.closed_loop_episodes)
+    in_loop = per_second(lambda: [c.act(inputs) for c, inputs in calls], sum(len(i) for _, i in calls), 3)
 
     sim, names = skfuzzy_simulation(genes)
 
@@ -74,6 +104,10 @@ def main() -> None:
     theirs = per_second(run_skfuzzy, args.skfuzzy)
     print(f"cable_mj.methods.gfs.fuzzy, shared parameters : {ours:12.4g} evaluations/s ({args.batch} in one call)")
     print(f"cable_mj.methods.gfs.fuzzy, per-row parameters: {ours_rows:12.4g} evaluations/s")
+    print(
+        f"cable_mj.methods.gfs.fuzzy, gfs5 in its loop  : {in_loop:12.4g} evaluations/s "
+        f"({args.closed_loop_episodes} episodes per call)"
+    )
     print(f"skfuzzy ControlSystemSimulation   : {theirs:12.4g} evaluations/s ({args.skfuzzy} evaluations)")
     print(f"ratio (shared / skfuzzy)          : {ours / theirs:12.4g}x")
 

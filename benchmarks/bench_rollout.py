@@ -50,6 +50,8 @@ from cable_mj.envs.target_sets import sample_targets
 from cable_mj.methods import load_policy
 from cable_mj.physics.params import CableParams
 
+from timing import fastest  # benchmarks/timing.py, beside this script
+
 N_ROBOTS = 5
 #: (episodes, horizon s) per measurement: full run, then --quick.
 SIZES = {
@@ -64,14 +66,8 @@ REPEATS = 3
 
 
 def best_rate(run, steps: int, repeats: int) -> float:
-    """``steps`` / the fastest of ``repeats`` timed calls of ``run()``: on a shared machine the
-    fastest repeat is the one least slowed by other jobs (as ``timeit`` reports the minimum)."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - start)
-    return steps / min(times)
+    """``steps`` / the fastest of ``repeats`` timed calls of ``run()``."""
+    return steps / fastest(run, repeats)
 
 
 def python_loop(params: CableParams, targets: np.ndarray, repeats: int) -> float:

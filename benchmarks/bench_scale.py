@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import time
 
 import mujoco
 import numpy as np
@@ -30,18 +29,10 @@ from cable_mj.methods import load_policy
 from cable_mj.physics.model import build_model
 from cable_mj.physics.params import CableParams
 
+from timing import fastest  # benchmarks/timing.py, beside this script
+
 #: (team sizes, test targets, episode horizon s, repeats): full run, then --quick.
 SIZES = {False: ((3, 5, 10, 25, 50, 100), 32, 0.5, 3), True: ((3, 10, 30), 8, 0.1, 2)}
-
-
-def fastest(run, repeats: int) -> float:
-    """Seconds of the fastest of ``repeats`` calls (the one least slowed by other jobs)."""
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        run()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def measure(n: int, batch: int, horizon: float, repeats: int) -> dict:

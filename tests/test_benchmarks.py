@@ -23,7 +23,11 @@ def _run(*argv: str) -> list[str]:
     "script, args, last",
     [
         ("benchmarks/bench_rollout.py", ["--quick"], "vector_env_vs_dm_control_loop: "),
-        ("benchmarks/bench_fuzzy.py", ["--batch", "2000", "--skfuzzy", "3"], "ratio (shared / skfuzzy)"),
+        (
+            "benchmarks/bench_fuzzy.py",
+            ["--batch", "2000", "--skfuzzy", "3", "--closed-loop-episodes", "8"],
+            "ratio (shared / skfuzzy)",
+        ),
         ("benchmarks/bench_scale.py", ["--quick"], "policy_growth: "),
     ],
 )

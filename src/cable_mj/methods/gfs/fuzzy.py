@@ -181,7 +181,7 @@ def compile_fis(genes: np.ndarray, no_fire_volts: float, universe: np.ndarray = 
         points,
         np.ascontiguousarray(np.swapaxes(sampled, -1, -2)),
         support,
-        consequents(genes),
+        np.ascontiguousarray(consequents(genes)),  # a column slice of the genes: copied once here
         np.asarray(universe, dtype=np.float64),
         float(no_fire_volts),
     )
@@ -366,23 +366,27 @@ def infer(inputs: np.ndarray, fis: CompiledFIS) -> np.ndarray:
     shape = np.broadcast_shapes(input_batch, param_batch)
     input_row, param_row = _rows_of(input_batch, shape), _rows_of(param_batch, shape)
     n_params = math.prod(param_batch)
-    args = (
-        np.ascontiguousarray(inputs.reshape(-1, N_INPUTS)),
-        input_row,
-        param_row,
+    system = (
         fis.points.reshape(n_params, N_INPUTS, POINTS_PER_INPUT),
         fis.sampled.reshape((n_params,) + fis.sampled.shape[-2:]),
         fis.support.reshape(n_params, -1, 2),
         fis.consequent.reshape(n_params, N_RULES),
         fis.universe,
+    )  # contiguous arrays, so the kernel is compiled (and cached) for one layout only
+    out = np.empty(len(input_row))
+    args = (
+        np.ascontiguousarray(inputs.reshape(-1, N_INPUTS)),
+        input_row,
+        param_row,
+        *map(np.ascontiguousarray, system),
         fis.no_fire,
-        np.empty(len(input_row)),
+        out,
     )
     if len(input_row) >= PARALLEL_MIN_EVALUATIONS:
         _infer_parallel(*args)
     else:
         _infer_rows(0, len(input_row), *args)
-    return args[-1].reshape(shape)
+    return out.reshape(shape)
 
 
 def evaluate(inputs: np.ndarray, genes: np.ndarray, no_fire_volts: float) -> np.ndarray:
