@@ -18,13 +18,18 @@ export PYOPENGL_PLATFORM ?= egl
 # It takes pip's find-links, where this machine keeps its CPU build of torch. The package goes
 # in without its dependencies (the lock has them) and without build isolation (the lock's
 # setuptools builds it), so nothing unlocked is fetched.
+# The test set is also compiled to bytecode as it installs (uv, unlike pip, skips that by
+# default). Where PYTHONDONTWRITEBYTECODE is set, as on CI machines and in containers, Python
+# never writes .pyc files itself, so every process would compile torch, numba, scipy, ... from
+# source: ~10 s of imports instead of ~5 in each pytest worker and each command a test starts.
+# The demo set is not: its one process would save less than the compiling costs.
 UV         := $(BIN)/uv
 FIND_LINKS := $(shell $(PYTHON) -m pip config get global.find-links 2>/dev/null)
 UV_INSTALL  = $(UV) pip install --python $(BIN)/python --quiet $(if $(FIND_LINKS),--find-links $(FIND_LINKS))
 define install_lock
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --require-hashes -r requirements/tools.txt
-	$(UV_INSTALL) --require-hashes --no-deps -r $(1)
+	$(UV_INSTALL) --require-hashes --no-deps $(2) -r $(1)
 	$(UV_INSTALL) --no-deps --no-build-isolation -e .
 endef
 
@@ -33,7 +38,7 @@ $(VENV)/.installed-demo: requirements/demo.txt requirements/tools.txt pyproject.
 	touch $@
 
 $(VENV)/.installed-test: requirements/test.txt requirements/tools.txt pyproject.toml
-	$(call install_lock,requirements/test.txt)
+	$(call install_lock,requirements/test.txt,--compile-bytecode)
 	touch $@ $(VENV)/.installed-demo
 
 install: $(VENV)/.installed-demo
@@ -61,7 +66,7 @@ test-fresh:
 	rm -rf $(FRESH)
 	$(PYTHON) -m venv $(FRESH)
 	$(FRESH)/bin/pip install --quiet --require-hashes -r requirements/tools.txt
-	$(FRESH)/bin/uv pip install --python $(FRESH)/bin/python --quiet $(if $(FIND_LINKS),--find-links $(FIND_LINKS)) \
+	$(FRESH)/bin/uv pip install --python $(FRESH)/bin/python --quiet --compile-bytecode $(if $(FIND_LINKS),--find-links $(FIND_LINKS)) \
 		-e '.[dev,sweep,sb3,torchrl]'
 	$(FRESH)/bin/uv pip freeze --python $(FRESH)/bin/python --exclude-editable > $(FRESH)/resolved.txt
 	$(FRESH)/bin/python -m pytest -q -n auto -m "not slow" -p no:cacheprovider
