@@ -21,7 +21,8 @@ export PYOPENGL_PLATFORM ?= egl
 # The test set is also compiled to bytecode as it installs (uv, unlike pip, skips that by
 # default). Where PYTHONDONTWRITEBYTECODE is set, as on CI machines and in containers, Python
 # never writes .pyc files itself, so every process would compile torch, numba, scipy, ... from
-# source: ~10 s of imports instead of ~5 in each pytest worker and each command a test starts.
+# source in each pytest worker and each command a test starts (`time .venv/bin/python -c 'import
+# torch'` alone: 7.5 s, 3.4 s compiled).
 # The demo set is not: its one process would save less than the compiling costs.
 UV         := $(BIN)/uv
 FIND_LINKS := $(shell $(PYTHON) -m pip config get global.find-links 2>/dev/null)

@@ -182,7 +182,7 @@ def compile_fis(genes: np.ndarray, no_fire_volts: float, universe: np.ndarray = 
         np.ascontiguousarray(np.swapaxes(sampled, -1, -2)),
         support,
         np.ascontiguousarray(consequents(genes)),  # a column slice of the genes: copied once here
-        np.asarray(universe, dtype=np.float64),
+        np.ascontiguousarray(universe, dtype=np.float64),
         float(no_fire_volts),
     )
 
@@ -283,7 +283,7 @@ def _centroid(alpha, sampled, support, universe, no_fire, active, bounds, cover,
             if support[j, 0] <= k_first and k_end - 1 <= support[j, 1]:
                 cover[n_cover] = j
                 n_cover += 1
-        if n_cover == 1:  # one set alone: the same sums without the loops over sets and kinks (~1.2x)
+        if n_cover == 1:  # one set alone, the common case: the same sums without the loops over sets and kinks
             j = cover[0]
             a = alpha[j]
             for k in range(k_first, k_end):
@@ -292,7 +292,7 @@ def _centroid(alpha, sampled, support, universe, no_fire, active, bounds, cover,
                 g_end = min(a, m2)
                 if (m1 >= a) != (m2 >= a):
                     t = (a - m1) / (m2 - m1)
-                    g = min(a, m1 + t * (m2 - m1))
+                    g = _aggregate(alpha, cover, 1, sampled, k, t)
                     da, dm = _trapezoid(x0, t * dx, g_prev, g)
                     area, moment, g_prev, x0, dx = area + da, moment + dm, g, x0 + t * dx, (1.0 - t) * dx
                 da, dm = _trapezoid(x0, dx, g_prev, g_end)
@@ -366,19 +366,16 @@ def infer(inputs: np.ndarray, fis: CompiledFIS) -> np.ndarray:
     shape = np.broadcast_shapes(input_batch, param_batch)
     input_row, param_row = _rows_of(input_batch, shape), _rows_of(param_batch, shape)
     n_params = math.prod(param_batch)
-    system = (
+    out = np.empty(len(input_row))
+    args = (  # compile_fis made every array contiguous: the kernel is compiled (and cached) for one layout
+        np.ascontiguousarray(inputs.reshape(-1, N_INPUTS)),
+        input_row,
+        param_row,
         fis.points.reshape(n_params, N_INPUTS, POINTS_PER_INPUT),
         fis.sampled.reshape((n_params,) + fis.sampled.shape[-2:]),
         fis.support.reshape(n_params, -1, 2),
         fis.consequent.reshape(n_params, N_RULES),
         fis.universe,
-    )  # contiguous arrays, so the kernel is compiled (and cached) for one layout only
-    out = np.empty(len(input_row))
-    args = (
-        np.ascontiguousarray(inputs.reshape(-1, N_INPUTS)),
-        input_row,
-        param_row,
-        *map(np.ascontiguousarray, system),
         fis.no_fire,
         out,
     )

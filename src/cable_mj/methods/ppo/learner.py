@@ -10,8 +10,8 @@ observation: the paper's four, or ``proprio``'s seven) and sets its own voltage;
 "history"`` it reads instead its own memory of them (:mod:`cable_mj.methods.memory`: its last
 observations and commands, a clock, a fit of its own motor), kept per robot and cleared as its
 episode starts, which is what lets it tell a heavy object or a fast motor from the paper's. All
-agents run the same network (parameter sharing: robot-frame inputs are the same for every robot in the same relative situation, which
-is what lets one network serve a whole team, or any team). Independent PPO (de Witt et al.
+agents run the same network (parameter sharing: robot-frame inputs are the same for every robot
+in the same relative situation, which is what lets one network serve a whole team, or any team). Independent PPO (de Witt et al.
 2020): each agent's critic sees that agent's inputs only, and estimates the team's return.
 
 The reward is the team's Eqn 3 progress (how much nearer the target the object came in one
