@@ -4,7 +4,9 @@ Run: PYTHONPATH=src python benchmarks/bench_fuzzy.py [--batch 100000] [--skfuzzy
 Both evaluate the same 116-gene system (the knowledge seed with random rule consequents, so
 every output set is used) on the same random inputs; ours also with per-row parameters, and the
 shipped gfs5 team on the inputs its robots see in their closed loop (recorded from the twin),
-in the calls the evaluator makes (one per robot and control period).
+in the calls the evaluator makes (one per control period for the whole team); and one call of
+a few sizes on one thread and on all (``PARALLEL_MIN_EVALUATIONS``: an evaluation's 100 x 5
+rows, a GA batch's 456 x 5).
 """
 
 from __future__ import annotations
@@ -16,7 +18,6 @@ import numpy as np
 from skfuzzy import control as ctrl
 from skfuzzy import trimf
 
-from cable_mj.envs.policy import DecentralisedPolicy
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.target_sets import scenario_set
 from cable_mj.methods import load_policy
@@ -53,24 +54,33 @@ def per_second(fn, count: int, repeats: int = 1) -> float:
 
 
 class Recorder:
-    """A robot controller that keeps every input batch it is handed (and acts as the one it wraps)."""
+    """A team policy that keeps every input batch it is handed (and acts as the one it wraps)."""
 
-    def __init__(self, controller):
-        self.controller, self.calls = controller, []
+    def __init__(self, policy):
+        self.policy, self.frame, self.calls = policy, policy.frame, []
 
-    def act(self, inputs):
+    def __call__(self, inputs):
         self.calls.append(inputs.copy())
-        return self.controller.act(inputs)
+        return self.policy(inputs)
 
 
-def closed_loop_calls(episodes: int) -> list:
-    """(controller, inputs) of every call the shipped gfs5 team's robots get in ``episodes``
-    twin episodes of 2 s on test targets."""
+def closed_loop_calls(episodes: int) -> tuple:
+    """The shipped gfs5 team and the inputs of every call the evaluator makes to it (one per
+    control period, the whole team) in ``episodes`` twin episodes of 2 s on test targets."""
     params = CableParams(n_robots=5).with_episode(2.0)
-    team = load_policy("gfs", params)
-    robots = [Recorder(c) for c in team.controllers]
-    run_episodes(params, DecentralisedPolicy(robots, team.frame), scenario_set(params, "test", episodes))
-    return [(robot.controller, inputs) for robot in robots for inputs in robot.calls]
+    team = Recorder(load_policy("gfs", params))
+    run_episodes(params, team, scenario_set(params, "test", episodes))
+    return team.policy, team.calls
+
+
+def call_rate(fis, x, threaded: bool) -> float:
+    """Evaluations/s of one kernel call on the rows x (row r under system r of ``fis``), on
+    one thread or on every thread, the fastest of 20."""
+    n = len(x)
+    args = (np.ascontiguousarray(x), np.arange(n), np.arange(n), *fuzzy._flat(fis), fis.universe, fis.no_fire)
+    if threaded:
+        return per_second(lambda: fuzzy._infer_parallel(*args, np.empty(n)), n, 20)
+    return per_second(lambda: fuzzy._infer_rows(0, n, *args, np.empty(n)), n, 20)
 
 
 def main() -> None:
@@ -90,8 +100,9 @@ def main() -> None:
     ours = per_second(lambda: fuzzy.infer(x, fis), args.batch, 3)
     rows = fuzzy.compile_fis(np.broadcast_to(genes, (args.batch, fuzzy.N_GENES)), params.hold_voltage)
     ours_rows = per_second(lambda: fuzzy.infer(x, rows), args.batch, 3)
-    calls = closed_loop_calls(args.closed_loop_episodes)
-    in_loop = per_second(lambda: [c.act(inputs) for c, inputs in calls], sum(len(i) for _, i in calls), 3)
+    team, calls = closed_loop_calls(args.closed_loop_episodes)
+    in_loop = per_second(lambda: [team(inputs) for inputs in calls], sum(i.shape[0] * i.shape[1] for i in calls), 3)
+    sizes = [(n, call_rate(rows, x[:n], False), call_rate(rows, x[:n], True)) for n in (500, 1000, 2280, 5000)]
 
     sim, names = skfuzzy_simulation(genes)
 
@@ -108,6 +119,8 @@ def main() -> None:
         f"cable_mj.methods.gfs.fuzzy, gfs5 in its loop  : {in_loop:12.4g} evaluations/s "
         f"({args.closed_loop_episodes} episodes per call)"
     )
+    for n, serial, threaded in sizes:
+        print(f"one call of {n:5d} rows, 1 / all threads : {serial:12.4g} / {threaded:.4g} ({threaded / serial:.2f}x)")
     print(f"skfuzzy ControlSystemSimulation   : {theirs:12.4g} evaluations/s ({args.skfuzzy} evaluations)")
     print(f"ratio (shared / skfuzzy)          : {ours / theirs:12.4g}x")
 

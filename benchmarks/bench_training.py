@@ -10,7 +10,8 @@
     (from its learning curve; if the budget ends first, the env-steps where the shipped
     ``ppo5.json`` first held them, at this run's rate).
 
-Each line gives wall and CPU seconds (the child processes' user + system time). The last lines
+Every run gets ``--threads T`` (default 1, the commands' default for a shared machine; on two
+quiet cores ``--threads 2`` is what a laptop user would pass). Each line gives wall and CPU seconds (the child processes' user + system time). The last lines
 are the figures against the aims (GA: 100 generations in 3 minutes; Q-learning: 1 minute;
 PPO: 50/50 validation successes in 3 minutes). Not part of the test suite
 (tests/test_benchmarks.py only checks that it runs, at toy sizes).
@@ -36,12 +37,13 @@ CLI = "import sys; from cable_mj.cli import main; sys.exit(main(sys.argv[1:]))"
 AIMS = {"ga_100_generations": 180.0, "qlearn": 60.0, "ppo_to_50_of_50": 180.0}
 
 
-def train(*argv: str, out: Path) -> tuple[float, float]:
-    """Wall and CPU seconds of one ``cable-mj train`` run (its own process, as a user runs it)."""
+def train(*argv: str, out: Path, threads: int) -> tuple[float, float]:
+    """Wall and CPU seconds of one ``cable-mj train`` run on ``threads`` numba threads (its own
+    process, as a user runs it)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run(
-        [sys.executable, "-c", CLI, "train", *argv, "--out", str(out)],
+        [sys.executable, "-c", CLI, "train", *argv, "--threads", str(threads), "--out", str(out)],
         check=True,
         cwd=ROOT,
         stdout=subprocess.DEVNULL,
@@ -57,12 +59,18 @@ def main() -> int:
     parser.add_argument("--ppo-env-steps", type=int, default=2_000_000, help="PPO's budget here (default 2 M)")
     parser.add_argument("--qlearn-episodes", type=int, help="Q-learning episodes (default: its own)")
     parser.add_argument("--ga-generations", type=int, nargs=2, default=(1, 3), metavar=("FEW", "MORE"))
+    parser.add_argument(
+        "--threads", type=int, default=1, help="numba threads of every run (default 1, the commands' own default)"
+    )
     args = parser.parse_args()
-    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; N = 5")
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; N = 5, {args.threads} thread(s)")
     projected = {}
     with tempfile.TemporaryDirectory() as tmp:
         few, more = args.ga_generations
-        ga = {g: train("gfs", *GA_RECIPE, "--generations", str(g), out=Path(tmp) / f"ga{g}.json") for g in (few, more)}
+        ga = {
+            g: train("gfs", *GA_RECIPE, "--generations", str(g), out=Path(tmp) / f"ga{g}.json", threads=args.threads)
+            for g in (few, more)
+        }
         per_generation = (ga[more][0] - ga[few][0]) / (more - few)
         cpu_per_generation = (ga[more][1] - ga[few][1]) / (more - few)
         print(f"ga {few} generations: {ga[few][0]:.1f} s wall, {ga[few][1]:.1f} s CPU")
@@ -71,12 +79,14 @@ def main() -> int:
         projected["ga_100_generations"] = ga[few][0] + (100 - few) * per_generation
 
         episodes = [] if args.qlearn_episodes is None else ["--episodes", str(args.qlearn_episodes)]
-        wall, cpu = train("qlearn", "--robots", "5", *episodes, out=Path(tmp) / "qlearn5.json")
+        wall, cpu = train("qlearn", "--robots", "5", *episodes, out=Path(tmp) / "qlearn5.json", threads=args.threads)
         print(f"qlearn defaults{' ' + ' '.join(episodes) if episodes else ''}: {wall:.1f} s wall, {cpu:.1f} s CPU")
         projected["qlearn"] = wall
 
         ppo_out = Path(tmp) / "ppo5.json"
-        wall, cpu = train("ppo", "--robots", "5", "--total-env-steps", str(args.ppo_env_steps), out=ppo_out)
+        wall, cpu = train(
+            "ppo", "--robots", "5", "--total-env-steps", str(args.ppo_env_steps), out=ppo_out, threads=args.threads
+        )
         meta = json.loads(ppo_out.read_text())["metadata"]
         print(
             f"ppo {meta['env_steps'] / 1e6:.2f} M env-steps: {wall:.1f} s wall, {cpu:.1f} s CPU, "

@@ -151,6 +151,26 @@ def test_controller_rows_must_match():
         fuzzy.FuzzyController(genes, NO_FIRE).act(np.zeros((3, 4)))
 
 
+@pytest.mark.parametrize("shared", [False, True])
+@pytest.mark.parametrize("batch", [7, 300])  # 300 episodes x 5 robots: the threaded kernel
+@pytest.mark.parametrize("per_row", [False, True])  # a file's team, or a GA population's
+def test_one_call_for_the_team_is_each_robot_on_its_own_row(shared, batch, per_row):
+    rng = np.random.default_rng(9)
+    params, n_systems = CableParams(n_robots=5), 1 if shared else 5
+    pool = np.stack([random_system(rng) for _ in range(12)])
+    genes = pool[rng.integers(0, len(pool), (batch, n_systems) if per_row else n_systems)]
+    team = fuzzy.team_policy(genes, params, "robot" if shared else "world")
+    x = rng.uniform(-1, 1, (batch, 5, 4))
+    each_robot = np.stack([c.act(np.ascontiguousarray(x[:, i])) for i, c in enumerate(team.controllers)], axis=1)
+    np.testing.assert_array_equal(team(x), each_robot)
+    others = x.copy()
+    others[:, 1:] = rng.permutation(others[:, 1:], axis=1) + rng.uniform(-0.1, 0.1, others[:, 1:].shape)
+    np.testing.assert_array_equal(team(others)[:, 0], team(x)[:, 0])  # robot 0 reads its own row only
+    if per_row:
+        with pytest.raises(CableMJError, match=f"holds {batch} systems but got {batch + 1} input rows"):
+            team(np.zeros((batch + 1, 5, 4)))
+
+
 def full_sweep(genes, x, fis) -> float:
     """One evaluation the plain way, with the kernel's floating-point operations: all 81 rules,
     then every firing set at every grid interval of the sweep."""

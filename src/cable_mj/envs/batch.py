@@ -140,6 +140,7 @@ class BatchEnv:
         self.params, self.batch, self.frame, self.observations = params, int(batch), frame, observations
         n, b = params.n_robots, self.batch
         self.robot_frame = check_frames(frame, (b, n))  # (B, N): which inputs are in the robot's frame
+        self._frames = [f for f in (False, True) if (self.robot_frame == f).any()]  # both: a mixed team
         self.started = False  # every row has been reset at least once (stepping before that is an error)
         self._reset_once = np.zeros(b, dtype=bool)
         self.rows = Rows.empty(params, b)
@@ -147,6 +148,7 @@ class BatchEnv:
         self.rows.track_from[:] = int(round(track_from_s / params.timestep))
         self.backend = BACKENDS[backend](self.rows, threads)
         self.faults = Faults.none(b, n)  # the dead motors too: off from period 0
+        self._strikes = self._freezes = False  # some row has a push, payload or snap / a sensor dropout
         self.held: np.ndarray | None = None  # the inputs last handed out, while a robot's sensors may freeze
         self.delay = np.zeros(b, dtype=np.int64)
         self.noise = np.zeros(b)  # sensor noise: standard deviation on each scaled input
@@ -278,6 +280,9 @@ class BatchEnv:
         if dead is not None:
             faults.motor_off[dead] = 0
         self.faults.put(rows, faults)
+        f = self.faults
+        self._strikes = bool((f.push_at < NEVER).any() or (f.payload_at < NEVER).any() or (f.snap < NEVER).any())
+        self._freezes = bool((f.freeze_from < NEVER).any())
         self.delay[rows] = 0 if delay is None else delay
         self.backend.reset_rows(rows)
         start = np.linalg.norm(self.rows.home_obj[rows] - targets, axis=1)
@@ -370,7 +375,8 @@ class BatchEnv:
         command = check_volts(volts, (self.batch, p.n_robots))
         ran = self.live.copy()
         window_from = p.n_control_steps - round(p.hold_s / p.control_period)
-        self._strike()
+        if self._strikes:
+            self._strike()
         dead = self.faults.motor_off <= self.steps[:, None]
         kernels.command(
             command,
@@ -433,7 +439,7 @@ class BatchEnv:
         p, r = self.params, self.rows
         x, y, vx, vy = self.backend.object_rows()
         out, cross, dot = np.empty((self.batch, p.n_robots, 4)), np.empty(r.rx.T.shape), np.empty(r.rx.T.shape)
-        frames = [f for f in (False, True) if (self.robot_frame == f).any()]
+        frames = self._frames
         for robot_frame in frames:  # a mixed team: both frames, each robot's own kept
             both = out if len(frames) == 1 else np.empty_like(out)
             kernels.observe(
@@ -480,13 +486,14 @@ class BatchEnv:
 
     def _freeze(self, out: np.ndarray) -> np.ndarray:
         """A robot whose sensors dropped out is handed its last inputs again (sensor dropout)."""
+        if not self._freezes:
+            return out
         f = self.faults
         k = self.steps[:, None]
         frozen = (f.freeze_from <= k) & (k < f.freeze_to)
         if self.held is not None and frozen.any():
             out[frozen] = self.held[frozen]
-        if (f.freeze_from < NEVER).any():
-            self.held = out.copy()
+        self.held = out.copy()
         return out
 
     def briefing(self, rows=None) -> Briefing:

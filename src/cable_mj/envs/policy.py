@@ -68,10 +68,14 @@ class DecentralisedPolicy:
             if hasattr(controller, "brief"):
                 controller.brief(briefing)
 
-    def __call__(self, inputs: np.ndarray) -> np.ndarray:
-        """(B, N, K) scaled inputs (K: the observation set's width) -> (B, N) voltages."""
+    def check_inputs(self, inputs: np.ndarray) -> None:
+        """A one-line error unless ``inputs`` is (B, N, K), K the observation set's width."""
         if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != input_count(self.observations):
             raise CableMJError(f"policy for {self.n_robots} robots got inputs of shape {inputs.shape}")
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        """(B, N, K) scaled inputs (K: the observation set's width) -> (B, N) voltages."""
+        self.check_inputs(inputs)
         out = np.empty(inputs.shape[:2])
         for i, controller in enumerate(self.controllers):
             out[:, i] = controller.act(np.ascontiguousarray(inputs[:, i, :]))

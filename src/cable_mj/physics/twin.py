@@ -57,6 +57,9 @@ def kernel_threads(batch: int, threads: int | None = None):
     most = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]  # set at numba's import
     wanted = 1 if batch < PARALLEL_MIN_BATCH else min(threads or most, most)
     previous = numba.get_num_threads()
+    if wanted == previous:  # most periods: no change, and setting the count is not free
+        yield
+        return
     numba.set_num_threads(wanted)
     try:
         yield

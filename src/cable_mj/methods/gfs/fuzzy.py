@@ -345,16 +345,43 @@ def _infer_parallel(inputs, input_row, param_row, points, sampled, support, cons
         _infer_rows(*rows, inputs, input_row, param_row, points, sampled, support, consequent, universe, no_fire, out)
 
 
-#: Evaluations per call from which the parallel kernel is used. A controller's call is a few
-#: hundred evaluations (one per episode), where waking threads costs more than it saves, and on
-#: a busy machine ~10x more; a GA population's call is tens of thousands.
-PARALLEL_MIN_EVALUATIONS = 4096
+#: Evaluations per call from which the parallel kernel is used. A team's call is one row per
+#: robot and episode. On idle cores a second thread pays from a few hundred rows
+#: (``benchmarks/bench_fuzzy.py``: 2.0x at 500), but on a busy machine each call waits for a
+#: descheduled thread, so an evaluation's 100 episodes x 5 robots stay on one thread, as its
+#: physics does (``cable_mj.physics.twin.PARALLEL_MIN_BATCH``), and a GA batch's 456 x 5 use
+#: every thread it is given (``--threads``).
+PARALLEL_MIN_EVALUATIONS = 1024
 
 
 def _rows_of(batch: tuple, shape: tuple) -> np.ndarray:
     """Index into a flattened ``batch`` of each row of the broadcast ``shape``."""
     rows = np.arange(math.prod(batch))
     return rows if batch == shape else np.broadcast_to(rows.reshape(batch), shape).ravel()
+
+
+def _flat(fis: CompiledFIS) -> tuple:
+    """The kernel's per-system arrays of ``fis``, its batch dims flattened into one (views:
+    compile_fis made them contiguous, so the kernel is compiled, and cached, for one layout)."""
+    n = math.prod(fis.points.shape[:-2])
+    return (
+        fis.points.reshape(n, N_INPUTS, POINTS_PER_INPUT),
+        fis.sampled.reshape((n,) + fis.sampled.shape[-2:]),
+        fis.support.reshape(n, -1, 2),
+        fis.consequent.reshape(n, N_RULES),
+    )
+
+
+def _evaluate_rows(inputs, input_row, param_row, systems: tuple, fis: CompiledFIS) -> np.ndarray:
+    """(R,) outputs: row r is ``inputs[input_row[r]]`` (inputs (M, 4), contiguous) under system
+    ``param_row[r]`` of the flattened ``systems``, on ``fis``'s universe and no-fire output."""
+    out = np.empty(len(input_row))
+    args = (inputs, input_row, param_row, *systems, fis.universe, fis.no_fire, out)
+    if len(out) >= PARALLEL_MIN_EVALUATIONS:
+        _infer_parallel(*args)
+    else:
+        _infer_rows(0, len(out), *args)
+    return out
 
 
 def infer(inputs: np.ndarray, fis: CompiledFIS) -> np.ndarray:
@@ -364,26 +391,8 @@ def infer(inputs: np.ndarray, fis: CompiledFIS) -> np.ndarray:
         raise CableMJError(f"a fuzzy system reads {N_INPUTS} inputs per row, got shape {inputs.shape}")
     input_batch, param_batch = inputs.shape[:-1], fis.points.shape[:-2]
     shape = np.broadcast_shapes(input_batch, param_batch)
-    input_row, param_row = _rows_of(input_batch, shape), _rows_of(param_batch, shape)
-    n_params = math.prod(param_batch)
-    out = np.empty(len(input_row))
-    args = (  # compile_fis made every array contiguous: the kernel is compiled (and cached) for one layout
-        np.ascontiguousarray(inputs.reshape(-1, N_INPUTS)),
-        input_row,
-        param_row,
-        fis.points.reshape(n_params, N_INPUTS, POINTS_PER_INPUT),
-        fis.sampled.reshape((n_params,) + fis.sampled.shape[-2:]),
-        fis.support.reshape(n_params, -1, 2),
-        fis.consequent.reshape(n_params, N_RULES),
-        fis.universe,
-        fis.no_fire,
-        out,
-    )
-    if len(input_row) >= PARALLEL_MIN_EVALUATIONS:
-        _infer_parallel(*args)
-    else:
-        _infer_rows(0, len(input_row), *args)
-    return out.reshape(shape)
+    rows = _rows_of(input_batch, shape), _rows_of(param_batch, shape)
+    return _evaluate_rows(np.ascontiguousarray(inputs.reshape(-1, N_INPUTS)), *rows, _flat(fis), fis).reshape(shape)
 
 
 def evaluate(inputs: np.ndarray, genes: np.ndarray, no_fire_volts: float) -> np.ndarray:
@@ -407,7 +416,43 @@ class FuzzyController:
         return infer(inputs, self.fis)
 
 
-def team_policy(genes: np.ndarray, params: CableParams, frame: str = "world", name: str = "gfs") -> DecentralisedPolicy:
+class FuzzyTeamPolicy(DecentralisedPolicy):
+    """A GFS team in one kernel call per control period, not one per robot: row (b, i) is robot
+    i's system on robot i's own inputs, and the kernel computes every row on its own, so this is
+    the decentralised policy of its controllers to the bit, with N times the rows per call
+    (enough for the threads in a GA population's batch). Its controllers come from
+    :func:`team_policy`: one universe, one no-fire voltage."""
+
+    def __init__(self, controllers: list[FuzzyController], frame: str, name: str):
+        super().__init__(controllers, frame, name)
+        distinct = list({id(c): c for c in controllers}.values())
+        flat = [_flat(c.fis) for c in distinct]
+        self._systems = tuple(np.concatenate(arrays) for arrays in zip(*flat))
+        first = dict(zip(map(id, distinct), np.cumsum([0] + [len(f[0]) for f in flat])))
+        self._first = np.array([first[id(c)] for c in controllers])  # robot i's first system
+        self._rows = np.array([len(c.genes) if c.genes.ndim == 2 else 0 for c in controllers])  # 0: one system
+        self._fis = distinct[0].fis
+        self._param_row = (-1, np.zeros(0, np.int64))  # (batch size, system of each (b, i) row) last used
+
+    def _param_rows(self, batch: int) -> np.ndarray:
+        if self._param_row[0] != batch:
+            wrong = (self._rows > 0) & (self._rows != batch)
+            if wrong.any():
+                raise CableMJError(f"controller holds {self._rows[wrong][0]} systems but got {batch} input rows")
+            per_row = np.arange(batch)[:, None] * (self._rows > 0)
+            self._param_row = (batch, np.ascontiguousarray((self._first + per_row).ravel()))
+        return self._param_row[1]
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        """(B, N, 4) scaled inputs -> (B, N) voltages, robot i's from row i alone."""
+        self.check_inputs(inputs)
+        batch, n = inputs.shape[:2]
+        flat = np.ascontiguousarray(inputs, dtype=np.float64).reshape(-1, N_INPUTS)
+        out = _evaluate_rows(flat, np.arange(batch * n), self._param_rows(batch), self._systems, self._fis)
+        return out.reshape(batch, n)
+
+
+def team_policy(genes: np.ndarray, params: CableParams, frame: str = "world", name: str = "gfs") -> FuzzyTeamPolicy:
     """Decentralised policy of ``params.n_robots`` robots from genes (N, 116), or one team per
     batch row (B, N, 116). A single system (1, 116) / (B, 1, 116) is the shared GFS: the one
     controller object serves every robot (each still sees only its own inputs)."""
@@ -416,7 +461,7 @@ def team_policy(genes: np.ndarray, params: CableParams, frame: str = "world", na
     if n_fis not in (1, n):
         raise CableMJError(f"a team of {n} robots needs 1 (shared) or {n} fuzzy systems, got {n_fis}")
     controllers = [FuzzyController(genes[..., i, :], params.hold_voltage) for i in range(n_fis)]
-    return DecentralisedPolicy(controllers * (n // n_fis), frame, name)
+    return FuzzyTeamPolicy(controllers * (n // n_fis), frame, name)
 
 
 # -- human-readable form ---------------------------------------------------------------------------
