@@ -10,10 +10,13 @@
     (from its learning curve; if the budget ends first, the env-steps where the shipped
     ``ppo5.json`` first held them, at this run's rate).
 
-Every run gets ``--threads T`` (default 1, the commands' default for a shared machine; on two
-quiet cores ``--threads 2`` is what a laptop user would pass). Each line gives wall and CPU seconds (the child processes' user + system time). The last lines
-are the figures against the aims (GA: 100 generations in 3 minutes; Q-learning: 1 minute;
-PPO: 50/50 validation successes in 3 minutes). Not part of the test suite
+Every run is on one numba thread (the commands' default, for a shared machine) except the
+GA's, on ``--ga-threads T``: its 456 x 5 fuzzy evaluations per period are threaded, so on two
+quiet cores ``--ga-threads 2`` is what a laptop user would pass (Q-learning's 100 episodes
+stay on one thread, and PPO's numba threads compete with torch's; benchmarks/README.md). Each
+line gives wall and CPU seconds (the child processes' user + system time). The last lines are
+the figures against the aims (GA: 100 generations in 3 minutes; Q-learning: 1 minute; PPO:
+50/50 validation successes in 3 minutes). Not part of the test suite
 (tests/test_benchmarks.py only checks that it runs, at toy sizes).
 """
 
@@ -37,7 +40,7 @@ CLI = "import sys; from cable_mj.cli import main; sys.exit(main(sys.argv[1:]))"
 AIMS = {"ga_100_generations": 180.0, "qlearn": 60.0, "ppo_to_50_of_50": 180.0}
 
 
-def train(*argv: str, out: Path, threads: int) -> tuple[float, float]:
+def train(*argv: str, out: Path, threads: int = 1) -> tuple[float, float]:
     """Wall and CPU seconds of one ``cable-mj train`` run on ``threads`` numba threads (its own
     process, as a user runs it)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -60,15 +63,17 @@ def main() -> int:
     parser.add_argument("--qlearn-episodes", type=int, help="Q-learning episodes (default: its own)")
     parser.add_argument("--ga-generations", type=int, nargs=2, default=(1, 3), metavar=("FEW", "MORE"))
     parser.add_argument(
-        "--threads", type=int, default=1, help="numba threads of every run (default 1, the commands' own default)"
+        "--ga-threads", type=int, default=1, help="numba threads of the GA runs (default 1, the command's own default)"
     )
     args = parser.parse_args()
-    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; N = 5, {args.threads} thread(s)")
+    print(
+        f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; N = 5, GA on {args.ga_threads} thread(s)"
+    )
     projected = {}
     with tempfile.TemporaryDirectory() as tmp:
         few, more = args.ga_generations
         ga = {
-            g: train("gfs", *GA_RECIPE, "--generations", str(g), out=Path(tmp) / f"ga{g}.json", threads=args.threads)
+            g: train("gfs", *GA_RECIPE, "--generations", str(g), out=Path(tmp) / f"ga{g}.json", threads=args.ga_threads)
             for g in (few, more)
         }
         per_generation = (ga[more][0] - ga[few][0]) / (more - few)
@@ -79,14 +84,12 @@ def main() -> int:
         projected["ga_100_generations"] = ga[few][0] + (100 - few) * per_generation
 
         episodes = [] if args.qlearn_episodes is None else ["--episodes", str(args.qlearn_episodes)]
-        wall, cpu = train("qlearn", "--robots", "5", *episodes, out=Path(tmp) / "qlearn5.json", threads=args.threads)
+        wall, cpu = train("qlearn", "--robots", "5", *episodes, out=Path(tmp) / "qlearn5.json")
         print(f"qlearn defaults{' ' + ' '.join(episodes) if episodes else ''}: {wall:.1f} s wall, {cpu:.1f} s CPU")
         projected["qlearn"] = wall
 
         ppo_out = Path(tmp) / "ppo5.json"
-        wall, cpu = train(
-            "ppo", "--robots", "5", "--total-env-steps", str(args.ppo_env_steps), out=ppo_out, threads=args.threads
-        )
+        wall, cpu = train("ppo", "--robots", "5", "--total-env-steps", str(args.ppo_env_steps), out=ppo_out)
         meta = json.loads(ppo_out.read_text())["metadata"]
         print(
             f"ppo {meta['env_steps'] / 1e6:.2f} M env-steps: {wall:.1f} s wall, {cpu:.1f} s CPU, "

@@ -79,6 +79,28 @@ def test_state_index_uses_every_bin_and_fine_rho_bins_near_zero():
     assert np.isclose(edges[0][len(edges[0]) // 2] * params.rho_scale, 0.003)  # 3 mm, first edge above 0
 
 
+def test_table_rows_and_greedy_levels_are_numpys():
+    """The kernels against the numpy they replaced: searchsorted bins (inputs on the edges, NaN)
+    and argmax over the hold-first order (ties to the first, NaN as the maximum)."""
+    cfg, params = ql.QConfig(), CableParams(n_robots=5)
+    edges, order = ql.bin_edges(cfg, params), ql.hold_first(cfg)
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1, 1, (300, 5, 4))
+    x[:50, :, 0] = rng.choice(edges[0], (50, 5))  # exactly on an edge: the bin above
+    x[50, 0] = np.nan
+    expected = np.zeros(x.shape[:-1], np.int64)
+    for k, e in enumerate(edges):
+        expected = expected * (len(e) + 1) + np.searchsorted(e, x[..., k], side="right")
+    np.testing.assert_array_equal(ql.state_index(x, edges), expected)
+
+    q = rng.integers(0, 3, (5, ql.n_states(edges), len(cfg.volt_offsets))).astype(float)  # many ties
+    q[0, 0, 4] = np.nan
+    s = rng.integers(0, ql.n_states(edges), (300, 5))
+    s[0, 0] = 0
+    expected = order[np.argmax(q[np.arange(5)[None], s][..., order], axis=-1)]
+    np.testing.assert_array_equal(ql.greedy(q, s, order), expected)
+
+
 def test_exploration_only_steps_to_a_neighbouring_level():
     greedy = np.array([[0, 4, 8]] * 2000)
     taken = ql.explore(np.random.default_rng(0), greedy, eps=0.5, n_levels=9)

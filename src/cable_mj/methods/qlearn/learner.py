@@ -71,20 +71,56 @@ def n_states(edges: list[np.ndarray]) -> int:
 
 def state_index(inputs: np.ndarray, edges: list[np.ndarray]) -> np.ndarray:
     """(..., 4) scaled inputs -> (...,) row of the table (mixed radix over the four bins)."""
-    index = np.zeros(inputs.shape[:-1], dtype=np.int64)
-    for k, e in enumerate(edges):
-        index = index * (len(e) + 1) + np.searchsorted(e, inputs[..., k], side="right")
-    return index
+    inputs = np.asarray(inputs, dtype=np.float64)
+    out = np.empty(inputs.shape[:-1], dtype=np.int64)
+    flat = np.ascontiguousarray(inputs.reshape(-1, inputs.shape[-1]))
+    _table_rows(flat, np.concatenate(edges), np.array([len(e) for e in edges]), out.reshape(-1))
+    return out
+
+
+@numba.njit(cache=True)
+def _table_rows(inputs, edges, sizes, out):
+    """The table row of each input row (R, 4), ``edges`` the inputs' sorted bin edges one after
+    another (``sizes`` each): input k's bin is the number of its edges <= x (``np.searchsorted``,
+    side="right"; NaN sorts last), the bins a mixed-radix number, input 0 the most significant."""
+    for r in range(inputs.shape[0]):
+        index, first = 0, 0
+        for k in range(len(sizes)):
+            x, count = inputs[r, k], 0
+            for e in range(first, first + sizes[k]):
+                count += not x < edges[e]
+            index = index * (sizes[k] + 1) + count
+            first += sizes[k]
+        out[r] = index
 
 
 def volt_levels(cfg: QConfig, params: CableParams) -> np.ndarray:
     return np.clip(params.hold_voltage + np.asarray(cfg.volt_offsets), -params.max_voltage, params.max_voltage)
 
 
-def greedy(q_rows: np.ndarray, order: np.ndarray) -> np.ndarray:
-    """argmax over the last axis; ties go to the level nearest the hold voltage (``order``), so
-    a state never tried holds still instead of reeling at -12 V."""
-    return order[np.argmax(q_rows[..., order], axis=-1)]
+def greedy(q: np.ndarray, s: np.ndarray, order: np.ndarray) -> np.ndarray:
+    """(M, N) greedy level of each robot i in row ``s[m, i]`` of its own table ``q[i]`` (N, S, A):
+    the argmax, ties going to the level nearest the hold voltage (``order``), so a state never
+    tried holds still instead of reeling at -12 V."""
+    out = np.empty(s.shape, dtype=np.int64)
+    _greedy(q, s, order, out)
+    return out
+
+
+@numba.njit(cache=True)
+def _greedy(q, s, order, out):
+    """:func:`greedy` with np.argmax's rule over ``q[i, s[m, i], order]``: the first maximum, a
+    NaN counting as one."""
+    for m in range(s.shape[0]):
+        for i in range(s.shape[1]):
+            row = q[i, s[m, i]]
+            best = order[0]
+            value = row[best]
+            for k in range(1, len(order)):
+                v = row[order[k]]
+                if value == value and (v > value or v != v):
+                    best, value = order[k], v
+            out[m, i] = best
 
 
 def hold_first(cfg: QConfig) -> np.ndarray:
@@ -151,8 +187,13 @@ def explore(rng: np.random.Generator, greedy_actions: np.ndarray, eps: float, n_
     """Local epsilon-greedy: with probability eps a robot takes a level next to its greedy one.
     Uniform random levels switch +-12 V every 20 ms, which rings the undamped object at m/s
     within seconds and drowns Eqn 3's mm-sized rewards; a neighbour level rings it far less."""
-    step = np.where(rng.random(greedy_actions.shape) < eps, rng.choice([-1, 1], size=greedy_actions.shape), 0)
-    return np.clip(greedy_actions + step, 0, n_levels - 1)
+    shape = greedy_actions.shape
+    step = np.where(rng.random(shape) < eps, SIDES[rng.integers(0, 2, size=shape)], 0)  # rng.choice(SIDES)'s draws
+    return np.minimum(np.maximum(greedy_actions + step, 0), n_levels - 1)
+
+
+#: The two neighbouring levels exploration steps to.
+SIDES = np.array([-1, 1])
 
 
 def run_batch(
@@ -171,13 +212,12 @@ def run_batch(
     edges, levels, order = bin_edges(cfg, params), volt_levels(cfg, params), hold_first(cfg)
     beta = cfg.beta if cfg.variant == "hysteretic" else cfg.alpha
     n, batch = params.n_robots, len(targets)
-    robot_rows = np.arange(n)[None, :]
     x = env.reset(targets, **(episode_kwargs or {}))
     s = state_index(x, edges)
     live, returns = np.ones(batch, bool), np.zeros(batch)
     previous = np.full((batch, n), order[0])
     for _ in range(params.n_control_steps):
-        a = explore(tables.rng, greedy(tables.q[robot_rows, s], order), eps, len(levels))
+        a = explore(tables.rng, greedy(tables.q, s, order), eps, len(levels))
         if cfg.slew is not None:
             a = np.clip(a, previous - cfg.slew, previous + cfg.slew)
         previous = a
@@ -381,7 +421,8 @@ def load_checkpoint(path, cfg: QConfig, params: CableParams) -> Tables:
 def greedy_table(cfg: QConfig, tables: Tables, min_visits: int | None = None) -> np.ndarray:
     """(N, S) greedy action per state, -1 where the state had fewer than ``min_visits`` visits
     (default ``cfg.min_visits``: the distillation's threshold)."""
-    actions = greedy(tables.q, hold_first(cfg))
+    n, states = tables.q.shape[:2]
+    actions = greedy(tables.q, np.repeat(np.arange(states)[:, None], n, axis=1), hold_first(cfg)).T
     return np.where(tables.visits.sum(-1) >= (cfg.min_visits if min_visits is None else min_visits), actions, -1)
 
 
