@@ -4,7 +4,9 @@ A :class:`RobotController` maps one robot's scaled inputs (B, 4; or its observat
 width, :data:`cable_mj.envs.observations.OBSERVATION_SETS`) to its voltages (B,). It may
 hold different parameters per batch row (a GA population is a batch of parameter sets). A
 :class:`DecentralisedPolicy` calls robot i's controller on ``inputs[:, i, :]`` only, so no
-controller can read another robot's inputs: communication is impossible by construction.
+controller can read another robot's inputs: communication is impossible by construction. A
+subclass may run every robot in one call where each output row is computed from its own input
+row alone (:class:`cable_mj.methods.gfs.fuzzy.FuzzyTeamPolicy`, one fuzzy kernel call per period).
 
 A controller may also have ``brief(briefing)``: the evaluator hands it a :class:`Briefing` as
 episodes start, what every robot of the team knows before it moves (the same for each robot,
