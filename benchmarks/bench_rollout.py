@@ -213,7 +213,8 @@ PROFILED = ("baseline", "gfs")
 def period_split(method: str, episodes: int, horizon_s: float) -> dict[str, float]:
     """Seconds per control period of ``method``'s twin closed loop at ``episodes`` episodes: in
     the physics kernels (:mod:`cable_mj.physics.kernels` but ``observe``), the observations
-    (``BatchEnv.observe``), the policy (the team policy's call) and the rest; after a warm-up."""
+    (``BatchEnv.observe``), the policy (the team policy's ``__call__``, in whichever module its class is
+    defined) and the rest; after a warm-up."""
     params = CableParams(n_robots=N_ROBOTS).with_episode(horizon_s)
     policy = load_policy(method, params)
     targets = sample_targets(params, episodes, seed=1)
@@ -222,14 +223,16 @@ def period_split(method: str, episodes: int, horizon_s: float) -> dict[str, floa
     start = time.perf_counter()
     profiler.runcall(run_episodes, params, policy, targets)
     total = time.perf_counter() - start
+    call = type(policy).__call__.__code__  # the team's call, wherever its class is defined
     split = {"physics kernels": 0.0, "observations": 0.0, "policy": 0.0}
-    for (path, _, name), (_, _, own, inclusive, _) in pstats.Stats(profiler).stats.items():  # type: ignore[attr-defined]
-        if path.endswith(os.path.join("physics", "kernels.py")) and name != "observe":
+    for key, (_, _, own, inclusive, _) in pstats.Stats(profiler).stats.items():  # type: ignore[attr-defined]
+        path, _, name = key
+        if key == (call.co_filename, call.co_firstlineno, call.co_name):
+            split["policy"] += inclusive
+        elif path.endswith(os.path.join("physics", "kernels.py")) and name != "observe":
             split["physics kernels"] += own
         elif path.endswith(os.path.join("envs", "batch.py")) and name == "observe":
             split["observations"] += inclusive
-        elif path.endswith(os.path.join("envs", "policy.py")) and name == "__call__":
-            split["policy"] += inclusive
     split["rest"] = total - sum(split.values())
     return {part: seconds / params.n_control_steps for part, seconds in split.items()}
 

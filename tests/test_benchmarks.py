@@ -46,6 +46,7 @@ def test_the_rollout_profile_splits_each_period():
             float(word) for word in line.split(": ")[1].replace(",", "").split() if word.replace(".", "").isdigit()
         ]
         assert len(parts) == 4 and sum(parts) == pytest.approx(total, abs=0.02)  # printed to 0.01 ms
+        assert parts[2] > 0  # the policy's call is found, whichever module defines the team's class
 
 
 @pytest.mark.slow
