@@ -101,11 +101,39 @@ def test_table_rows_and_greedy_levels_are_numpys():
     np.testing.assert_array_equal(ql.greedy(q, s, order), expected)
 
 
+def greedy_at(levels) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(q, s, order): one state per robot whose greedy level is ``levels[i]`` (9 levels)."""
+    q = np.zeros((len(levels), 1, 9))
+    q[np.arange(len(levels)), 0, levels] = 1.0
+    return q, np.zeros((2000, len(levels)), dtype=np.int64), np.arange(9)
+
+
 def test_exploration_only_steps_to_a_neighbouring_level():
-    greedy = np.array([[0, 4, 8]] * 2000)
-    taken = ql.explore(np.random.default_rng(0), greedy, eps=0.5, n_levels=9)
-    assert np.all(np.abs(taken - greedy) <= 1) and taken.min() >= 0 and taken.max() <= 8
+    q, s, order = greedy_at([0, 4, 8])
+    previous = np.zeros_like(s)
+    taken = ql.behaviour(np.random.default_rng(0), q, s, order, eps=0.5, n_levels=9, slew=None, previous=previous)
+    assert np.all(np.abs(taken - [0, 4, 8]) <= 1) and taken.min() >= 0 and taken.max() <= 8
     assert 0.4 < np.mean(taken[:, 1] != 4) < 0.6
+    assert 0.4 < np.mean(taken[:, 1][taken[:, 1] != 4] == 5) < 0.6  # either side alike
+
+
+@pytest.mark.parametrize("slew", [None, 0, 1, 3])
+def test_behaviour_is_the_numpy_composition_on_the_same_draws(slew):
+    """One kernel for greedy, exploration and slew: the levels numpy's argmax, where and clip
+    give on the same two draws per robot (a uniform, then a side), so a seed's run is unchanged."""
+    rng = np.random.default_rng(3)
+    q = rng.integers(0, 3, (4, 50, 9)).astype(float)
+    s = rng.integers(0, 50, (300, 4))
+    previous = rng.integers(0, 9, (300, 4))
+    order = np.argsort(np.abs(np.arange(9) - 4), kind="stable")
+    taken = ql.behaviour(np.random.default_rng(5), q, s, order, 0.3, 9, slew, previous)
+    draws = np.random.default_rng(5)
+    explores = draws.random(s.shape) < 0.3
+    step = np.where(explores, np.array([-1, 1])[draws.integers(0, 2, size=s.shape)], 0)
+    expected = np.minimum(np.maximum(ql.greedy(q, s, order) + step, 0), 8)
+    if slew is not None:
+        expected = np.clip(expected, previous - slew, previous + slew)
+    np.testing.assert_array_equal(taken, expected)
 
 
 def test_config_rejects_unknown_variant():

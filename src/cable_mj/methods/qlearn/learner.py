@@ -183,17 +183,39 @@ def epsilon(cfg: QConfig, episode: int) -> float:
     return cfg.eps_start + frac * (cfg.eps_end - cfg.eps_start)
 
 
-def explore(rng: np.random.Generator, greedy_actions: np.ndarray, eps: float, n_levels: int) -> np.ndarray:
-    """Local epsilon-greedy: with probability eps a robot takes a level next to its greedy one.
-    Uniform random levels switch +-12 V every 20 ms, which rings the undamped object at m/s
-    within seconds and drowns Eqn 3's mm-sized rewards; a neighbour level rings it far less."""
-    shape = greedy_actions.shape
-    step = np.where(rng.random(shape) < eps, SIDES[rng.integers(0, 2, size=shape)], 0)  # rng.choice(SIDES)'s draws
-    return np.minimum(np.maximum(greedy_actions + step, 0), n_levels - 1)
+def behaviour(
+    rng: np.random.Generator,
+    q: np.ndarray,
+    s: np.ndarray,
+    order: np.ndarray,
+    eps: float,
+    n_levels: int,
+    slew: int | None,
+    previous: np.ndarray,
+) -> np.ndarray:
+    """(B, N) levels the robots take in states ``s``: the :func:`greedy` level, then local
+    epsilon-greedy (with probability eps a level next to the greedy one, either side alike),
+    then at most ``slew`` levels from ``previous`` (None: no limit). Uniform random levels switch
+    +-12 V every 20 ms, which rings the undamped object at m/s within seconds and drowns Eqn 3's
+    mm-sized rewards; a neighbour level rings it far less. One kernel for the three, on two
+    draws of ``rng`` per robot (a uniform, then a side: ``rng.choice([-1, 1])``'s draws)."""
+    explores = rng.random(s.shape) < eps
+    sides = rng.integers(0, 2, size=s.shape)
+    out = np.empty(s.shape, dtype=np.int64)
+    _behaviour(q, s, order, explores, sides, n_levels, -1 if slew is None else slew, previous, out)
+    return out
 
 
-#: The two neighbouring levels exploration steps to.
-SIDES = np.array([-1, 1])
+@numba.njit(cache=True)
+def _behaviour(q, s, order, explores, sides, n_levels, slew, previous, out):
+    """:func:`behaviour` into ``out``; ``slew`` < 0: no limit."""
+    _greedy(q, s, order, out)
+    for m in range(s.shape[0]):
+        for i in range(s.shape[1]):
+            a = min(max(out[m, i] + (2 * sides[m, i] - 1 if explores[m, i] else 0), 0), n_levels - 1)
+            if slew >= 0:
+                a = min(max(a, previous[m, i] - slew), previous[m, i] + slew)
+            out[m, i] = a
 
 
 def run_batch(
@@ -217,9 +239,7 @@ def run_batch(
     live, returns = np.ones(batch, bool), np.zeros(batch)
     previous = np.full((batch, n), order[0])
     for _ in range(params.n_control_steps):
-        a = explore(tables.rng, greedy(tables.q, s, order), eps, len(levels))
-        if cfg.slew is not None:
-            a = np.clip(a, previous - cfg.slew, previous + cfg.slew)
+        a = behaviour(tables.rng, tables.q, s, order, eps, len(levels), cfg.slew, previous)
         previous = a
         x_next, progress, _, info = env.step(levels[a])
         s_next = state_index(x_next, edges)
