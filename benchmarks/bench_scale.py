@@ -9,8 +9,10 @@ the fastest of the timed repeats.
 
 The last lines are the growth the issue asks for, measured in this run: each cost at the
 largest N as a ratio to the smallest, and the exponent k of cost ~ N^k fitted over every N
-(least squares in log-log). Not part of the test suite (tests/test_benchmarks.py only checks
-that it runs).
+(least squares in log-log). Before them, many teams of the largest size side by side: the
+shared GFS on 64 test episodes of N = 100 (8 x 0.5 s with --quick) on the twin, whole episodes,
+with env-steps/s, strict successes and the process's memory. Not part of the test suite
+(tests/test_benchmarks.py only checks that it runs).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import time
 
 import mujoco
 import numpy as np
@@ -27,12 +30,14 @@ from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.target_sets import scenario_set
 from cable_mj.methods import load_policy
 from cable_mj.physics.model import build_model
-from cable_mj.physics.params import CableParams
+from cable_mj.physics.params import MAX_ROBOTS, CableParams
 
 from timing import fastest  # benchmarks/timing.py, beside this script
 
 #: (team sizes, test targets, episode horizon s, repeats): full run, then --quick.
 SIZES = {False: ((3, 5, 10, 25, 50, 100), 32, 0.5, 3), True: ((3, 10, 30), 8, 0.1, 2)}
+#: (teams, episode s or None for the task's whole episode) of the many-teams row: full run, --quick.
+MANY_TEAMS = {False: (64, None), True: (8, 0.5)}
 
 
 def measure(n: int, batch: int, horizon: float, repeats: int) -> dict:
@@ -50,6 +55,33 @@ def measure(n: int, batch: int, horizon: float, repeats: int) -> dict:
     policy(inputs)
     out["policy_us"] = 1e6 * fastest(lambda: policy(inputs), repeats) / (batch * params.substeps)
     return out
+
+
+def rss_mib() -> tuple[float, float]:
+    """(current, peak so far) resident memory of this process, MiB (VmRSS, VmHWM)."""
+    with open("/proc/self/status") as fh:
+        kib = {line.split(":")[0]: float(line.split()[1]) for line in fh if line.startswith(("VmRSS:", "VmHWM:"))}
+    return kib["VmRSS"] / 1024, kib["VmHWM"] / 1024
+
+
+def many_teams(teams: int, horizon: float | None) -> str:
+    """One timed run of ``teams`` test episodes of N = MAX_ROBOTS with the shared GFS on the twin
+    (the JIT is warm from the per-N rows): env-steps/s, strict successes, memory."""
+    params = CableParams(n_robots=MAX_ROBOTS)
+    params = params if horizon is None else params.with_episode(horizon)
+    targets = scenario_set(params, "test", teams)
+    policy = load_policy("gfs-shared", params)
+    before, _ = rss_mib()
+    start = time.perf_counter()
+    episodes = run_episodes(params, policy, targets, backend="twin")
+    seconds = time.perf_counter() - start
+    steps = teams * params.n_physics_steps
+    after, peak = rss_mib()
+    return (
+        f"{teams} teams of N = {MAX_ROBOTS} x {params.episode_s:g} s (shared GFS, twin): {steps:,} env-steps "
+        f"in {seconds:.2f} s = {steps / seconds:,.0f} env-steps/s; {int(episodes.success.sum())}/{teams} strict "
+        f"successes; RSS {before:.0f} MiB before the run, {after:.0f} MiB after, process peak {peak:.0f} MiB"
+    )
 
 
 def exponent(ns: np.ndarray, cost: np.ndarray) -> float:
@@ -75,6 +107,7 @@ def main() -> None:
             f"{r['n']:>4} {1e3 * r['build_s']:>11.2f} {r['mujoco_us']:>17.3f} {r['twin_us']:>15.4f} "
             f"{r['policy_us']:>17.4f}"
         )
+    print(many_teams(*MANY_TEAMS[args.quick]))
     ns = np.array([r["n"] for r in rows], dtype=float)
     small, large = rows[0], rows[-1]
     print(f"team size ratio: {large['n'] / small['n']:.1f}x (N = {large['n']} vs {small['n']})")

@@ -28,12 +28,19 @@ def _run(*argv: str) -> list[str]:
             ["--batch", "2000", "--skfuzzy", "3", "--closed-loop-episodes", "8"],
             "ratio (shared / skfuzzy)",
         ),
-        ("benchmarks/bench_scale.py", ["--quick"], "policy_growth: "),
     ],
 )
 def test_benchmark_runs(script, args, last):
     lines = _run(script, *args)
     assert lines[-1].startswith(last) and lines[-1].rstrip().endswith("x")
+
+
+def test_the_scale_benchmark_runs_many_teams_and_fits_the_growth():
+    lines = _run("benchmarks/bench_scale.py", "--quick")
+    assert lines[-1].startswith("policy_growth: ") and lines[-1].rstrip().endswith("x")
+    many = next(line for line in lines if line.startswith("8 teams of N = 100 x 0.5 s"))
+    successes, teams = (int(v) for v in many.split("; ")[1].split()[0].split("/"))
+    assert teams == 8 and 0 <= successes <= 8 and "4,000 env-steps in" in many and "process peak" in many
 
 
 def test_the_rollout_profile_splits_each_period():
