@@ -33,7 +33,6 @@ import importlib.util
 import os
 import platform
 import pstats
-import resource
 import subprocess
 import sys
 import time
@@ -50,7 +49,7 @@ from cable_mj.envs.target_sets import sample_targets
 from cable_mj.methods import load_policy
 from cable_mj.physics.params import CableParams
 
-from timing import fastest  # benchmarks/timing.py, beside this script
+from timing import fastest, resident_mib  # benchmarks/timing.py, beside this script
 
 N_ROBOTS = 5
 #: (episodes, horizon s) per measurement: full run, then --quick.
@@ -136,18 +135,14 @@ def machine_peak_flops() -> tuple[float, float, float]:
     return hz, cores * hz * 4, cores * hz * 4 * lanes
 
 
-def current_rss_mib() -> float:
-    with open("/proc/self/status") as fh:
-        return next(float(line.split()[1]) / 1024 for line in fh if line.startswith("VmRSS:"))
-
-
 def peak_rss_child(batch: int) -> None:
     """Run one full ``batch``-episode twin evaluation; print the RSS before it and the process's peak (MiB)."""
     params = CableParams(n_robots=N_ROBOTS)
     targets = sample_targets(params, batch, seed=1)
-    before = current_rss_mib()
+    before, _ = resident_mib()
     run_episodes(params, baseline_policy(params), targets, backend="twin")
-    print(f"{before:.0f} {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f}")
+    _, peak = resident_mib()
+    print(f"{before:.0f} {peak:.0f}")
 
 
 def peak_rss(batch: int) -> tuple[float, float]:

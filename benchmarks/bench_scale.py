@@ -32,7 +32,7 @@ from cable_mj.methods import load_policy
 from cable_mj.physics.model import build_model
 from cable_mj.physics.params import MAX_ROBOTS, CableParams
 
-from timing import fastest  # benchmarks/timing.py, beside this script
+from timing import fastest, resident_mib  # benchmarks/timing.py, beside this script
 
 #: (team sizes, test targets, episode horizon s, repeats): full run, then --quick.
 SIZES = {False: ((3, 5, 10, 25, 50, 100), 32, 0.5, 3), True: ((3, 10, 30), 8, 0.1, 2)}
@@ -57,13 +57,6 @@ def measure(n: int, batch: int, horizon: float, repeats: int) -> dict:
     return out
 
 
-def rss_mib() -> tuple[float, float]:
-    """(current, peak so far) resident memory of this process, MiB (VmRSS, VmHWM)."""
-    with open("/proc/self/status") as fh:
-        kib = {line.split(":")[0]: float(line.split()[1]) for line in fh if line.startswith(("VmRSS:", "VmHWM:"))}
-    return kib["VmRSS"] / 1024, kib["VmHWM"] / 1024
-
-
 def many_teams(teams: int, horizon: float | None) -> str:
     """One timed run of ``teams`` test episodes of N = MAX_ROBOTS with the shared GFS on the twin
     (the JIT is warm from the per-N rows): env-steps/s, strict successes, memory."""
@@ -71,12 +64,12 @@ def many_teams(teams: int, horizon: float | None) -> str:
     params = params if horizon is None else params.with_episode(horizon)
     targets = scenario_set(params, "test", teams)
     policy = load_policy("gfs-shared", params)
-    before, _ = rss_mib()
+    before, _ = resident_mib()
     start = time.perf_counter()
     episodes = run_episodes(params, policy, targets, backend="twin")
     seconds = time.perf_counter() - start
     steps = teams * params.n_physics_steps
-    after, peak = rss_mib()
+    after, peak = resident_mib()
     return (
         f"{teams} teams of N = {MAX_ROBOTS} x {params.episode_s:g} s (shared GFS, twin): {steps:,} env-steps "
         f"in {seconds:.2f} s = {steps / seconds:,.0f} env-steps/s; {int(episodes.success.sum())}/{teams} strict "

@@ -1,4 +1,5 @@
-"""The one timing rule of every benchmark here: the fastest of a few timed calls."""
+"""What every benchmark here measures with: the one timing rule (the fastest of a few timed calls)
+and the process's resident memory."""
 
 from __future__ import annotations
 
@@ -14,3 +15,10 @@ def fastest(run, repeats: int) -> float:
         run()
         times.append(time.perf_counter() - start)
     return min(times)
+
+
+def resident_mib() -> tuple[float, float]:
+    """(now, peak so far) resident memory of this process in MiB: VmRSS and VmHWM (Linux)."""
+    with open("/proc/self/status") as fh:
+        kib = {line.split(":")[0]: float(line.split()[1]) for line in fh if line.startswith(("VmRSS:", "VmHWM:"))}
+    return kib["VmRSS"] / 1024, kib["VmHWM"] / 1024
