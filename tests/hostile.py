@@ -957,7 +957,7 @@ def sweep_cases() -> list[Case]:
     return c
 
 
-def _run_files(folder: Path, spec: dict, successes: int = 1, budget: str = "tiny") -> None:
+def _run_files(folder: Path, spec: dict, successes: int = 1, budget: str = "tiny", commit: str = "abc1234") -> None:
     from cable_mj.reports.sweep_files import write_metrics
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -978,7 +978,7 @@ def _run_files(folder: Path, spec: dict, successes: int = 1, budget: str = "tiny
     }
     (folder / "episodes.json").write_text(json.dumps([{**row, "success": k < successes} for k in range(4)]))
     (folder / "curve.json").write_text(json.dumps([{"env_steps": 10, "wall_s": None, "success": 0.5}]))
-    (folder / "config.json").write_text(json.dumps({"spec": spec, "budget": budget, "config": {}, "commit": "abc1234"}))
+    (folder / "config.json").write_text(json.dumps({"spec": spec, "budget": budget, "config": {}, "commit": commit}))
     write_metrics(
         folder,
         {

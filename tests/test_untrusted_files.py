@@ -204,6 +204,19 @@ def test_a_sound_run_loads_and_any_change_is_caught(tmp_path):
         load_run(folder, tmp_path, sweep.sweep_methods(), sweep.BUDGETS)
 
 
+def test_a_run_trained_from_a_tree_with_changes_loads_and_a_forged_commit_does_not(tmp_path):
+    """git_commit() marks a tree with uncommitted changes "+dirty"; a sweep run there is sound."""
+    spec = {"method": "gfs", "n_robots": 3, "task": "reach", "seed": 0}
+    folder = tmp_path / "gfs/n3/reach/seed0"
+    for commit in ("abc1234+dirty", "unknown"):
+        hostile._run_files(folder, spec, commit=commit)
+        assert load_run(folder, tmp_path, sweep.sweep_methods(), sweep.BUDGETS)["config"]["commit"] == commit
+    for commit in ("abc1234+", "+dirty", "unknown+dirty", "<b>x</b>"):
+        hostile._run_files(folder, spec, commit=commit)
+        with pytest.raises(DamagedRun, match="names no commit"):
+            load_run(folder, tmp_path, sweep.sweep_methods(), sweep.BUDGETS)
+
+
 def test_text_from_a_run_folder_cannot_write_markup():
     assert safe_text("<img src=x onerror=alert(1)>|`x`\n") == "?img src=x onerror=alert(1)???x??"
     assert safe_text("ppo/n3/reach/seed0: curve.json is missing") == "ppo/n3/reach/seed0: curve.json is missing"

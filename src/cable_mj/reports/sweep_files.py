@@ -151,7 +151,8 @@ def load_run(folder: Path, out: Path, methods: tuple[str, ...], budgets: tuple[s
     _require(isinstance(config, dict) and config.get("spec") == metrics["spec"], "config.json names another run")
     _require(config.get("budget") in budgets, "config.json names an unknown budget")
     _require(
-        isinstance(config.get("commit"), str) and bool(re.fullmatch(r"[0-9a-f]{4,40}|unknown", config["commit"])),
+        isinstance(config.get("commit"), str)
+        and bool(re.fullmatch(r"[0-9a-f]{4,40}(\+dirty)?|unknown", config["commit"])),
         "config.json names no commit",
     )
     test = metrics.get("test")
