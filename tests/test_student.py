@@ -171,9 +171,50 @@ def test_the_student_needs_its_briefing():
         methods.load_policy("student", params)(np.zeros((2, 3, 7)))
 
 
+def test_validation_ranks_successes_then_the_earlier_arrival():
+    from cable_mj.methods.student.imitation import rank
+
+    def val(successes, *arrivals):
+        return {"successes": successes, "per_team": {n: {"mean_arrival_s": a} for n, a in zip((3, 5), arrivals)}}
+
+    assert rank(val(100, 1.4, 1.2)) > rank(val(100, 1.5, 1.2)) > rank(val(99, 1.0, 1.0))
+    assert rank(val(0, 9.0, 9.0)) > rank(val(0, None, 9.0))  # no arrival at all ranks last
+
+
+@pytest.mark.parametrize("decay", [0.0, 0.75])
+def test_the_network_saved_is_the_running_average_of_the_fitted_weights(decay):
+    import torch
+    from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+    from cable_mj.methods.student import imitation
+
+    cfg = StudentConfig(epochs=2, minibatch_size=4, hidden=(3,), average_decay=decay)
+    net = imitation.network(cfg)
+    average = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(cfg.average_decay))
+    optimiser = torch.optim.SGD(net.parameters(), lr=0.5)
+    fitted, step = [], optimiser.step
+
+    def step_and_record():
+        step()
+        fitted.append([w.detach().clone() for w in net.parameters()])
+
+    optimiser.step = step_and_record
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(12, feature_count())).astype(np.float32)
+    imitation.fit(cfg, net, average, optimiser, x, rng.normal(size=12).astype(np.float32), torch.Generator())
+    expected = fitted[0]  # the first step's weights start the average
+    for weights in fitted[1:]:
+        expected = [decay * e + (1 - decay) * w for e, w in zip(expected, weights)]
+    assert len(fitted) == 6
+    for got, want in zip(average.module.parameters(), expected):
+        torch.testing.assert_close(got.detach(), want)
+
+
 def test_bad_settings_are_one_line_errors():
     with pytest.raises(CableMJError, match="command_noise"):
         StudentConfig(command_noise=2.0)
+    with pytest.raises(CableMJError, match="average_decay"):
+        StudentConfig(average_decay=1.5)
     with pytest.raises(CableMJError, match="moves its target"):
         StudentConfig(task="track")
     with pytest.raises(CableMJError, match="robots"):

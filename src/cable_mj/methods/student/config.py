@@ -16,7 +16,7 @@ COUNTS = ("iterations", "episodes", "epochs", "minibatch_size", "max_samples", "
 #: Largest counter: far beyond any run here, small enough that a typo cannot fill the memory.
 MAX_COUNT = 10**9
 #: Each real-valued field's range, both ends included.
-SHARES = ("teacher_share", "teacher_decay", "keep_share", "command_noise")
+SHARES = ("teacher_share", "teacher_decay", "keep_share", "command_noise", "average_decay")
 MAX_LAYERS, MAX_WIDTH = 8, 2048
 
 
@@ -54,6 +54,10 @@ class StudentConfig:
     #: within a 20 ms period, a command that jumps to the voltage limit a millimetre off the plan, which
     #: no regression can follow off the plan)
     catch_up_s: float = 0.1
+    #: the network collected with, validated and saved is a running average of the fitted weights, moved
+    #: towards them by 1 - this per gradient step (0: the fitted weights themselves): a fit's last steps
+    #: shake the hold by the centimetre a strict success turns on, the average much less
+    average_decay: float = 0.999
     #: passes over the data set per iteration
     epochs: int = 3
     #: samples per gradient step

@@ -18,8 +18,11 @@ motor), so it must infer the physics from its own past. Each iteration:
    from the plan's nearest point (``Oracle(catch_up_s=...)``), not within one period from the
    clock's, so its labels off the plan are a smooth function of the state;
 2. add a sample of them to the data set (the oldest are dropped past ``max_samples``);
-3. fit the network to the whole set (mean squared error on the command, Adam, annealed);
-4. score the student on the validation episodes; the saved network is the best so far.
+3. fit the network to the whole set (mean squared error on the command, Adam, annealed); the
+   student is a running average of the fitted weights (``average_decay``), steadier than the last
+   step's;
+4. score the student on the validation episodes; the saved network is the best so far (more
+   successes, then the earlier mean arrival).
 
 Why DART and not DAgger by default: where the student drives, the team leaves the plan in
 directions one robot cannot see (how the other reels share the tension), and the oracle's label
@@ -36,6 +39,7 @@ import time
 import numpy as np
 import torch
 from torch import nn
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 from tqdm import tqdm
 
 from cable_mj.envs.batch import BatchEnv
@@ -99,8 +103,11 @@ def collect(cfg: StudentConfig, net: nn.Sequential, n_robots: int, teacher_share
 
 
 # -- step 3: the fit -----------------------------------------------------------------------------
-def fit(cfg: StudentConfig, net: nn.Sequential, optimiser, x: np.ndarray, y: np.ndarray, generator) -> float:
-    """``cfg.epochs`` passes of mean squared error over the data set; the last pass's mean loss."""
+def fit(
+    cfg: StudentConfig, net: nn.Sequential, average: AveragedModel, optimiser, x: np.ndarray, y: np.ndarray, generator
+) -> float:
+    """``cfg.epochs`` passes of mean squared error over the data set, each step also moving the
+    weights' running ``average``; the last pass's mean loss."""
     xs, ys = torch.from_numpy(x), torch.from_numpy(y)
     for _ in range(cfg.epochs):
         order, total = torch.randperm(len(xs), generator=generator), 0.0
@@ -110,6 +117,7 @@ def fit(cfg: StudentConfig, net: nn.Sequential, optimiser, x: np.ndarray, y: np.
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
+            average.update_parameters(net)
             total += loss.item() * len(mb)
     return total / len(xs)
 
@@ -127,6 +135,12 @@ def validate(cfg: StudentConfig, net: nn.Sequential) -> dict:
         per_team[n] = {"successes": summary["successes"], "mean_arrival_s": summary["mean_arrival_s"]}
         total += summary["successes"]
     return {"successes": total, "of": cfg.val_targets * len(cfg.robots), "per_team": per_team}
+
+
+def rank(val: dict) -> tuple:
+    """Validation's order: more successes, then (a tie, as at 100 %) the earlier mean arrival."""
+    arrivals = [team["mean_arrival_s"] for team in val["per_team"].values()]
+    return val["successes"], -sum(np.inf if a is None else a for a in arrivals)
 
 
 # -- the loop ------------------------------------------------------------------------------------
@@ -149,6 +163,8 @@ def train(cfg: StudentConfig, progress: bool = True) -> Run:
     rng = np.random.default_rng(cfg.seed)
     generator = torch.Generator().manual_seed(cfg.seed)
     net = network(cfg)
+    average = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(cfg.average_decay))
+    student = average.module  # what is collected with, validated and saved
     optimiser = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     data_x = np.zeros((0, feature_count(WINDOW)), dtype=np.float32)
@@ -159,7 +175,7 @@ def train(cfg: StudentConfig, progress: bool = True) -> Run:
     for i in bar:
         share = 1.0 if i == 0 else cfg.teacher_share * cfg.teacher_decay ** (i - 1)
         for n in cfg.robots:
-            x, y, steps = collect(cfg, net, n, share, rng)
+            x, y, steps = collect(cfg, student, n, share, rng)
             data_x, data_y = (
                 np.concatenate([data_x, x])[-cfg.max_samples :],
                 np.concatenate([data_y, y])[-cfg.max_samples :],
@@ -167,8 +183,8 @@ def train(cfg: StudentConfig, progress: bool = True) -> Run:
             env_steps += steps
         for group in optimiser.param_groups:  # annealed: the last fits settle the network, not shake it
             group["lr"] = cfg.lr * (1.0 - i / cfg.iterations)
-        loss = fit(cfg, net, optimiser, data_x, data_y, generator)
-        val = validate(cfg, net)
+        loss = fit(cfg, net, average, optimiser, data_x, data_y, generator)
+        val = validate(cfg, student)
         point = {
             "iteration": i + 1,
             "env_steps": env_steps,
@@ -182,8 +198,8 @@ def train(cfg: StudentConfig, progress: bool = True) -> Run:
             "val_per_team": val["per_team"],
         }
         curve.append(point)
-        if not best or val["successes"] > best["validation"]["successes"]:
-            best = {"weights": mlp_weights(net), "iteration": i + 1, "env_steps": env_steps, "validation": val}
+        if not best or rank(val) > rank(best["validation"]):
+            best = {"weights": mlp_weights(student), "iteration": i + 1, "env_steps": env_steps, "validation": val}
         bar.set_postfix(val=f"{val['successes']}/{val['of']}", loss=f"{loss:.2e}")
     return Run(best, curve, env_steps, time.perf_counter() - wall0, time.process_time() - cpu0, git_commit())
 
