@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
+import typing
 
 import numpy as np
 import torch
@@ -164,7 +165,7 @@ def train(cfg: StudentConfig, progress: bool = True) -> Run:
     generator = torch.Generator().manual_seed(cfg.seed)
     net = network(cfg)
     average = AveragedModel(net, multi_avg_fn=get_ema_multi_avg_fn(cfg.average_decay))
-    student = average.module  # what is collected with, validated and saved
+    student = typing.cast(nn.Sequential, average.module)  # what is collected with, validated and saved
     optimiser = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     data_x = np.zeros((0, feature_count(WINDOW)), dtype=np.float32)
