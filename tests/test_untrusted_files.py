@@ -217,6 +217,14 @@ def test_a_run_trained_from_a_tree_with_changes_loads_and_a_forged_commit_does_n
             load_run(folder, tmp_path, sweep.sweep_methods(), sweep.BUDGETS)
 
 
+def test_the_commit_a_run_records_is_one_the_run_check_reads():
+    import re
+
+    from cable_mj.io.controller_files import COMMIT_PATTERN, git_commit
+
+    assert re.fullmatch(COMMIT_PATTERN, git_commit())
+
+
 def test_text_from_a_run_folder_cannot_write_markup():
     assert safe_text("<img src=x onerror=alert(1)>|`x`\n") == "?img src=x onerror=alert(1)???x??"
     assert safe_text("ppo/n3/reach/seed0: curve.json is missing") == "ppo/n3/reach/seed0: curve.json is missing"

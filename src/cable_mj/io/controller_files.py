@@ -95,6 +95,10 @@ def task_file_name(stem: str, task: str = "reach") -> str:
     return f"{stem}.json" if task == "reach" else f"{stem}-{task}.json"
 
 
+#: What :func:`git_commit` records, so a reader checks a recorded commit by the writer's own rule.
+COMMIT_PATTERN = r"[0-9a-f]{4,40}(\+dirty)?|unknown"
+
+
 def git_commit() -> str:
     """The commit the code runs at (recorded in controller metadata), ``+dirty`` after it when
     tracked files differ from it (the code that ran is then not that commit's), or 'unknown'."""

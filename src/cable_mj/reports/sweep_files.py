@@ -23,6 +23,7 @@ import re
 from pathlib import Path
 
 from cable_mj.errors import CableMJError
+from cable_mj.io.controller_files import COMMIT_PATTERN
 from cable_mj.io.outputs import OutputFile
 from cable_mj.io.readers import read_json
 
@@ -151,8 +152,7 @@ def load_run(folder: Path, out: Path, methods: tuple[str, ...], budgets: tuple[s
     _require(isinstance(config, dict) and config.get("spec") == metrics["spec"], "config.json names another run")
     _require(config.get("budget") in budgets, "config.json names an unknown budget")
     _require(
-        isinstance(config.get("commit"), str)
-        and bool(re.fullmatch(r"[0-9a-f]{4,40}(\+dirty)?|unknown", config["commit"])),
+        isinstance(config.get("commit"), str) and bool(re.fullmatch(COMMIT_PATTERN, config["commit"])),
         "config.json names no commit",
     )
     test = metrics.get("test")
