@@ -8,7 +8,7 @@ from cable_mj.envs.batch import BatchEnv
 from cable_mj.envs.policy import baseline_policy
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.tasks import get_task, standard_episodes
-from cable_mj.methods.oracle.planner import Oracle, oracle_policy
+from cable_mj.methods.oracle.planner import Oracle, oracle_policy, predict, reel_law
 from cable_mj.physics.params import CableParams
 
 
@@ -44,6 +44,40 @@ def test_a_delay_only_shifts_the_oracle_trajectory():
     for b, d in ((1, 1), (2, 3)):
         np.testing.assert_allclose(path[b, d:], path[0, : path.shape[1] - d], atol=1e-9)
     assert episodes.success.all()
+
+
+def test_the_oracle_predicts_the_state_its_commands_take_effect_in():
+    """On the twin the oracle's model is the twin: the state it predicts through each row's delay
+    queue is, to the bit, the state that row reaches once the queued voltages are applied."""
+    params = CableParams(n_robots=3, episode_s=2.0)
+    env = BatchEnv(params, 4)
+    env.reset(np.array([[0.1, 0.05], [-0.1, 0.02], [0.0, -0.12], [0.08, 0.08]]), delay=np.array([0, 1, 2, 3]))
+    oracle = Oracle()
+    for _ in range(6):  # under way, with commands in every queue
+        env.step(oracle(env))
+    predicted = predict(env, env.state(), env.committed(), env.delay)
+    for periods in range(4):
+        now = env.state()
+        b = periods  # row b is delayed b periods: the queue decides its next b periods
+        for got, want in ((now.obj_pos, predicted.obj_pos), (now.reel_pos, predicted.reel_pos)):
+            np.testing.assert_array_equal(got[b], want[b])
+        env.step(np.full((4, 3), params.max_voltage))  # issued now: felt only after each row's delay
+
+
+def test_the_oracle_command_brings_each_reel_to_its_goal_in_one_period():
+    """The command is the voltage that moves each reel to its goal in one period; the simulated
+    corrections take up what the stiff-velocity-source guess misses."""
+    params = CableParams(n_robots=3)
+    env = BatchEnv(params, 2)
+    env.reset(np.array([[0.1, 0.05], [-0.1, 0.02]]))
+    start = env.state()
+    goal = start.reel_pos + np.array([[4e-4, -2e-4, 0.0], [-3e-4, 0.0, 2e-4]])
+    misses = []
+    for corrections in (0, 2):
+        env.reset(np.array([[0.1, 0.05], [-0.1, 0.02]]))
+        env.step(reel_law(env, env.state(), goal, corrections))
+        misses.append(np.abs(env.state().reel_pos - goal).max())
+    assert misses[1] < 1e-11 and misses[0] > 1e-8  # each correction takes ~1000x off the miss
 
 
 def test_the_oracle_runs_on_mujoco_as_on_the_twin():

@@ -444,3 +444,108 @@ def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scal
             out[b, i, 0] = min(max(rho / rho_scale, -1.0), 1.0)
             out[b, i, 2] = min(max(v1 / v_scale, -1.0), 1.0)
             out[b, i, 3] = min(max(v2 / v_scale, -1.0), 1.0)
+
+
+# -- the oracle's model: the twin run ahead in a planner's head ---------------------------------
+
+
+@numba.njit(error_model="numpy")
+def _ahead_scratch(n, batch):
+    """Scratch for :func:`_run_ahead` on a batch: geometry (N, B) x 3, then accumulators, a zero
+    row (no target, step 0), forces, longest cable and the live rows."""
+    geometry = (np.empty((n, batch)), np.empty((n, batch)), np.empty((n, batch)))
+    rest = (np.zeros((N_ACCUMULATORS, batch)), np.zeros(batch), np.zeros(batch, dtype=np.int64))
+    return geometry, rest, (np.empty(batch), np.empty(batch), np.empty(batch)), np.empty(batch, dtype=np.bool_)
+
+
+@numba.njit(error_model="numpy", inline="always")
+def _run_ahead(c, rx, ry, intact, x, y, vx, vy, p, v, geometry, rest, forces, live, volts, substeps, lo, hi):
+    """One control period at ``volts`` of the live rows lo..hi-1 of a state a planner runs ahead:
+    :func:`_advance_chunk` with no target and nothing of its scoring kept but the break."""
+    (dx, dy, reach), (acc, origin, steps), (fx, fy, longest) = geometry, rest, forces
+    _advance_chunk(
+        c,
+        rx,
+        ry,
+        origin,
+        origin,
+        x,
+        y,
+        vx,
+        vy,
+        p,
+        v,
+        dx,
+        dy,
+        reach,
+        volts,
+        intact,
+        live,
+        steps,
+        steps,
+        substeps,
+        0.0,
+        acc,
+        fx,
+        fy,
+        longest,
+        lo,
+        hi,
+    )
+
+
+@numba.njit(error_model="numpy", cache=True, parallel=True)
+def predict(c, rx, ry, intact, x, y, vx, vy, p, v, volts, periods, substeps):
+    """Run the state x, y, vx, vy (B,), p, v (N, B) ahead in place, each row under its own
+    physics: row b for ``periods[b]`` control periods, period j at ``volts[j]`` (D, N, B). The
+    same steps as :func:`advance` (a row whose cable breaks stops for the rest of that period),
+    in one parallel region instead of one call per period."""
+    n, batch = p.shape
+    geo, rest, forces, live = _ahead_scratch(n, batch)
+    geometry(rx, ry, x, y, geo[0], geo[1], geo[2])
+    for chunk in numba.prange((batch + CHUNK - 1) // CHUNK):
+        lo, hi = chunk * CHUNK, min(batch, (chunk + 1) * CHUNK)
+        for j in range(periods[lo:hi].max()):
+            for b in range(lo, hi):
+                live[b] = periods[b] > j
+            _run_ahead(c, rx, ry, intact, x, y, vx, vy, p, v, geo, rest, forces, live, volts[j], substeps, lo, hi)
+
+
+@numba.njit(error_model="numpy", cache=True, parallel=True)
+def reel_law(c, rx, ry, intact, x, y, vx, vy, p, v, goal, period, corrections, substeps, volts):
+    """The oracle's command (:mod:`cable_mj.methods.oracle.planner`) into ``volts`` (N, B): from
+    the state x, y, vx, vy (B,), p, v (N, B) its command takes effect in, the voltage that holds
+    each cable's tension and moves its reel to ``goal`` (N, B) in one ``period`` (a motor as a stiff
+    velocity source), then ``corrections`` times: one period simulated at that voltage, corrected
+    by the reel's miss. Clipped to the motor range. The state is not changed."""
+    n, batch = p.shape
+    sx, sy, svx, svy = np.empty(batch), np.empty(batch), np.empty(batch), np.empty(batch)
+    sp, sv, clipped = np.empty((n, batch)), np.empty((n, batch)), np.empty((n, batch))
+    geo, rest, forces, live = _ahead_scratch(n, batch)
+    dx, dy, reach = geo
+    for chunk in numba.prange((batch + CHUNK - 1) // CHUNK):
+        lo, hi = uint64(chunk * CHUNK), uint64(min(batch, (chunk + 1) * CHUNK))
+        for i in range(n):
+            for b in range(lo, hi):
+                ddx = rx[i, b] - x[b]
+                ddy = ry[i, b] - y[b]
+                ell = np.sqrt(ddx * ddx + ddy * ddy) + p[i, b]
+                tension = c[K, b] * max(ell - c[L0, b], 0.0)
+                volts[i, b] = (tension + c[BEMF, b] * (goal[i, b] - p[i, b]) / period) / c[GAIN, b]
+        for _ in range(corrections):
+            for b in range(lo, hi):
+                sx[b], sy[b], svx[b], svy[b], live[b] = x[b], y[b], vx[b], vy[b], True
+            for i in range(n):
+                for b in range(lo, hi):
+                    sp[i, b], sv[i, b] = p[i, b], v[i, b]
+                    clipped[i, b] = min(max(volts[i, b], -c[V_MAX, b]), c[V_MAX, b])
+                    ddx = rx[i, b] - x[b]
+                    ddy = ry[i, b] - y[b]
+                    dx[i, b], dy[i, b], reach[i, b] = ddx, ddy, np.sqrt(ddx * ddx + ddy * ddy)
+            _run_ahead(c, rx, ry, intact, sx, sy, svx, svy, sp, sv, geo, rest, forces, live, clipped, substeps, lo, hi)
+            for i in range(n):
+                for b in range(lo, hi):
+                    volts[i, b] = volts[i, b] + c[BEMF, b] / c[GAIN, b] * (goal[i, b] - sp[i, b]) / period
+        for i in range(n):
+            for b in range(lo, hi):
+                volts[i, b] = min(max(volts[i, b], -c[V_MAX, b]), c[V_MAX, b])

@@ -97,8 +97,7 @@ class Oracle:
         self.start[rows] = start_s + env.delay[rows] * env.params.control_period
 
     def _command(self, env) -> np.ndarray:
-        p, c = env.params, env.rows.constants
-        period = p.control_period
+        period = env.params.control_period
         predicted = predict(env, env.state(), env.committed(), env.delay)
         t_apply = (env.steps + env.delay) * period
         if self.catch_up_s is None:
@@ -107,14 +106,7 @@ class Oracle:
             nearest, t_nearest = self._nearest(predicted.reel_pos)
             step = self._reel_at(self.start + t_nearest + period) - nearest
             goal = predicted.reel_pos + step + (nearest - predicted.reel_pos) * (period / self.catch_up_s)
-        gain, bemf, v_max = (c[i][:, None] for i in (kernels.GAIN, kernels.BEMF, kernels.V_MAX))
-        tension = tensions(env, predicted)
-        volts = (tension + bemf * (goal - predicted.reel_pos) / period) / gain
-        one = np.ones(env.batch, dtype=np.int64)
-        for _ in range(self.corrections):
-            reached = predict(env, predicted, np.clip(volts, -v_max, v_max)[None], one).reel_pos
-            volts = volts + bemf / gain * (goal - reached) / period
-        return np.clip(volts, -v_max, v_max)
+        return reel_law(env, predicted, goal, self.corrections)
 
     def _nearest(self, reel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The point of each row's plan nearest the reel lengths ``reel`` (B, N) (the plan is a
@@ -152,54 +144,35 @@ def predict(env, state: TwinState, volts: np.ndarray, periods: np.ndarray) -> Tw
     """A copy of ``state`` advanced with the twin under each row's own physics: row b runs
     ``periods[b]`` control periods, period j at ``volts[j, b]`` (D, B, N)."""
     r, p = env.rows, env.params
-    x, y = (np.ascontiguousarray(state.obj_pos[:, k]) for k in (0, 1))
-    vx, vy = (np.ascontiguousarray(state.obj_vel[:, k]) for k in (0, 1))
-    reel, speed = np.ascontiguousarray(state.reel_pos.T), np.ascontiguousarray(state.reel_vel.T)
-    n, b = reel.shape
-    dx, dy, reach = (np.empty((n, b)) for _ in range(3))
-    kernels.geometry(r.rx, r.ry, x, y, dx, dy, reach)
-    acc = np.zeros((kernels.N_ACCUMULATORS, b))
-    acc[kernels.END] = -1.0
-    zeros = np.zeros(b, dtype=np.int64)
-    with kernel_threads(b):
-        for j in range(int(periods.max(initial=0))):
-            kernels.advance(
-                r.constants,
-                r.rx,
-                r.ry,
-                r.tx,
-                r.ty,
-                x,
-                y,
-                vx,
-                vy,
-                reel,
-                speed,
-                dx,
-                dy,
-                reach,
-                np.ascontiguousarray(volts[j].T),
-                r.intact,
-                periods > j,
-                zeros,
-                zeros,
-                p.substeps,
-                0.0,
-                acc,
-                np.empty(b),
-                np.empty(b),
-                np.empty(b),
-            )
+    columns = x, y, vx, vy, reel, speed = _columns(state)
+    queue = np.ascontiguousarray(volts.transpose(0, 2, 1))
+    with kernel_threads(len(x)):
+        kernels.predict(  # type: ignore[call-arg]
+            r.constants, r.rx, r.ry, r.intact, *columns, queue, periods.astype(np.int64), p.substeps
+        )
     return TwinState(
         np.stack([x, y], axis=1), np.stack([vx, vy], axis=1), reel.T.copy(), speed.T.copy(), state.broken.copy()
     )
 
 
-def tensions(env, state: TwinState) -> np.ndarray:
-    """(B, N) cable tensions of ``state`` under each row's cables."""
-    c = env.rows.constants
-    lengths = np.linalg.norm(env.rows.robots - state.obj_pos[:, None], axis=-1) + state.reel_pos
-    return c[kernels.K][:, None] * np.maximum(lengths - c[kernels.L0][:, None], 0.0)
+def reel_law(env, state: TwinState, goal: np.ndarray, corrections: int) -> np.ndarray:
+    """(B, N) the oracle's command from ``state``, the state it takes effect in, to the reel
+    lengths ``goal`` (B, N) one period later (:func:`cable_mj.physics.kernels.reel_law`)."""
+    r, p = env.rows, env.params
+    columns = _columns(state)
+    volts = np.empty_like(columns[4])
+    with kernel_threads(len(volts.T)):
+        kernels.reel_law(  # type: ignore[call-arg]
+            r.constants, r.rx, r.ry, r.intact, *columns, goal.T.copy(), p.control_period, corrections, p.substeps, volts
+        )
+    return volts.T
+
+
+def _columns(state: TwinState) -> tuple[np.ndarray, ...]:
+    """Contiguous copies of ``state`` in the kernels' layout: x, y, vx, vy (B,), reels, speeds (N, B)."""
+    x, y = (np.ascontiguousarray(state.obj_pos[:, k]) for k in (0, 1))
+    vx, vy = (np.ascontiguousarray(state.obj_vel[:, k]) for k in (0, 1))
+    return x, y, vx, vy, np.ascontiguousarray(state.reel_pos.T), np.ascontiguousarray(state.reel_vel.T)
 
 
 # -- the plan -------------------------------------------------------------------------------------
