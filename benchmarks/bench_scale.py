@@ -2,10 +2,10 @@
 
 For each N (regular teams): (a) ``build``: compiling the MJCF model (``model.build_model``),
 the fastest of three; (b) ``mujoco``: ``run_episodes(backend="mujoco")`` of the shared GFS on B
-test targets, per physics env-step; (c) ``twin``: the same on the analytic twin; (d)
-``policy``: the shared GFS alone (all N robots' fuzzy inference for one control period),
-per env-step. Each evaluation is warmed up at the same sizes first (JIT, thread pools) and is
-the fastest of the timed repeats.
+test targets, per physics env-step (counted to each episode's own end: a broken cable ends one
+early); (c) ``twin``: the same on the analytic twin; (d) ``policy``: the shared GFS alone (all N
+robots' fuzzy inference for one control period), per env-step. Each evaluation is warmed up at
+the same sizes first (JIT, thread pools) and is the fastest of the timed repeats.
 
 The last lines are the growth the issue asks for, measured in this run: each cost at the
 largest N as a ratio to the smallest, and the exponent k of cost ~ N^k fitted over every N
@@ -45,12 +45,12 @@ def measure(n: int, batch: int, horizon: float, repeats: int) -> dict:
     params = CableParams(n_robots=n).with_episode(horizon)
     targets = scenario_set(params, "test", batch)
     policy = load_policy("gfs-shared", params)
-    steps = batch * params.n_physics_steps
     out = {"n": n, "build_s": fastest(lambda: build_model(params), repeats)}
     for backend in ("mujoco", "twin"):
         run_episodes(params.with_episode(2 * params.control_period), policy, targets, backend=backend)
-        seconds = fastest(lambda backend=backend: run_episodes(params, policy, targets, backend=backend), repeats)
-        out[f"{backend}_us"] = 1e6 * seconds / steps
+        ran = []
+        seconds = fastest(lambda b=backend, r=ran: r.append(run_episodes(params, policy, targets, backend=b)), repeats)
+        out[f"{backend}_us"] = 1e6 * seconds / env_steps(ran[-1], params)
     inputs = np.random.default_rng(0).uniform(-1, 1, (batch, n, 4))
     policy(inputs)
     out["policy_us"] = 1e6 * fastest(lambda: policy(inputs), repeats) / (batch * params.substeps)
@@ -68,13 +68,18 @@ def many_teams(teams: int, horizon: float | None) -> str:
     start = time.perf_counter()
     episodes = run_episodes(params, policy, targets, backend="twin")
     seconds = time.perf_counter() - start
-    steps = teams * params.n_physics_steps
+    steps = env_steps(episodes, params)
     after, peak = resident_mib()
     return (
         f"{teams} teams of N = {MAX_ROBOTS} x {params.episode_s:g} s (shared GFS, twin): {steps:,} env-steps "
         f"in {seconds:.2f} s = {steps / seconds:,.0f} env-steps/s; {int(episodes.success.sum())}/{teams} strict "
         f"successes; RSS {before:.0f} MiB before the run, {after:.0f} MiB after, process peak {peak:.0f} MiB"
     )
+
+
+def env_steps(episodes, params: CableParams) -> int:
+    """Physics env-steps the episodes ran, each to its own end (a broken cable ends one early)."""
+    return int(np.rint(episodes.t_end / params.timestep).sum())
 
 
 def exponent(ns: np.ndarray, cost: np.ndarray) -> float:
