@@ -447,23 +447,25 @@ def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scal
 
 
 # -- the oracle's model: the twin run ahead in a planner's head ---------------------------------
+# Plain loops around :func:`advance`: its compiled parallel steps are reused as they are (threads
+# and all), so these kernels compile in seconds, not the ~20 s that inlining its body costs.
 
 
 @numba.njit(error_model="numpy")
 def _ahead_scratch(n, batch):
     """Scratch for :func:`_run_ahead` on a batch: geometry (N, B) x 3, then accumulators, a zero
     row (no target, step 0), forces, longest cable and the live rows."""
-    geometry = (np.empty((n, batch)), np.empty((n, batch)), np.empty((n, batch)))
+    geo = (np.empty((n, batch)), np.empty((n, batch)), np.empty((n, batch)))
     rest = (np.zeros((N_ACCUMULATORS, batch)), np.zeros(batch), np.zeros(batch, dtype=np.int64))
-    return geometry, rest, (np.empty(batch), np.empty(batch), np.empty(batch)), np.empty(batch, dtype=np.bool_)
+    return geo, rest, (np.empty(batch), np.empty(batch), np.empty(batch)), np.empty(batch, dtype=np.bool_)
 
 
-@numba.njit(error_model="numpy", inline="always")
-def _run_ahead(c, rx, ry, intact, x, y, vx, vy, p, v, geometry, rest, forces, live, volts, substeps, lo, hi):
-    """One control period at ``volts`` of the live rows lo..hi-1 of a state a planner runs ahead:
-    :func:`_advance_chunk` with no target and nothing of its scoring kept but the break."""
-    (dx, dy, reach), (acc, origin, steps), (fx, fy, longest) = geometry, rest, forces
-    _advance_chunk(
+@numba.njit(error_model="numpy")
+def _run_ahead(c, rx, ry, intact, x, y, vx, vy, p, v, geo, rest, forces, live, volts, substeps):
+    """One control period at ``volts`` of the live rows of a state a planner runs ahead:
+    :func:`advance` with no target and nothing of its scoring kept but the break."""
+    (dx, dy, reach), (acc, origin, steps), (fx, fy, longest) = geo, rest, forces
+    advance(
         c,
         rx,
         ry,
@@ -489,29 +491,25 @@ def _run_ahead(c, rx, ry, intact, x, y, vx, vy, p, v, geometry, rest, forces, li
         fx,
         fy,
         longest,
-        lo,
-        hi,
     )
 
 
-@numba.njit(error_model="numpy", cache=True, parallel=True)
+@numba.njit(error_model="numpy", cache=True)
 def predict(c, rx, ry, intact, x, y, vx, vy, p, v, volts, periods, substeps):
     """Run the state x, y, vx, vy (B,), p, v (N, B) ahead in place, each row under its own
     physics: row b for ``periods[b]`` control periods, period j at ``volts[j]`` (D, N, B). The
-    same steps as :func:`advance` (a row whose cable breaks stops for the rest of that period),
-    in one parallel region instead of one call per period."""
+    steps of :func:`advance` (a row whose cable breaks stops for the rest of that period), in
+    one call instead of one per period."""
     n, batch = p.shape
     geo, rest, forces, live = _ahead_scratch(n, batch)
     geometry(rx, ry, x, y, geo[0], geo[1], geo[2])
-    for chunk in numba.prange((batch + CHUNK - 1) // CHUNK):
-        lo, hi = chunk * CHUNK, min(batch, (chunk + 1) * CHUNK)
-        for j in range(periods[lo:hi].max()):
-            for b in range(lo, hi):
-                live[b] = periods[b] > j
-            _run_ahead(c, rx, ry, intact, x, y, vx, vy, p, v, geo, rest, forces, live, volts[j], substeps, lo, hi)
+    for j in range(periods.max()):
+        for b in range(batch):
+            live[b] = periods[b] > j
+        _run_ahead(c, rx, ry, intact, x, y, vx, vy, p, v, geo, rest, forces, live, volts[j], substeps)
 
 
-@numba.njit(error_model="numpy", cache=True, parallel=True)
+@numba.njit(error_model="numpy", cache=True)
 def reel_law(c, rx, ry, intact, x, y, vx, vy, p, v, goal, period, corrections, substeps, volts):
     """The oracle's command (:mod:`cable_mj.methods.oracle.planner`) into ``volts`` (N, B): from
     the state x, y, vx, vy (B,), p, v (N, B) its command takes effect in, the voltage that holds
@@ -523,29 +521,27 @@ def reel_law(c, rx, ry, intact, x, y, vx, vy, p, v, goal, period, corrections, s
     sp, sv, clipped = np.empty((n, batch)), np.empty((n, batch)), np.empty((n, batch))
     geo, rest, forces, live = _ahead_scratch(n, batch)
     dx, dy, reach = geo
-    for chunk in numba.prange((batch + CHUNK - 1) // CHUNK):
-        lo, hi = uint64(chunk * CHUNK), uint64(min(batch, (chunk + 1) * CHUNK))
+    for i in range(n):
+        for b in range(batch):
+            ddx = rx[i, b] - x[b]
+            ddy = ry[i, b] - y[b]
+            ell = np.sqrt(ddx * ddx + ddy * ddy) + p[i, b]
+            tension = c[K, b] * max(ell - c[L0, b], 0.0)
+            volts[i, b] = (tension + c[BEMF, b] * (goal[i, b] - p[i, b]) / period) / c[GAIN, b]
+    for _ in range(corrections):
+        for b in range(batch):
+            sx[b], sy[b], svx[b], svy[b], live[b] = x[b], y[b], vx[b], vy[b], True
         for i in range(n):
-            for b in range(lo, hi):
+            for b in range(batch):
+                sp[i, b], sv[i, b] = p[i, b], v[i, b]
+                clipped[i, b] = min(max(volts[i, b], -c[V_MAX, b]), c[V_MAX, b])
                 ddx = rx[i, b] - x[b]
                 ddy = ry[i, b] - y[b]
-                ell = np.sqrt(ddx * ddx + ddy * ddy) + p[i, b]
-                tension = c[K, b] * max(ell - c[L0, b], 0.0)
-                volts[i, b] = (tension + c[BEMF, b] * (goal[i, b] - p[i, b]) / period) / c[GAIN, b]
-        for _ in range(corrections):
-            for b in range(lo, hi):
-                sx[b], sy[b], svx[b], svy[b], live[b] = x[b], y[b], vx[b], vy[b], True
-            for i in range(n):
-                for b in range(lo, hi):
-                    sp[i, b], sv[i, b] = p[i, b], v[i, b]
-                    clipped[i, b] = min(max(volts[i, b], -c[V_MAX, b]), c[V_MAX, b])
-                    ddx = rx[i, b] - x[b]
-                    ddy = ry[i, b] - y[b]
-                    dx[i, b], dy[i, b], reach[i, b] = ddx, ddy, np.sqrt(ddx * ddx + ddy * ddy)
-            _run_ahead(c, rx, ry, intact, sx, sy, svx, svy, sp, sv, geo, rest, forces, live, clipped, substeps, lo, hi)
-            for i in range(n):
-                for b in range(lo, hi):
-                    volts[i, b] = volts[i, b] + c[BEMF, b] / c[GAIN, b] * (goal[i, b] - sp[i, b]) / period
+                dx[i, b], dy[i, b], reach[i, b] = ddx, ddy, np.sqrt(ddx * ddx + ddy * ddy)
+        _run_ahead(c, rx, ry, intact, sx, sy, svx, svy, sp, sv, geo, rest, forces, live, clipped, substeps)
         for i in range(n):
-            for b in range(lo, hi):
-                volts[i, b] = min(max(volts[i, b], -c[V_MAX, b]), c[V_MAX, b])
+            for b in range(batch):
+                volts[i, b] = volts[i, b] + c[BEMF, b] / c[GAIN, b] * (goal[i, b] - sp[i, b]) / period
+    for i in range(n):
+        for b in range(batch):
+            volts[i, b] = min(max(volts[i, b], -c[V_MAX, b]), c[V_MAX, b])
