@@ -80,6 +80,18 @@ def test_the_oracle_command_brings_each_reel_to_its_goal_in_one_period():
     assert misses[1] < 1e-11 and misses[0] > 1e-8  # each correction takes ~1000x off the miss
 
 
+def test_an_episode_runs_the_same_alone_as_in_a_batch():
+    """The oracle's law is row by row: an episode alone (a batch of one, as ``cable-mj render`` and
+    the study's videos run it) follows its trajectory in a batch to the bit. Before the law's
+    kernels, a batch of one let each simulated correction advance the state the next one started
+    from (a one-row state's columns are views of it, not copies): 1.7 mm off within 1 s."""
+    params = CableParams(n_robots=3, episode_s=1.0)
+    targets = np.array([[0.1, 0.05], [-0.08, 0.02]])
+    alone = run_episodes(params, Oracle(), targets[:1], record=True)
+    batch = run_episodes(params, Oracle(), targets, record=True)
+    np.testing.assert_array_equal(alone.trajectories["obj_pos"][0], batch.trajectories["obj_pos"][0])
+
+
 def test_the_oracle_runs_on_mujoco_as_on_the_twin():
     params = CableParams(n_robots=3, episode_s=4.0)
     targets = np.array([[0.1, 0.05], [-0.1, -0.08]])
@@ -104,3 +116,14 @@ def test_only_a_centralised_policy_is_handed_the_environment():
     params = CableParams(n_robots=3, episode_s=0.1, hold_s=0.1)
     run_episodes(params, Spy(), np.array([[0.05, 0.0]]))
     assert len(seen) == 5 and all(isinstance(e, BatchEnv) for e in seen)
+
+
+def test_the_prediction_leaves_the_state_it_starts_from_alone():
+    params = CableParams(n_robots=3)
+    env = BatchEnv(params, 1)  # one row: the case where contiguous columns of the state are views of it
+    env.reset(np.array([[0.1, 0.05]]))
+    state = env.state()
+    before = state.reel_pos.copy(), state.obj_pos.copy()
+    predict(env, state, np.full((1, 1, 3), params.max_voltage), np.ones(1, dtype=np.int64))
+    np.testing.assert_array_equal(state.reel_pos, before[0])
+    np.testing.assert_array_equal(state.obj_pos, before[1])

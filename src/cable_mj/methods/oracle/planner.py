@@ -169,10 +169,12 @@ def reel_law(env, state: TwinState, goal: np.ndarray, corrections: int) -> np.nd
 
 
 def _columns(state: TwinState) -> tuple[np.ndarray, ...]:
-    """Contiguous copies of ``state`` in the kernels' layout: x, y, vx, vy (B,), reels, speeds (N, B)."""
-    x, y = (np.ascontiguousarray(state.obj_pos[:, k]) for k in (0, 1))
-    vx, vy = (np.ascontiguousarray(state.obj_vel[:, k]) for k in (0, 1))
-    return x, y, vx, vy, np.ascontiguousarray(state.reel_pos.T), np.ascontiguousarray(state.reel_vel.T)
+    """Contiguous copies of ``state`` in the kernels' layout: x, y, vx, vy (B,), reels, speeds (N, B).
+    Copies always: for one row ``np.ascontiguousarray`` hands back views, which the kernels would
+    write through into ``state``."""
+    x, y = (state.obj_pos[:, k].copy() for k in (0, 1))
+    vx, vy = (state.obj_vel[:, k].copy() for k in (0, 1))
+    return x, y, vx, vy, state.reel_pos.T.copy(), state.reel_vel.T.copy()
 
 
 # -- the plan -------------------------------------------------------------------------------------
