@@ -513,14 +513,9 @@ class BatchEnv:
         from commands already issued (the home hold voltage before the first arrives, 0 V on a
         dead motor), as :func:`kernels.command` will apply them; row b's first ``delay[b]``
         entries are meaningful. What a model-based controller predicts a delayed row with."""
-        depth, slots = int(self.delay.max(initial=0)), self.queue.shape[0]
-        out = np.empty((depth, self.batch, self.params.n_robots))
-        for j in range(depth):
-            issued = self.steps + j - self.delay
-            queued = self.queue[issued % slots, np.arange(self.batch)]
-            out[j] = np.where((issued >= 0)[:, None], queued, self.rows.hold[:, None])
-        periods = self.steps[None, :, None] + np.arange(depth)[:, None, None]
-        return np.where(self.faults.motor_off[None] <= periods, 0.0, out)
+        out = np.empty((int(self.delay.max(initial=0)), self.batch, self.params.n_robots))
+        kernels.committed(self.queue, self.steps, self.delay, self.rows.hold, self.faults.motor_off, out)
+        return out
 
     def central_state(self) -> np.ndarray:
         """(B, 6 + 3N) everything a centralised critic may see: object position and velocity,

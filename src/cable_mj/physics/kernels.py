@@ -416,6 +416,21 @@ def command(
             applied[i, b] = u
 
 
+@numba.njit(error_model="numpy", cache=True)
+def committed(queue, steps, delay, hold, motor_off, out):
+    """Into ``out`` (D, B, N): the voltage each motor gets in each of the next D periods from the
+    commands already in ``queue`` (as :func:`command` keeps it), the home ``hold`` voltage before
+    the first issued command arrives, 0 V from a motor's ``motor_off`` period on."""
+    depth, batch, n = out.shape
+    slots = queue.shape[0]
+    for j in range(depth):
+        for b in range(batch):
+            issued = steps[b] + j - delay[b]
+            for i in range(n):
+                u = queue[issued % slots, b, i] if issued >= 0 else hold[b]
+                out[j, b, i] = 0.0 if motor_off[b, i] <= steps[b] + j else u
+
+
 # -- what the robots see -----------------------------------------------------------------------
 
 
@@ -545,3 +560,22 @@ def reel_law(c, rx, ry, intact, x, y, vx, vy, p, v, goal, period, corrections, s
     for i in range(n):
         for b in range(batch):
             volts[i, b] = min(max(volts[i, b], -c[V_MAX, b]), c[V_MAX, b])
+
+
+@numba.njit(error_model="numpy", cache=True)
+def plan_point(times, reels, start, t, out):
+    """Into ``out`` (B, N): each row's planned reel lengths at time ``t`` (B,) of its plan, which
+    starts at ``start`` (B,): times (B, M + 1) and reels (B, M + 1, N) at the plan's points, linear
+    between them, held before the start and after the end."""
+    batch, points = times.shape
+    last = points - 1
+    for b in range(batch):
+        local = min(max(t[b] - start[b], 0.0), times[b, last])
+        reached = 0
+        for k in range(points):
+            reached += 1 if times[b, k] <= local else 0
+        j = min(max(reached - 1, 0), last - 1)
+        t0, t1 = times[b, j], times[b, j + 1]
+        f = (local - t0) / (t1 - t0) if t1 > t0 else 1.0
+        for i in range(reels.shape[2]):
+            out[b, i] = reels[b, j, i] * (1.0 - f) + reels[b, j + 1, i] * f

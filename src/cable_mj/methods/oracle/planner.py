@@ -124,12 +124,10 @@ class Oracle:
 
     def _reel_at(self, t: np.ndarray) -> np.ndarray:
         """(B, N) planned reel lengths at times ``t`` (B,) (held before the start and after the end)."""
-        local = np.clip(t - self.start, 0.0, self.times[:, -1])
-        j = np.clip((self.times <= local[:, None]).sum(axis=1) - 1, 0, PATH_POINTS - 1)
-        b = np.arange(len(j))
-        t0, t1 = self.times[b, j], self.times[b, j + 1]
-        f = np.where(t1 > t0, (local - t0) / np.where(t1 > t0, t1 - t0, 1.0), 1.0)[:, None]
-        return self.reels[b, j] * (1.0 - f) + self.reels[b, j + 1] * f
+        assert self.times is not None and self.reels is not None and self.start is not None  # planned once
+        out = np.empty((len(self.times), self.reels.shape[2]))
+        kernels.plan_point(self.times, self.reels, self.start, np.asarray(t, dtype=np.float64), out)
+        return out
 
 
 def oracle_policy(params: CableParams | None = None) -> Oracle:
