@@ -536,23 +536,18 @@ def reel_law(c, rx, ry, intact, x, y, vx, vy, p, v, goal, period, corrections, s
     sp, sv, clipped = np.empty((n, batch)), np.empty((n, batch)), np.empty((n, batch))
     geo, rest, forces, live = _ahead_scratch(n, batch)
     dx, dy, reach = geo
+    geometry(rx, ry, x, y, dx, dy, reach)
     for i in range(n):
         for b in range(batch):
-            ddx = rx[i, b] - x[b]
-            ddy = ry[i, b] - y[b]
-            ell = np.sqrt(ddx * ddx + ddy * ddy) + p[i, b]
-            tension = c[K, b] * max(ell - c[L0, b], 0.0)
+            tension = c[K, b] * max(reach[i, b] + p[i, b] - c[L0, b], 0.0)
             volts[i, b] = (tension + c[BEMF, b] * (goal[i, b] - p[i, b]) / period) / c[GAIN, b]
-    for _ in range(corrections):
-        for b in range(batch):
-            sx[b], sy[b], svx[b], svy[b], live[b] = x[b], y[b], vx[b], vy[b], True
+    for k in range(corrections):
+        if k > 0:  # the simulated period moved the geometry on
+            geometry(rx, ry, x, y, dx, dy, reach)
+        sx[:], sy[:], svx[:], svy[:], sp[:], sv[:], live[:] = x, y, vx, vy, p, v, True
         for i in range(n):
             for b in range(batch):
-                sp[i, b], sv[i, b] = p[i, b], v[i, b]
                 clipped[i, b] = min(max(volts[i, b], -c[V_MAX, b]), c[V_MAX, b])
-                ddx = rx[i, b] - x[b]
-                ddy = ry[i, b] - y[b]
-                dx[i, b], dy[i, b], reach[i, b] = ddx, ddy, np.sqrt(ddx * ddx + ddy * ddy)
         _run_ahead(c, rx, ry, intact, sx, sy, svx, svy, sp, sv, geo, rest, forces, live, clipped, substeps)
         for i in range(n):
             for b in range(batch):

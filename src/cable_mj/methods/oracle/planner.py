@@ -159,7 +159,7 @@ def reel_law(env, state: TwinState, goal: np.ndarray, corrections: int) -> np.nd
     r, p = env.rows, env.params
     columns = _columns(state)
     volts = np.empty_like(columns[4])
-    with kernel_threads(len(volts.T)):
+    with kernel_threads(len(state.obj_pos)):
         kernels.reel_law(  # type: ignore[call-arg]
             r.constants, r.rx, r.ry, r.intact, *columns, goal.T.copy(), p.control_period, corrections, p.substeps, volts
         )
