@@ -231,3 +231,47 @@ def test_proprio_inputs_are_each_robots_own_reel_and_current_seeded():
     )
     assert np.all(np.abs(a[..., 4:] - exact) < 5 * np.asarray(PROPRIO_NOISE))
     assert not np.array_equal(a[..., 4:], exact)  # there is noise
+
+
+def test_a_compiled_period_is_a_step():
+    """kernels.period on BatchEnv.kernel_view's arrays: the inputs, reward, breaks and inside
+    share step returns, and the same state after, over periods of random commands on rows with
+    their own physics, delays, dead motors, sensor noise and one cable that breaks (reeling in
+    at full voltage). Counts exactly; inputs to 1e-15: libm's atan2 may differ from numpy's SIMD
+    one in the last bit on some CPUs."""
+    from cable_mj.physics import kernels
+
+    rows = 6
+    physics = [P3, P3.replace(mass=0.05), P3, P3.replace(noload_speed=2.0), P3, P3.replace(break_length=1.52)]
+    reset = dict(
+        physics=physics,
+        delay=np.array([0, 1, 3, 0, 2, 0]),
+        dead=np.zeros((rows, 3), bool) | (np.arange(3) == 1) * (np.arange(rows) == 2)[:, None],
+        noise=np.array([0.0, 0.01, 0.0, 0.02, 0.0, 0.0]),
+        seed=4,
+    )
+    targets = sample_targets(P3, rows, seed=2)
+    stepped, compiled = BatchEnv(P3, rows, frame="robot"), BatchEnv(P3, rows, frame="robot")
+    stepped.reset(targets, **reset)
+    compiled.reset(targets, **reset)
+    view = compiled.kernel_view()
+    rng = np.random.default_rng(1)
+    inputs, progress, broken, inside = np.empty((rows, 3, 4)), np.empty(rows), np.empty(rows, bool), np.empty(rows)
+    breaks = 0
+    for _ in range(P3.n_control_steps):
+        volts = rng.uniform(-12, 12, (rows, 3))
+        volts[5] = 12.0
+        noise = compiled.rng.normal(size=(rows, 3, 4))
+        obs, reward, _, info = stepped.step(volts)
+        kernels.period(*view, volts, compiled.noise, noise, inputs, progress, broken, inside)
+        np.testing.assert_allclose(inputs, obs, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(progress, reward)
+        np.testing.assert_array_equal(broken, info["broken"])
+        np.testing.assert_array_equal(inside, info["inside"])
+        breaks += int(broken.sum())
+    assert breaks == 1 and compiled.steps[5] < P3.n_control_steps
+    for name in ("steps", "live", "applied", "abs_dv", "ripple_sum", "ripple_sq", "acc"):
+        np.testing.assert_array_equal(getattr(compiled, name), getattr(stepped, name), err_msg=name)
+    np.testing.assert_array_equal(compiled.state().obj_pos, stepped.state().obj_pos)
+    with pytest.raises(CableMJError, match="compiled loop"):
+        BatchEnv(P3, 2, record=True).kernel_view()

@@ -1,6 +1,6 @@
 """The JIT cache never serves stale code: every cached kernel calls only kernels of its own
-file (numba keys a cache on the defining file alone), and an edit to the physics takes effect
-in the next process."""
+file (numba keys a cache on the defining file alone; a kernel that calls another file's is
+compiled in each process instead), and an edit to the physics takes effect in the next process."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ import types
 from pathlib import Path
 
 import pytest
+from numba.core.caching import NullCache
 from numba.core.registry import CPUDispatcher
 from numba.np.ufunc.gufunc import GUFunc
 
@@ -27,6 +28,13 @@ def _jitted(obj):
     if isinstance(obj, GUFunc):
         return obj.gufunc_builder.py_func
     return None
+
+
+def _cached(obj) -> bool:
+    """Whether numba keeps the kernel's machine code on disk (``cache=True``)."""
+    if isinstance(obj, CPUDispatcher):
+        return not isinstance(obj._cache, NullCache)
+    return bool(obj.gufunc_builder.cache)
 
 
 def _callees(func):
@@ -56,7 +64,7 @@ def test_no_cached_kernel_reaches_a_kernel_of_another_module():
             raise
         for name, obj in vars(module).items():
             func = _jitted(obj)
-            if func is None or func.__module__ != module.__name__:
+            if func is None or func.__module__ != module.__name__ or not _cached(obj):
                 continue
             offenders += [
                 f"{module.__name__}.{name} -> {_jitted(c).__module__}.{_jitted(c).__name__}"

@@ -110,8 +110,8 @@ def greedy_at(levels) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def test_exploration_only_steps_to_a_neighbouring_level():
     q, s, order = greedy_at([0, 4, 8])
-    previous = np.zeros_like(s)
-    taken = ql.behaviour(np.random.default_rng(0), q, s, order, eps=0.5, n_levels=9, slew=None, previous=previous)
+    taken = np.empty_like(s)
+    ql.behaviour(q, s, order, *ql.exploration(np.random.default_rng(0), 0.5, s.shape), 9, -1, np.zeros_like(s), taken)
     assert np.all(np.abs(taken - [0, 4, 8]) <= 1) and taken.min() >= 0 and taken.max() <= 8
     assert 0.4 < np.mean(taken[:, 1] != 4) < 0.6
     assert 0.4 < np.mean(taken[:, 1][taken[:, 1] != 4] == 5) < 0.6  # either side alike
@@ -126,7 +126,9 @@ def test_behaviour_is_the_numpy_composition_on_the_same_draws(slew):
     s = rng.integers(0, 50, (300, 4))
     previous = rng.integers(0, 9, (300, 4))
     order = np.argsort(np.abs(np.arange(9) - 4), kind="stable")
-    taken = ql.behaviour(np.random.default_rng(5), q, s, order, 0.3, 9, slew, previous)
+    taken = np.empty_like(s)
+    draws = ql.exploration(np.random.default_rng(5), 0.3, s.shape)
+    ql.behaviour(q, s, order, *draws, 9, -1 if slew is None else slew, previous, taken)
     draws = np.random.default_rng(5)
     explores = draws.random(s.shape) < 0.3
     step = np.where(explores, np.array([-1, 1])[draws.integers(0, 2, size=s.shape)], 0)
@@ -134,6 +136,77 @@ def test_behaviour_is_the_numpy_composition_on_the_same_draws(slew):
     if slew is not None:
         expected = np.clip(expected, previous - slew, previous + slew)
     np.testing.assert_array_equal(taken, expected)
+
+
+def python_loop(cfg, params, tables, env, targets, eps, episode_kwargs):
+    """run_batch as a Python loop over BatchEnv.step, one period at a time: what its compiled
+    loop must reproduce."""
+    from cable_mj.methods.objective import step_reward
+
+    edges, levels, order = ql.bin_edges(cfg, params), ql.volt_levels(cfg, params), ql.hold_first(cfg)
+    beta = cfg.beta if cfg.variant == "hysteretic" else cfg.alpha
+    x = env.reset(targets, **episode_kwargs)
+    s, live, returns = ql.state_index(x, edges), np.ones(len(targets), bool), np.zeros(len(targets))
+    previous = np.full(s.shape, order[0])
+    for _ in range(params.n_control_steps):
+        a = np.empty_like(s)
+        slew = -1 if cfg.slew is None else cfg.slew
+        ql.behaviour(tables.q, s, order, *ql.exploration(tables.rng, eps, s.shape), len(levels), slew, previous, a)
+        previous = a
+        x_next, progress, _, info = env.step(levels[a])
+        s_next = ql.state_index(x_next, edges)
+        reward = step_reward(progress, info["inside"], cfg.outside_weight, params.n_control_steps)
+        r = np.where(info["broken"], -cfg.break_penalty, reward)
+        ql.q_update(
+            tables.q,
+            tables.visits,
+            tables.input_sum,
+            s,
+            a,
+            r,
+            s_next,
+            x,
+            info["broken"],
+            live,
+            *(cfg.alpha, beta, cfg.gamma),
+        )
+        returns += np.where(live, r, 0.0)
+        live &= ~info["broken"]
+        x, s = x_next, s_next
+    return returns
+
+
+@pytest.mark.parametrize(
+    "task, settings, break_length",
+    [
+        ("reach", {"slew": None}, 2.0),
+        ("reach-random", {"variant": "hysteretic", "outside_weight": 2.0, "frame": "world"}, 1.52),
+    ],
+)
+def test_the_compiled_training_loop_is_a_loop_over_step(task, settings, break_length):
+    """Two batches of reach-random's draws (per-row physics, delays, sensor noise) on cables that
+    break, or of plain reach: the same returns, visits and Q-values as the Python loop,
+    and the same generator state after. Counts exactly; floats to 1e-12 (libm's atan2 may
+    differ from numpy's SIMD one in the last bit on some CPUs, and the inputs' sums carry that)."""
+    from cable_mj.envs.batch import BatchEnv
+    from cable_mj.envs.tasks import get_task, standard_episodes
+
+    params = CableParams(n_robots=3, episode_s=2.0, hold_s=0.5, break_length=break_length)
+    cfg = ql.QConfig(task=task, scenarios=8, batch=4, seed=3, **settings)
+    targets, draw = standard_episodes(get_task(task), params, "train", cfg.scenarios)
+    compiled, looped = ql.Tables.empty(cfg, params), ql.Tables.empty(cfg, params)
+    for rows in (np.arange(4), np.arange(4, 8)):
+        runs = []
+        for tables, run in ((compiled, ql.run_batch), (looped, python_loop)):
+            env = BatchEnv(params, 4, frame=cfg.frame)
+            runs.append(run(cfg, params, tables, env, targets[rows], 0.3, ql._reset_rows(draw, rows, tables.rng)))
+        np.testing.assert_allclose(runs[0], runs[1], rtol=1e-12, atol=0)
+    np.testing.assert_array_equal(compiled.visits, looped.visits)
+    full = 2 * 4 * 3 * params.n_control_steps  # transitions had no cable broken
+    assert (compiled.visits.sum() < full) == (break_length < 2.0)
+    np.testing.assert_allclose(compiled.q, looped.q, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(compiled.input_sum, looped.input_sum, rtol=1e-12, atol=1e-12)
+    assert compiled.rng.random() == looped.rng.random()
 
 
 def test_config_rejects_unknown_variant():
@@ -295,9 +368,10 @@ def test_the_reward_charges_time_outside_the_radius():
 
     params = CableParams(n_robots=3)
     progress, inside = np.array([0.01, 0.01, 0.0]), np.array([1.0, 0.0, 0.5])
-    r = step_reward(progress, inside, params, 2.0)
+    r = step_reward(progress, inside, 2.0, params.n_control_steps)
     np.testing.assert_allclose(r, [0.01, 0.01 - 2.0 / 1000, -1.0 / 1000])
-    np.testing.assert_array_equal(step_reward(progress, inside, params, 0.0), progress)
+    np.testing.assert_array_equal(step_reward(progress, inside, 0.0, params.n_control_steps), progress)
+    assert step_reward(0.01, 0.0, 2.0, params.n_control_steps) == r[1]  # a period at a time, as training takes it
 
 
 def test_a_task_trains_on_its_draws(tmp_path):

@@ -415,6 +415,51 @@ class BatchEnv:
         inside = (self.acc[kernels.IN_AFTER] - inside_before) / p.substeps
         return self.observe(), reward, done, {"broken": broken, "time_limit": time_limit, "inside": inside}
 
+    def kernel_view(self) -> tuple:
+        """The arrays and settings :func:`kernels.period` steps in place, for a loop that runs
+        many periods inside one compiled call (Q-learning's): valid until the next reset. Only
+        what that kernel does: the twin, one velocity frame, the paper's inputs, no recorder,
+        no moving target and no mid-episode fault (the loop draws the sensor noise, the kernel adds it)."""
+        p, r, s, f = self.params, self.rows, self.backend, self.faults
+        if (
+            self.backend.name != "twin"
+            or len(self._frames) != 1
+            or self.observations != "paper"
+            or self.recorder
+            or self.moving.any()
+            or self._strikes
+            or self._freezes
+        ):
+            raise CableMJError("a compiled loop runs the twin with one frame, paper inputs and no recorder or faults")
+        home_x, home_y = np.ascontiguousarray(r.home_obj[:, 0]), np.ascontiguousarray(r.home_obj[:, 1])
+        system = (r.constants, r.rx, r.ry, r.tx, r.ty, home_x, home_y, r.intact, r.track_from, r.hold)
+        state = (s.x, s.y, s.vx, s.vy, s.p, s.v, s.dx, s.dy, s.reach)
+        control = (
+            f.motor_off,
+            self.delay,
+            self.queue,
+            self.steps,
+            self.live,
+            self.applied,
+            self.abs_dv,
+            self.ripple_ref,
+            self.ripple_sum,
+            self.ripple_sq,
+            self.acc,
+        )
+        window_from = p.n_control_steps - round(p.hold_s / p.control_period)
+        settings = (
+            window_from,
+            p.n_control_steps,
+            p.substeps,
+            p.arrival_radius,
+            self._frames[0],
+            p.rho_scale,
+            p.velocity_scale,
+            p.phi_scale,
+        )
+        return system, state, control, settings
+
     # -- what the loops read ---------------------------------------------------------------------
     def state(self) -> TwinState:
         """The physics state of every row (a copy); ``broken`` marks rows whose cable broke."""

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 
 from cable_mj.physics.params import CableParams
@@ -58,7 +59,9 @@ def episode_objective(
     )
 
 
-def step_reward(progress: np.ndarray, inside: np.ndarray, params: CableParams, outside_weight: float) -> np.ndarray:
-    """(B,) Q-learning's reward of one control period: Eqn 3's ``progress`` minus the outside
-    term's share of the period (``inside``: the share of its physics steps within the radius)."""
-    return progress - outside_weight * (1.0 - inside) / params.n_control_steps
+@numba.njit(cache=True)
+def step_reward(progress, inside, outside_weight, periods):
+    """Q-learning's reward of one control period (numbers or arrays alike): Eqn 3's ``progress``
+    minus the outside term's share of the period (``inside``: the share of its physics steps
+    within the radius; ``periods``: the control periods per episode)."""
+    return progress - outside_weight * (1.0 - inside) / periods

@@ -461,6 +461,91 @@ def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scal
             out[b, i, 3] = min(max(v2 / v_scale, -1.0), 1.0)
 
 
+# -- one control period, compiled end to end ---------------------------------------------------
+
+
+@numba.njit(error_model="numpy", cache=True)
+def period(system, state, control, settings, volts, noise_std, noise, inputs, progress, broken, inside):
+    """One control period of :meth:`cable_mj.envs.batch.BatchEnv.step` in one call, for a loop
+    that stays compiled across periods (:meth:`~cable_mj.envs.batch.BatchEnv.kernel_view` hands
+    out its arrays): the command, the physics, the step's bookkeeping, then every robot's inputs
+    (B, N, 4) into ``inputs``, through the sensor noise (``noise_std`` (B,) times the standard
+    normal draws ``noise`` (B, N, 4); none when ``noise`` is empty); Eqn 3's ``progress``,
+    ``broken`` and the share of the period ``inside`` the radius (B,). The same numbers as
+    ``step`` except the angle, which comes from libm's ``atan2`` (numpy's SIMD one may differ in
+    the last bit)."""
+    c, rx, ry, tx, ty, cx, cy, intact, track_from, hold = system
+    x, y, vx, vy, p, v, dx, dy, reach = state
+    motor_off, delay, queue, steps, live, applied, abs_dv, ripple_ref, ripple_sum, ripple_sq, acc = control
+    window_from, n_periods, substeps, radius, robot_frame, rho_scale, v_scale, phi_scale = settings
+    n, batch = rx.shape
+    ran = live.copy()
+    dead = np.empty((batch, n), dtype=np.bool_)
+    for b in range(batch):
+        for i in range(n):
+            dead[b, i] = motor_off[b, i] <= steps[b]
+    command(
+        volts,
+        c[V_MAX],
+        dead,
+        delay,
+        queue,
+        steps,
+        live,
+        hold,
+        window_from,
+        applied,
+        abs_dv,
+        ripple_ref,
+        ripple_sum,
+        ripple_sq,
+    )
+    before, inside_before, step0 = acc[DIST].copy(), acc[IN_AFTER].copy(), steps * substeps + 1
+    fx, fy, longest = np.empty(batch), np.empty(batch), np.empty(batch)
+    advance(
+        c,
+        rx,
+        ry,
+        tx,
+        ty,
+        x,
+        y,
+        vx,
+        vy,
+        p,
+        v,
+        dx,
+        dy,
+        reach,
+        applied,
+        intact,
+        live,
+        step0,
+        track_from,
+        substeps,
+        radius,
+        acc,
+        fx,
+        fy,
+        longest,
+    )
+    for b in range(batch):
+        steps[b] += ran[b]
+        progress[b] = before[b] - acc[DIST, b] if ran[b] else 0.0
+        broken[b] = ran[b] and not live[b]
+        live[b] = live[b] and steps[b] < n_periods
+        inside[b] = (acc[IN_AFTER, b] - inside_before[b]) / substeps
+    cross, dot = np.empty((batch, n)), np.empty((batch, n))
+    observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, inputs, cross, dot)
+    for b in range(batch):
+        for i in range(n):
+            phi = np.arctan2(cross[b, i], dot[b, i])
+            phi = np.pi if phi <= -np.pi else phi
+            inputs[b, i, 1] = min(max(phi / phi_scale, -1.0), 1.0)
+            for j in range(4 if len(noise) else 0):  # observations.add_sensor_noise
+                inputs[b, i, j] = min(max(inputs[b, i, j] + noise[b, i, j] * noise_std[b], -1.0), 1.0)
+
+
 # -- the oracle's model: the twin run ahead in a planner's head ---------------------------------
 # Plain loops around :func:`advance`: its compiled parallel steps are reused as they are (threads
 # and all), so these kernels compile in seconds, not the ~20 s that inlining its body costs.

@@ -47,7 +47,9 @@ from cable_mj.io.readers import read_npz
 from cable_mj.methods import training
 from cable_mj.methods.objective import outside_share, step_reward
 from cable_mj.methods.qlearn.config import QConfig
+from cable_mj.physics import kernels
 from cable_mj.physics.params import CableParams
+from cable_mj.physics.twin import kernel_threads
 
 KIND = "qlearn"
 
@@ -183,32 +185,19 @@ def epsilon(cfg: QConfig, episode: int) -> float:
     return cfg.eps_start + frac * (cfg.eps_end - cfg.eps_start)
 
 
-def behaviour(
-    rng: np.random.Generator,
-    q: np.ndarray,
-    s: np.ndarray,
-    order: np.ndarray,
-    eps: float,
-    n_levels: int,
-    slew: int | None,
-    previous: np.ndarray,
-) -> np.ndarray:
-    """(B, N) levels the robots take in states ``s``: the :func:`greedy` level, then local
-    epsilon-greedy (with probability eps a level next to the greedy one, either side alike),
-    then at most ``slew`` levels from ``previous`` (None: no limit). Uniform random levels switch
-    +-12 V every 20 ms, which rings the undamped object at m/s within seconds and drowns Eqn 3's
-    mm-sized rewards; a neighbour level rings it far less. One kernel for the three, on two
-    draws of ``rng`` per robot (a uniform, then a side: ``rng.choice([-1, 1])``'s draws)."""
-    explores = rng.random(s.shape) < eps
-    sides = rng.integers(0, 2, size=s.shape)
-    out = np.empty(s.shape, dtype=np.int64)
-    _behaviour(q, s, order, explores, sides, n_levels, -1 if slew is None else slew, previous, out)
-    return out
+def exploration(rng: np.random.Generator, eps: float, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`behaviour`'s two draws per robot and period, in this order: whether it explores (a
+    uniform below ``eps``), then the side it explores to (``rng.choice([-1, 1])``'s draw)."""
+    return rng.random(shape) < eps, rng.integers(0, 2, size=shape)
 
 
 @numba.njit(cache=True)
-def _behaviour(q, s, order, explores, sides, n_levels, slew, previous, out):
-    """:func:`behaviour` into ``out``; ``slew`` < 0: no limit."""
+def behaviour(q, s, order, explores, sides, n_levels, slew, previous, out):
+    """Into ``out`` (B, N): the levels the robots take in states ``s``: the :func:`greedy` level,
+    then local epsilon-greedy (where ``explores``, the level next to it on the side ``sides``
+    says; :func:`exploration`), then at most ``slew`` levels from ``previous`` (< 0: no limit).
+    Uniform random levels switch +-12 V every 20 ms, which rings the undamped object at m/s
+    within seconds and drowns Eqn 3's mm-sized rewards; a neighbour level rings it far less."""
     _greedy(q, s, order, out)
     for m in range(s.shape[0]):
         for i in range(s.shape[1]):
@@ -216,6 +205,11 @@ def _behaviour(q, s, order, explores, sides, n_levels, slew, previous, out):
             if slew >= 0:
                 a = min(max(a, previous[m, i] - slew), previous[m, i] + slew)
             out[m, i] = a
+
+
+#: Control periods per call of :func:`_learn_periods`: the exploration and noise draws of one call are
+#: held in memory (100 periods of a 4096-episode batch of 5 robots: 66 MB of noise).
+PERIODS_PER_CALL = 100
 
 
 def run_batch(
@@ -230,28 +224,69 @@ def run_batch(
     """One batch of episodes from home on ``env`` (a twin :class:`BatchEnv` with one row per
     target, ``cfg.frame`` inputs; ``episode_kwargs``: the rows' physics, delay and noise for its
     reset), learning at every control step (behaviour: local epsilon-greedy, then the slew
-    limit); returns each episode's return (the reward summed, undiscounted)."""
+    limit); returns each episode's return (the reward summed, undiscounted).
+
+    The periods run inside one compiled loop (:func:`_learn_periods`), a call per
+    ``PERIODS_PER_CALL``, on the draws :func:`exploration` and the env's sensor noise would take
+    period by period, in the same order: the same tables as a Python loop over ``env.step``."""
     edges, levels, order = bin_edges(cfg, params), volt_levels(cfg, params), hold_first(cfg)
     beta = cfg.beta if cfg.variant == "hysteretic" else cfg.alpha
     n, batch = params.n_robots, len(targets)
     x = env.reset(targets, **(episode_kwargs or {}))
-    s = state_index(x, edges)
-    live, returns = np.ones(batch, bool), np.zeros(batch)
+    view, noisy = env.kernel_view(), bool(env.noise.any())
+    s, live, returns = state_index(x, edges), np.ones(batch, bool), np.zeros(batch)
     previous = np.full((batch, n), order[0])
-    for _ in range(params.n_control_steps):
-        a = behaviour(tables.rng, tables.q, s, order, eps, len(levels), cfg.slew, previous)
-        previous = a
-        x_next, progress, _, info = env.step(levels[a])
-        s_next = state_index(x_next, edges)
-        terminal = info["broken"]
-        r = np.where(terminal, -cfg.break_penalty, step_reward(progress, info["inside"], params, cfg.outside_weight))
-        q_update(
-            tables.q, tables.visits, tables.input_sum, s, a, r, s_next, x, terminal, live, cfg.alpha, beta, cfg.gamma
-        )
-        returns += np.where(live, r, 0.0)
-        live &= ~terminal
-        x, s = x_next, s_next
+    constants = (np.concatenate(edges), np.array([len(e) for e in edges]), order, levels)
+    rates = (-1 if cfg.slew is None else cfg.slew, cfg.alpha, beta, cfg.gamma, cfg.break_penalty, cfg.outside_weight)
+    for first in range(0, params.n_control_steps, PERIODS_PER_CALL):
+        count = min(PERIODS_PER_CALL, params.n_control_steps - first)
+        explores, sides = np.empty((count, batch, n), bool), np.empty((count, batch, n), np.int64)
+        for k in range(count):  # period by period: the order a Python loop would draw them in
+            explores[k], sides[k] = exploration(tables.rng, eps, (batch, n))
+        noise = env.rng.normal(size=(count, batch, n, 4)) if noisy else np.zeros((count, 0, n, 4))
+        with kernel_threads(batch, env.backend.threads):
+            episode, draws = (x, s, previous, live, returns), (env.noise, noise, explores, sides)
+            _learn_periods(view, episode, draws, (tables.q, tables.visits, tables.input_sum), constants, rates)
     return returns
+
+
+@numba.njit(cache=False)
+def _learn_periods(view, episode, draws, learned, constants, rates):
+    """``len(explores)`` control periods of :func:`run_batch`'s loop, in place: behaviour (on
+    these ``explores`` and ``sides``), the period (:func:`kernels.period`, its sensor noise from
+    ``noise`` (periods, B, N, 4); (periods, 0, N, 4) for none), the reward, Eqn 4. ``x``, ``s`` and
+    ``previous`` are the inputs, table rows and levels the next period starts from. Not cached
+    (numba's cache would miss an edit to :mod:`~cable_mj.physics.kernels`); it compiles in a
+    few seconds on first use."""
+    system, state, control, settings = view
+    x, s, previous, live, returns = episode
+    noise_std, noise, explores, sides = draws
+    q, visits, input_sum = learned
+    edges, sizes, order, levels = constants
+    slew, alpha, beta, gamma, break_penalty, outside_weight = rates
+    batch, n = s.shape
+    a, volts = np.empty((batch, n), np.int64), np.empty((batch, n))
+    x_next, s_next = np.empty_like(x), np.empty((batch, n), np.int64)
+    progress, broken, inside, r = np.empty(batch), np.empty(batch, np.bool_), np.empty(batch), np.empty(batch)
+    periods = settings[1]
+    for k in range(len(explores)):
+        behaviour(q, s, order, explores[k], sides[k], len(levels), slew, previous, a)
+        for b in range(batch):
+            for i in range(n):
+                volts[b, i] = levels[a[b, i]]
+                previous[b, i] = a[b, i]
+        kernels.period(system, state, control, settings, volts, noise_std, noise[k], x_next, progress, broken, inside)
+        _table_rows(x_next.reshape(batch * n, 4), edges, sizes, s_next.reshape(batch * n))
+        for b in range(batch):
+            r[b] = -break_penalty if broken[b] else step_reward(progress[b], inside[b], outside_weight, periods)
+        q_update(q, visits, input_sum, s, a, r, s_next, x, broken, live, alpha, beta, gamma)
+        for b in range(batch):
+            returns[b] += r[b] if live[b] else 0.0
+            live[b] = live[b] and not broken[b]
+            for i in range(n):  # loops, not slice copies: those take numba seconds to compile
+                s[b, i] = s_next[b, i]
+                for j in range(4):
+                    x[b, i, j] = x_next[b, i, j]
 
 
 def _reset_rows(draw: EpisodeDraw, rows: np.ndarray, rng: np.random.Generator) -> dict:
@@ -473,20 +508,18 @@ def fit_network(cfg: QConfig, x: np.ndarray, y: np.ndarray, seed: int) -> tuple[
     n_val = max(1, int(round(cfg.val_fraction * len(x))))
     val, fit = perm[:n_val], perm[n_val:]
     xt, yt = torch.tensor(x, dtype=torch.float32), torch.tensor(y, dtype=torch.float32)[:, None]
+    (x_fit, y_fit), (x_val, y_val) = (xt[fit], yt[fit]), (xt[val], yt[val])  # split once, not every epoch
     net = torch.nn.Sequential(torch.nn.Linear(4, cfg.hidden), torch.nn.Tanh(), torch.nn.Linear(cfg.hidden, 1))
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
-
-    def loss_on(rows):
-        return torch.mean((net(xt[rows]) - yt[rows]) ** 2)
 
     best, best_state, since = math.inf, None, 0
     for epoch in range(cfg.max_epochs):  # noqa: B007 (the epochs run are reported below)
         opt.zero_grad()
-        loss = loss_on(fit)
+        loss = torch.mean((net(x_fit) - y_fit) ** 2)
         loss.backward()
         opt.step()
         with torch.no_grad():
-            val_loss = float(loss_on(val))
+            val_loss = float(torch.mean((net(x_val) - y_val) ** 2))
         if val_loss < best:
             best, best_state, since = val_loss, [p.detach().clone() for p in net.parameters()], 0
         elif (since := since + 1) >= cfg.patience:
