@@ -30,7 +30,6 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-import numba
 import numpy as np
 
 from cable_mj.physics.params import CableParams
@@ -59,9 +58,8 @@ def episode_objective(
     )
 
 
-@numba.njit(cache=True)
 def step_reward(progress, inside, outside_weight, periods):
-    """Q-learning's reward of one control period (numbers or arrays alike): Eqn 3's ``progress``
-    minus the outside term's share of the period (``inside``: the share of its physics steps
-    within the radius; ``periods``: the control periods per episode)."""
+    """Q-learning's reward of one control period (numbers or arrays alike; the training loop
+    compiles it): Eqn 3's ``progress`` minus the outside term's share of the period (``inside``:
+    the share of its physics steps within the radius; ``periods``: the control periods per episode)."""
     return progress - outside_weight * (1.0 - inside) / periods

@@ -207,6 +207,9 @@ def behaviour(q, s, order, explores, sides, n_levels, slew, previous, out):
             out[m, i] = a
 
 
+#: The reward, compiled for the training loop (objective.py itself stays free of numba).
+_step_reward = numba.njit(step_reward)
+
 #: Control periods per call of :func:`_learn_periods`: the exploration and noise draws of one call are
 #: held in memory (100 periods of a 4096-episode batch of 5 robots: 66 MB of noise).
 PERIODS_PER_CALL = 100
@@ -278,7 +281,7 @@ def _learn_periods(view, episode, draws, learned, constants, rates):
         kernels.period(system, state, control, settings, volts, noise_std, noise[k], x_next, progress, broken, inside)
         _table_rows(x_next.reshape(batch * n, 4), edges, sizes, s_next.reshape(batch * n))
         for b in range(batch):
-            r[b] = -break_penalty if broken[b] else step_reward(progress[b], inside[b], outside_weight, periods)
+            r[b] = -break_penalty if broken[b] else _step_reward(progress[b], inside[b], outside_weight, periods)
         q_update(q, visits, input_sum, s, a, r, s_next, x, broken, live, alpha, beta, gamma)
         for b in range(batch):
             returns[b] += r[b] if live[b] else 0.0
