@@ -219,7 +219,7 @@ def cli_cases() -> list[Case]:
     c: list[Case] = []
     add = c.append
     # team and options
-    for robots in ("2", "0", "-1", "101", "100000", "x", "3.5", ""):
+    for robots in ("2", "0", "-1", "1001", "100000", "x", "3.5", ""):
         add(Case(f"evaluate --robots {robots!r}", evaluate(robots=robots)))
     for extra in (
         ["--disable-robot", "3"],
@@ -774,7 +774,7 @@ def ppo_cli_cases() -> list[Case]:
         ["--seed", "-1"],
         ["--torch-threads", "0"],
         ["--robots", "2"],
-        ["--robots", "101"],
+        ["--robots", "1001"],
         ["--robots", "3.5"],
         ["--task", "swim"],
         ["--hidden", *["64"] * 17],
@@ -904,7 +904,7 @@ def sweep_cases() -> list[Case]:
         ("--out /proc", sweep(out="/proc/sw")),
         ("--out empty", sweep(out="")),
         ("--out a NUL byte", sweep(out="a\x00b")),
-        ("--robots 101", sweep("--robots", "101")),
+        ("--robots 1001", sweep("--robots", "1001")),
         ("--robots 2", sweep("--robots", "2")),
         ("--seeds 0", sweep("--seeds", "0")),
         ("--seeds 100000", sweep("--seeds", "100000")),

@@ -41,6 +41,8 @@ def test_the_scale_benchmark_runs_many_teams_and_fits_the_growth():
     many = next(line for line in lines if line.startswith("8 teams of N = 100 x 0.5 s"))
     successes, teams = (int(v) for v in many.split("; ")[1].split()[0].split("/"))
     assert teams == 8 and 0 <= successes <= 8 and "4,000 env-steps in" in many and "process peak" in many
+    spread = next(line for line in lines if line.startswith("2 teams of N = 300 x 0.5 s"))  # a spread team
+    assert "1,000 env-steps in" in spread and "/2 strict successes" in spread
 
 
 def test_the_rollout_profile_splits_each_period():

@@ -103,7 +103,7 @@ def _whole(value) -> bool:
 def params_record(params: CableParams) -> dict:
     """The physical parameters a run used that differ from the defaults (``--set`` overrides),
     plus the team size: enough to rebuild its ``CableParams``."""
-    defaults = CableParams(n_robots=params.n_robots).to_dict()
+    defaults = {f.name: f.default for f in dataclasses.fields(CableParams)}  # not a team: a wide one may not fit 0.5 m
     return {k: v for k, v in params.to_dict().items() if k == "n_robots" or v != defaults[k]}
 
 

@@ -225,9 +225,10 @@ class CableParams:
         return dataclasses.asdict(self)
 
 
-#: Largest team: a regular polygon of 0.5 m with more robots puts them closer than ~3 cm, and
-#: a MuJoCo model of that many actuators takes seconds to compile.
-MAX_ROBOTS = 100
+#: Largest team. A regular polygon of 0.5 m holds up to 157 robots 2 cm apart; a thousand need a
+#: circle of 3.2 m or more and softer cables, so that the object on them rings no faster than on
+#: a hundred and the 1 ms step stays stable (benchmarks/bench_scale.py runs such a team).
+MAX_ROBOTS = 1000
 #: Range of every physical magnitude (SI units): twelve decades around the system's sizes, so
 #: an overflow or underflow in the physics cannot come from a typo in ``--set``.
 MAGNITUDE = (1e-6, 1e6)
