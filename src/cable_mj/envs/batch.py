@@ -164,6 +164,7 @@ class BatchEnv:
         self.rng = np.random.default_rng()
         self.proprio_rng = np.random.default_rng(PROPRIO_SEED)  # always seeded: see observations.PROPRIO_SEED
         self.recorder = _Recorder(params, b) if record else None
+        self.window_from = params.n_control_steps - round(params.hold_s / params.control_period)  # the ripple's
 
     # -- episode setup ---------------------------------------------------------------------------
     def _set_params(self, rows: np.ndarray, row_params: list) -> None:
@@ -374,20 +375,18 @@ class BatchEnv:
             raise CableMJError("step before reset: reset every episode of the batch first")
         command = check_volts(volts, (self.batch, p.n_robots))
         ran = self.live.copy()
-        window_from = p.n_control_steps - round(p.hold_s / p.control_period)
         if self._strikes:
             self._strike()
-        dead = self.faults.motor_off <= self.steps[:, None]
         kernels.command(
             command,
             self.rows.constants[kernels.V_MAX],
-            dead,
+            self.faults.motor_off,
             self.delay,
             self.queue,
             self.steps,
             self.live,
             self.rows.hold,
-            window_from,
+            self.window_from,
             self.applied,
             self.abs_dv,
             self.ripple_ref,
@@ -447,9 +446,8 @@ class BatchEnv:
             self.ripple_sq,
             self.acc,
         )
-        window_from = p.n_control_steps - round(p.hold_s / p.control_period)
         settings = (
-            window_from,
+            self.window_from,
             p.n_control_steps,
             p.substeps,
             p.arrival_radius,

@@ -385,12 +385,25 @@ def score_steps(c, dist, longest, energy, live, step0, track_from, radius, acc):
 
 @numba.njit(error_model="numpy", cache=True)
 def command(
-    volts, v_max, dead, delay, queue, steps, live, hold, window_from, applied, abs_dv, ripple_ref, ripple_sum, ripple_sq
+    volts,
+    v_max,
+    motor_off,
+    delay,
+    queue,
+    steps,
+    live,
+    hold,
+    window_from,
+    applied,
+    abs_dv,
+    ripple_ref,
+    ripple_sum,
+    ripple_sq,
 ):
     """The voltage each running motor gets this period, into ``applied`` (N, B): the command
     ``volts`` (B, N) clipped to the motor range, issued ``delay`` periods ago (``queue`` holds
     the last commands by period modulo its length; the home hold voltage before the first), 0 V
-    for a dead motor. Accumulates the effort: |dV| against the previous period, and sums for
+    from a motor's ``motor_off`` period (B, N) on (a dead motor). Accumulates the effort: |dV| against the previous period, and sums for
     the ripple from period ``window_from`` on (of the deviation from the window's first voltage,
     so that a steady motor's ripple is exactly 0, not a cancellation error)."""
     batch, n = volts.shape
@@ -405,7 +418,7 @@ def command(
                 queue[k % slots, b, i] = u
                 issued = k - delay[b]
                 u = queue[issued % slots, b, i] if issued >= 0 else hold[b]
-            if dead[b, i]:
+            if motor_off[b, i] <= k:
                 u = 0.0
             abs_dv[b] += abs(u - applied[i, b])
             if k == window_from:
@@ -480,14 +493,10 @@ def period(system, state, control, settings, volts, noise_std, noise, inputs, pr
     window_from, n_periods, substeps, radius, robot_frame, rho_scale, v_scale, phi_scale = settings
     n, batch = rx.shape
     ran = live.copy()
-    dead = np.empty((batch, n), dtype=np.bool_)
-    for b in range(batch):
-        for i in range(n):
-            dead[b, i] = motor_off[b, i] <= steps[b]
     command(
         volts,
         c[V_MAX],
-        dead,
+        motor_off,
         delay,
         queue,
         steps,

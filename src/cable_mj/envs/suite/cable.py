@@ -50,6 +50,7 @@ from cable_mj.envs.observations import (
     proprio_inputs,
     scaled_inputs,
 )
+from cable_mj.envs.perturbations import NEVER
 from cable_mj.envs.target_sets import check_targets
 from cable_mj.envs.tasks import MAX_DELAY, TASKS, Task
 from cable_mj.errors import CableMJError
@@ -249,7 +250,7 @@ class Reach(base.Task):
         kernels.command(
             volts[None],
             np.array([self.params.max_voltage]),
-            np.zeros((1, n), dtype=bool),
+            np.full((1, n), NEVER),  # every motor on
             self._delay,
             self._queue,
             self._steps,
