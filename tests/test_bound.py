@@ -85,8 +85,8 @@ def test_the_adaptive_bound_measures_its_motor_and_reaches_the_random_level():
     policy = adaptive_policy(params)
     episodes = run_episodes(params, policy, targets, **kwargs)
     true = np.array([p.noload_speed for p in kwargs["physics"]])
-    for robot in policy.controllers:
-        assert np.all(np.abs(robot.speed / true - 1) < 0.1), robot.speed / true
+    speeds = policy.speed.reshape(params.n_robots, -1)  # robot i's, block i of its minds
+    assert np.all(np.abs(speeds / true - 1) < 0.1), speeds / true
     assert episodes.success.sum() >= 7 and not episodes.broken.any()
 
 

@@ -114,6 +114,8 @@ def test_a_mixed_team_hands_each_robot_its_own_controller_and_row():
     np.testing.assert_array_equal(b.controllers[1].seen[0], inputs[:, 1])
     per_row = MixedTeam([a, b], [[0, 0, 0], [1, 1, 1], [0, 1, 1], [1, 0, 0]])
     np.testing.assert_array_equal(per_row(inputs), [[1, 2, 3], [-1, -2, -3], [1, -2, -3], [-1, 2, 3]])
+    with pytest.raises(CableMJError, match="team of 4 episodes got 5 input rows"):
+        per_row(np.zeros((5, 3, 4)))
 
 
 def test_a_mixed_team_sees_each_robot_in_its_own_frame():

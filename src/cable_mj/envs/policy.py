@@ -46,6 +46,12 @@ class RobotController(Protocol):
         """(B, 4) scaled inputs -> (B,) voltages."""
 
 
+def check_team_inputs(inputs: np.ndarray, n_robots: int, observations: str) -> None:
+    """A one-line error unless ``inputs`` is (B, N, K), K the observation set's width."""
+    if inputs.ndim != 3 or inputs.shape[1] != n_robots or inputs.shape[2] != input_count(observations):
+        raise CableMJError(f"policy for {n_robots} robots got inputs of shape {inputs.shape}")
+
+
 class DecentralisedPolicy:
     """N robot controllers side by side; ``frame`` says which velocity inputs they expect (one
     frame, or one per robot for a mixed team, :mod:`cable_mj.methods.team`), ``observations``
@@ -71,9 +77,7 @@ class DecentralisedPolicy:
                 controller.brief(briefing)
 
     def check_inputs(self, inputs: np.ndarray) -> None:
-        """A one-line error unless ``inputs`` is (B, N, K), K the observation set's width."""
-        if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != input_count(self.observations):
-            raise CableMJError(f"policy for {self.n_robots} robots got inputs of shape {inputs.shape}")
+        check_team_inputs(inputs, self.n_robots, self.observations)
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """(B, N, K) scaled inputs (K: the observation set's width) -> (B, N) voltages."""

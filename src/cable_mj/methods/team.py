@@ -51,16 +51,24 @@ class MixedTeam:
         self.observations = getattr(self.policies[int(np.argmax(self.widths))], "observations", "paper")
         frames = np.array([p.frame for p in self.policies], dtype=object)[self.assignment]
         self.frame = frames[(0,) * frames.ndim] if (frames == frames.reshape(-1)[0]).all() else frames
+        # robot i's (member, rows) pairs: every row if one team plays every episode, else the
+        # indices of the episodes where the member plays robot i (found once, not every period)
+        self.groups = [
+            [(int(column), slice(None))]
+            if column.ndim == 0
+            else [(int(k), np.flatnonzero(column == k)) for k in np.unique(column)]
+            for column in (self.assignment[..., i] for i in range(n))
+        ]
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """(B, N, K) -> (B, N): each robot's voltage from its own controller and row only."""
         if inputs.ndim != 3 or inputs.shape[1] != self.n_robots or inputs.shape[2] != input_count(self.observations):
             raise CableMJError(f"team for {self.n_robots} robots got inputs of shape {inputs.shape}")
+        if self.assignment.ndim == 2 and len(inputs) != len(self.assignment):
+            raise CableMJError(f"team of {len(self.assignment)} episodes got {len(inputs)} input rows")
         out = np.empty(inputs.shape[:2])
-        for i in range(self.n_robots):
-            column = self.assignment[..., i]
-            for k in np.unique(column):
-                rows = slice(None) if column.ndim == 0 else column == k
+        for i, groups in enumerate(self.groups):
+            for k, rows in groups:
                 controller = self.policies[k].controllers[i]
                 own = np.ascontiguousarray(inputs[rows, i, : self.widths[k]])
                 # a controller with memory (``brief``) is told which of its briefed episodes these are

@@ -174,9 +174,20 @@ def overlay(params: CableParams, title: str, width: int, height: int) -> np.ndar
     return np.asarray(canvas.buffer_rgba(), dtype=float) / 255.0
 
 
-def _lay_over(image: np.ndarray, layer: np.ndarray) -> np.ndarray:
-    alpha = layer[..., 3:]
-    return (image * (1.0 - alpha) + 255.0 * layer[..., :3] * alpha).round().astype(np.uint8)
+class _Overlay:
+    """An RGBA ``layer`` (H, W, 4) in [0, 1], blended over frames on its visible pixels only (3 %
+    of a 640 x 480 frame: the title and the legend); a transparent pixel leaves the frame as it is."""
+
+    def __init__(self, layer: np.ndarray):
+        self.shape = layer.shape[:2]
+        self.where = np.nonzero(layer[..., 3] > 0)
+        visible = layer[self.where]
+        self.keep, self.add = 1.0 - visible[:, 3:], 255.0 * visible[:, :3] * visible[:, 3:]
+
+    def over(self, image: np.ndarray) -> np.ndarray:
+        """``image`` (H, W, 3) uint8 with the layer over it, in place."""
+        image[self.where] = (image[self.where] * self.keep + self.add).round().astype(np.uint8)
+        return image
 
 
 def frames(
@@ -196,16 +207,16 @@ def frames(
     if camera not in CAMERAS:  # checked now, before a caller opens its output
         raise CableMJError(f"unknown camera {camera!r}; expected one of {list(CAMERAS)}")
     model = render_model(params, width, height)
-    layer = overlay(params, title or video_title(params, traj, method), width, height)
+    layer = _Overlay(overlay(params, title or video_title(params, traj, method), width, height))
     return _replay(params, traj, model, camera, fps, layer)
 
 
 def _replay(
-    params: CableParams, traj: dict, model: mujoco.MjModel, camera: str, fps: int, layer: np.ndarray
+    params: CableParams, traj: dict, model: mujoco.MjModel, camera: str, fps: int, layer: _Overlay
 ) -> Iterator[np.ndarray]:
     data = mujoco.MjData(model)
     data.mocap_pos[0, :2] = traj["target"]
-    height, width = layer.shape[:2]
+    height, width = layer.shape
     with mujoco.Renderer(model, height, width) as renderer:
         for s in frame_samples(traj["time"], fps):
             data.qpos[:] = traj["qpos"][s]
@@ -216,7 +227,7 @@ def _replay(
             renderer.update_scene(data, camera=camera)
             renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0  # 4x faster on software GL
             _decorate(renderer.scene, params, traj, s)
-            yield _lay_over(renderer.render(), layer)
+            yield layer.over(renderer.render())
 
 
 def render_video(

@@ -25,10 +25,10 @@ import dataclasses
 
 import numpy as np
 
-from cable_mj.envs.policy import Briefing, DecentralisedPolicy
+from cable_mj.envs.policy import Briefing, check_team_inputs
 from cable_mj.envs.tasks import get_task
 from cable_mj.errors import CableMJError
-from cable_mj.methods.bound.mind import MindController
+from cable_mj.methods.bound.mind import Minds
 from cable_mj.methods.motor_fit import MotorFit
 from cable_mj.physics.params import CableParams
 
@@ -54,12 +54,18 @@ def assumed(physics: CableParams, noload_speed: float) -> CableParams:
     )
 
 
-class AdaptiveController:
-    """Robot ``index``'s controller: measure its motor, then the team in its head."""
+class AdaptivePolicy:
+    """The team of adaptive minds (:class:`~cable_mj.methods.bound.mind.Minds`, block i robot
+    i's): block i's fit reads robot i's own readings alone, and robot i's voltage, (B, N) column
+    i, comes from block i. Every array below has a row per (robot, episode), block by block."""
 
-    def __init__(self, params: CableParams, index: int):
-        self.params, self.index = params, index
-        self.mind = MindController(params, index)
+    frame = "world"
+    name = "bound-adaptive"
+    observations = "proprio"
+
+    def __init__(self, params: CableParams):
+        self.params, self.n_robots = params, params.n_robots
+        self.minds = Minds(params)
 
     def brief(self, briefing: Briefing) -> None:
         if len(briefing.rows) != briefing.batch:
@@ -67,13 +73,15 @@ class AdaptiveController:
         self.briefing = briefing
         self.systems: dict[tuple[int, float], CableParams] = {}
         fastest = RANGES["noload_speed"][1]
-        self.mind.brief(dataclasses.replace(briefing, physics=[self._assumed(p, fastest) for p in briefing.physics]))
-        self.hold = np.array([p.hold_voltage for p in briefing.physics])
-        self.v_max = np.array([p.max_voltage for p in briefing.physics])
-        self.own: list[np.ndarray] = []  # this robot's commands, period by period
-        self.team: list[np.ndarray] = []  # the team's, as this robot predicted them
+        self.minds.brief(dataclasses.replace(briefing, physics=[self._assumed(p, fastest) for p in briefing.physics]))
+        n = self.n_robots
+        self.hold = np.tile([p.hold_voltage for p in briefing.physics], n)
+        self.v_max = np.tile([p.max_voltage for p in briefing.physics], n)
+        self.delay = np.tile(briefing.delay, n)
+        self.own: list[np.ndarray] = []  # each robot's commands, period by period
+        self.team: list[np.ndarray] = []  # the team's, as each robot predicted them
         self.fit = MotorFit(self.v_max)
-        self.speed = np.full(briefing.batch, np.nan)  # the motor speed settled on (NaN: still measuring)
+        self.speed = np.full(n * briefing.batch, np.nan)  # the motor speed settled on (NaN: still measuring)
 
     def _assumed(self, physics: CableParams, noload_speed: float) -> CableParams:
         """:func:`assumed`, made once per system and motor speed (a briefing's rows share their systems)."""
@@ -83,30 +91,33 @@ class AdaptiveController:
         return self.systems[key]
 
     def _applied(self, period: int) -> np.ndarray:
-        """(B,) the voltage this robot's motor got in ``period``: its command of ``delay`` periods before, or the hold."""
-        issued = period - self.briefing.delay
+        """The voltage each robot's motor got in ``period``: its command of ``delay`` periods before, or the hold."""
+        issued = period - self.delay
         own = np.array(self.own)
         return np.where(issued >= 0, own[np.maximum(issued, 0), np.arange(len(issued))], self.hold)
 
-    def act(self, inputs: np.ndarray) -> np.ndarray:
-        """(B, 7) this robot's ``proprio`` inputs -> (B,) its voltage."""
-        if self.mind.mind is None:
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        """(B, N, 7) the robots' ``proprio`` inputs -> (B, N) voltages, robot i's from its own inputs alone."""
+        check_team_inputs(inputs, self.n_robots, self.observations)
+        if self.minds.env is None:
             raise CableMJError("the adaptive bound was not briefed: run it with cable_mj.envs.rollout.run_episodes")
         k = len(self.own)
         measuring = np.isnan(self.speed)
-        if k > 0 and measuring.any():  # the readings after period k - 1
-            self.fit.add(self._applied(k - 1)[measuring], inputs[measuring], measuring)
+        if k > 0 and measuring.any():  # the readings after period k - 1, robot i's in block i
+            own_inputs = inputs.transpose(1, 0, 2).reshape(len(measuring), -1)
+            self.fit.add(self._applied(k - 1)[measuring], own_inputs[measuring], measuring)
             if k % SETTLE_EVERY == 0:
                 self._settle(measuring, k)
-        volts = self.mind.oracle(self.mind.mind)
-        self.mind.mind.step(volts)
+        volts = self.minds.step()
         self.team.append(volts)
-        self.own.append(volts[:, self.index].copy())
-        return self.own[-1]
+        self.own.append(self.minds.own(volts))
+        return self.own[-1].reshape(self.n_robots, -1).T
 
     def _settle(self, measuring: np.ndarray, k: int) -> None:
         """Settle the episodes whose K the readings pin down (or that measured long enough):
-        replay the team's commands under the measured motors, plan those episodes again from now."""
+        replay the team's commands under the measured motors, plan those episodes again from now.
+        Every block is briefed and replayed again, so its state is what it was to the bit but where
+        the motor moved (the twin is deterministic)."""
         low, high = RANGES["noload_speed"]
         emf, error = self.fit.emf()
         done = measuring & (
@@ -116,20 +127,17 @@ class AdaptiveController:
             return
         self.speed[done] = np.clip(np.where(emf[done] > 0, self.v_max[done] / emf[done], high), low, high)
         b = self.briefing
-        speeds = np.where(np.isnan(self.speed), high, self.speed)
-        physics = [self._assumed(p, s) for p, s in zip(b.physics, speeds)]
-        self.mind.brief(dataclasses.replace(b, physics=physics))
-        mind = self.mind.mind
-        assert mind is not None  # briefed just now
+        speeds = np.where(np.isnan(self.speed), high, self.speed).reshape(self.n_robots, -1)
+        self.minds.brief(b, [self._assumed(p, s) for block in speeds for p, s in zip(b.physics, block)])
+        mind = self.minds.env
+        assert mind is not None  # briefed
         for volts in self.team:  # the oracle keeps the plans of the episodes not settled now
             mind.step(volts)
         moved = done & (np.abs(self.speed / high - 1.0) > PRECISION)  # the fastest motor: the plan it moves on stands
         if moved.any():
-            self.mind.oracle.replan(mind, np.flatnonzero(moved), k * self.params.control_period)
+            self.minds.oracle.replan(mind, np.flatnonzero(moved), k * self.params.control_period)
 
 
-def adaptive_policy(params: CableParams) -> DecentralisedPolicy:
+def adaptive_policy(params: CableParams) -> AdaptivePolicy:
     """The adaptive bound for ``params.n_robots`` robots (the ``proprio`` observation set)."""
-    return DecentralisedPolicy(
-        [AdaptiveController(params, i) for i in range(params.n_robots)], "world", "bound-adaptive", "proprio"
-    )
+    return AdaptivePolicy(params)

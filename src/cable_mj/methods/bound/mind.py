@@ -4,11 +4,12 @@ The oracle (:mod:`cable_mj.methods.oracle.planner`) is centralised because it re
 state of every reel. But its plan is made from what every robot knows before the episode (the
 layout, the episode's physics, the target and the control delay: :class:`~cable_mj.envs.policy.Briefing`),
 and its control law is deterministic. So robot i can run it alone: it keeps a twin of the whole
-team (its *mind*, a :class:`~cable_mj.envs.batch.BatchEnv` of its own), computes every robot's
-command on the mind's state, drives its own motor with its own command and advances the mind
-with all of them. Every other robot does the same from the same briefing, so each mind predicts
-what the others do; on the twin, without faults, every mind's state equals the true one to the
-bit and the team scores exactly the oracle's numbers (tests/test_bound.py).
+team (its *mind*), computes every robot's command on the mind's state, drives its own motor
+with its own command and advances the mind with all of them. Every other robot does the same
+from the same briefing, so each mind predicts what the others do (the N minds run side by
+side, as the blocks of one batched twin: :class:`Minds`, one call per period instead of N).
+On the twin, without faults, every mind's state equals the true one to the bit and the team
+scores exactly the oracle's numbers (tests/test_bound.py).
 
 What the bound does not see: sensor noise (it does not read its sensors, which on the twin are
 exact but redundant), faults (a dead motor or a snapped cable it cannot tell from its mind) and
@@ -24,42 +25,83 @@ from __future__ import annotations
 import numpy as np
 
 from cable_mj.envs.batch import BatchEnv
-from cable_mj.envs.policy import Briefing, DecentralisedPolicy
+from cable_mj.envs.policy import Briefing, check_team_inputs
 from cable_mj.errors import CableMJError
 from cable_mj.methods.oracle.planner import Oracle
 from cable_mj.physics.params import CableParams
 
 
-class MindController:
-    """Robot ``index``'s controller: the team in its head (see the module docstring)."""
+class Minds:
+    """Every robot's mind side by side in one batched twin, so the team's N minds take one call
+    per period, not N: block i (rows i B to (i + 1) B - 1 of B episodes) is robot i's twin of
+    the team. Each block is briefed alike and stepped with the commands computed on it, and the
+    twin's kernels and the oracle compute every row on its own, so the blocks are N separate
+    minds to the bit (tests/test_bound.py): robot i's command is read from block i alone."""
 
-    def __init__(self, params: CableParams, index: int):
-        self.params, self.index = params, index
-        self.mind: BatchEnv | None = None
+    def __init__(self, params: CableParams):
+        self.params = params
+        self.env: BatchEnv | None = None
+        self.batch = 0
         self.oracle = Oracle()
 
-    def brief(self, briefing: Briefing) -> None:
-        """Start the briefed rows of the mind at home, under their physics, target and delay (a
-        moving target's first point: like the oracle, the bound plans once, to the target at the start)."""
-        if self.mind is None or self.mind.batch != briefing.batch:
+    def brief(self, briefing: Briefing, physics: list[CableParams] | None = None) -> None:
+        """Start the briefed rows of every block at home, under their physics, target and delay
+        (a moving target's first point: like the oracle, the bound plans once, to the target at
+        the start). ``physics``: each block's systems for those rows, block by block (default: the
+        briefing's in every block)."""
+        n = self.params.n_robots
+        if self.env is None or self.batch != briefing.batch:
             if len(briefing.rows) != briefing.batch:
                 raise CableMJError("the bound must be briefed on every episode of a batch before its first step")
-            self.mind = BatchEnv(self.params, briefing.batch)
-        mask = np.zeros(briefing.batch, dtype=bool)
-        mask[briefing.rows] = True
-        self.mind.reset(briefing.targets, physics=briefing.physics, delay=briefing.delay, mask=mask)
+            self.batch = briefing.batch
+            self.env = BatchEnv(self.params, n * briefing.batch)
+        mask = np.zeros(n * self.batch, dtype=bool)
+        mask[(np.arange(n)[:, None] * self.batch + briefing.rows).ravel()] = True
+        self.env.reset(
+            np.tile(briefing.targets, (n, 1)),
+            physics=list(briefing.physics) * n if physics is None else physics,
+            delay=np.tile(briefing.delay, n),
+            mask=mask,
+        )
 
-    def act(self, inputs: np.ndarray) -> np.ndarray:
-        """(B, 4) this robot's inputs -> (B,) its voltage, the mind's command for it."""
-        if self.mind is None:
+    def step(self) -> np.ndarray:
+        """Every block's command for the whole team (N B, N), as that robot predicts it; the
+        blocks advance with them."""
+        if self.env is None:
             raise CableMJError("the bound was not briefed: run it with cable_mj.envs.rollout.run_episodes")
-        if len(inputs) != self.mind.batch:
-            raise CableMJError(f"the bound was briefed on {self.mind.batch} episodes, got {len(inputs)} input rows")
-        volts = self.oracle(self.mind)  # every robot's command, as this robot predicts it
-        self.mind.step(volts)
-        return volts[:, self.index].copy()
+        volts = self.oracle(self.env)
+        self.env.step(volts)
+        return volts
+
+    def own(self, volts: np.ndarray) -> np.ndarray:
+        """(N B, N) every block's team command -> (N B,) each block's own robot's."""
+        n = self.params.n_robots
+        return volts.reshape(n, self.batch, n)[np.arange(n), :, np.arange(n)].ravel()
 
 
-def bound_policy(params: CableParams) -> DecentralisedPolicy:
-    """The bound for ``params.n_robots`` robots: one mind per robot, none shared."""
-    return DecentralisedPolicy([MindController(params, i) for i in range(params.n_robots)], "world", "bound")
+class BoundPolicy:
+    """The team of minds: robot i's voltage, (B, N) column i, comes from block i of
+    :class:`Minds`, which no robot's inputs reach (the known-physics bound reads none)."""
+
+    frame = "world"
+    name = "bound"
+    observations = "paper"
+
+    def __init__(self, params: CableParams):
+        self.n_robots = params.n_robots
+        self.minds = Minds(params)
+
+    def brief(self, briefing: Briefing) -> None:
+        self.minds.brief(briefing)
+
+    def __call__(self, inputs: np.ndarray) -> np.ndarray:
+        """(B, N, 4) inputs -> (B, N) voltages."""
+        check_team_inputs(inputs, self.n_robots, self.observations)
+        if self.minds.env is not None and len(inputs) != self.minds.batch:
+            raise CableMJError(f"the bound was briefed on {self.minds.batch} episodes, got {len(inputs)} input rows")
+        return self.minds.own(self.minds.step()).reshape(self.n_robots, -1).T
+
+
+def bound_policy(params: CableParams) -> BoundPolicy:
+    """The bound for ``params.n_robots`` robots: one mind per robot, none read by another."""
+    return BoundPolicy(params)
