@@ -10,7 +10,7 @@ import pytest
 from cable_mj import methods
 from cable_mj.envs.batch import BatchEnv
 from cable_mj.envs.rollout import run_episodes
-from cable_mj.envs.tasks import get_task, standard_episodes
+from cable_mj.envs.tasks import get_task, standard_episodes, standard_targets
 from cable_mj.errors import CableMJError
 from cable_mj.methods.bound.adaptive import adaptive_policy
 from cable_mj.methods.bound.mind import bound_policy
@@ -75,6 +75,14 @@ def test_the_bound_needs_its_briefing():
         bound_policy(params)(np.zeros((2, 3, 4)))
     with pytest.raises(CableMJError, match="not briefed"):
         adaptive_policy(params)(np.zeros((2, 3, 7)))
+    targets = standard_targets(get_task("reach"), params, "test", 2)
+    env = BatchEnv(params, 2)
+    env.reset(targets)
+    for make, width in ((bound_policy, 4), (adaptive_policy, 7)):
+        policy = make(params)
+        policy.brief(env.briefing())
+        with pytest.raises(CableMJError, match="briefed on 2 episodes, got 3 input rows"):
+            policy(np.zeros((3, 3, width)))
 
 
 def test_the_adaptive_bound_measures_its_motor_and_reaches_the_random_level():

@@ -99,8 +99,7 @@ class AdaptivePolicy:
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """(B, N, 7) the robots' ``proprio`` inputs -> (B, N) voltages, robot i's from its own inputs alone."""
         check_team_inputs(inputs, self.n_robots, self.observations)
-        if self.minds.env is None:
-            raise CableMJError("the adaptive bound was not briefed: run it with cable_mj.envs.rollout.run_episodes")
+        self.minds.check(inputs, "the adaptive bound")
         k = len(self.own)
         measuring = np.isnan(self.speed)
         if k > 0 and measuring.any():  # the readings after period k - 1, robot i's in block i

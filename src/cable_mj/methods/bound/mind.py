@@ -64,11 +64,17 @@ class Minds:
             mask=mask,
         )
 
+    def check(self, inputs: np.ndarray, bound: str) -> None:
+        """A one-line error unless the minds were briefed on as many episodes as ``inputs`` has rows."""
+        if self.env is None:
+            raise CableMJError(f"{bound} was not briefed: run it with cable_mj.envs.rollout.run_episodes")
+        if len(inputs) != self.batch:
+            raise CableMJError(f"{bound} was briefed on {self.batch} episodes, got {len(inputs)} input rows")
+
     def step(self) -> np.ndarray:
         """Every block's command for the whole team (N B, N), as that robot predicts it; the
         blocks advance with them."""
-        if self.env is None:
-            raise CableMJError("the bound was not briefed: run it with cable_mj.envs.rollout.run_episodes")
+        assert self.env is not None, "briefed: check() first"
         volts = self.oracle(self.env)
         self.env.step(volts)
         return volts
@@ -97,8 +103,7 @@ class BoundPolicy:
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """(B, N, 4) inputs -> (B, N) voltages."""
         check_team_inputs(inputs, self.n_robots, self.observations)
-        if self.minds.env is not None and len(inputs) != self.minds.batch:
-            raise CableMJError(f"the bound was briefed on {self.minds.batch} episodes, got {len(inputs)} input rows")
+        self.minds.check(inputs, "the bound")
         return self.minds.own(self.minds.step()).reshape(self.n_robots, -1).T
 
 
