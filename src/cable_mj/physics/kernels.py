@@ -403,9 +403,10 @@ def command(
     """The voltage each running motor gets this period, into ``applied`` (N, B): the command
     ``volts`` (B, N) clipped to the motor range, issued ``delay`` periods ago (``queue`` holds
     the last commands by period modulo its length; the home hold voltage before the first), 0 V
-    from a motor's ``motor_off`` period (B, N) on (a dead motor). Accumulates the effort: |dV| against the previous period, and sums for
-    the ripple from period ``window_from`` on (of the deviation from the window's first voltage,
-    so that a steady motor's ripple is exactly 0, not a cancellation error)."""
+    from a motor's ``motor_off`` period (B, N) on (a dead motor). Accumulates the effort: |dV|
+    against the previous period, and sums for the ripple from period ``window_from`` on (of the
+    deviation from the window's first voltage, so that a steady motor's ripple is exactly 0, not
+    a cancellation error)."""
     batch, n = volts.shape
     slots = queue.shape[0]
     for b in range(batch):

@@ -175,8 +175,8 @@ def overlay(params: CableParams, title: str, width: int, height: int) -> np.ndar
 
 
 class _Overlay:
-    """An RGBA ``layer`` (H, W, 4) in [0, 1], blended over frames on its visible pixels only (3 %
-    of a 640 x 480 frame: the title and the legend); a transparent pixel leaves the frame as it is."""
+    """An RGBA ``layer`` (H, W, 4) in [0, 1], blended over frames on its visible pixels only (the
+    title's box and the legend, a few percent of a frame); a transparent pixel leaves the frame as it is."""
 
     def __init__(self, layer: np.ndarray):
         self.shape = layer.shape[:2]

@@ -36,7 +36,8 @@ class Minds:
     per period, not N: block i (rows i B to (i + 1) B - 1 of B episodes) is robot i's twin of
     the team. Each block is briefed alike and stepped with the commands computed on it, and the
     twin's kernels and the oracle compute every row on its own, so the blocks are N separate
-    minds to the bit (tests/test_bound.py): robot i's command is read from block i alone."""
+    minds: robot i's command is read from block i alone (tests/test_bound.py: no robot's voltage
+    moves with another's inputs)."""
 
     def __init__(self, params: CableParams):
         self.params = params

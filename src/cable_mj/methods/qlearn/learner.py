@@ -515,14 +515,17 @@ def fit_network(cfg: QConfig, x: np.ndarray, y: np.ndarray, seed: int) -> tuple[
     net = torch.nn.Sequential(torch.nn.Linear(4, cfg.hidden), torch.nn.Tanh(), torch.nn.Linear(cfg.hidden, 1))
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
 
+    def loss_on(inputs, targets):
+        return torch.mean((net(inputs) - targets) ** 2)
+
     best, best_state, since = math.inf, None, 0
     for epoch in range(cfg.max_epochs):  # noqa: B007 (the epochs run are reported below)
         opt.zero_grad()
-        loss = torch.mean((net(x_fit) - y_fit) ** 2)
+        loss = loss_on(x_fit, y_fit)
         loss.backward()
         opt.step()
         with torch.no_grad():
-            val_loss = float(torch.mean((net(x_val) - y_val) ** 2))
+            val_loss = float(loss_on(x_val, y_val))
         if val_loss < best:
             best, best_state, since = val_loss, [p.detach().clone() for p in net.parameters()], 0
         elif (since := since + 1) >= cfg.patience:
