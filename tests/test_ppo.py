@@ -79,7 +79,7 @@ def test_an_update_makes_actions_with_positive_advantage_likelier():
         mean_before = agent.actor(obs).squeeze(-1)
     adv = torch.sign(act - mean_before)  # reward commands above the current mean
     optimiser = torch.optim.Adam(agent.parameters(), lr=1e-3)
-    batch = (obs, act, logp, adv, value + adv, value, obs, torch.zeros(512))
+    batch = (obs, obs, act, logp, adv, value + adv, value, obs, torch.zeros(512))
     ppo.ppo_update(agent, optimiser, batch, cfg, torch.Generator().manual_seed(0))
     with torch.no_grad():
         assert (agent.actor(obs).squeeze(-1) - mean_before).mean() > 0
@@ -105,7 +105,7 @@ def test_the_smoothness_loss_damps_the_response_within_an_episode_only():
     with torch.no_grad():
         act, logp, _, value = agent.act(obs)
     optimiser = torch.optim.Adam(agent.parameters(), lr=1e-3)
-    batch = (obs, act, logp, torch.zeros(512), value, value, following, same)
+    batch = (obs, obs, act, logp, torch.zeros(512), value, value, following, same)
     ppo.ppo_update(agent, optimiser, batch, cfg, torch.Generator().manual_seed(0))
     after = jumps()
     assert after[0] < 0.5 * before[0]  # pairs in one episode: damped
@@ -223,6 +223,36 @@ def test_a_network_with_memory_reads_its_robots_own_history(tmp_path):
     doc["controller"].update(memory="history", observations="paper")
     with pytest.raises(CableMJError, match="memory history reads the proprio observations"):
         actor.policy_from_file(_rewritten(tmp_path, doc, "memory-on-paper"), params)
+
+
+def test_a_privileged_critic_reads_its_episodes_physics_and_the_actor_does_not(tmp_path):
+    """``critic="privileged"``: each robot's critic reads its actor's inputs and its episode's
+    physics as drawn, the same for every robot of an env; a truncated episode is valued with its
+    own physics, not those of the episode the autoreset drew after it; the actor, the network
+    that is saved, reads the actor's inputs only."""
+    cfg = tiny(task="reach-random", robots=[3], critic="privileged", physics=(("episode_s", 0.2), ("hold_s", 0.1)))
+    torch.manual_seed(7)
+    agent = ppo.Agent(cfg)
+    assert agent.actor[0].in_features == 4 and agent.critic[0].in_features == 4 + 5
+    team = ppo.Team(cfg, 3, seed=8)
+    physics = team.envs.episode_physics()
+    mass, speed = physics[:, 0], physics[:, 1]
+    assert ((0.01 <= mass) & (mass <= 0.5) & (0.1 <= speed) & (speed <= 2.5)).all() and len(set(mass)) == cfg.num_envs
+    extra = team.critic_inputs(team.obs)[..., 4:]
+    assert torch.equal(extra, torch.from_numpy(ppo.physics_inputs(physics))[:, None].expand(-1, 3, -1))
+    for _ in range(9):  # 10 periods of 20 ms: the 0.2 s time limit on the last
+        team.step(torch.zeros(cfg.num_envs, 3))
+    info = team.step(torch.zeros(cfg.num_envs, 3))[4]
+    final = info["final_critic_inputs"][..., 4:]
+    assert torch.equal(final, torch.from_numpy(ppo.physics_inputs(physics))[:, None].expand(-1, 3, -1))
+    assert not np.array_equal(team.envs.episode_physics(), physics)  # the next episodes' draws
+    team.collect(agent, cfg)
+    assert team.buf_critic.shape[-1] == 9 and torch.equal(team.buf_critic[..., :4], team.buf_obs)
+    _, out, doc = _trained_file(tmp_path, cfg, "privileged")
+    assert doc["metadata"]["hyperparameters"]["critic"] == "privileged"
+    assert len(doc["controller"]["systems"][0]["layers"][0]["w"]) == 4  # the actor: the robot's own inputs
+    with pytest.raises(CableMJError, match="critic must be one of own, privileged"):
+        tiny(critic="central")
 
 
 def test_bad_settings_are_one_line_errors(tmp_path, capsys):

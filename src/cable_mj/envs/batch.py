@@ -569,6 +569,15 @@ class BatchEnv:
         tension = c[kernels.K][:, None] * np.maximum(stretch, 0.0) * self.rows.intact.T
         return np.concatenate([s.obj_pos, s.obj_vel, self.targets, s.reel_pos, s.reel_vel, tension], axis=1)
 
+    def episode_physics(self) -> np.ndarray:
+        """(B, 5) each row's episode as drawn, what no robot may read and a critic that trains
+        decentralised actors may (asymmetric actor-critic): the object's mass (kg), the motors'
+        no-load cable speed (m/s), the cable stiffness (N/m), the control delay (periods) and the
+        sensor noise (std of a scaled input)."""
+        c = self.rows.constants
+        noload = c[kernels.V_MAX] * c[kernels.GAIN] / c[kernels.BEMF]  # I = (V - K v) / R is 0 at v = V / K
+        return np.stack([c[kernels.MASS], noload, c[kernels.K], self.delay.astype(float), self.noise], axis=1)
+
     def episodes(self) -> Episodes:
         """The metrics of each row's current (or last) episode; see the module docstring."""
         if not self.started:

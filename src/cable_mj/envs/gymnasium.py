@@ -342,6 +342,10 @@ class CableVectorEnv(VectorEnv):
         """(num_envs, 6 + 3N): the centralised state a critic may see (:meth:`BatchEnv.central_state`)."""
         return self._teams.batch.central_state()
 
+    def episode_physics(self) -> np.ndarray:
+        """(num_envs, 5): each env's episode as drawn (:meth:`BatchEnv.episode_physics`), for a critic."""
+        return self._teams.batch.episode_physics()
+
     def briefing(self, rows=None):
         """What every robot knows as the episodes of ``rows`` start (:meth:`BatchEnv.briefing`): a
         stateful policy is briefed with it where ``info["episode_start"]`` (reset, autoreset) is set."""

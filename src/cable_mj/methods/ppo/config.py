@@ -34,6 +34,12 @@ MAX_COUNT = 10**12
 #: What a robot's network may remember: nothing (its present inputs), or the ``history`` of
 #: :mod:`cable_mj.methods.memory` (its own last observations and commands, a clock, its motor's fit).
 MEMORIES = ("none", "history")
+#: What each robot's critic reads (training only: the actor, the deployed network, reads its own inputs
+#: whatever this is): its actor's inputs (IPPO), or those and its episode's physics as drawn
+#: (``privileged``: :meth:`cable_mj.envs.batch.BatchEnv.episode_physics`).
+CRITICS = ("own", "privileged")
+#: Numbers the privileged critic reads besides its actor's: the episode's physics.
+PRIVILEGED_INPUTS = 5
 #: The network's shape: enough for any policy on four inputs, bounded so a typo cannot fill the memory.
 MAX_LAYERS, MAX_WIDTH = 16, 4096
 #: Each real-valued field's range: (low, high, (low included, high included)).
@@ -92,6 +98,12 @@ class PPOConfig:
     #: what each robot's network remembers: "none" (its present inputs) or "history" (its own last 10
     #: observations and commands, a clock and a fit of its own motor, as the student's; needs proprio)
     memory: str = "none"
+    #: what each robot's critic reads (training only; the deployed actor reads its own inputs either way):
+    #: "own" (IPPO: the actor's inputs) or "privileged" (also its episode's mass, motor speed, cable
+    #: stiffness, delay and noise as drawn: an asymmetric actor-critic, MAPPO's centralised critic in a
+    #: form that serves every team size), so the returns of a light object on fast motors and of a heavy
+    #: one on slow motors are not one blurred estimate
+    critic: str = "own"
     #: seeds torch, the env's targets and the task's draws
     seed: int = 0
     #: team control periods in all (every env of every team size counts one per step), 6k 20 s episodes:
@@ -153,6 +165,8 @@ class PPOConfig:
     def __post_init__(self) -> None:
         check_network_config(self, COUNTS, MAX_COUNT, MAX_LAYERS, MAX_WIDTH)
         check_memory(self.memory, check_observations(self.observations))
+        if self.critic not in CRITICS:
+            raise CableMJError(f"critic must be one of {', '.join(CRITICS)}, got {self.critic!r}")
         try:
             physics = dict(self.physics)
         except (TypeError, ValueError):
@@ -170,7 +184,7 @@ class PPOConfig:
                 raise CableMJError(
                     f"{name} must lie in {'[('[not closed[0]]}{low:g}, {high:g}{'])'[not closed[1]]}, got {value!r}"
                 )
-        per_agent_period = 4 * (self.inputs + BUFFERED_PER_AGENT_PERIOD) * 3
+        per_agent_period = 4 * (self.inputs + self.critic_extra + BUFFERED_PER_AGENT_PERIOD) * 3
         buffer_bytes = per_agent_period * self.num_steps * self.num_envs * sum(self.robots)
         if buffer_bytes > MAX_BUFFER_BYTES:
             raise CableMJError(
@@ -197,6 +211,11 @@ class PPOConfig:
     def inputs(self) -> int:
         """Numbers a robot's network reads: its observation set's, or its memory's."""
         return feature_count() if self.memory == "history" else input_count(self.observations)
+
+    @property
+    def critic_extra(self) -> int:
+        """Numbers a robot's critic reads besides its actor's inputs."""
+        return PRIVILEGED_INPUTS if self.critic == "privileged" else 0
 
     @property
     def steps_per_update(self) -> int:

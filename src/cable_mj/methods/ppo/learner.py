@@ -12,7 +12,10 @@ observations and commands, a clock, a fit of its own motor), kept per robot and 
 episode starts, which is what lets it tell a heavy object or a fast motor from the paper's. All
 agents run the same network (parameter sharing: robot-frame inputs are the same for every robot
 in the same relative situation, which is what lets one network serve a whole team, or any team). Independent PPO (de Witt et al.
-2020): each agent's critic sees that agent's inputs only, and estimates the team's return.
+2020): each agent's critic sees that agent's inputs only, and estimates the team's return. With
+``critic "privileged"`` the critic also reads its episode's physics as drawn (mass, motor speed,
+stiffness, delay, noise: an asymmetric actor-critic, Pinto et al. 2018), which only training
+sees: the actor, the network that is deployed, still reads only its own inputs.
 
 The reward is the team's Eqn 3 progress (how much nearer the target the object came in one
 control period), in cm. Discounted, Eqn 3 telescopes into minus a discounted average of the
@@ -47,9 +50,10 @@ from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import git_commit, save_controller
 from cable_mj.io.outputs import show
 from cable_mj.methods import training
-from cable_mj.methods.memory import History
+from cable_mj.methods.memory import MID_SPEED, History
 from cable_mj.methods.ppo.actor import KIND, team_policy
 from cable_mj.methods.ppo.config import PPOConfig
+from cable_mj.physics.params import CableParams
 
 __all__ = ["PPOConfig"]  # re-exported: the config lives torch-free in cable_mj.methods.ppo.config
 
@@ -76,7 +80,7 @@ class Agent(nn.Module):
         super().__init__()
         width = cfg.inputs
         self.actor = _mlp([width, *cfg.hidden, 1], 0.01)
-        self.critic = _mlp([width, *cfg.hidden, 1], 1.0)
+        self.critic = _mlp([width + cfg.critic_extra, *cfg.hidden, 1], 1.0)
         self.log_std = nn.Parameter(torch.full((1,), cfg.init_log_std))
 
     def value(self, x: torch.Tensor) -> torch.Tensor:
@@ -85,12 +89,14 @@ class Agent(nn.Module):
     def mean(self, x: torch.Tensor) -> torch.Tensor:
         return self.actor(x).squeeze(-1)
 
-    def act(self, x: torch.Tensor, action: torch.Tensor | None = None):
+    def act(self, x: torch.Tensor, action: torch.Tensor | None = None, critic_x: torch.Tensor | None = None):
+        """A sampled (or the given) action on the actor's inputs ``x``, its log-probability and
+        entropy, and the critic's value of ``critic_x`` (default: ``x``)."""
         mean = self.mean(x)
         dist = torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
         if action is None:
             action = dist.sample()
-        return action, dist.log_prob(action), dist.entropy(), self.value(x)
+        return action, dist.log_prob(action), dist.entropy(), self.value(x if critic_x is None else critic_x)
 
 
 # -- training ------------------------------------------------------------------------------------
@@ -107,6 +113,27 @@ class Run:
     best: dict = dataclasses.field(
         default_factory=dict
     )  # filled at the first validation: {"key": [...], "weights": ..., "update": ..., "validation": {...}}
+
+
+#: The privileged critic's scale for an episode's physics
+#: (:meth:`~cable_mj.envs.batch.BatchEnv.episode_physics`): mass and motor speed as log10 about the
+#: ladder's middles (reach-random's 10 g - 0.5 kg and, with the memory's MID_SPEED, 0.1 - 2.5 m/s:
+#: within +-0.85), the stiffness about the paper's, the delay and the noise in units of the ladder's
+#: largest (reach-noisy's, reach-random's: 3 periods, 0.015).
+MID_MASS, LADDER_DELAY, LADDER_NOISE = 0.07, 3.0, 0.015
+
+
+def physics_inputs(physics: np.ndarray) -> np.ndarray:
+    """(E, 5) episodes' physics as drawn, SI, on the privileged critic's O(1) scale."""
+    mass, speed, stiffness, delay, noise = physics.T
+    scaled = (
+        np.log10(mass / MID_MASS),
+        np.log10(speed / MID_SPEED),
+        stiffness / CableParams().stiffness - 1.0,
+        delay / LADDER_DELAY,
+        noise / LADDER_NOISE,
+    )
+    return np.stack(scaled, axis=1).astype(np.float32)
 
 
 def robot_rows(envs: np.ndarray, n_robots: int) -> np.ndarray:
@@ -135,6 +162,8 @@ class Team:
         self.obs = self.inputs(self.envs.reset(seed=seed)[0], everyone, everyone)
         t, e, n = cfg.num_steps, cfg.num_envs, n_robots
         self.buf_obs = torch.zeros((t, e, n, cfg.inputs))
+        self.privileged = cfg.critic == "privileged"
+        self.buf_critic = torch.zeros((t, e, n, cfg.inputs + cfg.critic_extra)) if self.privileged else None
         self.buf_act, self.buf_logp, self.buf_val, self.buf_rew = (torch.zeros((t, e, n)) for _ in range(4))
         self.buf_done = torch.zeros((t, e))
         self.finished: list[tuple[float, bool]] = []  # (return, success) of episodes ended this update
@@ -150,6 +179,15 @@ class Team:
         features = self.history.observe(obs.reshape(-1, obs.shape[-1]), robot_rows(envs, n))
         return torch.from_numpy(features.reshape(len(envs), n, -1))
 
+    def critic_inputs(self, inputs: torch.Tensor, physics: np.ndarray | None = None) -> torch.Tensor:
+        """What the robots' critics read for their actors' ``inputs`` (E', N, F): the same, or with the
+        privileged critic also their episode's physics (default: the envs' now; ``physics`` (E', 5)
+        for episodes the autoreset has already replaced)."""
+        if not self.privileged:
+            return inputs
+        extra = torch.from_numpy(physics_inputs(self.envs.episode_physics() if physics is None else physics))
+        return torch.cat([inputs, extra[:, None].expand(-1, inputs.shape[1], -1)], dim=-1)
+
     def volts(self, action: torch.Tensor) -> np.ndarray:
         """The commands (E, N) of the networks' ``action``s; the memories remember them."""
         p = self.params
@@ -160,11 +198,14 @@ class Team:
 
     def step(self, action: torch.Tensor) -> tuple:
         """Step every env with the networks' ``action``s: the next inputs, and the env's reward,
-        terminated, truncated and info; ``info["final_inputs"]``: the truncated envs' last ones."""
+        terminated, truncated and info; ``info["final_critic_inputs"]``: the truncated envs' last
+        critic inputs."""
+        ending = self.envs.episode_physics() if self.privileged else None  # before the autoreset draws anew
         obs, reward, terminated, truncated, info = self.envs.step(self.volts(action))
         if truncated.any():  # before their memories are cleared for the next episode
             ended = np.flatnonzero(truncated)
-            info["final_inputs"] = self.inputs(info["final_obs"][ended], ended, ended[:0])
+            final = self.inputs(info["final_obs"][ended], ended, ended[:0])
+            info["final_critic_inputs"] = self.critic_inputs(final, None if ending is None else ending[ended])
         started = np.flatnonzero(info.get("episode_start", np.zeros(len(obs), dtype=bool)))
         return self.inputs(obs, np.arange(len(obs)), started), reward, terminated, truncated, info
 
@@ -182,23 +223,26 @@ class Team:
                 else:  # the others' memories hold this period's readings already
                     self.obs[envs] = self.inputs(obs[envs], envs, envs)
             with torch.no_grad():
-                action = agent.act(self.obs)[0]
+                action = agent.act(self.obs, critic_x=self.critic_inputs(self.obs))[0]
             self.obs = self.step(action)[0]
         return k_end * self.envs.num_envs
 
     def collect(self, agent: Agent, cfg: PPOConfig) -> None:
         """One rollout of ``num_steps`` periods into the buffers."""
         for t in range(cfg.num_steps):
+            critic_obs = self.critic_inputs(self.obs)
             with torch.no_grad():
-                action, logp, _, value = agent.act(self.obs)
+                action, logp, _, value = agent.act(self.obs, critic_x=critic_obs)
             obs, reward, terminated, truncated, info = self.step(action)
             reward = reward * cfg.reward_scale - terminated * cfg.break_penalty
             rew = torch.tensor(np.repeat(reward[:, None], self.params.n_robots, axis=1), dtype=torch.float32)
             if truncated.any():  # the time limit: the episode would go on, so bootstrap from its last state
                 with torch.no_grad():
-                    final = agent.value(info["final_inputs"])
+                    final = agent.value(info["final_critic_inputs"])
                 rew[torch.from_numpy(truncated)] += cfg.gamma * final
             self.buf_obs[t], self.buf_act[t], self.buf_logp[t], self.buf_val[t] = self.obs, action, logp, value
+            if self.buf_critic is not None:
+                self.buf_critic[t] = critic_obs
             self.buf_rew[t], self.buf_done[t] = rew, torch.from_numpy((terminated | truncated).astype(np.float32))
             if "_episode" in info:
                 ended = info["_episode"]
@@ -208,7 +252,7 @@ class Team:
     def advantages(self, agent: Agent, cfg: PPOConfig) -> tuple[torch.Tensor, torch.Tensor]:
         """GAE(lambda) per agent; an episode end (done after step t) cuts the bootstrap."""
         with torch.no_grad():
-            next_value = agent.value(self.obs)
+            next_value = agent.value(self.critic_inputs(self.obs))
         adv = torch.zeros_like(self.buf_rew)
         last = torch.zeros_like(next_value)
         for t in reversed(range(cfg.num_steps)):
@@ -220,15 +264,18 @@ class Team:
         return adv, adv + self.buf_val
 
     def flat(self, agent: Agent, cfg: PPOConfig) -> tuple[torch.Tensor, ...]:
-        """The rollout as one batch of agent-periods: observation, action, log-probability,
-        advantage, return, value, the agent's next observation and whether it is of the same
-        episode (for the smoothness loss)."""
+        """The rollout as one batch of agent-periods: observation, the critic's inputs, action,
+        log-probability, advantage, return, value, the agent's next observation and whether it is
+        of the same episode (for the smoothness loss)."""
         adv, ret = self.advantages(agent, cfg)
         following = torch.cat([self.buf_obs[1:], self.obs[None]])
         same_episode = (1.0 - self.buf_done)[:, :, None].expand_as(self.buf_act)
         width = self.buf_obs.shape[-1]
+        obs = self.buf_obs.reshape(-1, width)
+        critic = self.buf_critic
         return (
-            self.buf_obs.reshape(-1, width),
+            obs,
+            obs if critic is None else critic.reshape(-1, critic.shape[-1]),
             self.buf_act.reshape(-1),
             self.buf_logp.reshape(-1),
             adv.reshape(-1),
@@ -248,13 +295,13 @@ def ppo_update(
 ) -> dict:
     """``update_epochs`` passes of the clipped surrogate (and the smoothness loss) over the
     rollout, in minibatches."""
-    obs, act, old_logp, adv, ret, old_val, following, same_episode = batch
+    obs, critic_obs, act, old_logp, adv, ret, old_val, following, same_episode = batch
     size = len(obs)
     for _ in range(cfg.update_epochs):
         order = torch.randperm(size, generator=generator)
         for start in range(0, size, cfg.minibatch_size):
             mb = order[start : start + cfg.minibatch_size]
-            _, logp, entropy, value = agent.act(obs[mb], act[mb])
+            _, logp, entropy, value = agent.act(obs[mb], act[mb], critic_obs[mb])
             ratio = (logp - old_logp[mb]).exp()
             a = adv[mb]
             a = (a - a.mean()) / (a.std() + 1e-8)
