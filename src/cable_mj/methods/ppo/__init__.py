@@ -2,7 +2,8 @@
 trained by PPO on the batched twin (:mod:`~cable_mj.methods.ppo.learner`, its settings
 :mod:`~cable_mj.methods.ppo.config`, the deployed actor without torch :mod:`~cable_mj.methods.ppo.actor`). ``ppo`` is trained per team size; ``ppo-shared`` on
 several, and serves any team; ``ppo-memory`` acts on each robot's own memory (``--memory
-history``: :mod:`~cable_mj.methods.memory`), trained on reach-random for every level and any team."""
+history``: :mod:`~cable_mj.methods.memory`), trained on reach-random for every level and any team,
+with a critic that is told each episode's physics (``--critic privileged``; the actor is not)."""
 
 from __future__ import annotations
 
@@ -39,11 +40,18 @@ METHODS = (
     Method(
         "ppo-memory",
         POLICY,
-        label="PPO with memory (IPPO, own history)",
+        label="PPO with memory (own history, privileged critic)",
         stem="ppo-memory",
         trainer=TRAINER,
-        train_settings=(("robots", (3, 5)), ("observations", "proprio"), ("memory", "history")),
-        train_hint="cable-mj train ppo --robots 3 5 --task reach-random --observations proprio --memory history",
-        summary="IPPO on each robot's own memory (its last observations and commands, a clock, its motor's fit)",
+        train_settings=(
+            ("robots", (3, 5)),
+            ("observations", "proprio"),
+            ("memory", "history"),
+            ("critic", "privileged"),
+        ),
+        train_hint="cable-mj train ppo --robots 3 5 --task reach-random --observations proprio --memory history "
+        "--critic privileged",
+        summary="PPO on each robot's own memory (its last observations and commands, a clock, its motor's fit); "
+        "in training its critic is also told each episode's physics",
     ),
 )
