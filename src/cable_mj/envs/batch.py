@@ -571,7 +571,8 @@ class BatchEnv:
 
     def episode_physics(self) -> np.ndarray:
         """(B, 5) each row's episode as drawn, what no robot may read and a critic that trains
-        decentralised actors may (asymmetric actor-critic): the object's mass (kg), the motors'
+        decentralised actors may (asymmetric actor-critic), in the columns of
+        :data:`~cable_mj.envs.observations.EPISODE_PHYSICS`: the object's mass (kg), the motors'
         no-load cable speed (m/s), the cable stiffness (N/m), the control delay (periods) and the
         sensor noise (std of a scaled input)."""
         c = self.rows.constants

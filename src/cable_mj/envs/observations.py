@@ -168,3 +168,8 @@ def scaled_inputs(
         robots, obj_pos, obj_vel, target, frame=frame, center=params.home_object_position if center is None else center
     )
     return np.clip(raw / input_scales(params), -1.0, 1.0)
+
+
+#: What no robot may read of its episode, a critic in training may: the columns of
+#: :meth:`cable_mj.envs.batch.BatchEnv.episode_physics`.
+EPISODE_PHYSICS = ("mass", "noload_speed", "stiffness", "delay", "noise")

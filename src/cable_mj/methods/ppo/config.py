@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from cable_mj.envs.observations import check_observations, input_count
+from cable_mj.envs.observations import EPISODE_PHYSICS, check_observations, input_count
 from cable_mj.envs.tasks import get_task
 from cable_mj.errors import CableMJError
 from cable_mj.methods.memory import OBSERVATIONS as HISTORY_OBSERVATIONS
@@ -39,7 +39,7 @@ MEMORIES = ("none", "history")
 #: (``privileged``: :meth:`cable_mj.envs.batch.BatchEnv.episode_physics`).
 CRITICS = ("own", "privileged")
 #: Numbers the privileged critic reads besides its actor's: the episode's physics.
-PRIVILEGED_INPUTS = 5
+PRIVILEGED_INPUTS = len(EPISODE_PHYSICS)
 #: The network's shape: enough for any policy on four inputs, bounded so a typo cannot fill the memory.
 MAX_LAYERS, MAX_WIDTH = 16, 4096
 #: Each real-valued field's range: (low, high, (low included, high included)).
