@@ -8,6 +8,7 @@ from cable_mj.envs.batch import BatchEnv
 from cable_mj.envs.policy import baseline_policy
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.tasks import get_task, standard_episodes
+from cable_mj.methods.oracle import planner
 from cable_mj.methods.oracle.planner import Oracle, oracle_policy, predict, reel_law
 from cable_mj.physics.params import CableParams
 
@@ -127,3 +128,35 @@ def test_the_prediction_leaves_the_state_it_starts_from_alone():
     predict(env, state, np.full((1, 1, 3), params.max_voltage), np.ones(1, dtype=np.int64))
     np.testing.assert_array_equal(state.reel_pos, before[0])
     np.testing.assert_array_equal(state.obj_pos, before[1])
+
+
+def test_an_episode_planned_again_is_solved_once_and_to_the_same_plan(monkeypatch):
+    """The goal tensions of a question already asked come from the memo: the same plan to the
+    bit, no LP solved again, and a caller writing into its answer does not change the memo's."""
+    params, targets, kwargs = _level("reach-random", 3, 4)
+    env = BatchEnv(params, 4)
+    env.reset(targets, physics=kwargs["physics"], delay=kwargs["delay"])
+    planner._SOLVED.clear()
+    first = planner.plan(env, np.arange(4), Oracle())
+    solved = []
+    real = planner._solve_goal_tensions
+    monkeypatch.setattr(planner, "_solve_goal_tensions", lambda *a: solved.append(1) or real(*a))
+    again = planner.plan(env, np.arange(4), Oracle())
+    assert solved == []
+    for a, b in zip(first, again):
+        np.testing.assert_array_equal(a, b)
+    question = (
+        np.array([[1.0, 0.0], [-0.5, 0.8], [-0.5, -0.8]]),
+        np.zeros(3),
+        30.0,
+        env.rows.constants[:, 0],
+        10.0,
+        Oracle(),
+    )
+    planner._goal_tensions(*question)[:] = np.nan
+    assert np.isfinite(planner._goal_tensions(*question)).all() and len(solved) == 1
+    planner._SOLVED.clear()
+    fresh = planner.plan(env, np.arange(4), Oracle())
+    assert len(solved) == 1 + 4
+    for a, b in zip(first, fresh):
+        np.testing.assert_array_equal(a, b)

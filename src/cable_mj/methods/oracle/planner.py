@@ -38,6 +38,7 @@ so the same law serves a 10 g object ringing at ~27 Hz and a 0.5 kg one at ~4 Hz
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 
 import numpy as np
@@ -236,7 +237,37 @@ def _equilibria(robots, reels, home, k, l0, iterations: int = 6) -> tuple[np.nda
     return path, tension
 
 
+#: The goal tensions already solved, by the exact bytes of the LPs' inputs (least recently used
+#: dropped past the size): the bound's N minds brief the same episode alike, and the same test
+#: episode is planned by the oracle and the bound, cell after cell. HiGHS is deterministic, so a
+#: hit is the answer to the bit, and two LPs (~1.7 ms, mostly scipy's checks) are saved.
+_SOLVED: collections.OrderedDict[bytes, np.ndarray] = collections.OrderedDict()
+SOLVED_SIZE = 1 << 16
+
+
 def _goal_tensions(unit, reach_change, t_home, c, drive, oracle: Oracle) -> np.ndarray:
+    """:func:`_solve_goal_tensions`, each distinct question once (:data:`_SOLVED`)."""
+    numbers = (
+        unit,
+        reach_change,
+        t_home,
+        c[kernels.K],
+        c[kernels.BEMF],
+        drive,
+        oracle.tension_floor,
+        oracle.tension_cap,
+    )
+    key = np.concatenate([np.ravel(np.asarray(x, dtype=np.float64)) for x in numbers]).tobytes()
+    if key in _SOLVED:
+        _SOLVED.move_to_end(key)
+    else:
+        _SOLVED[key] = _solve_goal_tensions(unit, reach_change, t_home, c, drive, oracle)
+        if len(_SOLVED) > SOLVED_SIZE:
+            _SOLVED.popitem(last=False)
+    return _SOLVED[key].copy()
+
+
+def _solve_goal_tensions(unit, reach_change, t_home, c, drive, oracle: Oracle) -> np.ndarray:
     """Balanced tensions at the target (N,) with the soonest slowest reel, then closest to home."""
     n, k, bemf = len(unit), c[kernels.K], c[kernels.BEMF]
     v_in, v_out = (drive - t_home) / bemf, (drive + t_home) / bemf
