@@ -156,6 +156,38 @@ def test_several_team_sizes_make_a_controller_for_any_team(tmp_path):
     assert policy.n_robots == 7 and policy.frame == "robot"
 
 
+def test_the_saved_network_can_be_picked_on_other_tasks_validation_episodes(monkeypatch):
+    """``validate_on``: every named task's validation episodes score each evaluation (its share
+    recorded per task), and the pick is the best over all of them; training is untouched."""
+    cfg = tiny(robots=[3], validate_on=("reach", "reach-heavy"))
+    assert cfg.validation_tasks == ("reach", "reach-heavy") and tiny().validation_tasks == ("reach",)
+    asked = []
+    real = ppo.standard_episodes
+    monkeypatch.setattr(ppo, "standard_episodes", lambda task, *a, **k: asked.append(task.name) or real(task, *a, **k))
+    run, _ = ppo.train(cfg, progress=False)
+    point = run.curve[-1]
+    assert point["val_of"] == 2 * 2 and set(point["val_per_task"]) == {"reach", "reach-heavy"}
+    assert point["val_successes"] == sum(team[3] for team in point["val_per_task"].values()) == point["val_per_team"][3]
+    assert asked[:2] == ["reach", "reach-heavy"]
+    plain, _ = ppo.train(tiny(robots=[3]), progress=False)
+    assert run.env_steps == plain.env_steps and "val_per_task" not in plain.curve[-1]
+    for key in ("action_std", "pg_loss", "v_loss"):
+        assert point[key] == plain.curve[-1][key]  # the same updates: validation draws nothing of training's
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"validate_on": ("reach", "nope")}, "unknown task 'nope'"),
+        ({"validate_on": ("reach", "reach")}, "validate_on must name distinct tasks"),
+        ({"validate_on": ("reach-fast",), "physics": (("noload_speed", 0.5),)}, "task 'reach-fast' fixes noload_speed"),
+    ],
+)
+def test_a_bad_validation_task_is_a_one_line_error(changes, message):
+    with pytest.raises(CableMJError, match=message):
+        tiny(**changes)
+
+
 def _trained_file(tmp_path, cfg: ppo.PPOConfig, name: str):
     """Train ``cfg`` and save its controller: the agent, the file and its document."""
     run, agent = ppo.train(cfg, progress=False)

@@ -151,9 +151,13 @@ class PPOConfig:
     break_penalty: float = 100.0
     #: updates between validation evaluations (the learning curve's points)
     eval_every: int = 10
-    #: validation targets per team size; the saved network is the best on them (strict successes, then
-    #: Eqn 2 cost), not the last
+    #: validation targets per team size (and task of validate_on); the saved network is the best on them
+    #: (strict successes, then Eqn 2 cost), not the last
     val_targets: int = 50
+    #: the tasks whose validation episodes pick the saved network (none given: the training task). A
+    #: network for every ladder level is picked on every level's episodes: the paper's slow motors sit at
+    #: the corner of reach-random's motor range, where its own validation draws few episodes
+    validate_on: tuple[str, ...] = ()
     #: updates between checkpoints
     checkpoint_every: int = 20
     #: torch CPU threads: one, the machine is shared and the networks are small
@@ -172,7 +176,7 @@ class PPOConfig:
         except (TypeError, ValueError):
             raise CableMJError(f"physics must be (name, value) pairs, got {self.physics!r}") from None
         object.__setattr__(self, "physics", tuple(physics.items()))
-        task = get_task(self.task)
+        get_task(self.task)
         for name, (low, high, closed) in RANGES.items():
             value = getattr(self, name)
             if (
@@ -192,18 +196,30 @@ class PPOConfig:
                 f"{buffer_bytes / 2**30:.1f} GiB of rollout buffers; at most "
                 f"{MAX_BUFFER_BYTES / 2**30:.0f} GiB"
             )
-        fixed = sorted(set(dict(self.physics)) & set(dict(task.overrides)))
-        if fixed:
-            raise CableMJError(f"physics: task {self.task!r} fixes {', '.join(fixed)}")
         if "robot_positions" in dict(self.physics) or "n_robots" in dict(self.physics):
             raise CableMJError("physics: give the team sizes with robots (one network serves every layout of them)")
-        for n in self.robots:
-            self.params(n)  # a bad override is a one-line error here, not in the first env
+        object.__setattr__(self, "validate_on", tuple(self.validate_on))
+        names = self.validate_on
+        if not all(isinstance(name, str) for name in names) or len(set(names)) < len(names):
+            raise CableMJError(f"validate_on must name distinct tasks, got {self.validate_on!r}")
+        for name in dict.fromkeys((self.task, *self.validation_tasks)):
+            for n in self.robots:
+                self.params(n, name)  # a bad override is a one-line error here, not in the first env
 
-    def params(self, n_robots: int) -> CableParams:
-        """The system a team of ``n_robots`` trains and validates on: the task's, with ``physics``."""
+    @property
+    def validation_tasks(self) -> tuple[str, ...]:
+        """The tasks whose validation episodes pick the saved network."""
+        return self.validate_on or (self.task,)
+
+    def params(self, n_robots: int, task: str | None = None) -> CableParams:
+        """The system a team of ``n_robots`` trains on (or validates on, for a ``task`` of
+        ``validate_on``): the task's, with ``physics``."""
+        chosen = get_task(task or self.task)
+        fixed = sorted(set(dict(self.physics)) & set(dict(chosen.overrides)))
+        if fixed:
+            raise CableMJError(f"physics: task {chosen.name!r} fixes {', '.join(fixed)}")
         try:
-            return get_task(self.task).params(n_robots=n_robots, **dict(self.physics))
+            return chosen.params(n_robots=n_robots, **dict(self.physics))
         except TypeError as err:  # a name CableParams does not have
             raise CableMJError(f"physics: {err}") from None
 

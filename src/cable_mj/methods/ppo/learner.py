@@ -325,27 +325,32 @@ def ppo_update(
 
 def validate(agent: Agent, cfg: PPOConfig) -> dict:
     """Strict successes and Eqn 2 cost of the deterministic policy on each team's validation
-    targets (the task's standard validation draws), on the twin."""
+    targets (the standard validation draws of each task of ``validate_on``), on the twin; the
+    successes per team size summed over the tasks, and per task."""
     weights = actor_weights(agent)
-    total, cost, per_team = 0, 0.0, {}
-    task = get_task(cfg.task)
-    for n in cfg.robots:
-        params = cfg.params(n)
-        targets, draw = standard_episodes(task, params, "validation", cfg.val_targets)
-        if draw.paths is not None:  # a moving target: the paths replace the targets
-            targets = None  # type: ignore[assignment]
-        summary = summarize(
-            run_episodes(
-                params,
-                team_policy(weights, params, observations=cfg.observations, remembers=cfg.memory),
-                targets,
-                **draw.episode_kwargs(),
+    total, cost, per_team = 0, 0.0, dict.fromkeys(cfg.robots, 0)
+    per_task: dict[str, dict[int, int]] = {}
+    for name in cfg.validation_tasks:
+        task, per_task[name] = get_task(name), {}
+        for n in cfg.robots:
+            params = cfg.params(n, name)
+            targets, draw = standard_episodes(task, params, "validation", cfg.val_targets)
+            if draw.paths is not None:  # a moving target: the paths replace the targets
+                targets = None  # type: ignore[assignment]
+            summary = summarize(
+                run_episodes(
+                    params,
+                    team_policy(weights, params, observations=cfg.observations, remembers=cfg.memory),
+                    targets,
+                    **draw.episode_kwargs(),
+                )
             )
-        )
-        per_team[n] = summary["successes"]
-        total += summary["successes"]
-        cost += summary["mean_cost"] / len(cfg.robots)
-    return {"successes": total, "of": cfg.val_targets * len(cfg.robots), "per_team": per_team, "mean_cost": cost}
+            per_team[n] += summary["successes"]
+            per_task[name][n] = summary["successes"]
+            total += summary["successes"]
+            cost += summary["mean_cost"] / (len(cfg.robots) * len(cfg.validation_tasks))
+    of = cfg.val_targets * len(cfg.robots) * len(cfg.validation_tasks)
+    return {"successes": total, "of": of, "per_team": per_team, "per_task": per_task, "mean_cost": cost}
 
 
 def train(
@@ -396,6 +401,7 @@ def train(
                 "val_successes": val["successes"],
                 "val_of": val["of"],
                 "val_per_team": val["per_team"],
+                **({"val_per_task": val["per_task"]} if cfg.validate_on else {}),
                 "val_mean_cost": val["mean_cost"],
                 "train_return": float(np.mean([r for r, _ in finished])) if finished else None,
                 "train_success": float(np.mean([s for _, s in finished])) if finished else None,
