@@ -27,6 +27,7 @@ COMMANDS = {
     "show": "show",
     "study": "study",
     "ladder": "ladder",
+    "seeds": "seeds",
     "tracking": "tracking",
     "scale": "scale",
     "faults": "faults",

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
@@ -90,15 +91,21 @@ def measure(
     count: int | None = None,
     threads: int | None = None,
     arrival_times: bool = False,
+    controller: Path | None = None,
 ) -> dict:
     """One cell of the ladder: ``row`` on ``level``'s standard test episodes for N robots (with
-    each episode's arrival time, None if it never arrived, when ``arrival_times``)."""
+    each episode's arrival time, None if it never arrived, when ``arrival_times``), running the
+    file ``controller`` in place of the shipped one when given (its task recorded as None)."""
     method, _ = parse_row(row)
     task = get_task(level)
     params = task.params(n_robots=n_robots)
     targets, draw = standard_episodes(task, params, "test", count)
-    name, trained_on = cell_controller(row, level, n_robots)
-    policy = load_policy(method, params, None if name is None else shipped_path(name), task=level)
+    if controller is None:
+        name, trained_on = cell_controller(row, level, n_robots)
+        path = None if name is None else shipped_path(name)
+    else:
+        path, name, trained_on = controller, controller.name, None
+    policy = load_policy(method, params, path, task=level)
     start, cpu = time.perf_counter(), time.process_time()
     episodes = run_episodes(params, policy, targets, backend=backend, threads=threads, **draw.episode_kwargs())
     cell = {

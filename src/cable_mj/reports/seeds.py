@@ -1,0 +1,96 @@
+"""One recipe over its training seeds on the ladder: several controller files of one method (one
+file per seed), each scored on every level and team on the test episodes, as the ladder scores the
+shipped file. Per cell: each seed's strict successes, the interquartile mean of their success rates
+with its stratified-bootstrap 95 % interval over seeds (:mod:`cable_mj.reports.intervals`), and how
+many seeds hold it (at least :data:`HOLD` of the episodes); per file, whether it holds every cell.
+A seed is the statistical unit: a recipe that holds the ladder with one seed in five is not a
+recipe that holds it.
+
+    cable-mj seeds ppo-memory runs/s0.json runs/s1.json runs/s2.json runs/s3.json runs/s4.json
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from cable_mj.envs.tasks import get_task
+from cable_mj.methods import load_policy
+from cable_mj.reports import intervals, ladder
+
+#: A cell is held by a seed that succeeds on at least this share of its test episodes.
+HOLD = 0.95
+
+
+def score(method: str, files: list[Path], levels, teams, backend: str = "twin", count: int | None = None) -> list[dict]:
+    """Every file on every (team, level): the ladder's cell for each, in files x teams x levels order.
+    Each file is loaded for each team first, so a wrong one is an error before any cell runs."""
+    for f in files:
+        for n in teams:
+            load_policy(method, get_task(levels[0]).params(n_robots=n), f, task=levels[0])
+    cells = [(f, n, lv) for f in files for n in teams for lv in levels]
+    return [
+        {**ladder.measure(method, lv, n, backend, count, controller=f), "file": str(f)}
+        for f, n, lv in tqdm(cells, file=sys.stderr, unit="cell", desc=f"{method} over {len(files)} seeds")
+    ]
+
+
+def summary(rows: list[dict]) -> dict:
+    """Per (team, level): each seed's successes, the IQM over seeds with its interval, the seeds
+    holding it; per file: the cells it holds of all."""
+    cells: dict[tuple[int, str], list[dict]] = {}
+    for r in rows:
+        cells.setdefault((r["n_robots"], r["level"]), []).append(r)
+    per_cell = []
+    for (n, level), runs in cells.items():
+        rates = [r["successes"] / r["n"] for r in runs]
+        per_cell.append(
+            {
+                "n_robots": n,
+                "level": level,
+                "n": runs[0]["n"],
+                "per_seed": [r["successes"] for r in runs],
+                "iqm": intervals.iqm(rates),
+                "held": int(sum(rate >= HOLD for rate in rates)),
+                "seeds": len(runs),
+                "mean_arrival_s": [r["mean_arrival_s"] for r in runs],
+            }
+        )
+    files = list(dict.fromkeys(r["file"] for r in rows))
+    per_file = [
+        {
+            "file": f,
+            "held": sum(r["successes"] / r["n"] >= HOLD for r in rows if r["file"] == f),
+            "cells": sum(r["file"] == f for r in rows),
+        }
+        for f in files
+    ]
+    return {"cells": per_cell, "files": per_file}
+
+
+def markdown(method: str, result: dict) -> str:
+    """A table per team size: levels down, each seed's successes, the IQM [95 % interval], seeds holding."""
+    files = result["files"]
+    lines = []
+    for n in dict.fromkeys(c["n_robots"] for c in result["cells"]):
+        lines += [
+            f"{method}, N = {n}: strict successes of each seed's file on the test episodes, the IQM of the "
+            f"seeds' success rates [stratified-bootstrap 95 % interval], seeds holding >= {HOLD:.0%}",
+            "",
+            "| level | " + " | ".join(f"seed file {k}" for k in range(len(files))) + " | IQM [95 % CI] | held |",
+            "|---|" + "---|" * len(files) + "---|---|",
+        ]
+        for c in (c for c in result["cells"] if c["n_robots"] == n):
+            iqm = c["iqm"]
+            seeds = " | ".join(f"{s}/{c['n']}" for s in c["per_seed"])
+            lines.append(
+                f"| {c['level']} | {seeds} | {iqm['iqm']:.2f} [{iqm['low']:.2f}, {iqm['high']:.2f}] "
+                f"| {c['held']} of {c['seeds']} |"
+            )
+        lines.append("")
+    every = sum(f["held"] == f["cells"] for f in files)
+    lines += [f"Files holding every cell: {every} of {len(files)}.", ""]
+    lines += [f"- seed file {k}: `{f['file']}`, {f['held']} of {f['cells']} cells held" for k, f in enumerate(files)]
+    return "\n".join(lines) + "\n"
