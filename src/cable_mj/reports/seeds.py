@@ -37,6 +37,10 @@ def score(method: str, files: list[Path], levels, teams, backend: str = "twin", 
     ]
 
 
+def _holds(row: dict) -> bool:
+    return row["successes"] / row["n"] >= HOLD
+
+
 def summary(rows: list[dict]) -> dict:
     """Per (team, level): each seed's successes, the IQM over seeds with its interval, the seeds
     holding it; per file: the cells it holds of all."""
@@ -45,24 +49,22 @@ def summary(rows: list[dict]) -> dict:
         cells.setdefault((r["n_robots"], r["level"]), []).append(r)
     per_cell = []
     for (n, level), runs in cells.items():
-        rates = [r["successes"] / r["n"] for r in runs]
         per_cell.append(
             {
                 "n_robots": n,
                 "level": level,
                 "n": runs[0]["n"],
                 "per_seed": [r["successes"] for r in runs],
-                "iqm": intervals.iqm(rates),
-                "held": int(sum(rate >= HOLD for rate in rates)),
+                "iqm": intervals.iqm([r["successes"] / r["n"] for r in runs]),
+                "held": sum(map(_holds, runs)),
                 "seeds": len(runs),
-                "mean_arrival_s": [r["mean_arrival_s"] for r in runs],
             }
         )
     files = list(dict.fromkeys(r["file"] for r in rows))
     per_file = [
         {
             "file": f,
-            "held": sum(r["successes"] / r["n"] >= HOLD for r in rows if r["file"] == f),
+            "held": sum(_holds(r) for r in rows if r["file"] == f),
             "cells": sum(r["file"] == f for r in rows),
         }
         for f in files

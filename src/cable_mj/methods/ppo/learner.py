@@ -328,7 +328,7 @@ def validate(agent: Agent, cfg: PPOConfig) -> dict:
     targets (the standard validation draws of each task of ``validate_on``), on the twin; the
     successes per team size summed over the tasks, and per task."""
     weights = actor_weights(agent)
-    total, cost, per_team = 0, 0.0, dict.fromkeys(cfg.robots, 0)
+    cost, per_team = 0.0, dict.fromkeys(cfg.robots, 0)
     per_task: dict[str, dict[int, int]] = {}
     for name in cfg.validation_tasks:
         task, per_task[name] = get_task(name), {}
@@ -347,10 +347,15 @@ def validate(agent: Agent, cfg: PPOConfig) -> dict:
             )
             per_team[n] += summary["successes"]
             per_task[name][n] = summary["successes"]
-            total += summary["successes"]
             cost += summary["mean_cost"] / (len(cfg.robots) * len(cfg.validation_tasks))
     of = cfg.val_targets * len(cfg.robots) * len(cfg.validation_tasks)
-    return {"successes": total, "of": of, "per_team": per_team, "per_task": per_task, "mean_cost": cost}
+    return {
+        "successes": sum(per_team.values()),
+        "of": of,
+        "per_team": per_team,
+        "per_task": per_task,
+        "mean_cost": cost,
+    }
 
 
 def train(
