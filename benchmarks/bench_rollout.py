@@ -4,7 +4,9 @@
     (``cable_mj.envs.suite.load("cable5", "reach")``), one episode at a time, the baseline controller
     fed the task's ``inputs`` observation;
 (b) ``run_episodes(backend="mujoco")`` (``mujoco.rollout``) on 1 thread and on every core;
-(c) ``run_episodes(backend="twin")`` on 1 thread and on every core;
+(c) ``run_episodes(backend="twin")`` on 1 thread and on every core, then on every core in the
+    compiled closed loop (``compiled=True``, :mod:`cable_mj.envs.compiled`), and both ways again
+    with the shipped GFS (``controllers/gfs5.json``) in place of the baseline;
 (d) ``run_episodes(backend="warp")``: MuJoCo Warp, one world per episode, on Warp's default device
     (the CPU here, the GPU where there is one; ``--warp-worlds`` sets the batch), where the
     ``warp`` extra is installed;
@@ -15,8 +17,11 @@ Slow paths run a shorter horizon; every figure is normalised to env-steps/s and 
 of three timed runs. Also reports the twin's floating-point rate against the machine's peak and
 (full run) the peak RSS of a 1000-episode twin evaluation in a fresh process. The last lines are
 the ratios the project tracks: ``twin_vs_dm_control_loop``, ``twin_vs_mujoco_rollout`` (twin vs
-mujoco.rollout, each on all threads) and ``vector_env_vs_dm_control_loop``. Not part of the test
-suite (tests/test_benchmarks.py only checks that it runs).
+mujoco.rollout, each on all threads), the same for the compiled loop,
+``vector_env_vs_dm_control_loop`` and ``compiled_closed_loop_vs_vector_env`` (a closed loop
+against the open-loop vector env's physics). numba's build of each compiled loop is timed
+apart, in the warm-up. Not part of the test suite (tests/test_benchmarks.py only checks that it
+runs).
 
 ``--profile`` prints instead where a control period's time goes in the twin's closed loop, for
 the baseline and the shipped GFS (N = 5, 4096 episodes): the physics kernels, the observations,
@@ -83,11 +88,18 @@ def python_loop(params: CableParams, targets: np.ndarray, repeats: int) -> float
     return best_rate(run, len(targets) * params.n_physics_steps, repeats)
 
 
-def evaluator(params: CableParams, targets: np.ndarray, repeats: int, **kwargs) -> float:
-    """Env-steps/s of ``run_episodes``, after a two-period warm-up at the same batch size (JIT caches,
-    thread pools)."""
-    policy = baseline_policy(params)
+#: Seconds the first call of each compiled closed loop took (numba building it), by row.
+BUILD_S: dict[str, float] = {}
+
+
+def evaluator(params: CableParams, targets: np.ndarray, repeats: int, method: str = "baseline", **kwargs) -> float:
+    """Env-steps/s of ``run_episodes`` with ``method``'s shipped controller, after a two-period
+    warm-up at the same batch size (JIT caches, thread pools, a compiled loop's build)."""
+    policy = load_policy(method, params)
+    start = time.perf_counter()
     run_episodes(params.with_episode(2 * params.control_period), policy, targets, **kwargs)
+    if kwargs.get("compiled"):
+        BUILD_S[method] = time.perf_counter() - start
     return best_rate(
         lambda: run_episodes(params, policy, targets, **kwargs), len(targets) * params.n_physics_steps, repeats
     )
@@ -188,6 +200,9 @@ def measure(quick: bool, warp: bool, warp_worlds: int | None) -> list[tuple[str,
         ("mujoco_all_threads", "mujoco", lambda *a: evaluator(*a, backend="mujoco")),
         ("twin_1_thread", "twin", lambda *a: evaluator(*a, backend="twin", threads=1)),
         ("twin", "twin", lambda *a: evaluator(*a, backend="twin")),
+        ("twin_compiled", "twin", lambda *a: evaluator(*a, backend="twin", compiled=True)),
+        ("twin_gfs", "twin", lambda *a: evaluator(*a, "gfs", backend="twin")),
+        ("twin_gfs_compiled", "twin", lambda *a: evaluator(*a, "gfs", backend="twin", compiled=True)),
     ]
     paths += [("warp", "warp", lambda *a: evaluator(*a, backend="warp"))] if warp else []
     paths += [("vector_env", "vector_env", vector_env)]
@@ -297,9 +312,20 @@ def main() -> None:
         print(
             f"peak RSS, 1000-episode x 20 s twin evaluation: {peak:.0f} MiB ({before:.0f} MiB before it, after imports)"
         )
+    builds = ", ".join(f"{method} {seconds:.1f} s" for method, seconds in BUILD_S.items())
+    print(f"compiled closed loop, numba's build on first use (not in the rows above): {builds}")
+    print(
+        f"compiled vs Python closed loop: baseline {rates['twin_compiled'] / rates['twin']:.2f}x, "
+        f"gfs {rates['twin_gfs_compiled'] / rates['twin_gfs']:.2f}x"
+    )
     print(f"twin_vs_dm_control_loop: {rates['twin'] / rates['python_loop']:.1f}x")
     print(f"twin_vs_mujoco_rollout: {rates['twin'] / rates['mujoco_all_threads']:.1f}x")
+    print(f"twin_compiled_vs_mujoco_rollout: {rates['twin_compiled'] / rates['mujoco_all_threads']:.1f}x")
     print(f"vector_env_vs_dm_control_loop: {rates['vector_env'] / rates['python_loop']:.1f}x")
+    print(
+        f"compiled_closed_loop_vs_vector_env: baseline {rates['twin_compiled'] / rates['vector_env']:.2f}x, "
+        f"gfs {rates['twin_gfs_compiled'] / rates['vector_env']:.2f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -22,7 +22,7 @@ def _run(*argv: str) -> list[str]:
 @pytest.mark.parametrize(
     "script, args, last",
     [
-        ("benchmarks/bench_rollout.py", ["--quick"], "vector_env_vs_dm_control_loop: "),
+        ("benchmarks/bench_rollout.py", ["--quick"], "compiled_closed_loop_vs_vector_env: baseline "),
         (
             "benchmarks/bench_fuzzy.py",
             ["--batch", "2000", "--skfuzzy", "3", "--closed-loop-episodes", "8"],

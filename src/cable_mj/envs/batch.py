@@ -378,6 +378,8 @@ class BatchEnv:
         if self._strikes:
             self._strike()
         kernels.command(
+            0,
+            self.batch,
             command,
             self.rows.constants[kernels.V_MAX],
             self.faults.motor_off,
@@ -414,13 +416,10 @@ class BatchEnv:
         inside = (self.acc[kernels.IN_AFTER] - inside_before) / p.substeps
         return self.observe(), reward, done, {"broken": broken, "time_limit": time_limit, "inside": inside}
 
-    def kernel_view(self) -> tuple:
-        """The arrays and settings :func:`kernels.period` steps in place, for a loop that runs
-        many periods inside one compiled call (Q-learning's): valid until the next reset. Only
-        what that kernel does: the twin, one velocity frame, the paper's inputs, no recorder,
-        no moving target and no mid-episode fault (the loop draws the sensor noise, the kernel adds it)."""
-        p, r, s, f = self.params, self.rows, self.backend, self.faults
-        if (
+    @property
+    def compilable(self) -> bool:
+        """Whether :meth:`kernel_view` serves these episodes (see there)."""
+        return not (
             self.backend.name != "twin"
             or len(self._frames) != 1
             or self.observations != "paper"
@@ -428,7 +427,22 @@ class BatchEnv:
             or self.moving.any()
             or self._strikes
             or self._freezes
-        ):
+        )
+
+    def noise_draws(self, periods: int) -> np.ndarray:
+        """The standard normal draws (periods, B, N, 4) the sensor noise of the next ``periods``
+        steps takes from :attr:`rng`, in the order :meth:`step` would take them; (periods, 0, N, 4)
+        when no row has noise, as step draws nothing then."""
+        shape = (periods, self.batch if self.noise.any() else 0, self.params.n_robots, 4)
+        return self.rng.normal(size=shape) if shape[1] else np.zeros(shape)
+
+    def kernel_view(self) -> tuple:
+        """The arrays and settings :func:`kernels.period` steps in place, for a loop that runs
+        many periods inside one compiled call (Q-learning's): valid until the next reset. Only
+        what that kernel does: the twin, one velocity frame, the paper's inputs, no recorder,
+        no moving target and no mid-episode fault (the loop draws the sensor noise, the kernel adds it)."""
+        p, r, s, f = self.params, self.rows, self.backend, self.faults
+        if not self.compilable:
             raise CableMJError("a compiled loop runs the twin with one frame, paper inputs and no recorder or faults")
         home_x, home_y = np.ascontiguousarray(r.home_obj[:, 0]), np.ascontiguousarray(r.home_obj[:, 1])
         system = (r.constants, r.rx, r.ry, r.tx, r.ty, home_x, home_y, r.intact, r.track_from, r.hold)

@@ -20,6 +20,7 @@ import dataclasses
 from collections.abc import Sequence
 from typing import Protocol
 
+import numba
 import numpy as np
 
 from cable_mj.envs.observations import check_frame, check_frames, check_observations, input_count
@@ -78,6 +79,14 @@ class DecentralisedPolicy:
 
     def check_inputs(self, inputs: np.ndarray) -> None:
         check_team_inputs(inputs, self.n_robots, self.observations)
+
+    def kernel(self, batch: int):
+        """The compiled form (:mod:`cable_mj.envs.compiled`) when every robot runs the one
+        controller and it has one (``kernel(batch)``), else None."""
+        first = self.controllers[0]
+        if any(c is not first for c in self.controllers) or not hasattr(first, "kernel"):
+            return None
+        return first.kernel(batch)
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """(B, N, K) scaled inputs (K: the observation set's width) -> (B, N) voltages."""
@@ -144,6 +153,18 @@ class BaselineController:
     def act(self, inputs: np.ndarray) -> np.ndarray:
         rho = inputs[:, 0] * self.scale
         return np.clip(self.hold + self.gain * rho, -self.v_max, self.v_max)
+
+    def kernel(self, batch: int):
+        return _baseline_act, (self.scale, self.hold, self.gain, self.v_max)
+
+
+@numba.njit(error_model="numpy", cache=True)
+def _baseline_act(weights, inputs, volts, lo, hi):
+    """:meth:`BaselineController.act` for every robot of episodes lo..hi-1, in the same arithmetic."""
+    scale, hold, gain, v_max = weights
+    for b in range(lo, hi):
+        for i in range(inputs.shape[1]):
+            volts[b, i] = min(max(hold + gain * (inputs[b, i, 0] * scale), -v_max), v_max)
 
 
 def baseline_policy(params: CableParams) -> DecentralisedPolicy:

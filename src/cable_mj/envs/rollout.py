@@ -13,6 +13,7 @@ import numpy as np
 from tqdm import tqdm
 
 from cable_mj.envs.batch import BatchEnv, Episodes
+from cable_mj.envs.compiled import kernel_of, run_periods
 from cable_mj.envs.policy import check_policy
 from cable_mj.errors import CableMJError
 from cable_mj.physics.backends import BACKENDS
@@ -57,6 +58,7 @@ def run_episodes(
     paths=None,
     track_from_s: float = 0.0,
     faults=None,
+    compiled: bool = False,
 ) -> Episodes:
     """Run one closed-loop episode per target row from home and score it.
 
@@ -65,7 +67,9 @@ def run_episodes(
     sensor noise (one number or (B,), seeded by ``seed``), ``threads`` the worker threads
     (default: NUMBA_NUM_THREADS, every core unless set). A moving target: ``paths`` (B, K + 1, 2)
     with ``targets`` None, the tracking metrics counted from ``track_from_s``. ``faults``: mid-episode perturbations
-    (:class:`cable_mj.envs.perturbations.Faults`, one row per episode).
+    (:class:`cable_mj.envs.perturbations.Faults`, one row per episode). ``compiled``: run the
+    periods and the policy in one compiled loop where both allow it (:mod:`cable_mj.envs.compiled`;
+    the same episodes; numba builds it once per process, so it pays for long runs only).
 
     ``policy`` maps the robots' inputs (B, N, 4; its ``observations`` set's width) to voltages (B, N); a policy marked
     ``centralised = True`` (the oracle, :mod:`cable_mj.methods.oracle.planner`, the one exception to
@@ -95,6 +99,10 @@ def run_episodes(
         )
         if hasattr(policy, "brief"):
             policy.brief(env.briefing())
+        kernel = kernel_of(env, policy) if compiled else None
+        if kernel is not None:
+            run_periods(env, kernel, inputs, params.n_control_steps)
+            return env.episodes()
         for _ in tqdm(
             range(params.n_control_steps),
             disable=not progress,

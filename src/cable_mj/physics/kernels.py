@@ -385,6 +385,8 @@ def score_steps(c, dist, longest, energy, live, step0, track_from, radius, acc):
 
 @numba.njit(error_model="numpy", cache=True)
 def command(
+    lo,
+    hi,
     volts,
     v_max,
     motor_off,
@@ -400,16 +402,16 @@ def command(
     ripple_sum,
     ripple_sq,
 ):
-    """The voltage each running motor gets this period, into ``applied`` (N, B): the command
-    ``volts`` (B, N) clipped to the motor range, issued ``delay`` periods ago (``queue`` holds
-    the last commands by period modulo its length; the home hold voltage before the first), 0 V
-    from a motor's ``motor_off`` period (B, N) on (a dead motor). Accumulates the effort: |dV|
+    """The voltage each running motor of episodes lo..hi-1 gets this period, into ``applied``
+    (N, B): the command ``volts`` (B, N) clipped to the motor range, issued ``delay`` periods ago
+    (``queue`` holds the last commands by period modulo its length; the home hold voltage before
+    the first), 0 V from a motor's ``motor_off`` period (B, N) on (a dead motor). Accumulates the effort: |dV|
     against the previous period, and sums for the ripple from period ``window_from`` on (of the
     deviation from the window's first voltage, so that a steady motor's ripple is exactly 0, not
     a cancellation error)."""
-    batch, n = volts.shape
+    n = volts.shape[1]
     slots = queue.shape[0]
-    for b in range(batch):
+    for b in range(lo, hi):
         if not live[b]:
             continue
         k = steps[b]
@@ -454,8 +456,16 @@ def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scal
     and clipped, except the angle: its arguments go to ``cross`` and ``dot`` (B, N), because the
     angle must come from numpy's ``arctan2`` to equal ``observations.raw_inputs`` to the bit (libm's
     differs from numpy's SIMD one in the last bit for ~7% of arguments)."""
-    n, batch = rx.shape
-    for b in range(batch):
+    _observe_rows(
+        0, rx.shape[1], rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, out, cross, dot
+    )
+
+
+@numba.njit(error_model="numpy", inline="always")
+def _observe_rows(lo, hi, rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, out, cross, dot):
+    """:func:`observe` for the episodes lo..hi-1."""
+    n = rx.shape[0]
+    for b in range(lo, hi):
         for i in range(n):
             ox, oy = x[b] - rx[i, b], y[b] - ry[i, b]
             gx, gy = tx[b] - rx[i, b], ty[b] - ry[i, b]
@@ -478,41 +488,46 @@ def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scal
 # -- one control period, compiled end to end ---------------------------------------------------
 
 
-@numba.njit(error_model="numpy", cache=True)
+@numba.njit(error_model="numpy", cache=True, parallel=True)
 def period(system, state, control, settings, volts, noise_std, noise, inputs, progress, broken, inside):
     """One control period of :meth:`cable_mj.envs.batch.BatchEnv.step` in one call, for a loop
     that stays compiled across periods (:meth:`~cable_mj.envs.batch.BatchEnv.kernel_view` hands
     out its arrays): the command, the physics, the step's bookkeeping, then every robot's inputs
     (B, N, 4) into ``inputs``, through the sensor noise (``noise_std`` (B,) times the standard
     normal draws ``noise`` (B, N, 4); none when ``noise`` is empty); Eqn 3's ``progress``,
-    ``broken`` and the share of the period ``inside`` the radius (B,). The same numbers as
-    ``step`` except the angle, which comes from libm's ``atan2`` (numpy's SIMD one may differ in
+    ``broken`` and the share of the period ``inside`` the radius (B,). Chunks of episodes run
+    on numba's threads, each a :func:`period_rows`. The same numbers as ``step`` except the angle, which comes from libm's ``atan2`` (numpy's SIMD one may differ in
     the last bit)."""
+    batch, n = inputs.shape[:2]
+    scratch = period_scratch(batch, n)
+    for chunk in numba.prange((batch + CHUNK - 1) // CHUNK):
+        lo, hi = chunk * CHUNK, min(batch, (chunk + 1) * CHUNK)
+        period_rows(
+            lo, hi, system, state, control, settings, volts, noise_std, noise, inputs, progress, broken, inside, scratch
+        )
+
+
+@numba.njit(error_model="numpy", cache=True)
+def period_scratch(batch, n):
+    """The work arrays of a period of ``batch`` episodes of ``n`` robots (:func:`period_rows`)."""
+    ran, before, inside_before = np.empty(batch, np.bool_), np.empty(batch), np.empty(batch)
+    step0, fx, fy, longest = np.empty(batch, np.int64), np.empty(batch), np.empty(batch), np.empty(batch)
+    return ran, before, inside_before, step0, fx, fy, longest, np.empty((batch, n)), np.empty((batch, n))
+
+
+@numba.njit(error_model="numpy", cache=True)
+def period_rows(
+    lo, hi, system, state, control, settings, volts, noise_std, noise, inputs, progress, broken, inside, scratch
+):
+    """:func:`period` for the episodes lo..hi-1 alone, its physics on the calling thread: what a
+    loop that spreads chunks of episodes over threads runs (:mod:`cable_mj.envs.compiled`), to
+    the bit the same per episode."""
+    _begin_rows(lo, hi, system, state, control, settings, volts, scratch)
     c, rx, ry, tx, ty, cx, cy, intact, track_from, hold = system
     x, y, vx, vy, p, v, dx, dy, reach = state
-    motor_off, delay, queue, steps, live, applied, abs_dv, ripple_ref, ripple_sum, ripple_sq, acc = control
-    window_from, n_periods, substeps, radius, robot_frame, rho_scale, v_scale, phi_scale = settings
-    n, batch = rx.shape
-    ran = live.copy()
-    command(
-        volts,
-        c[V_MAX],
-        motor_off,
-        delay,
-        queue,
-        steps,
-        live,
-        hold,
-        window_from,
-        applied,
-        abs_dv,
-        ripple_ref,
-        ripple_sum,
-        ripple_sq,
-    )
-    before, inside_before, step0 = acc[DIST].copy(), acc[IN_AFTER].copy(), steps * substeps + 1
-    fx, fy, longest = np.empty(batch), np.empty(batch), np.empty(batch)
-    advance(
+    step0, fx, fy, longest = scratch[3], scratch[4], scratch[5], scratch[6]
+    live, applied, acc, substeps, radius = control[4], control[5], control[10], settings[2], settings[3]
+    _advance_chunk(
         c,
         rx,
         ry,
@@ -538,16 +553,50 @@ def period(system, state, control, settings, volts, noise_std, noise, inputs, pr
         fx,
         fy,
         longest,
+        lo,
+        hi,
     )
-    for b in range(batch):
+    _end_rows(lo, hi, system, state, control, settings, noise_std, noise, inputs, progress, broken, inside, scratch)
+
+
+@numba.njit(error_model="numpy", inline="always")
+def _begin_rows(lo, hi, system, state, control, settings, volts, scratch):
+    """A period's start for episodes lo..hi-1: the command, and what its end compares against."""
+    c, hold = system[0], system[9]
+    steps, live, acc, window_from, substeps = control[3], control[4], control[10], settings[0], settings[2]
+    ran, before, inside_before, step0 = scratch[0], scratch[1], scratch[2], scratch[3]
+    for b in range(lo, hi):
+        ran[b] = live[b]
+    # control: motor_off, delay, queue, steps, live, then applied and the effort sums, then acc
+    command(lo, hi, volts, c[V_MAX], *control[:5], hold, window_from, *control[5:10])
+    for b in range(lo, hi):
+        before[b], inside_before[b], step0[b] = acc[DIST, b], acc[IN_AFTER, b], steps[b] * substeps + 1
+
+
+@numba.njit(error_model="numpy", inline="always")
+def _end_rows(lo, hi, system, state, control, settings, noise_std, noise, inputs, progress, broken, inside, scratch):
+    """A period's end for episodes lo..hi-1: the step's bookkeeping, then the robots' inputs."""
+    c, rx, ry, tx, ty, cx, cy, intact, track_from, hold = system
+    x, y, vx, vy, p, v, dx, dy, reach = state
+    steps, live, acc = control[3], control[4], control[10]
+    n_periods, substeps, robot_frame, rho_scale, v_scale, phi_scale = (
+        settings[1],
+        settings[2],
+        settings[4],
+        settings[5],
+        settings[6],
+        settings[7],
+    )
+    ran, before, inside_before, cross, dot = scratch[0], scratch[1], scratch[2], scratch[7], scratch[8]
+    n = rx.shape[0]
+    for b in range(lo, hi):
         steps[b] += ran[b]
         progress[b] = before[b] - acc[DIST, b] if ran[b] else 0.0
         broken[b] = ran[b] and not live[b]
         live[b] = live[b] and steps[b] < n_periods
         inside[b] = (acc[IN_AFTER, b] - inside_before[b]) / substeps
-    cross, dot = np.empty((batch, n)), np.empty((batch, n))
-    observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, inputs, cross, dot)
-    for b in range(batch):
+    _observe_rows(lo, hi, rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, inputs, cross, dot)
+    for b in range(lo, hi):
         for i in range(n):
             phi = np.arctan2(cross[b, i], dot[b, i])
             phi = np.pi if phi <= -np.pi else phi

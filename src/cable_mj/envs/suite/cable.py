@@ -248,6 +248,8 @@ class Reach(base.Task):
         self._dist_before = physics.distance_to_target()
         n, unused = self.params.n_robots, np.zeros(1)
         kernels.command(
+            0,
+            1,
             volts[None],
             np.array([self.params.max_voltage]),
             np.full((1, n), NEVER),  # every motor on

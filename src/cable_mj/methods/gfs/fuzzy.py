@@ -443,6 +443,11 @@ class FuzzyTeamPolicy(DecentralisedPolicy):
             self._param_row = (batch, np.ascontiguousarray((self._first + per_row).ravel()))
         return self._param_row[1]
 
+    def kernel(self, batch: int):
+        """The compiled form (:mod:`cable_mj.envs.compiled`): the same kernel on the same rows."""
+        rows = np.arange(batch * self.n_robots)
+        return _team_act, (rows, self._param_rows(batch), *self._systems, self._fis.universe, self._fis.no_fire)
+
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """(B, N, 4) scaled inputs -> (B, N) voltages, robot i's from row i alone."""
         self.check_inputs(inputs)
@@ -450,6 +455,14 @@ class FuzzyTeamPolicy(DecentralisedPolicy):
         flat = np.ascontiguousarray(inputs, dtype=np.float64).reshape(-1, N_INPUTS)
         out = _evaluate_rows(flat, np.arange(batch * n), self._param_rows(batch), self._systems, self._fis)
         return out.reshape(batch, n)
+
+
+@numba.njit(error_model="numpy", cache=True)
+def _team_act(weights, inputs, volts, lo, hi):
+    """:meth:`FuzzyTeamPolicy.__call__` for the robots of episodes lo..hi-1 (weights: its kernel's)."""
+    batch, n = volts.shape
+    flat, out = inputs.reshape((batch * n, N_INPUTS)), volts.reshape(batch * n)
+    _infer_rows(lo * n, hi * n, flat, *weights, out)
 
 
 def team_policy(genes: np.ndarray, params: CableParams, frame: str = "world", name: str = "gfs") -> FuzzyTeamPolicy:

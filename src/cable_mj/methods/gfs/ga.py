@@ -260,7 +260,7 @@ def scores(cfg: GAConfig, teams: np.ndarray, split: tuple[Scenarios, ...]) -> np
     for scen in split:
         k = len(scen.targets)
         policy = fuzzy.team_policy(np.repeat(teams, k, axis=0), scen.params, cfg.frame)
-        episodes = run_episodes(scen.params, policy, backend="twin", **scen.tiled(p))
+        episodes = run_episodes(scen.params, policy, backend="twin", compiled=True, **scen.tiled(p))
         objective.append(
             episode_objective(episodes, scen.params, cfg.outside_weight, cfg.failure_weight, cfg.effort_weight).reshape(
                 p, k

@@ -236,7 +236,7 @@ def run_batch(
     beta = cfg.beta if cfg.variant == "hysteretic" else cfg.alpha
     n, batch = params.n_robots, len(targets)
     x = env.reset(targets, **(episode_kwargs or {}))
-    view, noisy = env.kernel_view(), bool(env.noise.any())
+    view = env.kernel_view()
     s, live, returns = state_index(x, edges), np.ones(batch, bool), np.zeros(batch)
     previous = np.full((batch, n), order[0])
     constants = (np.concatenate(edges), np.array([len(e) for e in edges]), order, levels)
@@ -246,7 +246,7 @@ def run_batch(
         explores, sides = np.empty((count, batch, n), bool), np.empty((count, batch, n), np.int64)
         for k in range(count):  # period by period: the order a Python loop would draw them in
             explores[k], sides[k] = exploration(tables.rng, eps, (batch, n))
-        noise = env.rng.normal(size=(count, batch, n, 4)) if noisy else np.zeros((count, 0, n, 4))
+        noise = env.noise_draws(count)
         with kernel_threads(batch, env.backend.threads):
             episode, draws = (x, s, previous, live, returns), (env.noise, noise, explores, sides)
             _learn_periods(view, episode, draws, (tables.q, tables.visits, tables.input_sum), constants, rates)
