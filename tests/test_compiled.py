@@ -5,11 +5,12 @@ import numpy as np
 import pytest
 
 from cable_mj.envs.batch import BatchEnv
-from cable_mj.envs.compiled import kernel_of
+from cable_mj.envs.compiled import chunk_size, kernel_of
 from cable_mj.envs.policy import baseline_policy
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.tasks import TASKS, episode_draw, standard_targets
 from cable_mj.methods import load_policy
+from cable_mj.physics.kernels import CHUNK
 from cable_mj.physics.params import CableParams
 
 FIELDS = ("cost", "arrival_time", "settling_time", "sse", "t_end", "energy_j", "mean_abs_dv", "ripple_v")
@@ -101,3 +102,13 @@ def test_where_the_loop_cannot_serve_there_is_no_kernel():
         env = BatchEnv(params, 4, **kwargs)
         env.reset(targets)
         assert kernel_of(env, policy) is None, kwargs
+
+
+@pytest.mark.parametrize("batch, threads", [(456, 2), (4096, 2), (130, 2), (100, 1), (1, 4), (129, 3)])
+def test_the_threads_share_the_chunks_evenly(batch, threads):
+    """Each thread's equal run of chunks holds as many episodes as another's, to within one per chunk."""
+    size = chunk_size(batch, threads)
+    runs = -(-batch // (threads * CHUNK))  # chunks per thread
+    episodes = [max(0, min(batch, (t + 1) * runs * size) - t * runs * size) for t in range(threads)]
+    assert size <= CHUNK and sum(episodes) == batch
+    assert max(episodes) - min(episodes) <= runs

@@ -45,11 +45,21 @@ def run_periods(env, kernel, inputs: np.ndarray, periods: int) -> None:
     progress, broken, inside = np.empty(batch), np.empty(batch, np.bool_), np.empty(batch)
     scratch = kernels.period_scratch(batch, n)
     with kernel_threads(batch, env.backend.threads):
+        size = chunk_size(batch, numba.get_num_threads())
         for first in range(0, periods, PERIODS_PER_CALL):
             noise = env.noise_draws(min(PERIODS_PER_CALL, periods - first))
-            loop(view, weights, env.noise, noise, inputs, volts, progress, broken, inside, scratch)
+            loop(view, weights, env.noise, noise, inputs, volts, progress, broken, inside, scratch, size)
             if not env.running.any():
                 return
+
+
+def chunk_size(batch: int, threads: int) -> int:
+    """Episodes per chunk: at most :data:`~cable_mj.physics.kernels.CHUNK`, in a number of chunks
+    that the threads share evenly (numba hands each thread an equal run of them), so that no
+    thread idles through the others' last chunk: 456 episodes on 2 threads are 8 chunks of 57,
+    not 7 of 64 and one of 8."""
+    chunks = threads * -(-batch // (threads * kernels.CHUNK))
+    return -(-batch // chunks)
 
 
 _LOOPS: dict = {}
@@ -61,13 +71,13 @@ def _loop(act):
     if act not in _LOOPS:
 
         @numba.njit(error_model="numpy", parallel=True)
-        def loop(view, weights, noise_std, noise, inputs, volts, progress, broken, inside, scratch):
-            """``len(noise)`` periods of every chunk of episodes in place, a chunk's periods on
-            one thread (its episodes need nothing of the others'), until its episodes end."""
+        def loop(view, weights, noise_std, noise, inputs, volts, progress, broken, inside, scratch, size):
+            """``len(noise)`` periods of every chunk of ``size`` episodes in place, a chunk's
+            periods on one thread (its episodes need nothing of the others'), until its episodes end."""
             system, state, control, settings = view
             live, batch = control[4], inputs.shape[0]
-            for chunk in numba.prange((batch + kernels.CHUNK - 1) // kernels.CHUNK):
-                lo, hi = chunk * kernels.CHUNK, min(batch, (chunk + 1) * kernels.CHUNK)
+            for chunk in numba.prange((batch + size - 1) // size):
+                lo, hi = chunk * size, min(batch, (chunk + 1) * size)
                 for k in range(len(noise)):
                     if not live[lo:hi].any():
                         break
