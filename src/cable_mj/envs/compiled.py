@@ -62,6 +62,16 @@ def chunk_size(batch: int, threads: int) -> int:
     return -(-batch // chunks)
 
 
+@numba.njit(error_model="numpy", cache=True)
+def baseline_act(weights, inputs, volts, lo, hi):
+    """The hand rule's :meth:`~cable_mj.envs.policy.BaselineController.act` for every robot of
+    episodes lo..hi-1, in the same arithmetic (here, not beside it, so that the CLI imports no numba)."""
+    scale, hold, gain, v_max = weights
+    for b in range(lo, hi):
+        for i in range(inputs.shape[1]):
+            volts[b, i] = min(max(hold + gain * (inputs[b, i, 0] * scale), -v_max), v_max)
+
+
 _LOOPS: dict = {}
 
 

@@ -20,7 +20,6 @@ import dataclasses
 from collections.abc import Sequence
 from typing import Protocol
 
-import numba
 import numpy as np
 
 from cable_mj.envs.observations import check_frame, check_frames, check_observations, input_count
@@ -155,16 +154,9 @@ class BaselineController:
         return np.clip(self.hold + self.gain * rho, -self.v_max, self.v_max)
 
     def kernel(self, batch: int):
-        return _baseline_act, (self.scale, self.hold, self.gain, self.v_max)
+        from cable_mj.envs.compiled import baseline_act  # numba, only when a loop is compiled
 
-
-@numba.njit(error_model="numpy", cache=True)
-def _baseline_act(weights, inputs, volts, lo, hi):
-    """:meth:`BaselineController.act` for every robot of episodes lo..hi-1, in the same arithmetic."""
-    scale, hold, gain, v_max = weights
-    for b in range(lo, hi):
-        for i in range(inputs.shape[1]):
-            volts[b, i] = min(max(hold + gain * (inputs[b, i, 0] * scale), -v_max), v_max)
+        return baseline_act, (self.scale, self.hold, self.gain, self.v_max)
 
 
 def baseline_policy(params: CableParams) -> DecentralisedPolicy:
