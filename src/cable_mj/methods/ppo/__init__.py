@@ -50,7 +50,8 @@ METHODS = (
             ("critic", "privileged"),
         ),
         train_hint="cable-mj train ppo --robots 3 5 --task reach-random --observations proprio --memory history "
-        "--critic privileged",
+        "--critic privileged --total-env-steps 12000000 "
+        "--validate-on reach reach-fast reach-heavy reach-edge reach-noisy reach-random",
         summary="PPO on each robot's own memory (its last observations and commands, a clock, its motor's fit); "
         "in training its critic is also told each episode's physics",
     ),
