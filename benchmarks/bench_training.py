@@ -1,9 +1,11 @@
 """Training speed at N = 5, each trainer as a user runs it (``cable-mj train ...``), one run.
 
 (a) ``ga``: the shipped GA recipe (``cable-mj train gfs --robots 5 --validation 50
-    --seeded-fraction 1.0 --rule-mutation-rate 0.01``) for 1 and for 3 generations; their
-    difference over 2 is one generation (start-up, the knowledge seed's scoring and the file are
-    in both), projected to the shipped run's 100 generations;
+    --seeded-fraction 1.0 --rule-mutation-rate 0.01``) for 1 and for 100 generations (by
+    default); their difference over 99 is a generation (start-up, numba's build of the compiled
+    loop, the knowledge seed's scoring and the file are in both), projected to the shipped run's
+    100 generations. Fewer generations do not project: the first ones run faster than the later
+    ones (why is not measured), so 1 and 3 gave 0.9 min for a run that took 3.1;
 (b) ``qlearn``: ``cable-mj train qlearn --robots 5`` with its defaults, start to file;
 (c) ``ppo``: ``cable-mj train ppo --robots 5 --total-env-steps S``: env-steps per second of wall
     time, and the run's own training clock at its first validation with all 50 targets held
@@ -61,7 +63,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--ppo-env-steps", type=int, default=2_000_000, help="PPO's budget here (default 2 M)")
     parser.add_argument("--qlearn-episodes", type=int, help="Q-learning episodes (default: its own)")
-    parser.add_argument("--ga-generations", type=int, nargs=2, default=(1, 3), metavar=("FEW", "MORE"))
+    parser.add_argument("--ga-generations", type=int, nargs=2, default=(1, 100), metavar=("FEW", "MORE"))
     parser.add_argument(
         "--ga-threads", type=int, default=1, help="numba threads of the GA runs (default 1, the command's own default)"
     )
