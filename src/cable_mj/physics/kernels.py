@@ -405,10 +405,10 @@ def command(
     """The voltage each running motor of episodes lo..hi-1 gets this period, into ``applied``
     (N, B): the command ``volts`` (B, N) clipped to the motor range, issued ``delay`` periods ago
     (``queue`` holds the last commands by period modulo its length; the home hold voltage before
-    the first), 0 V from a motor's ``motor_off`` period (B, N) on (a dead motor). Accumulates the effort: |dV|
-    against the previous period, and sums for the ripple from period ``window_from`` on (of the
-    deviation from the window's first voltage, so that a steady motor's ripple is exactly 0, not
-    a cancellation error)."""
+    the first), 0 V from a motor's ``motor_off`` period (B, N) on (a dead motor). Accumulates the
+    effort: |dV| against the previous period, and sums for the ripple from period ``window_from``
+    on (of the deviation from the window's first voltage, so that a steady motor's ripple is
+    exactly 0, not a cancellation error)."""
     n = volts.shape[1]
     slots = queue.shape[0]
     for b in range(lo, hi):
@@ -496,8 +496,8 @@ def period(system, state, control, settings, volts, noise_std, noise, inputs, pr
     (B, N, 4) into ``inputs``, through the sensor noise (``noise_std`` (B,) times the standard
     normal draws ``noise`` (B, N, 4); none when ``noise`` is empty); Eqn 3's ``progress``,
     ``broken`` and the share of the period ``inside`` the radius (B,). Chunks of episodes run
-    on numba's threads, each a :func:`period_rows`. The same numbers as ``step`` except the angle, which comes from libm's ``atan2`` (numpy's SIMD one may differ in
-    the last bit)."""
+    on numba's threads, each a :func:`period_rows`. The same numbers as ``step`` except the
+    angle, which comes from libm's ``atan2`` (numpy's SIMD one may differ in the last bit)."""
     batch, n = inputs.shape[:2]
     scratch = period_scratch(batch, n)
     for chunk in numba.prange((batch + CHUNK - 1) // CHUNK):
