@@ -15,24 +15,36 @@
 Every run is on one numba thread (the commands' default, for a shared machine) except the
 GA's, on ``--ga-threads T``: its 456 x 5 fuzzy evaluations per period are threaded, so on two
 quiet cores ``--ga-threads 2`` is what a laptop user would pass (Q-learning's 100 episodes
-stay on one thread, and PPO's numba threads compete with torch's; benchmarks/README.md). Each
+stay on one thread, and PPO's numba threads compete with torch's; benchmarks/README.md), and
+PPO's torch, on ``--ppo-torch-threads T`` (its update's matrix products and activations). Each
 line gives wall and CPU seconds (the child processes' user + system time). The last lines are
 the figures against the aims (GA: 100 generations in 3 minutes; Q-learning: 1 minute; PPO:
-50/50 validation successes in 3 minutes). Not part of the test suite
+50/50 validation successes in 3 minutes).
+
+``--profile`` prints instead where PPO's time goes: one ``--ppo-env-steps`` run in this process
+under cProfile, split into its learner's parts (the update, collecting, validation) and the torch
+kernels the update is made of, and beside it torch's ``tanh`` (the networks' activation) timed
+against ``sigmoid`` on a minibatch's hidden layer. Not part of the test suite
 (tests/test_benchmarks.py only checks that it runs, at toy sizes).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import cProfile
+import io
 import json
 import os
+import pstats
 import resource
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from timing import fastest  # benchmarks/timing.py, beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 GA_RECIPE = ["--robots", "5", "--validation", "50", "--seeded-fraction", "1.0", "--rule-mutation-rate", "0.01"]
@@ -59,6 +71,58 @@ def train(*argv: str, out: Path, threads: int = 1) -> tuple[float, float]:
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
+#: What ``--profile`` splits PPO's run into. The learner's parts, by their functions in
+#: cable_mj/methods/ppo/learner.py (inclusive time), and torch's kernels, by cProfile's names of
+#: its builtins (all their calls; the backward pass and Adam run only in the update).
+PPO_PARTS = {"update": "ppo_update", "collecting": "collect", "validation": "validate"}
+TORCH_KERNELS = {
+    "tanh": "<built-in method torch.tanh>",
+    "backward": "<method 'run_backward' of 'torch._C._EngineBase' objects>",
+    "linear layers": "<built-in method torch._C._nn.linear>",
+    "Adam": "_single_tensor_adam",
+}
+
+
+def ppo_split(env_steps: int) -> tuple[float, dict[str, float], dict[str, float]]:
+    """(seconds, learner parts and the rest, torch kernels) of ``cable-mj train ppo --robots 5`` for
+    ``env_steps`` in this process (one numba and one torch thread, the command's defaults), under
+    cProfile; its file goes to a temporary directory."""
+    from cable_mj.cli import main as cli
+
+    profiler = cProfile.Profile()
+    with tempfile.TemporaryDirectory() as tmp:
+        argv = ["train", "ppo", "--robots", "5", "--total-env-steps", str(env_steps), "--out", f"{tmp}/ppo5.json"]
+        start = time.perf_counter()
+        with contextlib.redirect_stdout(io.StringIO()):  # its "wrote ..." line
+            profiler.runcall(cli, argv)
+        total = time.perf_counter() - start
+    parts = dict.fromkeys(PPO_PARTS, 0.0)
+    kernels = dict.fromkeys(TORCH_KERNELS, 0.0)
+    learner = os.path.join("methods", "ppo", "learner.py")
+    for (path, _, name), (_, _, _, inclusive, _) in pstats.Stats(profiler).stats.items():  # type: ignore[attr-defined]
+        parts.update(
+            {part: parts[part] + inclusive for part, fn in PPO_PARTS.items() if path.endswith(learner) and name == fn}
+        )
+        kernels.update({kernel: kernels[kernel] + inclusive for kernel, fn in TORCH_KERNELS.items() if name == fn})
+    parts["rest"] = total - sum(parts.values())  # start-up, imports, checkpoints, the file
+    return total, parts, kernels
+
+
+def print_ppo_profile(env_steps: int) -> None:
+    import torch
+
+    total, parts, kernels = ppo_split(env_steps)
+    print(f"ppo {env_steps / 1e6:.2f} M env-steps under cProfile: {total:.1f} s")
+    for title, split in (("learner", parts), ("torch kernels", kernels)):
+        print(f"{title}: " + ", ".join(f"{part} {t:.1f} s ({100 * t / total:.0f}%)" for part, t in split.items()))
+    torch.set_num_threads(1)
+    hidden = torch.randn(4096, 64)  # a minibatch's hidden layer (minibatch_size x hidden)
+    tanh, sigmoid = (1e3 * fastest(lambda f=f: f(hidden), 50) for f in (torch.tanh, torch.sigmoid))
+    print(
+        f"torch.tanh vs torch.sigmoid on a (4096, 64) float32 tensor, 1 thread: {tanh:.2f} ms vs {sigmoid:.2f} ms ({tanh / sigmoid:.1f}x)"
+    )
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--ppo-env-steps", type=int, default=2_000_000, help="PPO's budget here (default 2 M)")
@@ -67,9 +131,20 @@ def main() -> int:
     parser.add_argument(
         "--ga-threads", type=int, default=1, help="numba threads of the GA runs (default 1, the command's own default)"
     )
+    parser.add_argument(
+        "--ppo-torch-threads",
+        type=int,
+        default=1,
+        help="torch threads of the PPO run (default 1, the command's own default)",
+    )
+    parser.add_argument("--profile", action="store_true", help="where PPO's time goes, instead of the timed runs")
     args = parser.parse_args()
+    if args.profile:
+        print_ppo_profile(args.ppo_env_steps)
+        return 0
     print(
-        f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; N = 5, GA on {args.ga_threads} thread(s)"
+        f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}; N = 5, GA on {args.ga_threads} thread(s), "
+        f"PPO's torch on {args.ppo_torch_threads}"
     )
     projected = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -91,7 +166,15 @@ def main() -> int:
         projected["qlearn"] = wall
 
         ppo_out = Path(tmp) / "ppo5.json"
-        wall, cpu = train("ppo", "--robots", "5", "--total-env-steps", str(args.ppo_env_steps), out=ppo_out)
+        ppo_args = [
+            "--robots",
+            "5",
+            "--total-env-steps",
+            str(args.ppo_env_steps),
+            "--torch-threads",
+            str(args.ppo_torch_threads),
+        ]
+        wall, cpu = train("ppo", *ppo_args, out=ppo_out)
         meta = json.loads(ppo_out.read_text())["metadata"]
         print(
             f"ppo {meta['env_steps'] / 1e6:.2f} M env-steps: {wall:.1f} s wall, {cpu:.1f} s CPU, "

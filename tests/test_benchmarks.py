@@ -71,3 +71,13 @@ def test_the_training_benchmark_runs():
         "8192",
     )
     assert lines[-3].startswith("ga_100_generations: ") and lines[-1].startswith("ppo_to_50_of_50: ")
+
+
+@pytest.mark.slow
+def test_the_training_benchmark_profiles_ppo():
+    lines = _run("benchmarks/bench_training.py", "--profile", "--ppo-env-steps", "8192")
+    assert lines[0].startswith("ppo 0.01 M env-steps under cProfile: ")
+    total = float(lines[0].split(": ")[1].split()[0])
+    learner = [float(part.split()[-3]) for part in lines[1].split(": ", 1)[1].split(", ")]
+    assert lines[1].startswith("learner: update ") and sum(learner) == pytest.approx(total, abs=0.3)  # printed to 0.1 s
+    assert learner[0] > 0 and lines[2].startswith("torch kernels: tanh ") and lines[3].endswith("x)")
