@@ -100,10 +100,12 @@ def ppo_split(env_steps: int) -> tuple[float, dict[str, float], dict[str, float]
     kernels = dict.fromkeys(TORCH_KERNELS, 0.0)
     learner = os.path.join("methods", "ppo", "learner.py")
     for (path, _, name), (_, _, _, inclusive, _) in pstats.Stats(profiler).stats.items():  # type: ignore[attr-defined]
-        parts.update(
-            {part: parts[part] + inclusive for part, fn in PPO_PARTS.items() if path.endswith(learner) and name == fn}
-        )
-        kernels.update({kernel: kernels[kernel] + inclusive for kernel, fn in TORCH_KERNELS.items() if name == fn})
+        for part, fn in PPO_PARTS.items():
+            if path.endswith(learner) and name == fn:
+                parts[part] += inclusive
+        for kernel, fn in TORCH_KERNELS.items():
+            if name == fn:
+                kernels[kernel] += inclusive
     parts["rest"] = total - sum(parts.values())  # start-up, imports, checkpoints, the file
     return total, parts, kernels
 
