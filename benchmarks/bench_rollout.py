@@ -33,11 +33,9 @@ so the shares lean towards them; the kernels are single calls and are timed as t
 from __future__ import annotations
 
 import argparse
-import cProfile
 import importlib.util
 import os
 import platform
-import pstats
 import subprocess
 import sys
 import time
@@ -54,7 +52,7 @@ from cable_mj.envs.target_sets import sample_targets
 from cable_mj.methods import load_policy
 from cable_mj.physics.params import CableParams
 
-from timing import fastest, resident_mib  # benchmarks/timing.py, beside this script
+from timing import fastest, profiled, resident_mib  # benchmarks/timing.py, beside this script
 
 N_ROBOTS = 5
 #: (episodes, horizon s) per measurement: full run, then --quick.
@@ -229,13 +227,10 @@ def period_split(method: str, episodes: int, horizon_s: float) -> dict[str, floa
     policy = load_policy(method, params)
     targets = sample_targets(params, episodes, seed=1)
     run_episodes(params.with_episode(2 * params.control_period), policy, targets)
-    profiler = cProfile.Profile()
-    start = time.perf_counter()
-    profiler.runcall(run_episodes, params, policy, targets)
-    total = time.perf_counter() - start
+    total, table = profiled(run_episodes, params, policy, targets)
     call = type(policy).__call__.__code__  # the team's call, wherever its class is defined
     split = {"physics kernels": 0.0, "observations": 0.0, "policy": 0.0}
-    for key, (_, _, own, inclusive, _) in pstats.Stats(profiler).stats.items():  # type: ignore[attr-defined]
+    for key, (_, _, own, inclusive, _) in table.items():
         path, _, name = key
         if key == (call.co_filename, call.co_firstlineno, call.co_name):
             split["policy"] += inclusive

@@ -7,17 +7,21 @@
     100 generations. Fewer generations do not project: the first ones run faster than the later
     ones (why is not measured), so 1 and 3 gave 0.9 min for a run that took 3.1;
 (b) ``qlearn``: ``cable-mj train qlearn --robots 5`` with its defaults, start to file;
-(c) ``ppo``: ``cable-mj train ppo --robots 5 --total-env-steps S``: env-steps per second of wall
-    time, and the run's own training clock at its first validation with all 50 targets held
-    (from its learning curve; if the budget ends first, the env-steps where the shipped
-    ``ppo5.json`` first held them, at this run's rate).
+(c) ``ppo``: ``cable-mj train ppo --robots 5 --total-env-steps S --update-epochs E``: env-steps
+    per second of wall time, and the run's own training clock at its first validation with all 50
+    targets held (from its learning curve; if the budget ends first, the env-steps where the
+    shipped ``ppo5.json`` first held them, at this run's rate). ``--ppo-update-epochs 1``
+    (``--ppo-env-steps 3000000``) is the quick recipe: each rollout seen once, so an update costs
+    a quarter of the default's four passes, for a few more env-steps of the cheap twin.
 
-Every run is on one numba thread (the commands' default, for a shared machine) except the
-GA's, on ``--ga-threads T``: its 456 x 5 fuzzy evaluations per period are threaded, so on two
-quiet cores ``--ga-threads 2`` is what a laptop user would pass (Q-learning's 100 episodes
-stay on one thread, and PPO's numba threads compete with torch's; benchmarks/README.md), and
-PPO's torch, on ``--ppo-torch-threads T`` (its update's matrix products and activations). Each
-line gives wall and CPU seconds (the child processes' user + system time). The last lines are
+First, a toy run of each trainer in a fresh numba cache builds the kernels (its own line), so
+the timed runs measure training, as a user's runs do from the second on. Every run is on one
+numba thread (the commands' default, for a shared machine) except the GA's, on
+``--ga-threads T``: its 456 x 5 fuzzy evaluations per period are threaded, so on two quiet
+cores ``--ga-threads 2`` is what a laptop user would pass (Q-learning's 100 episodes stay on one
+thread, and PPO's numba threads compete with torch's; benchmarks/README.md), and PPO's torch, on
+``--ppo-torch-threads T`` (its update's matrix products and activations). Each line gives wall
+and CPU seconds (the child processes' user + system time). The last lines are
 the figures against the aims (GA: 100 generations in 3 minutes; Q-learning: 1 minute; PPO:
 50/50 validation successes in 3 minutes).
 
@@ -32,11 +36,9 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import cProfile
 import io
 import json
 import os
-import pstats
 import resource
 import subprocess
 import sys
@@ -44,12 +46,24 @@ import tempfile
 import time
 from pathlib import Path
 
-from timing import fastest  # benchmarks/timing.py, beside this script
+from timing import fastest, profiled  # benchmarks/timing.py, beside this script
 
 ROOT = Path(__file__).resolve().parents[1]
 GA_RECIPE = ["--robots", "5", "--validation", "50", "--seeded-fraction", "1.0", "--rule-mutation-rate", "0.01"]
 #: ``cable-mj`` in this interpreter (the script's venv or PYTHONPATH=src).
 CLI = "import sys; from cable_mj.cli import main; sys.exit(main(sys.argv[1:]))"
+#: A toy run of each trainer (its sweep budget "tiny"), first, in a fresh numba cache: it pays
+#: numba's build of the kernels the timed runs use, which a user pays once per install (55 s of a
+#: first Q-learning run against 30 s of the next, 2026-12-24), so the timed runs measure training.
+#: The GA's compiled closed loop is built again in every process (it is not cached), so its runs
+#: include it, as a user's do.
+WARM_UP = {
+    "gfs": ["--robots", "5", "--generations", "1", "--population", "4", "--scenarios", "2"]
+    + ["--validation", "2", "--elite", "1", "--tournament", "2"],
+    "qlearn": ["--robots", "5", "--episodes", "20", "--batch", "10", "--min-visits", "1", "--max-epochs", "50"],
+    "ppo": ["--robots", "5", "--total-env-steps", "192", "--num-envs", "8", "--num-steps", "8"]
+    + ["--minibatch-size", "64", "--eval-every", "2", "--val-targets", "2"],
+}
 #: The aims, in seconds.
 AIMS = {"ga_100_generations": 180.0, "qlearn": 60.0, "ppo_to_50_of_50": 180.0}
 
@@ -89,17 +103,14 @@ def ppo_split(env_steps: int) -> tuple[float, dict[str, float], dict[str, float]
     cProfile; its file goes to a temporary directory."""
     from cable_mj.cli import main as cli
 
-    profiler = cProfile.Profile()
     with tempfile.TemporaryDirectory() as tmp:
         argv = ["train", "ppo", "--robots", "5", "--total-env-steps", str(env_steps), "--out", f"{tmp}/ppo5.json"]
-        start = time.perf_counter()
         with contextlib.redirect_stdout(io.StringIO()):  # its "wrote ..." line
-            profiler.runcall(cli, argv)
-        total = time.perf_counter() - start
+            total, table = profiled(cli, argv)
     parts = dict.fromkeys(PPO_PARTS, 0.0)
     kernels = dict.fromkeys(TORCH_KERNELS, 0.0)
     learner = os.path.join("methods", "ppo", "learner.py")
-    for (path, _, name), (_, _, _, inclusive, _) in pstats.Stats(profiler).stats.items():  # type: ignore[attr-defined]
+    for (path, _, name), (_, _, _, inclusive, _) in table.items():
         for part, fn in PPO_PARTS.items():
             if path.endswith(learner) and name == fn:
                 parts[part] += inclusive
@@ -139,6 +150,12 @@ def main() -> int:
         default=1,
         help="torch threads of the PPO run (default 1, the command's own default)",
     )
+    parser.add_argument(
+        "--ppo-update-epochs",
+        type=int,
+        default=4,
+        help="passes over each rollout of the PPO run (default 4, the command's own default)",
+    )
     parser.add_argument("--profile", action="store_true", help="where PPO's time goes, instead of the timed runs")
     args = parser.parse_args()
     if args.profile:
@@ -150,6 +167,9 @@ def main() -> int:
     )
     projected = {}
     with tempfile.TemporaryDirectory() as tmp:
+        os.environ["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba")  # the children's: fresh, then warm
+        builds = {name: train(name, *argv, out=Path(tmp) / f"toy-{name}.json")[0] for name, argv in WARM_UP.items()}
+        print("toy runs in a fresh numba cache (its build): " + ", ".join(f"{n} {t:.1f} s" for n, t in builds.items()))
         few, more = args.ga_generations
         ga = {
             g: train("gfs", *GA_RECIPE, "--generations", str(g), out=Path(tmp) / f"ga{g}.json", threads=args.ga_threads)
@@ -175,11 +195,14 @@ def main() -> int:
             str(args.ppo_env_steps),
             "--torch-threads",
             str(args.ppo_torch_threads),
+            "--update-epochs",
+            str(args.ppo_update_epochs),
         ]
         wall, cpu = train("ppo", *ppo_args, out=ppo_out)
         meta = json.loads(ppo_out.read_text())["metadata"]
         print(
-            f"ppo {meta['env_steps'] / 1e6:.2f} M env-steps: {wall:.1f} s wall, {cpu:.1f} s CPU, "
+            f"ppo {meta['env_steps'] / 1e6:.2f} M env-steps, {meta['hyperparameters']['update_epochs']} epoch(s) "
+            f"per update: {wall:.1f} s wall, {cpu:.1f} s CPU, "
             f"{meta['env_steps'] / wall:,.0f} env-steps/s"
         )
         held = [r for r in meta["learning_curve"] if r["val_successes"] == r["val_of"]]

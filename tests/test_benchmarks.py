@@ -69,8 +69,11 @@ def test_the_training_benchmark_runs():
         "10",
         "--ppo-env-steps",
         "8192",
+        "--ppo-update-epochs",
+        "1",
     )
     assert lines[-3].startswith("ga_100_generations: ") and lines[-1].startswith("ppo_to_50_of_50: ")
+    assert any(line.startswith("ppo ") and " 1 epoch(s) per update: " in line for line in lines)  # it reached the run
 
 
 @pytest.mark.slow
