@@ -122,7 +122,9 @@ class PPOConfig:
     gae_lambda: float = 0.95
     #: Adam step size, annealed linearly to 0 (CleanRL's default)
     lr: float = 3e-4
-    #: passes over each rollout (CleanRL's default)
+    #: passes over each rollout (CleanRL's default). 1 is the quick recipe (with 3 M env-steps): at N = 5
+    #: it held the 50 validation targets at 1.9-2.1 M env-steps, not 1.6-1.7 M, in 0.4x the CPU time,
+    #: as the update is most of a run and the twin's steps are cheap (benchmarks/README.md)
     update_epochs: int = 4
     #: agent-periods per gradient step: ~20-100 steps per epoch at 256 envs
     minibatch_size: int = 4096
