@@ -46,12 +46,6 @@ install: $(VENV)/.installed-demo
 
 # The study on the shipped controllers; afterwards it lists every number that moved against the
 # committed study (git's copy, read before the new one replaces it).
-# numpy picks its SIMD loops by CPU: on one with AVX-512 some float64 loops (arctan2 among them)
-# differ from the AVX2 ones in the last bit, and chaotic episodes (cables breaking on reach-fast)
-# carry that bit into other counts. The demo keeps numpy on its AVX2 loops, so on any x86-64 CPU
-# with AVX2 it reproduces the committed study (docs/reproducibility.md); `NPY_DISABLE_CPU_FEATURES=
-# make demo` lets numpy use every loop the CPU has.
-demo: export NPY_DISABLE_CPU_FEATURES ?= X86_V4 AVX512_ICL AVX512_SPR
 demo: $(VENV)/.installed-demo
 	@if git show HEAD:renders/study.json > $(VENV)/study-committed.json 2>/dev/null; then \
 	  set -x; $(BIN)/cable-mj study --out renders --compare $(VENV)/study-committed.json; \

@@ -237,8 +237,7 @@ def test_a_compiled_period_is_a_step():
     """kernels.period on BatchEnv.kernel_view's arrays: the inputs, reward, breaks and inside
     share step returns, and the same state after, over periods of random commands on rows with
     their own physics, delays, dead motors, sensor noise and one cable that breaks (reeling in
-    at full voltage). Counts exactly; inputs to 1e-15: libm's atan2 may differ from numpy's SIMD
-    one in the last bit on some CPUs."""
+    at full voltage). All exactly: both take the angle from libm's atan2."""
     from cable_mj.physics import kernels
 
     rows = 6
@@ -264,7 +263,7 @@ def test_a_compiled_period_is_a_step():
         noise = compiled.rng.normal(size=(rows, 3, 4))
         obs, reward, _, info = stepped.step(volts)
         kernels.period(*view, volts, compiled.noise, noise, inputs, progress, broken, inside)
-        np.testing.assert_allclose(inputs, obs, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(inputs, obs)
         np.testing.assert_array_equal(progress, reward)
         np.testing.assert_array_equal(broken, info["broken"])
         np.testing.assert_array_equal(inside, info["inside"])

@@ -35,14 +35,11 @@ def _episodes(method, task, count, seconds, **kwargs):
     ],
 )
 def test_the_compiled_loop_runs_the_python_loops_episodes(method, task):
-    """130 episodes: two full chunks of 64 and a part, on every thread. The counts are equal; the
-    floats are equal to 1e-9 relative (libm's atan2 may differ from numpy's SIMD one in the last
-    bit on machines with AVX-512, and that moves a trajectory by far less)."""
+    """130 episodes: two full chunks of 64 and a part, on every thread: the same episodes to the bit
+    (both loops take the angle from libm's atan2)."""
     python, compiled = _episodes(method, task, 130, 3.0)
-    for name in ("success", "arrived", "broken"):
+    for name in ("success", "arrived", "broken", *FIELDS):
         np.testing.assert_array_equal(getattr(compiled, name), getattr(python, name), err_msg=name)
-    for name in FIELDS:
-        np.testing.assert_allclose(getattr(compiled, name), getattr(python, name), rtol=1e-9, atol=1e-12, err_msg=name)
 
 
 def test_a_chunk_whose_episodes_all_break_stops_and_the_rest_run_on():

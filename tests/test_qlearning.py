@@ -186,8 +186,7 @@ def python_loop(cfg, params, tables, env, targets, eps, episode_kwargs):
 def test_the_compiled_training_loop_is_a_loop_over_step(task, settings, break_length):
     """Two batches of reach-random's draws (per-row physics, delays, sensor noise) on cables that
     break, or of plain reach: the same returns, visits and Q-values as the Python loop,
-    and the same generator state after. Counts exactly; floats to 1e-12 (libm's atan2 may
-    differ from numpy's SIMD one in the last bit on some CPUs, and the inputs' sums carry that)."""
+    and the same generator state after, to the bit (both loops take the angle from libm's atan2)."""
     from cable_mj.envs.batch import BatchEnv
     from cable_mj.envs.tasks import get_task, standard_episodes
 
@@ -200,12 +199,12 @@ def test_the_compiled_training_loop_is_a_loop_over_step(task, settings, break_le
         for tables, run in ((compiled, ql.run_batch), (looped, python_loop)):
             env = BatchEnv(params, 4, frame=cfg.frame)
             runs.append(run(cfg, params, tables, env, targets[rows], 0.3, ql._reset_rows(draw, rows, tables.rng)))
-        np.testing.assert_allclose(runs[0], runs[1], rtol=1e-12, atol=0)
+        np.testing.assert_array_equal(runs[0], runs[1])
     np.testing.assert_array_equal(compiled.visits, looped.visits)
     full = 2 * 4 * 3 * params.n_control_steps  # transitions had no cable broken
     assert (compiled.visits.sum() < full) == (break_length < 2.0)
-    np.testing.assert_allclose(compiled.q, looped.q, rtol=1e-12, atol=1e-15)
-    np.testing.assert_allclose(compiled.input_sum, looped.input_sum, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(compiled.q, looped.q)
+    np.testing.assert_array_equal(compiled.input_sum, looped.input_sum)
     assert compiled.rng.random() == looped.rng.random()
 
 

@@ -492,7 +492,7 @@ class BatchEnv:
         """Every robot's scaled inputs (B, N, 4; 7 for "proprio") in the env's frame, through the sensor noise.
 
         The same numbers as :func:`cable_mj.envs.observations.scaled_inputs` of the state, to the bit
-        (tests/test_batch.py), computed by one kernel and numpy's ``arctan2``."""
+        (tests/test_batch.py), computed by one kernel and libm's ``atan2`` (:func:`kernels.atan2`)."""
         p, r = self.params, self.rows
         x, y, vx, vy = self.backend.object_rows()
         out, cross, dot = np.empty((self.batch, p.n_robots, 4)), np.empty(r.rx.T.shape), np.empty(r.rx.T.shape)
@@ -519,7 +519,7 @@ class BatchEnv:
             )
             if len(frames) > 1:
                 out[self.robot_frame == robot_frame] = both[self.robot_frame == robot_frame]
-        phi = np.arctan2(cross, dot)
+        phi = kernels.atan2(cross, dot)
         phi[phi <= -np.pi] = np.pi
         out[..., 1] = np.clip(phi / p.phi_scale, -1.0, 1.0)
         if self.noise.any():

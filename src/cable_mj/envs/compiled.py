@@ -8,8 +8,8 @@ A team policy opts in with ``kernel(batch)``, returning ``(act, weights)``: ``ac
 decentralisation contract, as in :mod:`cable_mj.envs.policy`); or None when it cannot run
 that batch. A period is :func:`cable_mj.physics.kernels.period_rows`, the step
 :meth:`BatchEnv.step` takes, on the sensor noise's draws in the order the Python loop draws
-them; so the episodes are the Python loop's, except the angle input, taken from libm's
-``atan2`` where numpy's SIMD one may differ in the last bit (on machines with AVX-512)."""
+them, and the angle from libm's ``atan2`` as the Python loop's (:func:`kernels.atan2`); so the
+episodes are the Python loop's, to the bit."""
 
 from __future__ import annotations
 

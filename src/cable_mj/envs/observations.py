@@ -114,6 +114,8 @@ def raw_inputs(
 
     ``robots`` is (N, 2) or (B, N, 2); ``obj_pos``, ``obj_vel``, ``target`` are (B, 2);
     ``center`` (2,) or (B, 2) is the point robot-frame axes face (default: the origin)."""
+    from cable_mj.physics.kernels import atan2  # numba: only once something is observed
+
     check_frame(frame)
     obj_pos, obj_vel, target = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (obj_pos, obj_vel, target))
     robots = np.asarray(robots, dtype=float)  # (N, 2) broadcasts against (B, 1, 2) below
@@ -122,7 +124,7 @@ def raw_inputs(
     rho = np.linalg.norm(to_obj, axis=-1) - np.linalg.norm(to_tgt, axis=-1)
     cross = to_tgt[..., 0] * to_obj[..., 1] - to_tgt[..., 1] * to_obj[..., 0]
     dot = np.einsum("bnk,bnk->bn", to_tgt, to_obj)
-    phi = np.arctan2(cross, dot)
+    phi = atan2(cross, dot)  # libm's, the same bits on every CPU (numpy's arctan2 is not)
     phi = np.where(phi <= -np.pi, np.pi, phi)  # arctan2 gives -pi for a cross of -0.0: the range is (-pi, pi]
     vel = np.broadcast_to(obj_vel[:, None, :], to_obj.shape)
     v1, v2 = VELOCITY_AXES[frame](vel, robots, np.asarray(center, dtype=float))

@@ -20,6 +20,7 @@ moves the target along a path per episode (:mod:`cable_mj.envs.moving_targets`, 
 from __future__ import annotations
 
 import dataclasses
+import math
 import zlib
 
 import numpy as np
@@ -27,6 +28,7 @@ import numpy as np
 from cable_mj.envs.moving_targets import path, speed_limit
 from cable_mj.envs.target_sets import DEFAULT_SIZES, SPLIT_SEEDS, sample_targets, scenario_set
 from cable_mj.errors import CableMJError
+from cable_mj.physics import libm
 from cable_mj.physics.params import CableParams, inside_polygon
 
 #: Longest control delay a row may have, in control periods (a task's ``delay`` range lies within it).
@@ -121,7 +123,7 @@ class Task:
         values: dict[str, np.ndarray] = {}
         for name, low, high in self.ranges:
             if name in self.log_fields:
-                values[name] = np.exp(rng.uniform(np.log(low), np.log(high), count))
+                values[name] = libm.exp(rng.uniform(math.log(low), math.log(high), count))  # libm: any CPU's bits
             else:
                 values[name] = rng.uniform(low, high, count)
         physics = (

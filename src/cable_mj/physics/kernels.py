@@ -40,6 +40,8 @@ last bit whatever the batch, chunk or thread count.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 from numba import uint64
@@ -450,12 +452,19 @@ def committed(queue, steps, delay, hold, motor_off, out):
 # -- what the robots see -----------------------------------------------------------------------
 
 
+@numba.vectorize(["float64(float64, float64)"], cache=True)
+def atan2(y, x):
+    """libm's atan2 as a numpy ufunc: the observed angle, the same bits on every CPU and in every
+    loop (the compiled one calls libm too). numpy's own ``arctan2`` picks a SIMD loop by CPU, and
+    on one with AVX-512 it differs from libm's in the last bit for ~7 % of arguments."""
+    return math.atan2(y, x)
+
+
 @numba.njit(error_model="numpy", cache=True)
 def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, out, cross, dot):
     """Every robot's inputs (docs/protocol.md, :mod:`cable_mj.envs.observations`) into ``out`` (B, N, 4), scaled
-    and clipped, except the angle: its arguments go to ``cross`` and ``dot`` (B, N), because the
-    angle must come from numpy's ``arctan2`` to equal ``observations.raw_inputs`` to the bit (libm's
-    differs from numpy's SIMD one in the last bit for ~7% of arguments)."""
+    and clipped, except the angle: its arguments go to ``cross`` and ``dot`` (B, N), for
+    :func:`atan2` over the whole batch."""
     _observe_rows(
         0, rx.shape[1], rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, out, cross, dot
     )
@@ -496,8 +505,8 @@ def period(system, state, control, settings, volts, noise_std, noise, inputs, pr
     (B, N, 4) into ``inputs``, through the sensor noise (``noise_std`` (B,) times the standard
     normal draws ``noise`` (B, N, 4); none when ``noise`` is empty); Eqn 3's ``progress``,
     ``broken`` and the share of the period ``inside`` the radius (B,). Chunks of episodes run
-    on numba's threads, each a :func:`period_rows`. The same numbers as ``step`` except the
-    angle, which comes from libm's ``atan2`` (numpy's SIMD one may differ in the last bit)."""
+    on numba's threads, each a :func:`period_rows`. The same numbers as ``step``, to the bit (both
+    take the angle from libm's ``atan2``)."""
     batch, n = inputs.shape[:2]
     scratch = period_scratch(batch, n)
     for chunk in numba.prange((batch + CHUNK - 1) // CHUNK):

@@ -20,6 +20,7 @@ from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.tasks import get_task, standard_targets
 from cable_mj.io.controller_files import shipped_path
 from cable_mj.methods import load_policy
+from cable_mj.physics import libm
 from cable_mj.reports import ladder
 
 TASK = "reach-random"
@@ -37,7 +38,7 @@ def default_rows() -> tuple[str, ...]:
 def axes(points: int) -> dict[str, np.ndarray]:
     """Each axis's values: ``points`` log-spaced over the task's range (both axes are log-uniform there)."""
     ranges = {name: (low, high) for name, low, high in get_task(TASK).ranges}
-    return {name: np.geomspace(*ranges[name], points) for name in AXES}
+    return {name: libm.geomspace(*ranges[name], points) for name in AXES}  # libm: any CPU's bits
 
 
 def measure(row: str, n_robots: int, points: int, count: int) -> dict:
