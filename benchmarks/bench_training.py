@@ -52,20 +52,31 @@ ROOT = Path(__file__).resolve().parents[1]
 GA_RECIPE = ["--robots", "5", "--validation", "50", "--seeded-fraction", "1.0", "--rule-mutation-rate", "0.01"]
 #: ``cable-mj`` in this interpreter (the script's venv or PYTHONPATH=src).
 CLI = "import sys; from cable_mj.cli import main; sys.exit(main(sys.argv[1:]))"
-#: A toy run of each trainer (its sweep budget "tiny"), first, in a fresh numba cache: it pays
-#: numba's build of the kernels the timed runs use, which a user pays once per install (55 s of a
-#: first Q-learning run against 30 s of the next, 2026-12-24), so the timed runs measure training.
-#: The GA's compiled closed loop is built again in every process (it is not cached), so its runs
-#: include it, as a user's do.
-WARM_UP = {
-    "gfs": ["--robots", "5", "--generations", "1", "--population", "4", "--scenarios", "2"]
-    + ["--validation", "2", "--elite", "1", "--tournament", "2"],
-    "qlearn": ["--robots", "5", "--episodes", "20", "--batch", "10", "--min-visits", "1", "--max-epochs", "50"],
-    "ppo": ["--robots", "5", "--total-env-steps", "192", "--num-envs", "8", "--num-steps", "8"]
-    + ["--minibatch-size", "64", "--eval-every", "2", "--val-targets", "2"],
-}
+#: Trainers run first at their sweep budget "tiny", in a fresh numba cache, to build numba's
+#: kernels: a user pays that build once per install (benchmarks/README.md), so the timed runs
+#: measure training. The GA's compiled closed loop is built again in every process (it
+#: is not cached), so its runs include it, as a user's do.
+WARMED = ("gfs", "qlearn", "ppo")
 #: The aims, in seconds.
 AIMS = {"ga_100_generations": 180.0, "qlearn": 60.0, "ppo_to_50_of_50": 180.0}
+
+
+def toy_argv(trainer: str) -> list[str]:
+    """``cable-mj train TRAINER`` flags of its sweep budget "tiny" at N = 5: a few seconds."""
+    from cable_mj import methods
+
+    tiny = methods.get(trainer).training().budgets["tiny"]
+    return [
+        "--robots",
+        "5",
+        *(flag for key, value in tiny.items() for flag in (f"--{key.replace('_', '-')}", str(value))),
+    ]
+
+
+def ppo_argv(env_steps: int, torch_threads: int = 1, update_epochs: int = 4) -> list[str]:
+    """``cable-mj train ppo`` flags of the PPO line at N = 5 (the other two: the command's defaults)."""
+    steps, threads, epochs = str(env_steps), str(torch_threads), str(update_epochs)
+    return ["--robots", "5", "--total-env-steps", steps, "--torch-threads", threads, "--update-epochs", epochs]
 
 
 def train(*argv: str, out: Path, threads: int = 1) -> tuple[float, float]:
@@ -104,7 +115,7 @@ def ppo_split(env_steps: int) -> tuple[float, dict[str, float], dict[str, float]
     from cable_mj.cli import main as cli
 
     with tempfile.TemporaryDirectory() as tmp:
-        argv = ["train", "ppo", "--robots", "5", "--total-env-steps", str(env_steps), "--out", f"{tmp}/ppo5.json"]
+        argv = ["train", "ppo", *ppo_argv(env_steps), "--out", f"{tmp}/ppo5.json"]
         with contextlib.redirect_stdout(io.StringIO()):  # its "wrote ..." line
             total, table = profiled(cli, argv)
     parts = dict.fromkeys(PPO_PARTS, 0.0)
@@ -168,7 +179,7 @@ def main() -> int:
     projected = {}
     with tempfile.TemporaryDirectory() as tmp:
         os.environ["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba")  # the children's: fresh, then warm
-        builds = {name: train(name, *argv, out=Path(tmp) / f"toy-{name}.json")[0] for name, argv in WARM_UP.items()}
+        builds = {name: train(name, *toy_argv(name), out=Path(tmp) / f"toy-{name}.json")[0] for name in WARMED}
         print("toy runs in a fresh numba cache (its build): " + ", ".join(f"{n} {t:.1f} s" for n, t in builds.items()))
         few, more = args.ga_generations
         ga = {
@@ -188,16 +199,7 @@ def main() -> int:
         projected["qlearn"] = wall
 
         ppo_out = Path(tmp) / "ppo5.json"
-        ppo_args = [
-            "--robots",
-            "5",
-            "--total-env-steps",
-            str(args.ppo_env_steps),
-            "--torch-threads",
-            str(args.ppo_torch_threads),
-            "--update-epochs",
-            str(args.ppo_update_epochs),
-        ]
+        ppo_args = ppo_argv(args.ppo_env_steps, args.ppo_torch_threads, args.ppo_update_epochs)
         wall, cpu = train("ppo", *ppo_args, out=ppo_out)
         meta = json.loads(ppo_out.read_text())["metadata"]
         print(
