@@ -6,7 +6,8 @@
 (b) ``run_episodes(backend="mujoco")`` (``mujoco.rollout``) on 1 thread and on every core;
 (c) ``run_episodes(backend="twin")`` on 1 thread and on every core, then on every core in the
     compiled closed loop (``compiled=True``, :mod:`cable_mj.envs.compiled`), and both ways again
-    with the shipped GFS (``controllers/gfs5.json``) in place of the baseline;
+    with each shipped learned controller of :data:`LEARNED` in place of the baseline (the GFS,
+    PPO's actor, Q-learning's networks: ``controllers/gfs5.json``, ``ppo5.json``, ``qlearn5.json``);
 (d) ``run_episodes(backend="warp")``: MuJoCo Warp, one world per episode, on Warp's default device
     (the CPU here, the GPU where there is one; ``--warp-worlds`` sets the batch), where the
     ``warp`` extra is installed;
@@ -188,6 +189,10 @@ def warp_setup_s(rows: list) -> float:
     return time.perf_counter() - start
 
 
+#: The shipped N = 5 controllers the closed-loop rows run besides the hand rule, each both ways.
+LEARNED = ("gfs", "ppo", "qlearn")
+
+
 def measure(quick: bool, warp: bool, warp_worlds: int | None) -> list[tuple[str, float, int, float]]:
     """(name, env-steps/s, episodes, horizon s) of every path, each at its size from SIZES; the
     warp row only if ``warp``."""
@@ -199,9 +204,12 @@ def measure(quick: bool, warp: bool, warp_worlds: int | None) -> list[tuple[str,
         ("twin_1_thread", "twin", lambda *a: evaluator(*a, backend="twin", threads=1)),
         ("twin", "twin", lambda *a: evaluator(*a, backend="twin")),
         ("twin_compiled", "twin", lambda *a: evaluator(*a, backend="twin", compiled=True)),
-        ("twin_gfs", "twin", lambda *a: evaluator(*a, "gfs", backend="twin")),
-        ("twin_gfs_compiled", "twin", lambda *a: evaluator(*a, "gfs", backend="twin", compiled=True)),
     ]
+    for method in LEARNED:
+        paths += [
+            (f"twin_{method}", "twin", lambda *a, m=method: evaluator(*a, m, backend="twin")),
+            (f"twin_{method}_compiled", "twin", lambda *a, m=method: evaluator(*a, m, backend="twin", compiled=True)),
+        ]
     paths += [("warp", "warp", lambda *a: evaluator(*a, backend="warp"))] if warp else []
     paths += [("vector_env", "vector_env", vector_env)]
     rows = []
@@ -283,7 +291,7 @@ def main() -> None:
     rows = measure(args.quick, device is not None, args.warp_worlds)
     for name, rate, episodes, horizon in rows:
         size = f"worlds x {horizon:g} s on {device}" if name == "warp" else f"episodes x {horizon:g} s"
-        print(f"{name:18s} {rate:14,.0f} env-steps/s   ({episodes} {size})")
+        print(f"{name:20s} {rate:14,.0f} env-steps/s   ({episodes} {size})")
     if device is None:
         print("warp               not measured: MuJoCo Warp is not installed (pip install 'cable_mj[warp]')")
     else:
@@ -309,18 +317,15 @@ def main() -> None:
         )
     builds = ", ".join(f"{method} {seconds:.1f} s" for method, seconds in BUILD_S.items())
     print(f"compiled closed loop, numba's build on first use (not in the rows above): {builds}")
-    print(
-        f"compiled vs Python closed loop: baseline {rates['twin_compiled'] / rates['twin']:.2f}x, "
-        f"gfs {rates['twin_gfs_compiled'] / rates['twin_gfs']:.2f}x"
-    )
+    closed = {"baseline": ("twin_compiled", "twin")} | {m: (f"twin_{m}_compiled", f"twin_{m}") for m in LEARNED}
+    speedups = ", ".join(f"{m} {rates[c] / rates[p]:.2f}x" for m, (c, p) in closed.items())
+    print(f"compiled vs Python closed loop: {speedups}")
     print(f"twin_vs_dm_control_loop: {rates['twin'] / rates['python_loop']:.1f}x")
     print(f"twin_vs_mujoco_rollout: {rates['twin'] / rates['mujoco_all_threads']:.1f}x")
     print(f"twin_compiled_vs_mujoco_rollout: {rates['twin_compiled'] / rates['mujoco_all_threads']:.1f}x")
     print(f"vector_env_vs_dm_control_loop: {rates['vector_env'] / rates['python_loop']:.1f}x")
-    print(
-        f"compiled_closed_loop_vs_vector_env: baseline {rates['twin_compiled'] / rates['vector_env']:.2f}x, "
-        f"gfs {rates['twin_gfs_compiled'] / rates['vector_env']:.2f}x"
-    )
+    shares = ", ".join(f"{m} {rates[c] / rates['vector_env']:.2f}x" for m, (c, _) in closed.items())
+    print(f"compiled_closed_loop_vs_vector_env: {shares}")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,9 @@ decentralisation contract, as in :mod:`cable_mj.envs.policy`); or None when it c
 that batch. A period is :func:`cable_mj.physics.kernels.period_rows`, the step
 :meth:`BatchEnv.step` takes, on the sensor noise's draws in the order the Python loop draws
 them, and the angle from libm's ``atan2`` as the Python loop's (:func:`kernels.atan2`); so the
-episodes are the Python loop's, to the bit."""
+episodes are the Python loop's, to the bit, where ``act`` computes what the policy's call does
+(the hand rule, the GFS). The networks (PPO's actor, Q-learning's:
+:mod:`cable_mj.envs.network_kernel`) agree to their precision instead."""
 
 from __future__ import annotations
 

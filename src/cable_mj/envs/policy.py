@@ -41,6 +41,23 @@ class Briefing:
     delay: np.ndarray
 
 
+@dataclasses.dataclass(frozen=True)
+class NetworkForm:
+    """One robot's deployed network, as the compiled loop runs it (:mod:`cable_mj.envs.network_kernel`):
+    ``V = clip(hold + scale * net(x), -v_max, v_max)``, ``net`` the tanh MLP of ``layers``, (w (in,
+    out), b (out,)) pairs of one dtype, the last layer one output wide. A controller offers it as
+    ``network_form()``."""
+
+    layers: tuple
+    hold: float
+    scale: float
+    v_max: float
+
+    def signature(self) -> tuple:
+        """What robots must share to run in one kernel: the layer shapes, the dtype, the output map."""
+        return tuple(w.shape for w, _ in self.layers), self.layers[0][0].dtype, self.hold, self.scale, self.v_max
+
+
 class RobotController(Protocol):
     def act(self, inputs: np.ndarray) -> np.ndarray:
         """(B, 4) scaled inputs -> (B,) voltages."""
@@ -80,12 +97,19 @@ class DecentralisedPolicy:
         check_team_inputs(inputs, self.n_robots, self.observations)
 
     def kernel(self, batch: int):
-        """The compiled form (:mod:`cable_mj.envs.compiled`) when every robot runs the one
-        controller and it has one (``kernel(batch)``), else None."""
+        """The compiled form (:mod:`cable_mj.envs.compiled`): the one controller's own when every
+        robot runs it and it has one (``kernel(batch)``); the networks' when every robot's
+        controller is a network (``network_form()``, :mod:`cable_mj.envs.network_kernel`); else None."""
         first = self.controllers[0]
-        if any(c is not first for c in self.controllers) or not hasattr(first, "kernel"):
+        if all(c is first for c in self.controllers) and hasattr(first, "kernel"):
+            return first.kernel(batch)
+        if not all(hasattr(c, "network_form") for c in self.controllers):
             return None
-        return first.kernel(batch)
+        from cable_mj.envs.network_kernel import team_kernel  # numba, only when a loop is compiled
+
+        distinct: list = list({id(c): c for c in self.controllers}.values())  # network_form: checked above
+        index = {id(c): k for k, c in enumerate(distinct)}
+        return team_kernel([c.network_form() for c in distinct], [index[id(c)] for c in self.controllers])
 
     def __call__(self, inputs: np.ndarray) -> np.ndarray:
         """(B, N, K) scaled inputs (K: the observation set's width) -> (B, N) voltages."""

@@ -69,7 +69,8 @@ def run_episodes(
     with ``targets`` None, the tracking metrics counted from ``track_from_s``. ``faults``: mid-episode perturbations
     (:class:`cable_mj.envs.perturbations.Faults`, one row per episode). ``compiled``: run the
     periods and the policy in one compiled loop where both allow it (:mod:`cable_mj.envs.compiled`;
-    the same episodes; numba builds it once per process, so it pays for long runs only).
+    the same episodes, to the bit for the hand rule and the GFS, to the networks' precision for
+    PPO's and Q-learning's; numba builds it once per process, so it pays for long runs only).
 
     ``policy`` maps the robots' inputs (B, N, 4; its ``observations`` set's width) to voltages (B, N); a policy marked
     ``centralised = True`` (the oracle, :mod:`cable_mj.methods.oracle.planner`, the one exception to

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from cable_mj.envs.observations import check_observations, input_count
-from cable_mj.envs.policy import DecentralisedPolicy
+from cable_mj.envs.policy import DecentralisedPolicy, NetworkForm
 from cable_mj.errors import CableMJError
 from cable_mj.io.controller_files import load_controller, systems
 from cable_mj.io.outputs import show
@@ -33,6 +33,9 @@ class PPOController:
 
     def act(self, inputs: np.ndarray) -> np.ndarray:
         return np.clip(self.hold + self.v_max * self.network(inputs), -self.v_max, self.v_max)
+
+    def network_form(self) -> NetworkForm:
+        return NetworkForm(tuple(self.network.layers), self.hold, self.v_max, self.v_max)
 
 
 def team_policy(

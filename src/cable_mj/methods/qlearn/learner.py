@@ -37,7 +37,7 @@ import numpy as np
 
 from cable_mj.envs.batch import BatchEnv
 from cable_mj.envs.observations import FRAMES
-from cable_mj.envs.policy import DecentralisedPolicy
+from cable_mj.envs.policy import DecentralisedPolicy, NetworkForm
 from cable_mj.envs.rollout import run_episodes
 from cable_mj.envs.tasks import EpisodeDraw, get_task, standard_episodes
 from cable_mj.errors import CableMJError
@@ -553,6 +553,10 @@ class NetworkController:
     def act(self, inputs: np.ndarray) -> np.ndarray:
         out = self.v_max * (np.tanh(inputs @ self.w1 + self.b1) @ self.w2 + self.b2)
         return np.clip(out, -self.v_max, self.v_max)
+
+    def network_form(self) -> NetworkForm:
+        output = (self.w2[:, None], np.array([self.b2]))
+        return NetworkForm(((self.w1, self.b1), output), 0.0, self.v_max, self.v_max)
 
 
 class TableController:
