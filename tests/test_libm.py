@@ -35,3 +35,17 @@ def test_geomspace_is_numpys_arithmetic_on_libm():
         exponents = np.linspace(math.log10(start), math.log10(stop), num)
         assert all(v == math.pow(10.0, e) for v, e in zip(out[1:-1], exponents[1:-1]))
         np.testing.assert_allclose(out, np.geomspace(start, stop, num), rtol=1e-15, atol=0)
+
+
+def test_the_memorys_log_is_libms_to_the_bit():
+    x = np.random.default_rng(2).uniform(1e-3, 30.0, (3000, 5))
+    out = kernels.log(x)
+    assert out.shape == (3000, 5) and all(a == math.log(b) for a, b in zip(out.ravel(), x.ravel()))
+    np.testing.assert_allclose(out, np.log(x), rtol=1e-15, atol=0)
+
+
+def test_log10_is_libms_and_keeps_the_shape():
+    x = np.random.default_rng(3).uniform(0.01, 40.0, (200, 3))
+    out = libm.log10(x)
+    assert out.shape == (200, 3) and all(a == math.log10(b) for a, b in zip(out.ravel(), x.ravel()))
+    np.testing.assert_allclose(out, np.log10(x), rtol=1e-15, atol=0)

@@ -64,7 +64,7 @@ _Q = tuple(
 
 
 #: exp(-k / 4) for k = 0 .. 160, and 1 / j! for the Taylor terms of exp(-r), r in [0, 1/4).
-_EXP_STEPS = np.exp(-np.arange(161) / 4.0)
+_EXP_STEPS = np.array([math.exp(-k / 4.0) for k in range(161)])  # libm: numpy's exp differs by CPU
 _TAYLOR = tuple(1.0 / math.factorial(j) for j in range(13))
 
 

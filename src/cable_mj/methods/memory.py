@@ -20,6 +20,8 @@ a learner with memory needs no torch.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from cable_mj.envs.observations import input_count
@@ -103,9 +105,9 @@ class History:
         clock = np.minimum(periods * self.tick, 1.0)
         emf, error = self.motor.emf(rows)
         pinned = np.isfinite(error)
-        speed = np.where(
-            pinned, np.log(self.v_max / np.where(pinned, emf, 1.0) / MID_SPEED) / np.log(SPEED_FACTOR), 0.0
-        )
+        from cable_mj.physics.kernels import log  # libm's: the same bits on every CPU (numba: lazily)
+
+        speed = np.where(pinned, log(self.v_max / np.where(pinned, emf, 1.0) / MID_SPEED) / math.log(SPEED_FACTOR), 0.0)
         own = np.stack([clock, np.clip(speed, -1.5, 1.5), np.minimum(error, 1.0)], axis=1).astype(np.float32)
         said = ((commands[:, -window.shape[1] :] - self.hold) / self.v_max).astype(np.float32)
         return np.concatenate([window.reshape(len(clock), -1), said, self.start_inputs[rows], own], axis=1)

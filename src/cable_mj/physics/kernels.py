@@ -460,6 +460,14 @@ def atan2(y, x):
     return math.atan2(y, x)
 
 
+@numba.vectorize(["float64(float64)"], cache=True)
+def log(x):
+    """libm's log as a numpy ufunc, for what runs every period outside the kernels (the memory's
+    motor speed, :mod:`cable_mj.methods.memory`): numpy's own float64 ``log`` picks a SIMD loop by
+    CPU, and on one with AVX-512 it differs from libm's in the last bit for ~0.3 % of arguments."""
+    return math.log(x)
+
+
 @numba.njit(error_model="numpy", cache=True)
 def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, out, cross, dot):
     """Every robot's inputs (docs/protocol.md, :mod:`cable_mj.envs.observations`) into ``out`` (B, N, 4), scaled

@@ -1,11 +1,13 @@
-"""libm's exp and powers of ten over small arrays: the same bits on every CPU.
+"""libm's exp, log10 and powers of ten over small arrays: the same bits on every CPU.
 
 numpy picks a ufunc's SIMD loop by CPU, and on one with AVX-512 some float64 loops (exp, log,
 power, arctan2) differ from libm's in the last bit. A drawn mass or a grid of motor speeds would
 then differ by CPU, and a chaotic episode carries that bit into another outcome
 (docs/reproducibility.md). These go through Python's math module (libm), element by element:
-they serve the per-episode draws and the physics map's grid, tens to thousands of numbers. The
-angle observed every period comes from :func:`cable_mj.physics.kernels.atan2`."""
+they serve the per-episode draws, the physics map's grid and the privileged critic's view of an
+episode's physics, tens to thousands of numbers. What runs every period takes numba ufuncs
+instead: the observed angle :func:`cable_mj.physics.kernels.atan2`, the memory's
+:func:`~cable_mj.physics.kernels.log`."""
 
 from __future__ import annotations
 
@@ -16,8 +18,17 @@ import numpy as np
 
 def exp(x: np.ndarray) -> np.ndarray:
     """``np.exp(x)`` with libm's exp."""
+    return _each(math.exp, x)
+
+
+def log10(x: np.ndarray) -> np.ndarray:
+    """``np.log10(x)`` with libm's log10 (positive ``x``)."""
+    return _each(math.log10, x)
+
+
+def _each(fn, x) -> np.ndarray:
     x = np.asarray(x, dtype=float)
-    return np.array([math.exp(v) for v in x.ravel().tolist()], dtype=float).reshape(x.shape)
+    return np.array([fn(v) for v in x.ravel().tolist()], dtype=float).reshape(x.shape)
 
 
 def geomspace(start: float, stop: float, num: int) -> np.ndarray:
