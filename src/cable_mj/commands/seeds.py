@@ -15,8 +15,8 @@ from cable_mj.io.outputs import OutputFile, claim, show
 def register(sub) -> None:
     p = sub.add_parser(
         "seeds",
-        help="one recipe's files (one per training seed) on the ladder: each seed's successes, the IQM over "
-        "seeds with a bootstrap interval, the seeds holding each cell",
+        help="one recipe's files (one per training seed) on the ladder: each seed's successes and arrival "
+        "over the oracle's, the IQMs over seeds with bootstrap intervals, the seeds holding each cell",
     )
     p.add_argument("method", help="the method the files are for (one of `cable-mj methods` with controller files)")
     p.add_argument("files", nargs="+", type=Path, metavar="FILE", help="controller files, one per seed")
