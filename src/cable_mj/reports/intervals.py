@@ -48,7 +48,7 @@ def seeded(seed: int = BOOTSTRAP_SEED):
 
 
 def iqm(rates) -> dict:
-    """IQM of per-seed success rates with its stratified-bootstrap 95 % interval."""
+    """IQM of per-seed scores (success rates, arrival ratios) with its stratified-bootstrap 95 % interval."""
     library, metrics = _rliable()
     scores = np.asarray(rates, dtype=float).reshape(-1, 1)
     with seeded():
