@@ -44,8 +44,8 @@ def test_the_memorys_log_is_libms_to_the_bit():
     np.testing.assert_allclose(out, np.log(x), rtol=1e-15, atol=0)
 
 
-def test_log10_is_libms_and_keeps_the_shape():
+def test_the_critics_log10_is_libms_and_keeps_the_shape():
     x = np.random.default_rng(3).uniform(0.01, 40.0, (200, 3))
-    out = libm.log10(x)
+    out = kernels.log10(x)
     assert out.shape == (200, 3) and all(a == math.log10(b) for a, b in zip(out.ravel(), x.ravel()))
     np.testing.assert_allclose(out, np.log10(x), rtol=1e-15, atol=0)

@@ -468,6 +468,14 @@ def log(x):
     return math.log(x)
 
 
+@numba.vectorize(["float64(float64)"], cache=True)
+def log10(x):
+    """libm's log10 as a numpy ufunc, for the privileged critic's view of each episode's physics,
+    read every period (:func:`cable_mj.methods.ppo.learner.physics_inputs`; numpy's ``log10``
+    differs by CPU as its ``log`` does)."""
+    return math.log10(x)
+
+
 @numba.njit(error_model="numpy", cache=True)
 def observe(rx, ry, x, y, vx, vy, tx, ty, cx, cy, robot_frame, rho_scale, v_scale, out, cross, dot):
     """Every robot's inputs (docs/protocol.md, :mod:`cable_mj.envs.observations`) into ``out`` (B, N, 4), scaled

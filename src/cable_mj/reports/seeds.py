@@ -36,7 +36,10 @@ def score(method: str, files: list[Path], levels, teams, backend: str = "twin", 
         (None, n, lv) for n in teams for lv in levels
     ]
     rows = [
-        {**ladder.measure(method if f else "oracle", lv, n, backend, count, controller=f), "file": f and str(f)}
+        {
+            **ladder.measure(method if f else "oracle", lv, n, backend, count, controller=f),
+            "file": str(f) if f else None,
+        }
         for f, n, lv in tqdm(cells, file=sys.stderr, unit="cell", desc=f"{method} over {len(files)} seeds, oracle")
     ]
     return ladder.arrival_ratios(rows)

@@ -53,7 +53,7 @@ from cable_mj.methods import training
 from cable_mj.methods.memory import MID_SPEED, History
 from cable_mj.methods.ppo.actor import KIND, team_policy
 from cable_mj.methods.ppo.config import PPOConfig
-from cable_mj.physics import libm
+from cable_mj.physics import kernels
 from cable_mj.physics.params import CableParams
 
 __all__ = ["PPOConfig"]  # re-exported: the config lives torch-free in cable_mj.methods.ppo.config
@@ -128,8 +128,8 @@ def physics_inputs(physics: np.ndarray) -> np.ndarray:
     """(E, 5) episodes' physics as drawn, SI, on the privileged critic's O(1) scale."""
     mass, speed, stiffness, delay, noise = physics.T
     scaled = (
-        libm.log10(mass / MID_MASS),
-        libm.log10(speed / MID_SPEED),
+        kernels.log10(mass / MID_MASS),
+        kernels.log10(speed / MID_SPEED),
         stiffness / CableParams().stiffness - 1.0,
         delay / LADDER_DELAY,
         noise / LADDER_NOISE,
